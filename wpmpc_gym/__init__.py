@@ -1,0 +1,23 @@
+"""wpmpc-gym: a Gymnasium environment for waypoint-based multirotor guidance (WaypointQuad-v0).
+
+``import wpmpc_gym`` registers ``WaypointQuad-v0``; ``gym.make("wpmpc_gym:WaypointQuad-v0")``
+imports and registers it too.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from .config import ConfigError, EnvConfig, env_config
+from .env import WaypointQuadEnv
+from .mission import Mission, sample_mission
+from .obstacle import Polytope
+
+__all__ = ["ConfigError", "EnvConfig", "Mission", "Polytope", "WaypointQuadEnv", "env_config",
+           "sample_mission"]
+__version__ = "0.1.0"
+
+if "WaypointQuad-v0" not in registry:
+    register(
+        id="WaypointQuad-v0",
+        entry_point="wpmpc_gym.env:WaypointQuadEnv",
+        vector_entry_point="wpmpc_gym.vector_env:WaypointQuadVectorEnv",
+    )

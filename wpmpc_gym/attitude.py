@@ -1,0 +1,98 @@
+"""Inner loop: ground-frame thrust vector command -> thrust magnitude + attitude -> torques.
+
+The paper defers this step to Prado and Santos (2014); the standard forms used here are:
+
+* Thrust magnitude command ``T_c = |f_bar|`` (N).
+* Attitude command ``R_d = [b1 b2 b3]`` with ``b3 = f_bar / |f_bar|`` (the thrust direction in G),
+  yaw held at 0: ``b2 = b3 x e_x / |b3 x e_x|``, ``b1 = b2 x b3``. With f_min,z > 0 and a bounded
+  tilt, b3 is never parallel to e_x.
+* Attitude error (body frame B) from the error quaternion ``q_e = q_d^* (x) q``:
+  ``e = 2 sgn(q_e,w) q_e,vec`` (the rotation vector for small errors, shortest way round).
+* Saturated PD law, gains read as J-scaled (poles at -4 +- 2j for Kp = 20, Kd = 8):
+  ``tau_B = J (-Kp sat(e) - Kd w_B)``, ``sat(e) = e min(1, e_max / |e|)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .vehicle import P_EMAX, P_JX, P_JY, P_JZ, P_KD, P_KP
+
+
+@numba.njit(cache=True)
+def attitude_command(fx, fy, fz, out_q):
+    """Desired attitude quaternion [w, x, y, z] (B_d -> G, yaw 0) for the thrust vector; returns |f|."""
+    n = math.sqrt(fx * fx + fy * fy + fz * fz)
+    b3x, b3y, b3z = fx / n, fy / n, fz / n
+    # b2 = b3 x e_x = (0, b3z, -b3y) normalized
+    s = math.sqrt(b3z * b3z + b3y * b3y)
+    b2x, b2y, b2z = 0.0, b3z / s, -b3y / s
+    # b1 = b2 x b3
+    b1x = b2y * b3z - b2z * b3y
+    b1y = b2z * b3x - b2x * b3z
+    b1z = b2x * b3y - b2y * b3x
+    rotation_to_quaternion(b1x, b2x, b3x, b1y, b2y, b3y, b1z, b2z, b3z, out_q)
+    return n
+
+
+@numba.njit(cache=True, inline="always")
+def rotation_to_quaternion(r00, r01, r02, r10, r11, r12, r20, r21, r22, q):
+    """Shepperd's method: unit quaternion [w, x, y, z] with w >= 0 for a rotation matrix."""
+    tr = r00 + r11 + r22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q[0] = 0.25 * s
+        q[1] = (r21 - r12) / s
+        q[2] = (r02 - r20) / s
+        q[3] = (r10 - r01) / s
+    elif r00 > r11 and r00 > r22:
+        s = 2.0 * math.sqrt(1.0 + r00 - r11 - r22)
+        q[0] = (r21 - r12) / s
+        q[1] = 0.25 * s
+        q[2] = (r01 + r10) / s
+        q[3] = (r02 + r20) / s
+    elif r11 > r22:
+        s = 2.0 * math.sqrt(1.0 + r11 - r00 - r22)
+        q[0] = (r02 - r20) / s
+        q[1] = (r01 + r10) / s
+        q[2] = 0.25 * s
+        q[3] = (r12 + r21) / s
+    else:
+        s = 2.0 * math.sqrt(1.0 + r22 - r00 - r11)
+        q[0] = (r10 - r01) / s
+        q[1] = (r02 + r20) / s
+        q[2] = (r12 + r21) / s
+        q[3] = 0.25 * s
+    if q[0] < 0.0:
+        for i in range(4):
+            q[i] = -q[i]
+
+
+@numba.njit(cache=True, inline="always")
+def attitude_torque(q, w, qd, p):
+    """Saturated PD torque (N m, frame B) driving attitude q [w,x,y,z] with body rates w to qd."""
+    # q_e = conj(qd) (x) q
+    aw, ax, ay, az = qd[0], -qd[1], -qd[2], -qd[3]
+    bw, bx, by, bz = q[0], q[1], q[2], q[3]
+    ew = aw * bw - ax * bx - ay * by - az * bz
+    ex = aw * bx + ax * bw + ay * bz - az * by
+    ey = aw * by - ax * bz + ay * bw + az * bx
+    ez = aw * bz + ax * by - ay * bx + az * bw
+    sg = 2.0 if ew >= 0.0 else -2.0
+    ex *= sg
+    ey *= sg
+    ez *= sg
+    en = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if en > p[P_EMAX]:
+        k = p[P_EMAX] / en
+        ex *= k
+        ey *= k
+        ez *= k
+    kp = p[P_KP]
+    kd = p[P_KD]
+    return (p[P_JX] * (-kp * ex - kd * w[0]),
+            p[P_JY] * (-kp * ey - kd * w[1]),
+            p[P_JZ] * (-kp * ez - kd * w[2]))

@@ -1,0 +1,193 @@
+"""Batched 6-DOF rigid-body physics with motors and the inner loop, compiled with numba.
+
+State of one vehicle, a row of the (n, 17) float64 array ``state``:
+
+    [0:3]   r_G    position of the centre of mass in G (m)
+    [3:6]   v_G    velocity in G (m/s)
+    [6:10]  q      unit quaternion [w, x, y, z] rotating B -> G (v_G = R(q) v_B)
+    [10:13] w_B    body rates in B (rad/s)
+    [13:17] w_rot  rotor speeds (rad/s)
+
+Equations (eq. (1) of the paper plus the rotational dynamics):
+
+    r' = v,   m v' = R(q) [0, 0, T]^T + f_d + m g_G,   q' = 1/2 q (x) [0, w_B],
+    J w_B' = tau_B - w_B x J w_B,   tau_rot w_rot' = w_cmd - w_rot.
+
+Each physics step of length dt: the inner loop (attitude.py) and the mixer (vehicle.py) give rotor
+speed commands from the state at the start of the step; the first-order motor lag is integrated
+exactly (w_rot <- w_cmd + (w_rot - w_cmd) exp(-dt / tau)); the rotor wrench at the new rotor speeds
+is held over the step while the rigid body is advanced by one classical RK4 step; the quaternion
+is renormalized. Collision with the padded polytope and the position box are checked after every
+physics step, so a thin obstacle crossed between two control samples is still caught.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .attitude import attitude_command, attitude_torque
+from .vehicle import P_G, P_JX, P_JY, P_JZ, P_MASS, P_TAU, mix, rotor_wrench
+
+STATE_DIM = 17
+# Columns of the per-step collision record written by ``advance``.
+REC_MIN_SIGNED_DIST, REC_INSIDE_STEPS, REC_MAX_PENETRATION, REC_LEFT_BOX = range(4)
+REC_DIM = 4
+
+
+@numba.njit(cache=True, inline="always")
+def _deriv(s, thrust, tx, ty, tz, fdx, fdy, fdz, p, d):
+    """d = time derivative of the 13 rigid-body states in s (rotor speeds excluded)."""
+    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+    wx, wy, wz = s[10], s[11], s[12]
+    m = p[P_MASS]
+    # R(q) e_z * thrust (third column of the rotation matrix)
+    ax = 2.0 * (qx * qz + qw * qy) * thrust
+    ay = 2.0 * (qy * qz - qw * qx) * thrust
+    az = (1.0 - 2.0 * (qx * qx + qy * qy)) * thrust
+    d[0] = s[3]
+    d[1] = s[4]
+    d[2] = s[5]
+    d[3] = (ax + fdx) / m
+    d[4] = (ay + fdy) / m
+    d[5] = (az + fdz) / m - p[P_G]
+    d[6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+    d[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
+    d[8] = 0.5 * (qw * wy - qx * wz + qz * wx)
+    d[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
+    jx, jy, jz = p[P_JX], p[P_JY], p[P_JZ]
+    d[10] = (tx - (wy * jz * wz - wz * jy * wy)) / jx
+    d[11] = (ty - (wz * jx * wx - wx * jz * wz)) / jy
+    d[12] = (tz - (wx * jy * wy - wy * jx * wx)) / jz
+
+
+@numba.njit(cache=True)
+def _rigid_body_rk4(s, thrust, tx, ty, tz, fd, p, dt, k1, k2, k3, k4, tmp):
+    """One RK4 step of the 13 rigid-body states of row s, wrench held constant; renormalizes q."""
+    _deriv(s, thrust, tx, ty, tz, fd[0], fd[1], fd[2], p, k1)
+    for i in range(13):
+        tmp[i] = s[i] + 0.5 * dt * k1[i]
+    _deriv(tmp, thrust, tx, ty, tz, fd[0], fd[1], fd[2], p, k2)
+    for i in range(13):
+        tmp[i] = s[i] + 0.5 * dt * k2[i]
+    _deriv(tmp, thrust, tx, ty, tz, fd[0], fd[1], fd[2], p, k3)
+    for i in range(13):
+        tmp[i] = s[i] + dt * k3[i]
+    _deriv(tmp, thrust, tx, ty, tz, fd[0], fd[1], fd[2], p, k4)
+    for i in range(13):
+        s[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    n = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
+    for i in range(6, 10):
+        s[i] /= n
+
+
+@numba.njit(cache=True)
+def _motors(s, w_cmd, lag):
+    """Exact solution of the first-order motor lag over one physics step."""
+    for i in range(4):
+        s[13 + i] = w_cmd[i] + (s[13 + i] - w_cmd[i]) * lag
+
+
+@numba.njit(cache=True)
+def advance(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_faces,
+            box_lo, box_hi, record):
+    """Advance every vehicle by ``n_sub`` physics steps of ``dt`` s under the inner loop.
+
+    Args:
+        state: (n, 17) states, updated in place.
+        thrust_cmd: (n, 3) commanded thrust vectors f_bar in G (N), held over the n_sub steps.
+        dist_force: (n, 3) disturbance forces f_d in G (N).
+        p: (13,) vehicle parameter vector (vehicle.param_vector).
+        normals, offsets, n_faces: (n, F, 3), (n, F), (n,) padded unit-normal obstacle
+            half-spaces; n_faces[i] = 0 means no obstacle for vehicle i.
+        box_lo, box_hi: (3,) position box (m).
+        record: (n, 4) output: min over the steps of the obstacle signed distance (m), number of
+            steps inside the obstacle, max penetration depth (m), 1 if the box was left.
+    """
+    n = state.shape[0]
+    lag = math.exp(-dt / p[P_TAU])
+    qd = np.empty(4)
+    w_cmd = np.empty(4)
+    k1 = np.empty(13)
+    k2 = np.empty(13)
+    k3 = np.empty(13)
+    k4 = np.empty(13)
+    tmp = np.empty(13)
+    for v in range(n):
+        s = state[v]
+        f = thrust_cmd[v]
+        t_cmd = attitude_command(f[0], f[1], f[2], qd)
+        min_sd = np.inf
+        inside = 0.0
+        pen = 0.0
+        left = 0.0
+        nf = n_faces[v]
+        for _ in range(n_sub):
+            tx, ty, tz = attitude_torque(s[6:10], s[10:13], qd, p)
+            mix(t_cmd, tx, ty, tz, p, w_cmd)
+            _motors(s, w_cmd, lag)
+            thrust, mx, my, mz = rotor_wrench(s[13:17], p)
+            _rigid_body_rk4(s, thrust, mx, my, mz, dist_force[v], p, dt, k1, k2, k3, k4, tmp)
+            if nf > 0:
+                sd = -np.inf
+                for i in range(nf):
+                    a = normals[v, i]
+                    val = a[0] * s[0] + a[1] * s[1] + a[2] * s[2] - offsets[v, i]
+                    if val > sd:
+                        sd = val
+                if sd < min_sd:
+                    min_sd = sd
+                if sd < 0.0:
+                    inside += 1.0
+                    if -sd > pen:
+                        pen = -sd
+            for i in range(3):
+                if s[i] < box_lo[i] or s[i] > box_hi[i]:
+                    left = 1.0
+        record[v, 0] = min_sd
+        record[v, 1] = inside
+        record[v, 2] = pen
+        record[v, 3] = left
+
+
+@numba.njit(cache=True)
+def advance_open_loop(state, rotor_cmd, dist_force, p, n_sub, dt):
+    """Advance by n_sub physics steps with rotor speed commands (n, 4) (rad/s), no inner loop.
+
+    For tests of the bare rigid body and motors (hover, free fall, torque-free rotation).
+    """
+    lag = math.exp(-dt / p[P_TAU])
+    k1 = np.empty(13)
+    k2 = np.empty(13)
+    k3 = np.empty(13)
+    k4 = np.empty(13)
+    tmp = np.empty(13)
+    for v in range(state.shape[0]):
+        s = state[v]
+        for _ in range(n_sub):
+            _motors(s, rotor_cmd[v], lag)
+            thrust, mx, my, mz = rotor_wrench(s[13:17], p)
+            _rigid_body_rk4(s, thrust, mx, my, mz, dist_force[v], p, dt, k1, k2, k3, k4, tmp)
+
+
+@numba.njit(cache=True)
+def realized_thrust(state, p, out):
+    """(n, 3) thrust vector R(q) [0, 0, T]^T in G (N) produced by the current rotor speeds."""
+    for v in range(state.shape[0]):
+        s = state[v]
+        thrust, _, _, _ = rotor_wrench(s[13:17], p)
+        qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+        out[v, 0] = 2.0 * (qx * qz + qw * qy) * thrust
+        out[v, 1] = 2.0 * (qy * qz - qw * qx) * thrust
+        out[v, 2] = (1.0 - 2.0 * (qx * qx + qy * qy)) * thrust
+
+
+def hover_state(n: int, position: np.ndarray, hover_speed: float) -> np.ndarray:
+    """(n, 17) states at rest, level, rotors at the hover speed, at ``position`` (n, 3) or (3,)."""
+    s = np.zeros((n, STATE_DIM))
+    s[:, 0:3] = position
+    s[:, 6] = 1.0
+    s[:, 13:17] = hover_speed
+    return s

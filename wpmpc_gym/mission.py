@@ -1,0 +1,137 @@
+"""Missions: waypoint sequences, the switching rule of eq. (35), the reference polyline, and a
+seeded random-mission generator for learning and held-out evaluation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import ConfigError, EnvConfig
+from .obstacle import Polytope
+
+
+@dataclass(frozen=True)
+class Mission:
+    """One episode's task, all in frame G, SI units.
+
+    waypoints: (q, 3) sequence w(1..q), m. reference_speed: v_ref, m/s. detection_radius: lambda,
+    m. obstacle: the polytope or None. disturbance: constant f_d, N.
+    """
+
+    waypoints: np.ndarray
+    reference_speed: float
+    detection_radius: float
+    obstacle: Polytope | None
+    disturbance: np.ndarray
+
+    @classmethod
+    def from_config(cls, cfg: EnvConfig) -> "Mission":
+        """Build the mission of a validated config, checking the waypoints against the obstacle."""
+        obstacle = Polytope.from_spec(cfg.obstacle)
+        w = np.array(cfg.waypoints_m, dtype=float).reshape(-1, 3)
+        if obstacle is not None:
+            obstacle.padded(cfg.max_obstacle_faces)  # raises when it has too many faces
+            inside = obstacle.contains(w)
+            if np.any(inside):
+                j = int(np.argmax(inside))
+                raise ConfigError(f"waypoint {j} {w[j].tolist()} lies inside the obstacle")
+            lo, hi = np.array(cfg.position_min_m), np.array(cfg.position_max_m)
+            if np.any(obstacle.vertices.min(0) < lo) or np.any(obstacle.vertices.max(0) > hi):
+                raise ConfigError("obstacle reaches outside the position box "
+                                  f"[{lo.tolist()}, {hi.tolist()}]")
+        return cls(w, float(cfg.reference_speed_m_s), float(cfg.detection_radius_m), obstacle,
+                   np.array(cfg.disturbance_force_n, dtype=float))
+
+
+def switch_waypoints(position: np.ndarray, waypoints: np.ndarray, n_waypoints: np.ndarray,
+                     index: np.ndarray, radius: np.ndarray, last_reached: np.ndarray) -> np.ndarray:
+    """Eq. (35) for a batch: where y_k is inside the ball of radius lambda around the current
+    waypoint, the next one becomes current (once per instant); at the last one, mark it reached.
+
+    Args: position (n, 3); waypoints (n, Q, 3) padded; n_waypoints (n,); index (n,) current
+    waypoint, updated in place; radius (n,); last_reached (n,) bool, updated in place.
+    Returns: (n,) bool, which vehicles reached a waypoint at this instant.
+    """
+    rows = np.arange(position.shape[0])
+    d = np.linalg.norm(position - waypoints[rows, index], axis=1)
+    hit = d <= radius
+    is_last = index == n_waypoints - 1
+    newly = hit & ~(is_last & last_reached)
+    last_reached |= hit & is_last
+    index += (hit & ~is_last).astype(index.dtype)
+    return newly
+
+
+def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance (..., ) from points p to segments [a, b], all (..., 3)."""
+    ab = b - a
+    den = np.sum(ab * ab, axis=-1)
+    t = np.where(den > 0, np.sum((p - a) * ab, axis=-1) / np.where(den > 0, den, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+
+
+def polyline_distance(p: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
+    """Cross-track error: distance from points p (..., 3) to the polyline through waypoints (q, 3)."""
+    p = np.asarray(p, dtype=float)
+    if len(waypoints) == 1:
+        return np.linalg.norm(p - waypoints[0], axis=-1)
+    d = [segment_distance(p, waypoints[i], waypoints[i + 1]) for i in range(len(waypoints) - 1)]
+    return np.min(np.stack(d, axis=-1), axis=-1)
+
+
+def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tuple[int, int] = (2, 5),
+                   leg_length_m: tuple[float, float] = (4.0, 15.0),
+                   speed_m_s: tuple[float, float] = (1.0, 5.0), p_obstacle: float = 0.9,
+                   p_disturbance: float = 0.3, max_disturbance_n: float = 0.5) -> dict:
+    """Draw a random mission as config overrides (waypoints, speed, obstacle, disturbance).
+
+    * Waypoints: w(1) uniform in the position box shrunk by 5 m; each next one at a random
+      direction and a leg length in ``leg_length_m``, redrawn until inside the shrunk box.
+    * v_ref uniform in ``speed_m_s``.
+    * Obstacle (probability ``p_obstacle``): an axis-aligned box with sides 0.5-2 m placed where it
+      matters, at an interior waypoint's overshoot region (just past the corner along the
+      incoming leg, like the paper's cubes) with probability 0.7, else across a leg near its
+      midpoint with a lateral offset. Redrawn until every waypoint is at least lambda + 0.5 m away.
+    * Disturbance (probability ``p_disturbance``): a horizontal f_d with |f_d| <= max_disturbance_n.
+
+    The same generator state gives the same mission, so held-out sets are seeds.
+    """
+    lo = np.array(cfg.position_min_m) + 5.0
+    hi = np.array(cfg.position_max_m) - 5.0
+    q = int(rng.integers(n_waypoints[0], n_waypoints[1] + 1))
+    w = [rng.uniform(lo, hi)]
+    while len(w) < q:
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        nxt = w[-1] + d * rng.uniform(*leg_length_m)
+        if np.all(nxt >= lo) and np.all(nxt <= hi):
+            w.append(nxt)
+    w = np.array(w)
+    out: dict = {"waypoints_m": w.tolist(), "reference_speed_m_s": float(rng.uniform(*speed_m_s))}
+    out["obstacle"] = None
+    if rng.random() < p_obstacle:
+        margin = cfg.detection_radius_m + 0.5
+        for _ in range(100):
+            half = rng.uniform(0.25, 1.0, size=3)
+            if q >= 3 and rng.random() < 0.7:
+                j = int(rng.integers(1, q - 1))
+                inc = (w[j] - w[j - 1]) / np.linalg.norm(w[j] - w[j - 1])
+                centre = w[j] + inc * rng.uniform(1.0, 3.0) + rng.normal(scale=0.5, size=3)
+            else:
+                j = int(rng.integers(0, q - 1))
+                centre = 0.5 * (w[j] + w[j + 1]) + rng.normal(scale=1.0, size=3)
+            poly = Polytope.box(centre - half, centre + half)
+            if all(poly.distance(p) >= margin for p in w) and np.all(centre - half > lo - 5.0) \
+                    and np.all(centre + half < hi + 5.0):
+                out["obstacle"] = {"box_min_m": (centre - half).tolist(),
+                                   "box_max_m": (centre + half).tolist()}
+                break
+    f = np.zeros(3)
+    if rng.random() < p_disturbance:
+        ang = rng.uniform(0, 2 * np.pi)
+        f[:2] = rng.uniform(0, max_disturbance_n) * np.array([np.cos(ang), np.sin(ang)])
+    out["disturbance_force_n"] = f.tolist()
+    return out

@@ -1,0 +1,55 @@
+"""rgb_array rendering: the X-Y and X-Z planes with path, waypoints, obstacle and vehicle."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def obstacle_outline(vertices: np.ndarray, axes: tuple[int, int]) -> np.ndarray:
+    """Convex hull (k, 2) of the obstacle's vertices projected on two axes (monotone chain)."""
+    pts = sorted(map(tuple, np.round(vertices[:, list(axes)], 9)))
+    if len(pts) < 3:
+        return np.array(pts)
+
+    def half(points):
+        h = []
+        for p in points:
+            while len(h) >= 2 and np.cross(np.subtract(h[-1], h[-2]), np.subtract(p, h[-2])) <= 0:
+                h.pop()
+            h.append(p)
+        return h[:-1]
+
+    return np.array(half(pts) + half(pts[::-1]))
+
+
+def render_scene(path: np.ndarray, mission, cfg, size_px: tuple[int, int] = (960, 480)) -> np.ndarray:
+    """(H, W, 3) uint8 image of the scene: flown path so far, waypoints, obstacle, vehicle."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    dpi = 96
+    fig, axs = plt.subplots(1, 2, figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
+    FigureCanvasAgg(fig)
+    w = mission.waypoints
+    for ax, (i, j), name in zip(axs, [(0, 1), (0, 2)], ["Y", "Z"]):
+        if mission.obstacle is not None:
+            hull = obstacle_outline(mission.obstacle.vertices, (i, j))
+            ax.fill(hull[:, 0], hull[:, 1], color="red", alpha=0.5)
+        ax.plot(w[:, i], w[:, j], "k--", lw=1)
+        ax.plot(w[:-1, i], w[:-1, j], "b*", ms=10)
+        ax.plot(w[-1, i], w[-1, j], "r*", ms=12)
+        if len(path):
+            ax.plot(path[:, i], path[:, j], "b-", lw=1.5)
+            ax.plot(path[-1, i], path[-1, j], "ko", ms=5)
+        ax.set_xlabel("X_G [m]")
+        ax.set_ylabel(f"{name}_G [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.canvas.draw()
+    img = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+    plt.close(fig)
+    return img

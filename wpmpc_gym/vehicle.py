@@ -1,0 +1,77 @@
+"""The paper's quadrotor in plus configuration: parameter vector, mixer and motor model.
+
+Body frame B: x_B through rotor 1, y_B through rotor 2, z_B along the thrust. Rotors 1 (+x_B)
+and 3 (-x_B) spin counter-clockwise seen from above, rotors 2 (+y_B) and 4 (-y_B) clockwise.
+Rotor i gives thrust f_i = kf w_i^2 along z_B and a reaction torque -+(kt/kf) f_i about z_B, so
+
+    [T, tau_x, tau_y, tau_z] = M f,   M = [[ 1,  1,  1,  1],
+                                           [ 0,  l,  0, -l],
+                                           [-l,  0,  l,  0],
+                                           [-c,  c, -c,  c]],   c = kt / kf.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from .config import VehicleConfig
+
+# Index of each parameter in the flat vector the compiled physics reads.
+P_MASS, P_JX, P_JY, P_JZ, P_ARM, P_TAU, P_WMAX, P_KF, P_KT, P_KP, P_KD, P_EMAX, P_G = range(13)
+N_PARAMS = 13
+
+
+def param_vector(v: VehicleConfig) -> np.ndarray:
+    """The (13,) float64 parameter vector of the compiled physics (SI units, w_max in rad/s)."""
+    p = np.empty(N_PARAMS)
+    p[P_MASS] = v.mass_kg
+    p[P_JX:P_JZ + 1] = v.inertia_kg_m2
+    p[P_ARM] = v.arm_length_m
+    p[P_TAU] = v.motor_time_constant_s
+    p[P_WMAX] = v.max_rotor_speed_rpm * 2.0 * math.pi / 60.0
+    p[P_KF] = v.thrust_coefficient_n_s2
+    p[P_KT] = v.torque_coefficient_n_m_s2
+    p[P_KP] = v.attitude_kp_1_s2
+    p[P_KD] = v.attitude_kd_1_s
+    p[P_EMAX] = v.attitude_error_limit_rad
+    p[P_G] = v.gravity_m_s2
+    return p
+
+
+def hover_rotor_speed(v: VehicleConfig) -> float:
+    """Rotor speed (rad/s) at which the four rotors balance m g."""
+    return math.sqrt(v.mass_kg * v.gravity_m_s2 / (4.0 * v.thrust_coefficient_n_s2))
+
+
+@numba.njit(cache=True, inline="always")
+def mix(thrust, tx, ty, tz, p, out):
+    """Rotor speed commands (rad/s) for total thrust (N) and body torques (N m), M^-1 above.
+
+    Rotor thrusts are clipped at 0 (rotors do not reverse) and speeds at w_max.
+    """
+    l = p[P_ARM]
+    c = p[P_KT] / p[P_KF]
+    f0 = 0.25 * thrust
+    fr = (f0 - 0.5 * ty / l - 0.25 * tz / c,
+          f0 + 0.5 * tx / l + 0.25 * tz / c,
+          f0 + 0.5 * ty / l - 0.25 * tz / c,
+          f0 - 0.5 * tx / l + 0.25 * tz / c)
+    for i in range(4):
+        w = math.sqrt(max(fr[i], 0.0) / p[P_KF])
+        out[i] = min(w, p[P_WMAX])
+
+
+@numba.njit(cache=True, inline="always")
+def rotor_wrench(w, p):
+    """Total thrust (N, along z_B) and body torques (N m) from rotor speeds w (rad/s)."""
+    kf = p[P_KF]
+    l = p[P_ARM]
+    c = p[P_KT] / p[P_KF]
+    f1 = kf * w[0] * w[0]
+    f2 = kf * w[1] * w[1]
+    f3 = kf * w[2] * w[2]
+    f4 = kf * w[3] * w[3]
+    return (f1 + f2 + f3 + f4, l * (f2 - f4), l * (f3 - f1), c * (-f1 + f2 - f3 + f4))
