@@ -34,9 +34,9 @@ TRAJECTORY_1_M = ((0.0, 0.0, 0.0), (8.0, 1.0, 5.0), (8.0, 5.0, 5.0), (25.0, 5.0,
 #: The paper's trajectory 2 (Section 4.2), ground frame, metres.
 TRAJECTORY_2_M = ((9.0, 8.0, 16.0), (12.0, 11.0, 16.0), (12.0, 11.0, 10.5), (20.0, 11.0, 10.5))
 #: Cube for trajectory 1 (the paper lost its numbers; placement rule in configs/README.md).
-CUBE_1_M = {"box_min_m": [8.6, 1.4, 4.5], "box_max_m": [9.6, 2.4, 5.5]}
+CUBE_1_M = {"box_min_m": [9.7, 1.8, 4.25], "box_max_m": [11.2, 3.3, 5.75]}
 #: Cube for trajectory 2 (placement rule in configs/README.md).
-CUBE_2_M = {"box_min_m": [12.0, 10.5, 8.6], "box_max_m": [13.0, 11.5, 9.6]}
+CUBE_2_M = {"box_min_m": [11.2, 10.25, 8.8], "box_max_m": [12.7, 11.75, 10.3]}
 
 
 class ConfigError(ValueError):

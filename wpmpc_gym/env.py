@@ -119,6 +119,7 @@ class WaypointQuadEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
                              f"got {render_mode!r}")
         self.render_mode = render_mode
+        self.config_path = None if config is None else str(config)
         self.config: EnvConfig = env_config(config, **overrides)
         Mission.from_config(self.config)  # validate the mission at construction
         self.action_space = action_space(self.config)

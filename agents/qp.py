@@ -1,0 +1,147 @@
+"""QP backends behind one small interface, for problems of fixed size and sparsity pattern:
+
+    minimize 1/2 x^T P x + q^T x   subject to   l <= A x <= u
+
+``P`` is fixed at setup. Each solve passes new ``q, l, u`` and, optionally, new values for the
+rows of ``A`` listed in ``dynamic_rows`` (the MPC's obstacle rows): a value change of those rows
+keeps the sparsity pattern, so OSQP updates them in place (``update(Ax=..., Ax_idx=...)``) and
+refactorizes only then. Infinite bounds are allowed.
+
+Backends: ``OSQPBackend`` (ADMM, the design card's solver) and ``DAQPBackend`` (dual active set,
+dense, made for small MPC QPs). Both warm-start from the previous solve.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+INF = 1e30  # what both solvers treat as an infinite bound
+
+
+@dataclass
+class QPResult:
+    x: np.ndarray | None  # None when no usable solution was found
+    status: str  # "optimal", "inaccurate", "infeasible", "failed"
+    iterations: int
+    solve_time_s: float
+
+
+class QPBackend:
+    """Interface. ``pattern`` is a boolean (m, n) mask of A's structural non-zeros."""
+
+    name = "base"
+
+    def __init__(self, P: np.ndarray, A: np.ndarray, pattern: np.ndarray, dynamic_rows: np.ndarray,
+                 settings: dict):
+        raise NotImplementedError
+
+    def solve(self, q: np.ndarray, l: np.ndarray, u: np.ndarray,
+              dynamic_values: np.ndarray | None = None) -> QPResult:
+        """Solve with new vectors; ``dynamic_values`` (len(dynamic_rows), n) replaces those rows."""
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget the warm start (new episode)."""
+
+
+class OSQPBackend(QPBackend):
+    name = "osqp"
+
+    def __init__(self, P, A, pattern, dynamic_rows, settings):
+        import osqp
+
+        self.m, self.n = A.shape
+        # A in CSC from the pattern, not the values: zeros of the current values stay structural,
+        # so later value updates of the dynamic rows keep the pattern.
+        self.A_csc = sp.csc_matrix(pattern.astype(float))
+        self.A_csc.sort_indices()
+        self._row_of = self.A_csc.indices.copy()
+        self._col_of = np.repeat(np.arange(self.n), np.diff(self.A_csc.indptr))
+        self.A_csc.data[:] = A[self._row_of, self._col_of]
+        # entries of the dynamic rows: their positions in A_csc.data, and where to read them
+        self._dyn_idx = np.nonzero(np.isin(self._row_of, dynamic_rows))[0]
+        local = {int(r): i for i, r in enumerate(dynamic_rows)}
+        self._dyn_local = np.array([local[int(r)] for r in self._row_of[self._dyn_idx]], dtype=np.int64)
+        self._dyn_cols = self._col_of[self._dyn_idx]
+        self._current = A[dynamic_rows].copy()
+        self.P = sp.triu(sp.csc_matrix(P), format="csc")
+        self.settings = dict(settings)
+        self._osqp = osqp.OSQP()
+        self._osqp.setup(self.P, np.zeros(self.n), self.A_csc, np.full(self.m, -INF),
+                         np.full(self.m, INF), **self.settings)
+
+    def solve(self, q, l, u, dynamic_values=None):
+        if dynamic_values is not None and not np.array_equal(dynamic_values, self._current):
+            self._current = dynamic_values.copy()
+            vals = dynamic_values[self._dyn_local, self._dyn_cols]
+            self._osqp.update(q=q, l=l, u=u, Ax=vals, Ax_idx=self._dyn_idx)
+        else:
+            self._osqp.update(q=q, l=l, u=u)
+        t0 = time.perf_counter()
+        res = self._osqp.solve()
+        dt = time.perf_counter() - t0
+        st = res.info.status
+        x = res.x
+        ok = x is not None and np.all(np.isfinite(x))
+        if st == "solved" and ok:
+            status = "optimal"
+        elif st in ("solved inaccurate", "maximum iterations reached") and ok:
+            status = "inaccurate"
+        elif "infeasible" in st:
+            status = "infeasible"
+        else:
+            status = "failed"
+        return QPResult(x.copy() if ok and status != "infeasible" else None, status,
+                        int(res.info.iter), dt)
+
+    def reset(self):
+        self._osqp.warm_start(x=np.zeros(self.n), y=np.zeros(self.m))
+
+
+class DAQPBackend(QPBackend):
+    name = "daqp"
+
+    def __init__(self, P, A, pattern, dynamic_rows, settings):
+        self.P = np.ascontiguousarray(P, dtype=float)
+        self.A = np.ascontiguousarray(A, dtype=float)
+        self.dynamic_rows = np.asarray(dynamic_rows)
+        self.settings = dict(settings)
+        self.m, self.n = A.shape
+        self._sense = np.zeros(self.m, dtype=np.int32)
+        self._lam = None
+
+    def solve(self, q, l, u, dynamic_values=None):
+        import daqp
+
+        if dynamic_values is not None:
+            self.A[self.dynamic_rows] = dynamic_values
+        lo = np.maximum(l, -INF)
+        hi = np.minimum(u, INF)
+        t0 = time.perf_counter()
+        x, _, flag, info = daqp.solve(self.P, q, self.A, hi, lo, self._sense,
+                                      dual_start=self._lam, **self.settings)
+        dt = time.perf_counter() - t0
+        ok = flag >= 1 and np.all(np.isfinite(x))
+        if ok:
+            self._lam = np.asarray(info["lam"]).copy()
+            status = "optimal"
+        else:
+            self._lam = None
+            status = "infeasible" if flag == -1 else "failed"
+        return QPResult(np.asarray(x).copy() if ok else None, status, int(info["iterations"]), dt)
+
+    def reset(self):
+        self._lam = None
+
+
+BACKENDS = {"osqp": OSQPBackend, "daqp": DAQPBackend}
+
+
+def make_backend(name: str, P, A, pattern, dynamic_rows, settings: dict) -> QPBackend:
+    if name not in BACKENDS:
+        raise ValueError(f"unknown QP solver {name!r}; choose one of {sorted(BACKENDS)}")
+    return BACKENDS[name](P, A, pattern, dynamic_rows, settings)
