@@ -44,13 +44,13 @@ class Polytope:
             raise ConfigError(f"obstacle: face {int(np.argmin(norms))} has a zero normal")
         self.normals = a / norms[:, None]
         self.offsets = b / norms
+        if not _positive_span(self.normals):
+            raise ConfigError("obstacle: the polytope is unbounded (its normals do not "
+                              "positively span R^3)")
         self.vertices = self._vertices()
         if len(self.vertices) < 4:
             raise ConfigError("obstacle: the polytope Theta r <= theta is empty or flat "
                               f"(only {len(self.vertices)} vertices)")
-        if not _positive_span(self.normals):
-            raise ConfigError("obstacle: the polytope is unbounded (its normals do not "
-                              "positively span R^3)")
         self.center = self.vertices.mean(axis=0)
 
     @classmethod
@@ -137,17 +137,19 @@ class Polytope:
 
 
 def _positive_span(normals: np.ndarray) -> bool:
-    """True when no non-zero d has normals @ d <= 0, i.e. the polytope is bounded.
+    """True when no non-zero d has normals @ d <= 0 (no recession direction): the set is bounded.
 
-    Called once a vertex exists, so the recession cone {d : normals d <= 0} is pointed and, if it
-    is not {0}, has an extreme ray on which two faces are active: d = +-(n_i x n_j). Testing those
-    candidates is therefore exact.
+    The cone {d : normals d <= 0}, if not {0}, contains an extreme ray or a line on which two
+    faces are active (d = +-(n_i x n_j)), or, when all normals are parallel, a direction
+    orthogonal to them (+-(n_i x e_k)). Testing those candidates is therefore exact.
     """
     cands = []
     for i, j in combinations(range(len(normals)), 2):
-        c = np.cross(normals[i], normals[j])
-        if np.linalg.norm(c) > 1e-12:
-            cands += [c, -c]
+        cands.append(np.cross(normals[i], normals[j]))
+    for i in range(len(normals)):
+        cands += [np.cross(normals[i], e) for e in np.eye(3)]
+    cands = [c for c in cands if np.linalg.norm(c) > 1e-12]
+    cands = cands + [-c for c in cands]
     for d in cands:
         if np.all(normals @ d <= 1e-12):
             return False

@@ -14,12 +14,16 @@ def obstacle_outline(vertices: np.ndarray, axes: tuple[int, int]) -> np.ndarray:
     def half(points):
         h = []
         for p in points:
-            while len(h) >= 2 and np.cross(np.subtract(h[-1], h[-2]), np.subtract(p, h[-2])) <= 0:
+            while len(h) >= 2 and _cross2(h[-2], h[-1], p) <= 0:
                 h.pop()
             h.append(p)
         return h[:-1]
 
     return np.array(half(pts) + half(pts[::-1]))
+
+
+def _cross2(o, a, b) -> float:
+    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
 
 
 def render_scene(path: np.ndarray, mission, cfg, size_px: tuple[int, int] = (960, 480)) -> np.ndarray:

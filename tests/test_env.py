@@ -1,0 +1,135 @@
+"""The Gymnasium env: API checks, seeding, eq. (35), actions, observation, render."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import wpmpc_gym  # noqa: F401
+from wpmpc_gym import core
+from wpmpc_gym.config import ConfigError, TRAJECTORY_1_M
+from wpmpc_gym.mission import switch_waypoints
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"random_mission": True}, {"normalize_actions": True}])
+def test_gymnasium_and_sb3_checkers_pass(kwargs):
+    gym_check_env(gym.make("WaypointQuad-v0", **kwargs).unwrapped, skip_render_check=True)
+    sb3_check_env(gym.make("WaypointQuad-v0", **kwargs), warn=False)
+
+
+def test_make_without_import_and_with_kwargs():
+    env = gym.make("wpmpc_gym:WaypointQuad-v0", waypoints=[[0, 0, 0], [8, 1, 5]],
+                   reference_speed=4.0, obstacle=None, disturbance_force=[0, 0, 0])
+    obs, _ = env.reset(seed=0)
+    assert obs[core.OBS_REFERENCE_SPEED] == 4.0 and obs[core.OBS_HAS_OBSTACLE] == 0
+    assert np.allclose(obs[core.OBS_WAYPOINT], [8, 1, 5])  # start inside the ball of w(1)
+
+
+def _rollout(seed, **kw):
+    env = gym.make("WaypointQuad-v0", **kw)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(123)
+    out = [obs]
+    for _ in range(30):
+        obs, *_ = env.step(env.action_space.sample() * 0 + rng.uniform([-1, -1, 8], [1, 1, 12]))
+        out.append(obs)
+    return np.array(out)
+
+
+def test_same_seed_same_trajectory_to_the_bit():
+    a = _rollout(7, random_mission=True, initial_position_noise_m=0.3)
+    b = _rollout(7, random_mission=True, initial_position_noise_m=0.3)
+    c = _rollout(8, random_mission=True, initial_position_noise_m=0.3)
+    assert np.array_equal(a, b)
+    assert not np.array_equal(a, c)
+
+
+def test_random_missions_are_valid_and_varied():
+    env = gym.make("WaypointQuad-v0", random_mission=True)
+    speeds, obstacles = [], 0
+    for s in range(20):
+        obs, _ = env.reset(seed=s)
+        m = env.unwrapped.mission
+        assert not np.any(m.obstacle.contains(m.waypoints)) if m.obstacle else True
+        speeds.append(m.reference_speed)
+        obstacles += m.obstacle is not None
+    assert len(set(speeds)) == 20 and obstacles >= 12
+
+
+def test_switching_follows_eq_35():
+    w = np.zeros((1, 3, 3))
+    w[0] = [[0, 0, 0], [10, 0, 0], [20, 0, 0]]
+    idx, last = np.array([1]), np.array([False])
+    n, lam = np.array([3]), np.array([0.5])
+    assert not switch_waypoints(np.array([[9.49, 0, 0]]), w, n, idx, lam, last)[0] and idx[0] == 1
+    assert switch_waypoints(np.array([[9.6, 0.2, 0.0]]), w, n, idx, lam, last)[0] and idx[0] == 2
+    # once per instant: inside the ball of w(2) and w(3) at once still switches one step only
+    assert idx[0] == 2 and not last[0]
+    assert switch_waypoints(np.array([[20.0, 0.4, 0.0]]), w, n, idx, lam, last)[0]
+    assert idx[0] == 2 and last[0]  # hold at the last waypoint
+    assert not switch_waypoints(np.array([[20.0, 0.0, 0.0]]), w, n, idx, lam, last)[0]
+
+
+def test_nan_action_raises_and_out_of_box_action_is_clipped():
+    env = gym.make("WaypointQuad-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="NaN or inf"):
+        env.step(np.array([0.0, np.nan, 9.0]))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.array([0.0, 9.0]))
+    _, _, _, _, info = env.step(np.array([5.0, -5.0, 100.0]))
+    assert info["action_clipped"] and np.allclose(info["thrust_commanded_n"], [1, -1, 20])
+
+
+def test_normalized_actions_map_onto_the_thrust_box():
+    env = gym.make("WaypointQuad-v0", normalize_actions=True)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([-1.0, 1.0, 0.0]))
+    assert np.allclose(info["thrust_commanded_n"], [-1, 1, 11])
+
+
+def test_observation_layout():
+    env = gym.make("WaypointQuad-v0")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (core.obs_dim(8),) == env.observation_space.shape
+    assert np.allclose(obs[core.OBS_WAYPOINT], TRAJECTORY_1_M[1])
+    assert np.allclose(obs[core.OBS_NEXT_WAYPOINT], TRAJECTORY_1_M[2])
+    assert np.allclose(obs[core.OBS_PREV_THRUST], [0, 0, 9.81])
+    faces = obs[core.OBS_FACES:].reshape(8, 4)
+    assert np.allclose(faces[:6, 3], [11.2, 3.3, 5.75, -9.7, -1.8, -4.25])
+    assert np.allclose(faces[6:], [0, 0, 0, 1])
+    m = env.unwrapped.mission
+    assert np.allclose(obs[0:3] + obs[core.OBS_TO_OBSTACLE], m.obstacle.nearest_point(obs[0:3]))
+
+
+def test_collision_info_and_termination_option():
+    env = gym.make("WaypointQuad-v0", waypoints=[[10.45, 0.5, 5.0], [10.45, 8, 5.0]],
+                   terminate_on_collision=True)
+    env.reset(seed=0)
+    for _ in range(40):
+        _, r, term, trunc, info = env.step(np.array([0.0, 1.0, 9.81]))
+        if term:
+            break
+    assert term and info["inside_obstacle"] and info["penetration_m"] > 0 and r < 0
+    assert info["clearance_m"] == 0.0
+
+
+def test_leaving_the_box_terminates():
+    env = gym.make("WaypointQuad-v0", waypoints=[[0, 0, 48], [0, 0, 49.9]], obstacle=None)
+    env.reset(seed=0)
+    for _ in range(50):
+        *_, term, trunc, info = env.step(np.array([0.0, 0.0, 20.0]))
+        if term:
+            break
+    assert term and info["out_of_bounds"]
+
+
+def test_render_rgb_array():
+    env = gym.make("WaypointQuad-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(np.array([0.5, 0.1, 10.0]))
+    img = env.render()
+    assert img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8 and img.std() > 0
+    with pytest.raises(ValueError, match="render_mode"):
+        wpmpc_gym.WaypointQuadEnv(render_mode="human")

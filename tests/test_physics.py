@@ -1,0 +1,101 @@
+"""Physics: hover, free fall, thrust tracking, quaternion norm, angular momentum, mixer, collisions."""
+
+import math
+
+import numpy as np
+import pytest
+
+from wpmpc_gym import dynamics as D
+from wpmpc_gym.config import VehicleConfig
+from wpmpc_gym.obstacle import Polytope
+from wpmpc_gym.vehicle import hover_rotor_speed, param_vector, rotor_wrench, mix
+
+V = VehicleConfig()
+P = param_vector(V)
+DT = 1e-3
+
+
+def _advance(state, cmd, n_sub, obstacle=None, dist=(0, 0, 0)):
+    n = state.shape[0]
+    normals, offsets, nf = np.zeros((n, 8, 3)), np.ones((n, 8)), np.zeros(n, np.int64)
+    if obstacle is not None:
+        normals[:], offsets[:] = obstacle.padded(8)
+        nf[:] = obstacle.n_faces
+    rec = np.zeros((n, 4))
+    D.advance(state, np.atleast_2d(np.asarray(cmd, float)), np.tile(dist, (n, 1)).astype(float),
+              P, n_sub, DT, normals, offsets, nf, np.full(3, -1e3), np.full(3, 1e3), rec)
+    return rec
+
+
+def test_hover_speed_balances_weight():
+    w = hover_rotor_speed(V)
+    assert w * 60 / (2 * math.pi) == pytest.approx(2673, abs=1)  # DESIGN.md: about 2673 rpm
+    s = D.hover_state(1, np.zeros(3), w)
+    D.advance_open_loop(s, np.full((1, 4), w), np.zeros((1, 3)), P, 2000, DT)
+    assert np.abs(s[0, 0:6]).max() < 1e-9  # 2 s of hover: no drift
+
+
+def test_free_fall_with_rotors_stopped():
+    s = D.hover_state(1, np.zeros(3), 0.0)
+    D.advance_open_loop(s, np.zeros((1, 4)), np.zeros((1, 3)), P, 1000, DT)
+    assert s[0, 2] == pytest.approx(-0.5 * V.gravity_m_s2, rel=1e-9)
+    assert s[0, 5] == pytest.approx(-V.gravity_m_s2, rel=1e-9)
+
+
+def test_motor_lag_is_first_order_with_tau():
+    s = D.hover_state(1, np.zeros(3), 0.0)
+    D.advance_open_loop(s, np.full((1, 4), 500.0), np.zeros((1, 3)), P, 10, DT)  # t = tau
+    assert s[0, 13] == pytest.approx(500.0 * (1 - math.exp(-1)), rel=1e-12)
+
+
+def test_constant_thrust_vector_is_realized_after_settling():
+    cmd = np.array([0.8, -0.6, 12.0])
+    s = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
+    _advance(s, cmd, 3000)  # 3 s: the J-scaled PD loop (poles -4 +- 2j) has settled
+    out = np.zeros((1, 3))
+    D.realized_thrust(s, P, out)
+    assert np.abs(out[0] - cmd).max() < 1e-3  # stated tolerance: 1 mN
+
+
+def test_mixer_inverts_the_rotor_wrench():
+    w = np.empty(4)
+    mix(10.0, 0.05, -0.03, 0.002, P, w)
+    t, tx, ty, tz = rotor_wrench(w, P)
+    assert np.allclose([t, tx, ty, tz], [10.0, 0.05, -0.03, 0.002], atol=1e-12)
+
+
+def test_quaternion_norm_stays_one_during_aggressive_flight():
+    s = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        _advance(s, rng.uniform([-1, -1, 2], [1, 1, 20]), 100)
+        assert abs(np.linalg.norm(s[0, 6:10]) - 1.0) < 1e-12
+
+
+def test_torque_free_rotation_conserves_angular_momentum():
+    s = D.hover_state(1, np.zeros(3), 0.0)
+    s[0, 10:13] = [3.0, -2.0, 5.0]  # rad/s, tumbling, rotors stopped: no torque
+    J = np.array(V.inertia_kg_m2)
+
+    def h_ground(st):
+        qw, qx, qy, qz = st[6:10]
+        R = np.array([[1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)],
+                      [2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)],
+                      [2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)]])
+        return R @ (J * st[10:13])
+
+    h0 = h_ground(s[0])
+    D.advance_open_loop(s, np.zeros((1, 4)), np.zeros((1, 3)), P, 5000, DT)
+    assert np.linalg.norm(h_ground(s[0]) - h0) / np.linalg.norm(h0) < 1e-8
+    assert not np.allclose(s[0, 10:13], [3.0, -2.0, 5.0])  # it did tumble
+
+
+def test_thin_obstacle_crossed_between_samples_is_detected():
+    wall = Polytope.box([0.5, -5, -5], [0.52, 5, 5])  # 2 cm thick
+    s = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
+    s[0, 3] = 10.0  # 10 m/s along x: 1 m per control period
+    rec = _advance(s, [0.0, 0.0, 9.81], 100, obstacle=wall)
+    assert s[0, 0] > 0.52  # started before, ended beyond the wall: both samples outside
+    assert not wall.contains(s[0, 0:3]) and not wall.contains(np.zeros(3))
+    assert rec[0, D.REC_INSIDE_STEPS] >= 1
+    assert 0 < rec[0, D.REC_MAX_PENETRATION] <= 0.01 + 1e-9
