@@ -50,7 +50,7 @@ class MPCConfig:
     no_face_rule: str = "vehicle_face"  # what to do when no face qualifies: see select_face
     solver: str = "osqp"  # "osqp" or "daqp"
     osqp: dict = field(default_factory=lambda: {
-        "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000, "polish": False,
+        "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000, "polishing": False,
         "adaptive_rho": True, "verbose": False, "warm_starting": True})
     daqp: dict = field(default_factory=lambda: {"primal_tol": 1e-9})
     soft_weight_linear: float = 1e3  # slack penalty (per m) of the softened fallback QP
