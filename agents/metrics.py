@@ -1,0 +1,68 @@
+"""Per-episode metrics, defined once and used for every agent (MPC, PPO, anything with predict()).
+
+Inputs are only public data: the env's per-step ``info`` dicts, the mission, the env config,
+the agent's per-step compute times and, when the agent has them, its ``counters`` (MPC).
+
+| metric | definition |
+|---|---|
+| cross_track_rms_m, cross_track_max_m | RMS / max over control steps of the distance to the polyline w(1)..w(q) |
+| mean_speed_m_s, speed_ratio | mean speed from the start until the last waypoint is reached (whole episode if never), and its ratio to v_ref |
+| time_to_last_waypoint_s | time at which the ball of w(q) is first entered (NaN if never) |
+| waypoints_reached | waypoints whose ball was entered (of n_waypoints) |
+| held_last_waypoint | last reached and within hold_radius_m of it over the final 5 s |
+| collision, time_inside_s, max_penetration_m | any physics step inside the obstacle; time inside; deepest penetration |
+| min_clearance_m | min over control steps of the exact distance to the obstacle (0 if inside) |
+| position_box_violations | control steps in which a physics step left the position box |
+| thrust_box_violations | actions outside the thrust box (clipped by the env) |
+| qp_fallback_steps, qp_inaccurate_steps, no_face_steps | MPC only: softened/held steps, inaccurate solves, steps with no qualifying face |
+| compute_median_ms, compute_p95_ms, compute_max_ms | wall time of the agent's predict() per step |
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wpmpc_gym.mission import Mission
+
+
+def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float, hold_radius_m: float,
+                    compute_times_s: list[float], counters: dict | None = None) -> dict:
+    pos = np.array([i["position"] for i in infos])
+    t = np.array([i["time_s"] for i in infos])
+    speed = np.array([i["speed"] for i in infos])
+    xt = np.array([i["cross_track_error_m"] for i in infos])
+    last = np.array([bool(i["last_waypoint_reached"]) for i in infos])
+    k_last = int(np.argmax(last)) if last.any() else None
+    en_route = speed[: k_last + 1] if k_last is not None else speed
+    wq = mission.waypoints[-1]
+    tail = t >= t[-1] - 5.0
+    held = bool(last.any() and np.all(np.linalg.norm(pos[tail] - wq, axis=1) <= hold_radius_m))
+    inside = np.array([i["inside_obstacle_steps"] for i in infos])
+    clear = np.array([i["clearance_m"] for i in infos])
+    c = counters or {}
+    ms = 1e3 * np.array(compute_times_s) if compute_times_s else np.array([math.nan])
+    return {
+        "steps": len(infos),
+        "cross_track_rms_m": float(np.sqrt(np.mean(xt ** 2))),
+        "cross_track_max_m": float(xt.max()),
+        "mean_speed_m_s": float(en_route.mean()),
+        "speed_ratio": float(en_route.mean() / mission.reference_speed),
+        "time_to_last_waypoint_s": float(t[k_last]) if k_last is not None else math.nan,
+        "waypoints_reached": int(infos[-1]["waypoints_reached"]),
+        "n_waypoints": len(mission.waypoints),
+        "held_last_waypoint": held,
+        "collision": bool(inside.sum() > 0),
+        "time_inside_s": float(inside.sum() / physics_rate_hz),
+        "max_penetration_m": float(max(i["penetration_m"] for i in infos)),
+        "min_clearance_m": float(clear.min()) if mission.obstacle is not None else math.nan,
+        "position_box_violations": int(sum(bool(i["out_of_bounds"]) for i in infos)),
+        "thrust_box_violations": int(sum(bool(i["action_clipped"]) for i in infos)),
+        "qp_fallback_steps": c.get("soft_fallback", 0) + c.get("hold_fallback", 0) if c else math.nan,
+        "qp_inaccurate_steps": c.get("inaccurate", math.nan) if c else math.nan,
+        "no_face_steps": c.get("face_no_face", math.nan) if c else math.nan,
+        "compute_median_ms": float(np.median(ms)),
+        "compute_p95_ms": float(np.percentile(ms, 95)),
+        "compute_max_ms": float(ms.max()),
+    }
