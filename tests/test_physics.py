@@ -99,3 +99,19 @@ def test_thin_obstacle_crossed_between_samples_is_detected():
     assert not wall.contains(s[0, 0:3]) and not wall.contains(np.zeros(3))
     assert rec[0, D.REC_INSIDE_STEPS] >= 1
     assert 0 < rec[0, D.REC_MAX_PENETRATION] <= 0.01 + 1e-9
+
+
+def test_nearest_point_matches_a_qp_solve_on_random_polytopes():
+    import daqp
+
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        # a random rotated box or a random polytope around the origin
+        n = rng.normal(size=(int(rng.integers(4, 9)), 3))
+        n = np.vstack([n, -n.sum(0, keepdims=True)])  # positively spanning: bounded
+        poly = Polytope(n, rng.uniform(0.5, 2.0, size=len(n)))
+        r = rng.normal(scale=4.0, size=3)
+        x, _, flag, _ = daqp.solve(2 * np.eye(3), -2 * r, poly.normals, poly.offsets,
+                                   np.full(len(n), -1e30), primal_tol=1e-12)
+        assert flag == 1
+        assert np.abs(poly.nearest_point(r) - x).max() < 1e-7

@@ -12,8 +12,8 @@ import numpy as np
 
 from . import dynamics
 from .config import EnvConfig
-from .mission import Mission, polyline_distance, segment_distance, switch_waypoints
-from .obstacle import nearest_point
+from .mission import Mission, switch_waypoints, track_errors
+from .obstacle import to_nearest_batch
 from .vehicle import hover_rotor_speed, param_vector
 
 MAX_WAYPOINTS = 16
@@ -72,6 +72,8 @@ class QuadBatch:
         self.missions: list[Mission | None] = [None] * n
         self._record = np.zeros((n, dynamics.REC_DIM))
         self._to_obstacle = np.zeros((n, 3))  # r_G -> nearest obstacle point, refreshed per step
+        self._cross_track = np.zeros(n)
+        self._leg_error = np.zeros(n)
         self._realized = np.zeros((n, 3))
 
     # ------------------------------------------------------------------ reset
@@ -104,7 +106,8 @@ class QuadBatch:
         newly = switch_waypoints(self.state[sel, 0:3], self.waypoints[sel], self.n_waypoints[sel],
                                  self.wp_index[sel], self.radius[sel], self.last_reached[sel])
         self.reached_count[i] += int(newly[0])
-        self._update_nearest(i)
+        to_nearest_batch(self.state[sel, 0:3], self.normals[sel], self.offsets[sel],
+                         self.n_faces[sel], self._to_obstacle[sel])
 
     # ------------------------------------------------------------------ step
     def step(self, thrust_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -119,7 +122,6 @@ class QuadBatch:
         rows = np.arange(n)
         pos0 = self.state[:, 0:3].copy()
         wp0 = self.waypoints[rows, self.wp_index]
-        prev_wp = self.waypoints[rows, np.maximum(self.wp_index - 1, 0)]
         holding0 = self.last_reached.copy()
         dynamics.advance(self.state, cmd, self.disturbance, self.params, self.n_sub, self.dt,
                          self.normals, self.offsets, self.n_faces, self.box_lo, self.box_hi,
@@ -127,6 +129,8 @@ class QuadBatch:
         self.steps += 1
         pos = self.state[:, 0:3]
         vel = self.state[:, 3:6]
+        track_errors(pos, self.waypoints, self.n_waypoints, self.wp_index, self._cross_track,
+                     self._leg_error)  # leg: the one flown during this step
         newly = switch_waypoints(pos, self.waypoints, self.n_waypoints, self.wp_index,
                                  self.radius, self.last_reached)
         self.reached_count += newly
@@ -137,7 +141,6 @@ class QuadBatch:
         speed = np.linalg.norm(vel, axis=1)
         d0 = np.linalg.norm(pos0 - wp0, axis=1)
         d1 = np.linalg.norm(pos - wp0, axis=1)
-        leg_err = segment_distance(pos, prev_wp, wp0)
         w = self.cfg.reward
         vT = self.ref_speed * self.T
         en_route = ~holding0
@@ -146,7 +149,7 @@ class QuadBatch:
         reward = (w.progress * progress * en_route
                   - w.speed * np.abs(speed - self.ref_speed) / self.ref_speed * en_route
                   - w.hold * d1 * holding0
-                  - w.cross_track * leg_err
+                  - w.cross_track * self._leg_error
                   + w.waypoint_bonus * newly
                   - w.collision * inside_steps / self.n_sub
                   - w.penetration * penetration
@@ -158,8 +161,7 @@ class QuadBatch:
             terminated |= inside_steps > 0
         truncated = (self.steps >= self.max_steps) & ~terminated
         dynamics.realized_thrust(self.state, self.params, self._realized)
-        for i in range(n):
-            self._update_nearest(i)
+        to_nearest_batch(pos, self.normals, self.offsets, self.n_faces, self._to_obstacle)
         clearance = np.where(self.n_faces > 0, np.linalg.norm(self._to_obstacle, axis=1), np.inf)
         info = {
             "position": pos.copy(),
@@ -174,7 +176,7 @@ class QuadBatch:
             "penetration_m": penetration,
             "min_signed_distance_m": rec[:, dynamics.REC_MIN_SIGNED_DIST].copy(),
             "clearance_m": clearance,
-            "cross_track_error_m": self.cross_track(pos),
+            "cross_track_error_m": self._cross_track.copy(),
             "thrust_commanded_n": cmd,
             "thrust_realized_n": self._realized.copy(),
             "action_clipped": clipped,
@@ -184,20 +186,6 @@ class QuadBatch:
         return reward, terminated, truncated, info
 
     # ------------------------------------------------------------------ views
-    def _update_nearest(self, i: int) -> None:
-        """Refresh the vector from vehicle i to its obstacle's nearest point (0 when none/inside)."""
-        if self.n_faces[i] > 0:
-            r = self.state[i, 0:3]
-            self._to_obstacle[i] = nearest_point(r, self.normals[i], self.offsets[i],
-                                                 self.n_faces[i]) - r
-        else:
-            self._to_obstacle[i] = 0.0
-
-    def cross_track(self, pos: np.ndarray) -> np.ndarray:
-        """(n,) distance from each vehicle to its mission's reference polyline w(1)..w(q), m."""
-        return np.array([polyline_distance(pos[i], self.waypoints[i, : self.n_waypoints[i]])
-                         for i in range(self.n)])
-
     def observations(self) -> np.ndarray:
         """(n, obs_dim) observations; layout in the OBS_* constants above."""
         n = self.n

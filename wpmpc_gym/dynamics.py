@@ -152,6 +152,8 @@ def advance(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_fac
         record[v, 3] = left
 
 
+
+
 @numba.njit(cache=True)
 def advance_open_loop(state, rotor_cmd, dist_force, p, n_sub, dt):
     """Advance by n_sub physics steps with rotor speed commands (n, 4) (rad/s), no inner loop.

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from .config import ConfigError, EnvConfig
@@ -64,22 +65,42 @@ def switch_waypoints(position: np.ndarray, waypoints: np.ndarray, n_waypoints: n
     return newly
 
 
-def segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distance (..., ) from points p to segments [a, b], all (..., 3)."""
-    ab = b - a
-    den = np.sum(ab * ab, axis=-1)
-    t = np.where(den > 0, np.sum((p - a) * ab, axis=-1) / np.where(den > 0, den, 1.0), 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
+@numba.njit(cache=True, inline="always")
+def _segment_distance(p, a, b):
+    ab0, ab1, ab2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    den = ab0 * ab0 + ab1 * ab1 + ab2 * ab2
+    t = 0.0
+    if den > 0:
+        t = ((p[0] - a[0]) * ab0 + (p[1] - a[1]) * ab1 + (p[2] - a[2]) * ab2) / den
+        t = min(max(t, 0.0), 1.0)
+    d0, d1, d2 = p[0] - a[0] - t * ab0, p[1] - a[1] - t * ab1, p[2] - a[2] - t * ab2
+    return np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
 
 
-def polyline_distance(p: np.ndarray, waypoints: np.ndarray) -> np.ndarray:
-    """Cross-track error: distance from points p (..., 3) to the polyline through waypoints (q, 3)."""
-    p = np.asarray(p, dtype=float)
-    if len(waypoints) == 1:
-        return np.linalg.norm(p - waypoints[0], axis=-1)
-    d = [segment_distance(p, waypoints[i], waypoints[i + 1]) for i in range(len(waypoints) - 1)]
-    return np.min(np.stack(d, axis=-1), axis=-1)
+@numba.njit(cache=True)
+def track_errors(pos, waypoints, n_waypoints, index, cross_track, leg_error):
+    """Per vehicle: cross-track error to the polyline w(1)..w(q) and distance to the current leg
+    [w(j-1), w(j)] (to w(1) itself before the first switch), m. Writes both (n,) outputs."""
+    for v in range(pos.shape[0]):
+        p = pos[v]
+        q = n_waypoints[v]
+        best = _segment_distance(p, waypoints[v, 0], waypoints[v, 0])
+        for k in range(q - 1):
+            d = _segment_distance(p, waypoints[v, k], waypoints[v, k + 1])
+            if d < best:
+                best = d
+        cross_track[v] = best
+        j = index[v]
+        leg_error[v] = _segment_distance(p, waypoints[v, max(j - 1, 0)], waypoints[v, j])
+
+
+def polyline_distance(p: np.ndarray, waypoints: np.ndarray) -> float:
+    """Cross-track error of one point p (3,): distance to the polyline through waypoints (q, 3)."""
+    ct, leg = np.empty(1), np.empty(1)
+    w = np.ascontiguousarray(waypoints, dtype=float)[None]
+    track_errors(np.asarray(p, dtype=float)[None], w, np.array([len(waypoints)]),
+                 np.zeros(1, dtype=np.int64), ct, leg)
+    return float(ct[0])
 
 
 def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tuple[int, int] = (2, 5),

@@ -63,8 +63,16 @@ class Polytope:
         if np.any(lo >= hi):
             raise ConfigError(f"obstacle box is empty: box_min_m {lo.tolist()} must be < "
                               f"box_max_m {hi.tolist()}")
+        # A box needs none of the general checks: build it directly (cheap at every reset).
         eye = np.eye(3)
-        return cls(np.vstack([eye, -eye]), np.r_[hi, -lo])
+        box = cls.__new__(cls)
+        box.normals = np.vstack([eye, -eye])
+        box.offsets = np.r_[hi, -lo]
+        corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
+                            for c in (lo[2], hi[2])])
+        box.vertices = corners
+        box.center = 0.5 * (lo + hi)
+        return box
 
     @classmethod
     def from_spec(cls, spec: Any) -> "Polytope | None":
@@ -156,55 +164,96 @@ def _positive_span(normals: np.ndarray) -> bool:
     return True
 
 
+@numba.njit(cache=True, inline="always")
+def _feasible(x0, x1, x2, normals, offsets, n_faces):
+    for f in range(n_faces):
+        if normals[f, 0] * x0 + normals[f, 1] * x1 + normals[f, 2] * x2 > offsets[f] + 1e-9:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _nearest_into(r0, r1, r2, normals, offsets, n_faces, out):
+    """Projection of (r0, r1, r2) onto {x : normals x <= offsets} (unit normals), written to out.
+
+    The projection is the unique point satisfying the KKT conditions; it lies in the relative
+    interior of a face, an edge or at a vertex, so try the sets of 1, 2 and 3 faces in turn:
+    project onto their planes' intersection, accept if the multipliers are >= 0 and the point
+    is feasible. No allocation: about 0.1-1 us for a cube.
+    """
+    if _feasible(r0, r1, r2, normals, offsets, n_faces):
+        out[0], out[1], out[2] = r0, r1, r2
+        return
+    for i in range(n_faces):  # faces: x = r - s_i n_i
+        si = normals[i, 0] * r0 + normals[i, 1] * r1 + normals[i, 2] * r2 - offsets[i]
+        if si <= 0:
+            continue
+        x0, x1, x2 = r0 - si * normals[i, 0], r1 - si * normals[i, 1], r2 - si * normals[i, 2]
+        if _feasible(x0, x1, x2, normals, offsets, n_faces):
+            out[0], out[1], out[2] = x0, x1, x2
+            return
+    for i in range(n_faces):  # edges: x = r - l_i n_i - l_j n_j, Gram [[1, c], [c, 1]]
+        si = normals[i, 0] * r0 + normals[i, 1] * r1 + normals[i, 2] * r2 - offsets[i]
+        for j in range(i + 1, n_faces):
+            sj = normals[j, 0] * r0 + normals[j, 1] * r1 + normals[j, 2] * r2 - offsets[j]
+            c = normals[i, 0] * normals[j, 0] + normals[i, 1] * normals[j, 1] + normals[i, 2] * normals[j, 2]
+            det = 1.0 - c * c
+            if det < 1e-12:
+                continue
+            li = (si - c * sj) / det
+            lj = (sj - c * si) / det
+            if li < 0 or lj < 0:
+                continue
+            x0 = r0 - li * normals[i, 0] - lj * normals[j, 0]
+            x1 = r1 - li * normals[i, 1] - lj * normals[j, 1]
+            x2 = r2 - li * normals[i, 2] - lj * normals[j, 2]
+            if _feasible(x0, x1, x2, normals, offsets, n_faces):
+                out[0], out[1], out[2] = x0, x1, x2
+                return
+    for i in range(n_faces):  # vertices: the intersection of three planes
+        for j in range(i + 1, n_faces):
+            for k in range(j + 1, n_faces):
+                a, b, d = normals[i], normals[j], normals[k]
+                # M = [a; b; d], M^-1 = [b x d, d x a, a x b] / det(M)
+                bd0, bd1, bd2 = b[1] * d[2] - b[2] * d[1], b[2] * d[0] - b[0] * d[2], b[0] * d[1] - b[1] * d[0]
+                da0, da1, da2 = d[1] * a[2] - d[2] * a[1], d[2] * a[0] - d[0] * a[2], d[0] * a[1] - d[1] * a[0]
+                ab0, ab1, ab2 = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+                det = a[0] * bd0 + a[1] * bd1 + a[2] * bd2
+                if abs(det) < 1e-10:
+                    continue
+                oi, oj, ok = offsets[i], offsets[j], offsets[k]
+                x0 = (oi * bd0 + oj * da0 + ok * ab0) / det
+                x1 = (oi * bd1 + oj * da1 + ok * ab1) / det
+                x2 = (oi * bd2 + oj * da2 + ok * ab2) / det
+                if not _feasible(x0, x1, x2, normals, offsets, n_faces):
+                    continue
+                # multipliers: r - x = M^T l  ->  l = M^-T (r - x)
+                e0, e1, e2 = r0 - x0, r1 - x1, r2 - x2
+                li = (e0 * bd0 + e1 * bd1 + e2 * bd2) / det
+                lj = (e0 * da0 + e1 * da1 + e2 * da2) / det
+                lk = (e0 * ab0 + e1 * ab1 + e2 * ab2) / det
+                if li >= -1e-12 and lj >= -1e-12 and lk >= -1e-12:
+                    out[0], out[1], out[2] = x0, x1, x2
+                    return
+    out[0], out[1], out[2] = np.nan, np.nan, np.nan  # unreachable for a non-empty polytope
+
+
 @numba.njit(cache=True)
 def nearest_point(r, normals, offsets, n_faces):
-    """Exact projection of r onto {x : normals x <= offsets} by active-set enumeration.
+    """Euclidean projection of r (3,) onto {x : normals x <= offsets} (unit-norm rows)."""
+    out = np.empty(3)
+    _nearest_into(r[0], r[1], r[2], normals, offsets, n_faces, out)
+    return out
 
-    The projection lies on the relative interior of a face, an edge or at a vertex: try every
-    set of 1, 2 or 3 faces, project r onto their affine intersection, keep the nearest feasible.
-    O(n_s^3) small solves: about a microsecond for a cube.
-    """
-    inside = True
-    for i in range(n_faces):
-        if normals[i, 0] * r[0] + normals[i, 1] * r[1] + normals[i, 2] * r[2] > offsets[i]:
-            inside = False
-            break
-    if inside:
-        return r.copy()
-    best = np.empty(3)
-    best_d = np.inf
-    idx = np.empty(3, dtype=np.int64)
-    # Every set of 1, 2 or 3 faces as i <= j <= k with its distinct members; {a, b} is visited
-    # once, as (a, b, b), so (i, i, k) with k > i is skipped.
-    for i in range(n_faces):
-        for j in range(i, n_faces):
-            for k in range(j, n_faces):
-                if j == i and k > j:
-                    continue
-                size = 1 + (j > i) + (k > j)
-                idx[0] = i
-                idx[1] = j if j > i else k
-                idx[2] = k
-                a = np.empty((size, 3))
-                b = np.empty(size)
-                for s in range(size):
-                    a[s] = normals[idx[s]]
-                    b[s] = offsets[idx[s]]
-                g = a @ a.T
-                if abs(np.linalg.det(g)) < 1e-12:
-                    continue
-                lam = np.linalg.solve(g, a @ r - b)
-                if np.any(lam < -1e-12):
-                    continue  # KKT: the multipliers of the active faces must be >= 0
-                x = r - a.T @ lam
-                ok = True
-                for f in range(n_faces):
-                    if normals[f, 0] * x[0] + normals[f, 1] * x[1] + normals[f, 2] * x[2] > offsets[f] + 1e-9:
-                        ok = False
-                        break
-                if ok:
-                    d = (x[0] - r[0]) ** 2 + (x[1] - r[1]) ** 2 + (x[2] - r[2]) ** 2
-                    if d < best_d:
-                        best_d = d
-                        best[:] = x
-    return best
+
+@numba.njit(cache=True)
+def to_nearest_batch(pos, normals, offsets, n_faces, out):
+    """out[i] = nearest point of vehicle i's obstacle minus pos[i] (0 without obstacle or inside)."""
+    p = np.empty(3)
+    for v in range(pos.shape[0]):
+        if n_faces[v] == 0:
+            out[v, 0] = out[v, 1] = out[v, 2] = 0.0
+            continue
+        _nearest_into(pos[v, 0], pos[v, 1], pos[v, 2], normals[v], offsets[v], n_faces[v], p)
+        for c in range(3):
+            out[v, c] = p[c] - pos[v, c]

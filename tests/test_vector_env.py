@@ -1,0 +1,92 @@
+"""The batched envs: bit-identity with the single env, autoreset conventions, SB3 training."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+from stable_baselines3.common.utils import check_for_correct_spaces
+from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor
+
+import wpmpc_gym  # noqa: F401
+from wpmpc_gym.vector_env import WaypointQuadSB3VecEnv, WaypointQuadVectorEnv
+
+KW = dict(random_mission=True, initial_position_noise_m=0.3, time_limit_s=3.0)
+
+
+def _actions(steps, n, seed=5):
+    return np.random.default_rng(seed).uniform([-1, -1, 6], [1, 1, 14], size=(steps, n, 3))
+
+
+def test_make_vec_returns_the_batched_env():
+    venv = gym.make_vec("WaypointQuad-v0", num_envs=4, vectorization_mode="vector_entry_point")
+    assert isinstance(venv, WaypointQuadVectorEnv) and venv.num_envs == 4
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (4, 61) and venv.observation_space.contains(obs)
+
+
+def test_bit_identical_to_the_single_env_with_autoreset():
+    n, steps = 3, 45  # 30-step episodes: crosses an autoreset
+    acts = _actions(steps, n)
+    venv = WaypointQuadVectorEnv(n, **KW)
+    vobs, _ = venv.reset(seed=100)
+    vtraj = [vobs]
+    for a in acts:
+        vobs, *_ = venv.step(a)
+        vtraj.append(vobs)
+    vtraj = np.array(vtraj)
+    for i in range(n):
+        env = gym.make("WaypointQuad-v0", **KW)
+        obs, _ = env.reset(seed=100 + i)
+        traj, need_reset = [obs], False
+        for a in acts[:, i]:
+            if need_reset:  # NEXT_STEP: the step after the end returns the reset observation
+                obs, _ = env.reset()
+                need_reset = False
+            else:
+                obs, r, term, trunc, _ = env.step(a)
+                need_reset = term or trunc
+            traj.append(obs)
+        assert np.array_equal(np.array(traj), vtraj[:, i]), f"env {i} differs"
+
+
+def test_same_step_autoreset_reports_the_final_observation():
+    venv = WaypointQuadVectorEnv(2, autoreset_mode="SameStep", **KW)
+    venv.reset(seed=0)
+    for a in _actions(30, 2):
+        obs, r, term, trunc, info = venv.step(a)
+    assert trunc.all() and "final_obs" in info and info["_final_obs"].all()
+    assert not np.array_equal(info["final_obs"], obs)  # obs is already the new episode's
+
+
+def test_sb3_vecenv_matches_and_trains():
+    n = 4
+    vec = WaypointQuadSB3VecEnv(n, **KW)
+    check_for_correct_spaces(vec, vec.observation_space, vec.action_space)
+    vec.seed(100)
+    obs = vec.reset()
+    single = gym.make("WaypointQuad-v0", **KW)
+    sobs, _ = single.reset(seed=101)
+    assert np.array_equal(obs[1], sobs.astype(np.float32))
+    done_seen = False
+    for a in _actions(31, n):
+        obs, rew, done, infos = vec.step(a)
+        assert obs.dtype == np.float32 and rew.shape == (n,) and len(infos) == n
+        if done.any():
+            done_seen = True
+            i = int(np.argmax(done))
+            assert "terminal_observation" in infos[i] and infos[i]["TimeLimit.truncated"]
+    assert done_seen
+    model = PPO("MlpPolicy", VecCheckNan(VecMonitor(WaypointQuadSB3VecEnv(8, **KW))), n_steps=32,
+                batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=512)
+    act, _ = model.predict(obs, deterministic=True)
+    assert act.shape == (n, 3) and np.all(np.isfinite(act))
+
+
+def test_vector_reset_refuses_shared_parameters():
+    venv = WaypointQuadVectorEnv(2)
+    with pytest.raises(Exception, match="only change the mission"):
+        venv.reset(seed=0, options={"physics_rate_hz": 500.0})
+    with pytest.raises(ValueError, match="NaN"):
+        venv.reset(seed=0)
+        venv.step(np.full((2, 3), np.nan))
