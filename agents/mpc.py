@@ -240,6 +240,7 @@ class CondensedMPC:
                            settings)
         self.soft: QPBackend | None = None  # built on first need
         self._obs_block = np.zeros((N, nv))
+        self._obs_normal: np.ndarray | None = None
 
     def reset(self) -> None:
         self.hard.reset()
@@ -250,6 +251,9 @@ class CondensedMPC:
         """O calB of eq. (26) for the face's unit normal (zeros when no face: rows unbounded)."""
         if normal is None:
             return self._obs_block  # values kept as they are; bounds make the rows inactive
+        if self._obs_normal is not None and np.array_equal(normal, self._obs_normal):
+            return self._obs_block  # same face as the last step: nothing to rebuild
+        self._obs_normal = normal.copy()
         N = self.N
         rows = np.zeros((N, 3 * N))
         Bb = self.calB.reshape(N, 3, N, 3)
