@@ -1,0 +1,46 @@
+"""The evaluation pipeline end to end on the one-scenario CI set (same code as the paper run)."""
+
+import csv
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.evaluate import load_scenarios, main
+from agents.outcome import claim
+from wpmpc_gym.config import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_paper_grid_expands_to_every_cell():
+    base, scenarios, _ = load_scenarios(ROOT / "configs/scenarios/paper.yaml")
+    assert base.name == "paper.yaml" and len(scenarios) == 2 * 3 * 4 * 3 * 2
+    names = {s.name for s in scenarios}
+    assert len(names) == len(scenarios)
+
+
+def test_claims_follow_section_4_2():
+    assert claim("traj1", "without deviation", "3.0") == "collides"
+    assert [claim("traj1", "beta=0.1", v) for v in ("3.0", "4.0", "5.0")] == ["avoids", "collides", "collides"]
+    assert [claim("traj2", "beta=0.1", v) for v in ("3.0", "4.0", "5.0")] == ["avoids", "avoids", "collides"]
+    assert claim("traj2", "beta=0.5", "5.0") == claim("traj1", "beta=1.0", "5.0") == "avoids"
+
+
+def test_bad_scenario_file(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("axes: {a: [{label: x, envv: {}}]}\n")
+    with pytest.raises(ConfigError, match="only env/vehicle/mpc"):
+        load_scenarios(p)
+
+
+@pytest.mark.slow
+def test_ci_scenario_runs_end_to_end(tmp_path):
+    main(["--scenarios", str(ROOT / "configs/scenarios/ci.yaml"), "--out", str(tmp_path)])
+    rows = list(csv.DictReader(open(tmp_path / "episodes.csv")))
+    assert len(rows) == 1 and rows[0]["waypoints_reached"] == "4"
+    assert float(rows[0]["compute_median_ms"]) > 0
+    assert (tmp_path / "summary.md").read_text().count("|") > 20
+    assert "paper states" in (tmp_path / "outcome.md").read_text()
+    pngs = list(tmp_path.glob("figure2_*.png"))
+    assert len(pngs) == 1 and pngs[0].stat().st_size > 10_000
