@@ -103,39 +103,55 @@ class OSQPBackend(QPBackend):
 
 
 class DAQPBackend(QPBackend):
+    """DAQP through its persistent workspace (``daqp.Model``): set up once, then only the vectors
+    (and A when the dynamic rows change) are updated; the working set of the last solve is the
+    warm start."""
+
     name = "daqp"
 
     def __init__(self, P, A, pattern, dynamic_rows, settings):
+        import daqp
+
         self.P = np.ascontiguousarray(P, dtype=float)
         self.A = np.ascontiguousarray(A, dtype=float)
         self.dynamic_rows = np.asarray(dynamic_rows)
         self.settings = dict(settings)
         self.m, self.n = A.shape
-        self._sense = np.zeros(self.m, dtype=np.int32)
-        self._lam = None
+        self._daqp = daqp
+        self._model = None
+        self._current = self.A[self.dynamic_rows].copy()
+
+    def _setup(self, q, lo, hi):
+        self._model = self._daqp.Model()
+        self._model.setup(self.P, q, self.A, hi, lo, np.zeros(self.m, dtype=np.int32))
+        st = self._model.settings
+        st.update(self.settings)
+        self._model.settings = st
 
     def solve(self, q, l, u, dynamic_values=None):
-        import daqp
-
-        if dynamic_values is not None:
-            self.A[self.dynamic_rows] = dynamic_values
         lo = np.maximum(l, -INF)
         hi = np.minimum(u, INF)
+        changed = dynamic_values is not None and not np.array_equal(dynamic_values, self._current)
+        if changed:
+            self.A[self.dynamic_rows] = dynamic_values
+            self._current = dynamic_values.copy()
         t0 = time.perf_counter()
-        x, _, flag, info = daqp.solve(self.P, q, self.A, hi, lo, self._sense,
-                                      dual_start=self._lam, **self.settings)
+        if self._model is None:
+            self._setup(q, lo, hi)
+        elif changed:
+            self._model.update(f=q, A=self.A, bupper=hi, blower=lo)
+        else:
+            self._model.update(f=q, bupper=hi, blower=lo)
+        x, _, flag, info = self._model.solve()
         dt = time.perf_counter() - t0
         ok = flag >= 1 and np.all(np.isfinite(x))
-        if ok:
-            self._lam = np.asarray(info["lam"]).copy()
-            status = "optimal"
-        else:
-            self._lam = None
-            status = "infeasible" if flag == -1 else "failed"
+        if not ok:
+            self._model = None  # a failed solve leaves the working set unusable: set up afresh
+        status = "optimal" if ok else ("infeasible" if flag == -1 else "failed")
         return QPResult(np.asarray(x).copy() if ok else None, status, int(info["iterations"]), dt)
 
     def reset(self):
-        self._lam = None
+        self._model = None
 
 
 BACKENDS = {"osqp": OSQPBackend, "daqp": DAQPBackend}
