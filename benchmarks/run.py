@@ -20,15 +20,22 @@ import wpmpc_gym  # noqa: F401
 from wpmpc_gym.vector_env import WaypointQuadVectorEnv
 
 
+REPEATS = 5
+
+
 def _rate(step, seconds: float) -> float:
-    """Calls of step() per wall second over about ``seconds`` (after a warm-up)."""
+    """Calls of step() per wall second: the median of REPEATS runs of seconds / REPEATS each
+    (after a warm-up), so that a burst of load from elsewhere on the machine does not decide it."""
     for _ in range(3):
         step()
-    n, t0 = 0, time.perf_counter()
-    while time.perf_counter() - t0 < seconds:
-        step()
-        n += 1
-    return n / (time.perf_counter() - t0)
+    rates = []
+    for _ in range(REPEATS):
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds / REPEATS:
+            step()
+            n += 1
+        rates.append(n / (time.perf_counter() - t0))
+    return float(np.median(rates))
 
 
 def single_env_rate(seconds: float) -> float:
@@ -114,7 +121,9 @@ def main(argv=None) -> None:
         f"Produced by `python -m benchmarks.run{' --quick' if args.quick else ''}` on "
         f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}, {time.strftime('%Y-%m-%d')}. Physics at 1 kHz "
-        "(100 RK4 steps of the full 6-DOF model with the inner loop per control step, T = 0.1 s).",
+        "(100 RK4 steps of the full 6-DOF model with the inner loop per control step, T = 0.1 s). "
+        f"Throughputs are the median of {REPEATS} runs; the default mission (trajectory 1 with its "
+        "cube, one constant action, autoreset on episode end).",
         "",
         "## Environment throughput",
         "",

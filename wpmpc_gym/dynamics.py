@@ -37,12 +37,22 @@ REC_MIN_SIGNED_DIST, REC_INSIDE_STEPS, REC_MAX_PENETRATION, REC_LEFT_BOX = range
 REC_DIM = 4
 
 
+@numba.njit(cache=True)
+def _constants(p):
+    """Constants of the derivative, inverses precomputed (divisions dominate otherwise)."""
+    return np.array([1.0 / p[P_MASS], p[P_G], p[P_JX], p[P_JY], p[P_JZ],
+                     1.0 / p[P_JX], 1.0 / p[P_JY], 1.0 / p[P_JZ]])
+
+
 @numba.njit(cache=True, inline="always")
-def _deriv(s, thrust, tx, ty, tz, fdx, fdy, fdz, p, d):
-    """d = time derivative of the 13 rigid-body states in s (rotor speeds excluded)."""
+def _deriv(s, thrust, tx, ty, tz, fdx, fdy, fdz, c, d):
+    """d = time derivative of the 13 rigid-body states in s (rotor speeds excluded).
+
+    c = _constants(p): [1/m, g, Jx, Jy, Jz, 1/Jx, 1/Jy, 1/Jz].
+    """
     qw, qx, qy, qz = s[6], s[7], s[8], s[9]
     wx, wy, wz = s[10], s[11], s[12]
-    m = p[P_MASS]
+    inv_m = c[0]
     # R(q) e_z * thrust (third column of the rotation matrix)
     ax = 2.0 * (qx * qz + qw * qy) * thrust
     ay = 2.0 * (qy * qz - qw * qx) * thrust
@@ -50,40 +60,41 @@ def _deriv(s, thrust, tx, ty, tz, fdx, fdy, fdz, p, d):
     d[0] = s[3]
     d[1] = s[4]
     d[2] = s[5]
-    d[3] = (ax + fdx) / m
-    d[4] = (ay + fdy) / m
-    d[5] = (az + fdz) / m - p[P_G]
+    d[3] = (ax + fdx) * inv_m
+    d[4] = (ay + fdy) * inv_m
+    d[5] = (az + fdz) * inv_m - c[1]
     d[6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
     d[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
     d[8] = 0.5 * (qw * wy - qx * wz + qz * wx)
     d[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
-    jx, jy, jz = p[P_JX], p[P_JY], p[P_JZ]
-    d[10] = (tx - (wy * jz * wz - wz * jy * wy)) / jx
-    d[11] = (ty - (wz * jx * wx - wx * jz * wz)) / jy
-    d[12] = (tz - (wx * jy * wy - wy * jx * wx)) / jz
+    jx, jy, jz = c[2], c[3], c[4]
+    d[10] = (tx - (wy * jz * wz - wz * jy * wy)) * c[5]
+    d[11] = (ty - (wz * jx * wx - wx * jz * wz)) * c[6]
+    d[12] = (tz - (wx * jy * wy - wy * jx * wx)) * c[7]
 
 
-@numba.njit(cache=True)
-def _rigid_body_rk4(s, thrust, tx, ty, tz, fd, p, dt, k1, k2, k3, k4, tmp):
+@numba.njit(cache=True, inline="always")
+def _rigid_body_rk4(s, thrust, tx, ty, tz, fdx, fdy, fdz, c, dt, k1, k2, k3, k4, tmp):
     """One RK4 step of the 13 rigid-body states of row s, wrench held constant; renormalizes q."""
-    _deriv(s, thrust, tx, ty, tz, fd[0], fd[1], fd[2], p, k1)
+    _deriv(s, thrust, tx, ty, tz, fdx, fdy, fdz, c, k1)
     for i in range(13):
         tmp[i] = s[i] + 0.5 * dt * k1[i]
-    _deriv(tmp, thrust, tx, ty, tz, fd[0], fd[1], fd[2], p, k2)
+    _deriv(tmp, thrust, tx, ty, tz, fdx, fdy, fdz, c, k2)
     for i in range(13):
         tmp[i] = s[i] + 0.5 * dt * k2[i]
-    _deriv(tmp, thrust, tx, ty, tz, fd[0], fd[1], fd[2], p, k3)
+    _deriv(tmp, thrust, tx, ty, tz, fdx, fdy, fdz, c, k3)
     for i in range(13):
         tmp[i] = s[i] + dt * k3[i]
-    _deriv(tmp, thrust, tx, ty, tz, fd[0], fd[1], fd[2], p, k4)
+    _deriv(tmp, thrust, tx, ty, tz, fdx, fdy, fdz, c, k4)
+    h = dt / 6.0
     for i in range(13):
-        s[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    n = math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
+        s[i] += h * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    inv_n = 1.0 / math.sqrt(s[6] * s[6] + s[7] * s[7] + s[8] * s[8] + s[9] * s[9])
     for i in range(6, 10):
-        s[i] /= n
+        s[i] *= inv_n
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _motors(s, w_cmd, lag):
     """Exact solution of the first-order motor lag over one physics step."""
     for i in range(4):
@@ -108,6 +119,7 @@ def advance(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_fac
     """
     n = state.shape[0]
     lag = math.exp(-dt / p[P_TAU])
+    c = _constants(p)
     qd = np.empty(4)
     w_cmd = np.empty(4)
     k1 = np.empty(13)
@@ -124,12 +136,13 @@ def advance(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_fac
         pen = 0.0
         left = 0.0
         nf = n_faces[v]
+        fdx, fdy, fdz = dist_force[v, 0], dist_force[v, 1], dist_force[v, 2]
         for _ in range(n_sub):
             tx, ty, tz = attitude_torque(s[6:10], s[10:13], qd, p)
             mix(t_cmd, tx, ty, tz, p, w_cmd)
             _motors(s, w_cmd, lag)
             thrust, mx, my, mz = rotor_wrench(s[13:17], p)
-            _rigid_body_rk4(s, thrust, mx, my, mz, dist_force[v], p, dt, k1, k2, k3, k4, tmp)
+            _rigid_body_rk4(s, thrust, mx, my, mz, fdx, fdy, fdz, c, dt, k1, k2, k3, k4, tmp)
             if nf > 0:
                 sd = -np.inf
                 for i in range(nf):
@@ -161,6 +174,7 @@ def advance_open_loop(state, rotor_cmd, dist_force, p, n_sub, dt):
     For tests of the bare rigid body and motors (hover, free fall, torque-free rotation).
     """
     lag = math.exp(-dt / p[P_TAU])
+    c = _constants(p)
     k1 = np.empty(13)
     k2 = np.empty(13)
     k3 = np.empty(13)
@@ -168,10 +182,11 @@ def advance_open_loop(state, rotor_cmd, dist_force, p, n_sub, dt):
     tmp = np.empty(13)
     for v in range(state.shape[0]):
         s = state[v]
+        fdx, fdy, fdz = dist_force[v, 0], dist_force[v, 1], dist_force[v, 2]
         for _ in range(n_sub):
             _motors(s, rotor_cmd[v], lag)
             thrust, mx, my, mz = rotor_wrench(s[13:17], p)
-            _rigid_body_rk4(s, thrust, mx, my, mz, dist_force[v], p, dt, k1, k2, k3, k4, tmp)
+            _rigid_body_rk4(s, thrust, mx, my, mz, fdx, fdy, fdz, c, dt, k1, k2, k3, k4, tmp)
 
 
 @numba.njit(cache=True)
