@@ -28,7 +28,7 @@ import yaml
 import wpmpc_gym  # noqa: F401  (registers the env)
 from wpmpc_gym.config import ConfigError
 
-from .metrics import episode_metrics
+from .metrics import entry_decision, episode_metrics, first_sight
 
 
 @dataclass
@@ -51,6 +51,7 @@ class Episode:
     inside: np.ndarray  # (k,) bool, step k -> k+1 had a physics step inside the obstacle
     mission: Any
     reference: np.ndarray  # (q, 3) waypoints
+    config: Any = None  # the episode's EnvConfig
 
 
 def load_scenarios(path: str | Path) -> tuple[Path, list[Scenario], dict]:
@@ -101,22 +102,29 @@ def make_agent_factory(spec: str, solver: str | None = None) -> Callable[[gym.En
     raise ValueError(f"unknown agent {spec!r}: use 'mpc', 'ppo:<path>' or 'module:callable'")
 
 
-def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> tuple[list[dict], list[float], np.ndarray]:
+def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
+    """One episode: infos, predict() times, positions and velocities at the control instants and,
+    for agents that expose a plan (the MPC's ``last_plans``), its face decision per step."""
     obs, _ = env.reset(seed=seed)
     if hasattr(agent, "reset"):
         agent.reset()
-    infos, times, path = [], [], [obs[0:3].copy()]
+    infos, times, path, vel, decisions = [], [], [obs[0:3].copy()], [obs[3:6].copy()], []
     start = True
     while True:
         t0 = time.perf_counter()
         action, _ = agent.predict(obs, episode_start=np.array([start]), deterministic=True)
         times.append(time.perf_counter() - t0)
+        plans = getattr(agent, "last_plans", None)
+        decisions.append({"face": plans[0].face, "reason": plans[0].face_reason,
+                          "status": plans[0].status} if plans else None)
         start = False
         obs, _, term, trunc, info = env.step(action)
         infos.append(info)
         path.append(obs[0:3].copy())
+        vel.append(obs[3:6].copy())
         if term or trunc:
-            return infos, times, np.array(path)
+            return {"infos": infos, "times": times, "path": np.array(path),
+                    "velocity": np.array(vel), "decisions": decisions}
 
 
 def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | None = None,
@@ -133,13 +141,19 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
         env = gym.make("WaypointQuad-v0", config=str(base) if base else None, **sc.env,
                        vehicle=sc.vehicle)
         agent = factory(env, sc)
-        infos, times, path = run_episode(env, agent)
+        run = run_episode(env, agent)
         u = env.unwrapped
+        cfg = u.config
         counters = agent.counters[0] if hasattr(agent, "counters") else None
-        m = episode_metrics(infos, u.mission, u.config.physics_rate_hz, u.config.hold_radius_m,
-                            times, counters)
-        inside = np.array([i["inside_obstacle_steps"] > 0 for i in infos])
-        episodes.append(Episode(sc, m, path, inside, u.mission, u.mission.waypoints))
+        faces = [d["face"] if d else -1 for d in run["decisions"]]
+        sight = first_sight(run["path"], run["velocity"], faces, u.mission,
+                            np.array(cfg.thrust_min_n), np.array(cfg.thrust_max_n),
+                            cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2)
+        sight.update(entry_decision(run["infos"], run["decisions"], run["velocity"]))
+        m = episode_metrics(run["infos"], u.mission, cfg.physics_rate_hz, cfg.hold_radius_m,
+                            run["times"], counters, sight, run["path"])
+        inside = np.array([i["inside_obstacle_steps"] > 0 for i in run["infos"]])
+        episodes.append(Episode(sc, m, run["path"], inside, u.mission, u.mission.waypoints, cfg))
         env.close()
     return episodes
 

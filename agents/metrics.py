@@ -16,6 +16,9 @@ the agent's per-step compute times and, when the agent has them, its ``counters`
 | thrust_box_violations | actions outside the thrust box (clipped by the env) |
 | qp_fallback_steps, qp_inaccurate_steps, no_face_steps | MPC only: softened/held steps, inaccurate solves, steps with no qualifying face |
 | compute_median_ms, compute_p95_ms, compute_max_ms | wall time of the agent's predict() per step |
+| samples_inside | control instants (the MPC's sampling points) at which the vehicle was inside |
+| sight_gap_m, sight_approach_m_s, sight_stopping_m | MPC only: when a face first became active, the distance to its plane, the speed towards it and the distance needed to stop at the thrust box's best acceleration away from it |
+| entry_reason, entry_status, entry_clearance_m, entry_speed_m_s | MPC only: for the step in which the vehicle first entered, the face decision ("beyond_beta", "no_face", "qualified", "off") and solve status, and the clearance and speed at its start |
 """
 
 from __future__ import annotations
@@ -27,8 +30,42 @@ import numpy as np
 from wpmpc_gym.mission import Mission
 
 
+def first_sight(path: np.ndarray, velocity: np.ndarray, faces: list[int], mission: Mission,
+                thrust_min: np.ndarray, thrust_max: np.ndarray, mass_kg: float,
+                gravity_m_s2: float) -> dict:
+    """Kinematics at the first instant an obstacle face was active in the agent's plan.
+
+    Stopping distance = approach^2 / (2 a), a = max over the thrust box of n.f / m + n.g_G: the
+    best acceleration away from the face (1 m/s^2 for a horizontal normal with Table 1's box).
+    """
+    nan = {"sight_gap_m": math.nan, "sight_approach_m_s": math.nan, "sight_stopping_m": math.nan}
+    k = next((i for i, f in enumerate(faces) if f >= 0), None)
+    if k is None or mission.obstacle is None:
+        return nan
+    n, th = mission.obstacle.normals[faces[k]], mission.obstacle.offsets[faces[k]]
+    a = float(np.sum(np.maximum(n * thrust_min, n * thrust_max)) / mass_kg - n[2] * gravity_m_s2)
+    approach = float(-n @ velocity[k])
+    return {"sight_gap_m": float(n @ path[k] - th), "sight_approach_m_s": approach,
+            "sight_stopping_m": approach ** 2 / (2 * a) if approach > 0 and a > 0 else 0.0}
+
+
+def entry_decision(infos: list[dict], decisions: list[dict | None], velocity: np.ndarray) -> dict:
+    """What the agent had decided for the step in which the vehicle first entered the obstacle:
+    the face reason and solve status of that step (MPC only), the clearance and speed at its start.
+    """
+    k = next((i for i, inf in enumerate(infos) if inf["inside_obstacle_steps"] > 0), None)
+    if k is None:
+        return {"entry_reason": "", "entry_status": "", "entry_clearance_m": math.nan,
+                "entry_speed_m_s": math.nan}
+    d = decisions[k] or {}
+    clr = infos[k - 1]["clearance_m"] if k > 0 else math.nan
+    return {"entry_reason": d.get("reason", ""), "entry_status": d.get("status", ""),
+            "entry_clearance_m": float(clr), "entry_speed_m_s": float(np.linalg.norm(velocity[k]))}
+
+
 def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float, hold_radius_m: float,
-                    compute_times_s: list[float], counters: dict | None = None) -> dict:
+                    compute_times_s: list[float], counters: dict | None = None,
+                    sight: dict | None = None, path: np.ndarray | None = None) -> dict:
     pos = np.array([i["position"] for i in infos])
     t = np.array([i["time_s"] for i in infos])
     speed = np.array([i["speed"] for i in infos])
@@ -65,4 +102,7 @@ def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float,
         "compute_median_ms": float(np.median(ms)),
         "compute_p95_ms": float(np.percentile(ms, 95)),
         "compute_max_ms": float(ms.max()),
+        "samples_inside": int(np.sum(mission.obstacle.contains(path)))
+        if (mission.obstacle is not None and path is not None) else 0,
+        **(sight or {}),
     }

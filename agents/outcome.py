@@ -6,12 +6,18 @@ Claims, as stated in the paper's text:
 * trajectory 2, beta = 0.1 m: collides only at v_ref = 5; beta = 0.5, 1.0: avoids;
 * with the disturbance, the vehicle "can pass by all the waypoints even in the worst cases".
 
-A mismatch gets a measured cause from the episode: the MPC's own counters (hard QP infeasible ->
-softened steps; no qualifying face) or, when the plan stayed feasible throughout, the realized
-path leaving the plan (the inner-loop lag: Assumption 2, f = f_bar, does not hold).
+A mismatch gets a measured cause from the episode: the kinematics when a face first became active
+(gap to its plane against the stopping distance the thrust box allows), the MPC's own counters
+(hard QP infeasible -> softened steps; no qualifying face) or, when every plan was feasible,
+whether the vehicle was inside at a control instant (the realized path left the plan: inner-loop
+lag) or only between instants (the face constraint binds only at the samples).
 """
 
 from __future__ import annotations
+
+import math
+
+import numpy as np
 
 
 def claim(traj: str, avoidance: str, speed: str) -> str:
@@ -26,21 +32,49 @@ def claim(traj: str, avoidance: str, speed: str) -> str:
     return "avoids"
 
 
-def _cause(m: dict, measured: str, expected: str) -> str:
+def _cause(e, m: dict, measured: str, expected: str) -> str:
+    """A measured cause for a collision the paper does not report (or the reverse), read from
+    the MPC's decision for the step in which the vehicle entered."""
     if measured == expected:
         return ""
-    if measured == "collides":
-        parts = []
-        if m["qp_fallback_steps"]:
-            parts.append(f"hard QP infeasible on {m['qp_fallback_steps']} steps (cannot stop at the "
-                         "face with the ±1 N box: softened re-solve)")
-        if m["no_face_steps"]:
-            parts.append(f"no face qualified on {m['no_face_steps']} steps")
-        if not parts:
-            parts.append("plan feasible on every step; the realized path left it (inner-loop lag, "
-                         "Assumption 2 fails)")
-        return f"{'; '.join(parts)}; {m['time_inside_s']:.2f} s inside, depth {m['max_penetration_m']:.2f} m"
-    return f"never entered: min clearance {m['min_clearance_m']:.2f} m"
+    if measured != "collides":
+        return f"never entered: min clearance {m['min_clearance_m']:.2f} m"
+    reason, status = m.get("entry_reason", ""), m.get("entry_status", "")
+    T = e.config.control_period_s
+    if reason == "beyond_beta":
+        return (f"entered during a step that began {m['entry_clearance_m']:.2f} m away, beyond β, "
+                f"at {m['entry_speed_m_s']:.2f} m/s (speed·T = {m['entry_speed_m_s'] * T:.2f} m): "
+                "the obstacle was never seen before entry")
+    sight = ""
+    if m.get("sight_stopping_m", math.nan) == m.get("sight_stopping_m"):
+        can = m["sight_stopping_m"] <= m["sight_gap_m"]
+        sight = (f"face first active {m['sight_gap_m']:.2f} m from its plane at "
+                 f"{m['sight_approach_m_s']:.2f} m/s towards it, stopping needs "
+                 f"{m['sight_stopping_m']:.2f} m at the thrust box's best acceleration "
+                 f"({'possible' if can else 'impossible'}); ")
+    if reason == "no_face":
+        return (sight + "at entry no face held both the vehicle and the current waypoint "
+                f"({m['no_face_steps']} no-face and {m['qp_fallback_steps']} softened steps in all)")
+    if status in ("soft_fallback", "hold_fallback"):
+        return (sight + f"hard QP infeasible at entry ({m['qp_fallback_steps']} softened steps "
+                "in all)")
+    if m["samples_inside"] == 0:
+        return (sight + "every control instant outside: the path dips through the face plane "
+                "between samples (eq. (23) binds only at the sampling instants)")
+    return (sight + f"plan feasible at entry, yet {m['samples_inside']} control instants inside: "
+            "the realized path left the plan (inner-loop lag: Assumption 2 fails)")
+
+
+def _disturbance_cause(e, m: dict) -> str:
+    """Net force authority per axis under the disturbance: can the vehicle brake at all?"""
+    fd = e.mission.disturbance
+    lo = np.array(e.config.thrust_min_n) + fd
+    hi = np.array(e.config.thrust_max_n) + fd
+    stuck = [f"{'xyz'[i]}: net force in [{lo[i]:+.1f}, {hi[i]:+.1f}] N"
+             for i in range(2) if lo[i] >= 0 or hi[i] <= 0]
+    text = ("cannot brake along " + ", ".join(stuck)) if stuck else "net authority remains"
+    return (f"{text}; {m['qp_fallback_steps']} softened steps; left the box on "
+            f"{m['position_box_violations']} step(s)")
 
 
 def outcome_markdown(episodes: list) -> str:
@@ -57,7 +91,10 @@ def outcome_markdown(episodes: list) -> str:
         if lab["disturbance"] == "none":
             expected = claim(lab["trajectory"], lab["avoidance"], lab["speed"])
             measured = "collides" if m["collision"] else "avoids"
+            depth = f" ({1e3 * m['max_penetration_m']:.1f} mm deep, {m['time_inside_s']:.2f} s)" \
+                if m["collision"] else ""
         else:
+            depth = ""
             expected = "passes all waypoints"
             ok = m["waypoints_reached"] == m["n_waypoints"]
             measured = expected if ok else f"reaches {m['waypoints_reached']}/{m['n_waypoints']}"
@@ -67,11 +104,10 @@ def outcome_markdown(episodes: list) -> str:
         match = measured == expected
         n_match += match
         n_all += 1
-        cause = _cause(m, measured, expected) if lab["disturbance"] == "none" else (
-            "" if match else f"net +x force >= 0 (f_d,x = thrust authority): cannot brake; "
-            f"{m['qp_fallback_steps']} softened steps")
+        cause = _cause(e, m, measured, expected) if lab["disturbance"] == "none" else (
+            "" if match else _disturbance_cause(e, m))
         rows.append(f"| {inner} | {lab['trajectory']} | {lab['avoidance']} | {lab['speed']} | "
-                    f"{lab['disturbance']} | {expected} | {measured} | {'yes' if match else '**no**'} | {cause} |")
+                    f"{lab['disturbance']} | {expected} | {measured}{depth} | {'yes' if match else '**no**'} | {cause} |")
     head = (f"# Outcome table: the paper's statements against this project's measurements\n\n"
             f"{n_match} of {n_all} cells match. Produced by `python -m agents.evaluate` "
             "(see the README); claims coded in `agents/outcome.py`.\n\n")

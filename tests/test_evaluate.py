@@ -44,3 +44,21 @@ def test_ci_scenario_runs_end_to_end(tmp_path):
     assert "paper states" in (tmp_path / "outcome.md").read_text()
     pngs = list(tmp_path.glob("figure2_*.png"))
     assert len(pngs) == 1 and pngs[0].stat().st_size > 10_000
+
+
+def test_first_sight_stopping_distance():
+    from agents.metrics import first_sight
+    from wpmpc_gym.mission import Mission
+    from wpmpc_gym.obstacle import Polytope
+
+    m = Mission(np.zeros((2, 3)), 3.0, 0.5, Polytope.box([10, 0, 0], [11, 1, 1]), np.zeros(3))
+    path = np.array([[8.0, 0.5, 0.5], [9.0, 0.5, 0.5]])
+    vel = np.array([[2.0, 0, 0], [1.5, 0, 0]])
+    # face 3 is the -x face (exterior x <= 10); first active at step 1
+    s = first_sight(path, vel, [-1, 3], m, np.array([-1.0, -1, 2]), np.array([1.0, 1, 20]), 1.0, 9.81)
+    assert s["sight_gap_m"] == pytest.approx(1.0)
+    assert s["sight_approach_m_s"] == pytest.approx(1.5)
+    assert s["sight_stopping_m"] == pytest.approx(1.5 ** 2 / 2)  # 1 m/s^2 along -x
+    top = first_sight(np.array([[10.5, 0.5, 2.0]]), np.array([[0, 0, -3.0]]), [2], m,
+                      np.array([-1.0, -1, 2]), np.array([1.0, 1, 20]), 1.0, 9.81)
+    assert top["sight_stopping_m"] == pytest.approx(9.0 / (2 * (20 - 9.81)))  # +z face
