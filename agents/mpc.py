@@ -124,15 +124,26 @@ def reference(y: np.ndarray, waypoint: np.ndarray, v_ref: float, T: float, N: in
               hold: bool) -> np.ndarray:
     """Eqs. (33)-(34): (N, 3) reference outputs ybar_{k+1..k+N|k} from ybar_{k|k} = y_k."""
     if hold:
-        return np.tile(waypoint, (N, 1))
+        return np.broadcast_to(waypoint, (N, 3)).copy()
     d = waypoint - y
-    dist = float(np.linalg.norm(d))
+    dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
     if dist == 0.0:
-        return np.tile(waypoint, (N, 1))
-    steps = v_ref * T * np.arange(1, N + 1)
-    ref = y + np.outer(steps, d / dist)
+        return np.broadcast_to(waypoint, (N, 3)).copy()
+    steps = (v_ref * T) * _STEPS[N]
+    ref = y + steps[:, None] * (d / dist)
     ref[steps > dist] = waypoint  # eq. (34): never past the waypoint
     return ref
+
+
+class _Steps(dict):
+    """1, 2, ..., N as float arrays, built once per horizon."""
+
+    def __missing__(self, n: int) -> np.ndarray:
+        self[n] = np.arange(1.0, n + 1.0)
+        return self[n]
+
+
+_STEPS = _Steps()
 
 
 def select_face(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
@@ -282,9 +293,8 @@ class CondensedMPC:
             rows = self._face_rows(face[0])
             lb[3 * N:4 * N] = face[1] - Az.reshape(N, 3) @ face[0]
         ub[3 * N:4 * N] = INF
-        uN = np.tile(u_prev, N)
-        lb[4 * N:] = self.umin_N - uN
-        ub[4 * N:] = self.umax_N - uN
+        lb[4 * N:] = (self.umin_N.reshape(N, 3) - u_prev).ravel()
+        ub[4 * N:] = (self.umax_N.reshape(N, 3) - u_prev).ravel()
         res = self.hard.solve(q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
         if res.x is not None:
@@ -414,7 +424,7 @@ class MPCAgent:
         face_arg = None
         if self.cfg.obstacle_avoidance and o[layout.OBS_HAS_OBSTACLE] > 0:
             fa = o[layout.OBS_FACES:].reshape(self.F, 4)
-            real = np.linalg.norm(fa[:, :3], axis=1) > 0.5
+            real = np.abs(fa[:, :3]).sum(axis=1) > 0.5  # unit normals vs [0, 0, 0] padding
             normals, offsets = fa[real, :3], fa[real, 3]
             dist = float(np.linalg.norm(o[layout.OBS_TO_OBSTACLE]))
             face, reason = select_face(y, w, normals, offsets, dist, self.cfg.perception_radius_m,

@@ -133,3 +133,16 @@ def test_render_rgb_array():
     assert img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8 and img.std() > 0
     with pytest.raises(ValueError, match="render_mode"):
         wpmpc_gym.WaypointQuadEnv(render_mode="human")
+
+
+def test_reward_rewards_progress_and_punishes_effort():
+    env = gym.make("WaypointQuad-v0", obstacle=None)
+    env.reset(seed=0)
+    toward = np.array([1.0, 0.125, 9.81 + 0.625])  # roughly along w(2) - w(1) = (8, 1, 5)
+    rs = [env.step(toward)[1] for _ in range(25)]
+    env.reset(seed=0)
+    away = np.array([-1.0, -0.125, 9.81 - 0.625])
+    ra = [env.step(away)[1] for _ in range(25)]
+    assert rs[-1] > 0 > ra[-1]  # once moving: positive towards the waypoint, negative away
+    assert sum(rs) > sum(ra) + 5.0
+    assert rs[0] < 0  # hovering at rest is not rewarded (speed term)

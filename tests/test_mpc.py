@@ -192,3 +192,26 @@ def test_evaluate_policy_on_a_vecenv_matches_single_envs():
     want = sorted(singles)
     assert [l for _, l in got] == [l for _, l in want]
     assert [r for r, _ in got] == pytest.approx([r for r, _ in want], rel=1e-9)
+
+
+def test_predict_rejects_bad_observations():
+    env = gym.make("WaypointQuad-v0")
+    agent = MPCAgent.from_env(env, solver="daqp")
+    obs, _ = env.reset(seed=0)
+    bad = obs.copy()
+    bad[4] = np.nan
+    with pytest.raises(ValueError, match="NaN or inf"):
+        agent.predict(bad)
+    with pytest.raises(ValueError, match="entries"):
+        agent.predict(obs[:-1])
+
+
+def test_from_env_reads_the_mpc_section_of_the_env_config(tmp_path):
+    p = tmp_path / "c.yaml"
+    p.write_text("mpc:\n  horizon: 12\n  perception_radius_m: 0.3\n")
+    env = gym.make("WaypointQuad-v0", config=str(p))
+    agent = MPCAgent.from_env(env, control_weight=5.0)
+    assert (agent.cfg.horizon, agent.cfg.perception_radius_m, agent.cfg.control_weight) == (12, 0.3, 5.0)
+    obs, _ = env.reset(seed=0)
+    agent.predict(obs)
+    assert agent.last_plans[0].Y.shape == (12, 3)
