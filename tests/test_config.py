@@ -71,3 +71,12 @@ def test_reset_options_are_validated_and_space_keys_refused():
         env.reset(options={"normalize_actions": True})
     obs, _ = env.reset(options={"waypoints": [[1, 1, 1], [5, 5, 5]], "obstacle": None})
     assert np.allclose(obs[0:3], [1, 1, 1])
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "configs").glob("*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_config_loads(path):
+    cfg = env_config(path)
+    MPCConfig.from_dict(load_yaml(path).get("mpc", {}))
+    env = gym.make("WaypointQuad-v0", config=str(path))
+    env.reset(seed=0)
+    assert env.unwrapped.config == cfg

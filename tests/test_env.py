@@ -146,3 +146,21 @@ def test_reward_rewards_progress_and_punishes_effort():
     assert rs[-1] > 0 > ra[-1]  # once moving: positive towards the waypoint, negative away
     assert sum(rs) > sum(ra) + 5.0
     assert rs[0] < 0  # hovering at rest is not rewarded (speed term)
+
+
+def test_general_polytope_obstacle():
+    # a tetrahedron (not a box) given as (Theta, theta), across the path of a vehicle
+    theta_m = np.array([[-1.0, 0, 0], [0, -1, 0], [0, 0, -1], [1, 1, 1]])
+    offsets = np.array([-4.0, 1.0, -4.0, 9.0])  # x >= 4, y >= -1, z >= 4, x + y + z <= 9
+    env = gym.make("WaypointQuad-v0", waypoints=[[0, 0, 4.4], [10, 0, 4.4]], obstacle=(theta_m, offsets))
+    obs, _ = env.reset(seed=0)
+    assert obs[core.OBS_HAS_OBSTACLE] == 1
+    faces = obs[core.OBS_FACES:].reshape(8, 4)
+    assert np.allclose(np.linalg.norm(faces[:4, :3], axis=1), 1) and np.allclose(faces[4:], [0, 0, 0, 1])
+    inside = 0
+    for _ in range(60):
+        _, _, _, _, info = env.step(np.array([1.0, 0.0, 9.81]))
+        inside += info["inside_obstacle_steps"]
+    assert inside > 0  # flew straight through it along x at z = 4.4
+    with pytest.raises(ConfigError, match="inside the obstacle"):
+        gym.make("WaypointQuad-v0", waypoints=[[0, 0, 0], [4.2, 0, 4.2]], obstacle=(theta_m, offsets))

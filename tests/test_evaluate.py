@@ -62,3 +62,12 @@ def test_first_sight_stopping_distance():
     top = first_sight(np.array([[10.5, 0.5, 2.0]]), np.array([[0, 0, -3.0]]), [2], m,
                       np.array([-1.0, -1, 2]), np.array([1.0, 1, 20]), 1.0, 9.81)
     assert top["sight_stopping_m"] == pytest.approx(9.0 / (2 * (20 - 9.81)))  # +z face
+
+
+@pytest.mark.slow
+def test_any_object_with_predict_can_be_evaluated(tmp_path):
+    main(["--scenarios", str(ROOT / "configs/scenarios/ci.yaml"), "--out", str(tmp_path),
+          "--agent", "agents.baselines:make_velocity_agent", "--no-figures"])
+    rows = list(csv.DictReader(open(tmp_path / "episodes.csv")))
+    assert rows[0]["waypoints_reached"] == "4"
+    assert rows[0]["qp_fallback_steps"] == "nan"  # not an MPC: no solver counters

@@ -115,3 +115,33 @@ def test_nearest_point_matches_a_qp_solve_on_random_polytopes():
                                    np.full(len(n), -1e30), primal_tol=1e-12)
         assert flag == 1
         assert np.abs(poly.nearest_point(r) - x).max() < 1e-7
+
+
+def test_attitude_command_points_z_body_along_the_thrust_with_zero_yaw():
+    from wpmpc_gym.attitude import attitude_command
+
+    q = np.empty(4)
+    f = np.array([0.7, -0.4, 9.0])
+    assert attitude_command(*f, q) == pytest.approx(np.linalg.norm(f))
+    w, x, y, z = q
+    R = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    assert np.allclose(R[:, 2], f / np.linalg.norm(f))  # b3 along f_bar
+    # yaw 0: b1 lies in the plane of x_G and b3 (b2 = b3 x x_G / |.| has no x_G component)
+    assert abs(R[0, 1]) < 1e-12 and R[0, 0] > 0
+    assert np.allclose(R.T @ R, np.eye(3))
+
+
+def test_saturated_pd_restores_and_saturates():
+    from wpmpc_gym.attitude import attitude_torque
+
+    qd = np.array([1.0, 0, 0, 0])
+    small = np.array([np.cos(0.05), np.sin(0.05), 0, 0])  # 0.1 rad roll
+    t = attitude_torque(small, np.zeros(3), qd, P)
+    assert t[0] == pytest.approx(-V.inertia_kg_m2[0] * V.attitude_kp_1_s2 * 0.1, rel=1e-3)  # J(-Kp e)
+    big = np.array([np.cos(0.75), np.sin(0.75), 0, 0])  # 1.5 rad roll: beyond e_max = 0.8
+    tb = attitude_torque(big, np.zeros(3), qd, P)
+    assert tb[0] == pytest.approx(-V.inertia_kg_m2[0] * V.attitude_kp_1_s2 * V.attitude_error_limit_rad)
+    td = attitude_torque(qd, np.array([0, 0, 2.0]), qd, P)
+    assert td[2] == pytest.approx(-V.inertia_kg_m2[2] * V.attitude_kd_1_s * 2.0)  # J(-Kd w)
