@@ -90,3 +90,16 @@ def test_vector_reset_refuses_shared_parameters():
     with pytest.raises(ValueError, match="NaN"):
         venv.reset(seed=0)
         venv.step(np.full((2, 3), np.nan))
+
+
+def test_info_arrays_are_not_overwritten_by_later_steps():
+    venv = WaypointQuadVectorEnv(2, waypoints=[[10.45, 0.5, 5.0], [10.45, 8, 5.0]])
+    venv.reset(seed=0)
+    kept = []
+    for _ in range(30):
+        *_, info = venv.step(np.tile([0.0, 1.0, 9.81], (2, 1)))
+        kept.append((info, {k: np.array(v, copy=True) for k, v in info.items()}))
+    for info, snapshot in kept:
+        for k, v in snapshot.items():
+            assert np.array_equal(np.asarray(info[k]), v), k
+    assert any(s["inside_obstacle"].any() for _, s in kept)

@@ -134,7 +134,7 @@ class QuadBatch:
         newly = switch_waypoints(pos, self.waypoints, self.n_waypoints, self.wp_index,
                                  self.radius, self.last_reached)
         self.reached_count += newly
-        rec = self._record
+        rec = self._record.copy()  # the info arrays must not change at the next step
         inside_steps = rec[:, dynamics.REC_INSIDE_STEPS]
         penetration = rec[:, dynamics.REC_MAX_PENETRATION]
         left_box = rec[:, dynamics.REC_LEFT_BOX] > 0
@@ -174,7 +174,7 @@ class QuadBatch:
             "inside_obstacle": inside_steps > 0,
             "inside_obstacle_steps": inside_steps.astype(np.int64),
             "penetration_m": penetration,
-            "min_signed_distance_m": rec[:, dynamics.REC_MIN_SIGNED_DIST].copy(),
+            "min_signed_distance_m": rec[:, dynamics.REC_MIN_SIGNED_DIST],
             "clearance_m": clearance,
             "cross_track_error_m": self._cross_track.copy(),
             "thrust_commanded_n": cmd,
