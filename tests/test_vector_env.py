@@ -66,11 +66,11 @@ def test_sb3_vecenv_matches_and_trains():
     obs = vec.reset()
     single = gym.make("WaypointQuad-v0", **KW)
     sobs, _ = single.reset(seed=101)
-    assert np.array_equal(obs[1], sobs.astype(np.float32))
+    assert np.array_equal(obs[1], sobs)  # bit-identical to the single env, float64 like its space
     done_seen = False
     for a in _actions(31, n):
         obs, rew, done, infos = vec.step(a)
-        assert obs.dtype == np.float32 and rew.shape == (n,) and len(infos) == n
+        assert obs.dtype == vec.observation_space.dtype and rew.shape == (n,) and len(infos) == n
         if done.any():
             done_seen = True
             i = int(np.argmax(done))
@@ -103,3 +103,15 @@ def test_info_arrays_are_not_overwritten_by_later_steps():
         for k, v in snapshot.items():
             assert np.array_equal(np.asarray(info[k]), v), k
     assert any(s["inside_obstacle"].any() for _, s in kept)
+
+
+def test_mpc_runs_on_the_sb3_vecenv_with_evaluate_policy():
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    from agents import MPCAgent
+
+    vec = WaypointQuadSB3VecEnv(3, random_mission=True, time_limit_s=4.0)
+    vec.seed(0)
+    agent = MPCAgent.from_env(vec, solver="daqp")
+    rewards, lengths = evaluate_policy(agent, vec, n_eval_episodes=3, return_episode_rewards=True)
+    assert len(rewards) == 3 and all(l == 40 for l in lengths) and np.all(np.isfinite(rewards))

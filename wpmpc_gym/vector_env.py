@@ -167,7 +167,7 @@ class WaypointQuadSB3VecEnv(_sb3_vecenv_base()):
             self._b.reset_env(i, self._options[i] or None)
         self._seeds = [None] * self.num_envs
         self._reset_infos = [{} for _ in range(self.num_envs)]
-        return self._b.core.observations().astype(np.float32)
+        return self._b.core.observations()
 
     def seed(self, seed: int | None = None):
         # SB3 >= 2 stores seeds and applies them at the next reset()
@@ -184,12 +184,12 @@ class WaypointQuadSB3VecEnv(_sb3_vecenv_base()):
         obs = core.observations()
         infos = [{k: info[k][i] for k in self.info_keys} for i in range(self.num_envs)]
         for i in np.nonzero(done)[0]:
-            infos[i]["terminal_observation"] = obs[i].astype(np.float32)
+            infos[i]["terminal_observation"] = obs[i].copy()
             infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
             self._b.reset_env(int(i), None)
         if done.any():
             obs = core.observations()
-        return obs.astype(np.float32), reward.astype(np.float32), done, infos
+        return obs, reward.astype(np.float32), done, infos
 
     def close(self) -> None:
         pass
