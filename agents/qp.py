@@ -82,7 +82,7 @@ class OSQPBackend(QPBackend):
         else:
             self._osqp.update(q=q, l=l, u=u)
         t0 = time.perf_counter()
-        res = self._osqp.solve()
+        res = self._osqp.solve(raise_error=False)  # statuses are mapped below, never raised
         dt = time.perf_counter() - t0
         st = res.info.status
         x = res.x

@@ -155,6 +155,7 @@ class WaypointQuadSB3VecEnv(_sb3_vecenv_base()):
         self.config = self._b.config
         self.config_path = self._b.config_path
         self.info_keys = tuple(info_keys)
+        self.render_mode = None  # the batched env does not render
         self._seeds: list[int | None] = [None] * num_envs
         self._options: list[dict] = [{} for _ in range(num_envs)]
         super().__init__(num_envs, self._b.single_observation_space, self._b.single_action_space)
