@@ -71,3 +71,19 @@ def test_any_object_with_predict_can_be_evaluated(tmp_path):
     rows = list(csv.DictReader(open(tmp_path / "episodes.csv")))
     assert rows[0]["waypoints_reached"] == "4"
     assert rows[0]["qp_fallback_steps"] == "nan"  # not an MPC: no solver counters
+
+
+def test_paper_cubes_follow_the_placement_rule():
+    """configs/README.md: a face plane separates each cube from every straight leg, and the
+    no-avoidance flight (paper gains) passes through it."""
+    from agents.cube_placement import CORNERS, fly_without_obstacle, separating_faces
+    from wpmpc_gym.obstacle import Polytope
+
+    base, _, raw = load_scenarios(ROOT / "configs/scenarios/paper.yaml")
+    for item in raw["axes"]["trajectory"]:
+        env = item["env"]
+        w = np.array(env["waypoints_m"], dtype=float)
+        assert None not in separating_faces(Polytope.from_spec(env["obstacle"]), w)
+        corner, axis, sign = CORNERS[item["label"]]
+        r = fly_without_obstacle(env["waypoints_m"], 3.0, env["obstacle"], corner, axis, sign, str(base))
+        assert r["enters_cube"] and r["excursion_m"] > 0.3
