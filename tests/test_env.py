@@ -164,3 +164,29 @@ def test_general_polytope_obstacle():
     assert inside > 0  # flew straight through it along x at z = 4.4
     with pytest.raises(ConfigError, match="inside the obstacle"):
         gym.make("WaypointQuad-v0", waypoints=[[0, 0, 0], [4.2, 0, 4.2]], obstacle=(theta_m, offsets))
+
+
+def test_make_by_module_path_in_a_fresh_interpreter():
+    """gym.make("wpmpc_gym:WaypointQuad-v0") imports and registers the package by itself."""
+    import subprocess
+    import sys
+
+    code = ("import gymnasium as gym, sys; assert 'wpmpc_gym' not in sys.modules; "
+            "e = gym.make('wpmpc_gym:WaypointQuad-v0'); o, _ = e.reset(seed=0); print(o.shape)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "(61,)"
+
+
+def test_physics_rate_is_configurable_and_converges():
+    """The same flight at 500 Hz, 1 kHz and 2 kHz physics converges as dt shrinks (first order:
+    the inner loop and the held rotor wrench are sampled at the physics rate)."""
+    ends = []
+    for rate in (500.0, 1000.0, 2000.0):
+        env = gym.make("WaypointQuad-v0", physics_rate_hz=rate, obstacle=None)
+        env.reset(seed=0)
+        for _ in range(20):
+            obs, *_ = env.step(np.array([0.6, -0.3, 10.5]))
+        ends.append(obs[0:3])
+    e500, e1000 = np.abs(ends[0] - ends[2]).max(), np.abs(ends[1] - ends[2]).max()
+    assert e1000 < 1e-3 and e500 > 2 * e1000  # 2 s of flight: sub-millimetre at 1 kHz
