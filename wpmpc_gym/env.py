@@ -109,6 +109,19 @@ def episode_config(cfg: EnvConfig, rng: np.random.Generator, options: dict | Non
     return cfg
 
 
+def start_episode(core: QuadBatch, i: int, cfg: EnvConfig, rng: np.random.Generator) -> Mission:
+    """Reset vehicle i of ``core`` to the episode of ``cfg`` (from :func:`episode_config`).
+
+    Shared by the single and the batched envs, so that both draw from the generator in the same
+    order (random mission first, then the start noise): the same seed gives the same episode.
+    """
+    mission = Mission.from_config(cfg)
+    a = cfg.initial_position_noise_m
+    noise = rng.uniform(-a, a, 3) if a > 0 else np.zeros(3)
+    core.reset_vehicle(i, mission, noise)
+    return mission
+
+
 class WaypointQuadEnv(gym.Env):
     """The paper's guidance task as a Gymnasium env (see the module docstring)."""
 
@@ -136,10 +149,7 @@ class WaypointQuadEnv(gym.Env):
                for k in cfg.__dataclass_fields__ if k not in MISSION_KEYS):
             self._core = QuadBatch(cfg, 1)
         self.episode_config = cfg
-        self.mission = Mission.from_config(cfg)
-        a = cfg.initial_position_noise_m
-        noise = self.np_random.uniform(-a, a, 3) if a > 0 else np.zeros(3)
-        self._core.reset_vehicle(0, self.mission, noise)
+        self.mission = start_episode(self._core, 0, cfg, self.np_random)
         obs = self._core.observations()[0]
         self._path = [obs[0:3].copy()]
         return obs, {"position": obs[0:3].copy(), "waypoint_index": int(self._core.wp_index[0])}

@@ -94,15 +94,6 @@ def track_errors(pos, waypoints, n_waypoints, index, cross_track, leg_error):
         leg_error[v] = _segment_distance(p, waypoints[v, max(j - 1, 0)], waypoints[v, j])
 
 
-def polyline_distance(p: np.ndarray, waypoints: np.ndarray) -> float:
-    """Cross-track error of one point p (3,): distance to the polyline through waypoints (q, 3)."""
-    ct, leg = np.empty(1), np.empty(1)
-    w = np.ascontiguousarray(waypoints, dtype=float)[None]
-    track_errors(np.asarray(p, dtype=float)[None], w, np.array([len(waypoints)]),
-                 np.zeros(1, dtype=np.int64), ct, leg)
-    return float(ct[0])
-
-
 def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tuple[int, int] = (2, 5),
                    leg_length_m: tuple[float, float] = (4.0, 15.0),
                    speed_m_s: tuple[float, float] = (1.0, 5.0), p_obstacle: float = 0.9,

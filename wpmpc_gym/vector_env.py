@@ -26,7 +26,7 @@ from gymnasium.vector.utils import batch_space
 from .actions import check_action, from_normalized
 from .config import ConfigError, _canonical, env_config
 from .core import QuadBatch
-from .env import MISSION_KEYS, action_space, episode_config, observation_space
+from .env import MISSION_KEYS, action_space, episode_config, observation_space, start_episode
 from .mission import Mission
 
 
@@ -59,10 +59,7 @@ class _Batch:
                 raise ConfigError(f"vector env reset(options=...) can only change the mission "
                                   f"{list(MISSION_KEYS)}; got {bad} (they are shared by all "
                                   "vehicles: pass them at construction)")
-        cfg = episode_config(self.config, self.rngs[i], options)
-        a = cfg.initial_position_noise_m
-        noise = self.rngs[i].uniform(-a, a, 3) if a > 0 else np.zeros(3)
-        self.core.reset_vehicle(i, Mission.from_config(cfg), noise)
+        start_episode(self.core, i, episode_config(self.config, self.rngs[i], options), self.rngs[i])
 
     def thrust(self, actions: Any) -> np.ndarray:
         a = check_action(actions, self.single_action_space)
