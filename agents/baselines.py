@@ -18,13 +18,14 @@ import numpy as np
 from wpmpc_gym import core as layout
 from wpmpc_gym.actions import to_normalized
 
+from .envinfo import env_config_of
+
 
 class VelocityTrackingAgent:
     """Velocity tracking with a braking profile (module docstring); kv in 1/s, a_brake in m/s^2."""
 
     def __init__(self, env: Any, kv: float = 1.5, a_brake: float = 0.5):
-        base = getattr(env, "unwrapped", env)
-        cfg = base.config if hasattr(base, "config") else env.get_attr("config", indices=[0])[0]
+        cfg = env_config_of(env)
         self.m = cfg.vehicle.mass_kg
         self.g = cfg.vehicle.gravity_m_s2
         self.T = cfg.control_period_s

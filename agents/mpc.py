@@ -32,6 +32,7 @@ from wpmpc_gym import core as layout
 from wpmpc_gym.actions import to_normalized
 from wpmpc_gym.config import ConfigError, EnvConfig, load_yaml
 
+from .envinfo import config_path_of, env_config_of
 from .qp import INF, QPBackend, make_backend
 
 FACE_RULES = ("max_margin", "nearest")
@@ -360,8 +361,8 @@ class MPCAgent:
         """An agent for ``env`` (a gym env, wrapper or VecEnv): vehicle, boxes, T and action space
         from the env's config; MPC parameters from the ``mpc`` section of ``config`` (default: the
         file the env was built from, if any), then ``overrides``."""
-        env_cfg = _env_config_of(env)
-        path = config if config is not None else _config_path_of(env)
+        env_cfg = env_config_of(env)
+        path = config if config is not None else config_path_of(env)
         section = load_yaml(path).get("mpc", {}) if path is not None else {}
         return cls(env_cfg, MPCConfig.from_dict({**section, **overrides}))
 
@@ -447,29 +448,3 @@ def _new_counter() -> dict[str, int]:
     keys = ["steps", "optimal", "inaccurate", "soft_fallback", "hold_fallback", "face_off",
             "face_beyond_beta", "face_qualified", "face_no_face", "face_inside"]
     return {k: 0 for k in keys}
-
-
-def _env_config_of(env: Any) -> EnvConfig:
-    """The EnvConfig of a gym env, wrapper, gymnasium VectorEnv or SB3 VecEnv."""
-    base = getattr(env, "unwrapped", env)
-    if isinstance(getattr(base, "config", None), EnvConfig):
-        return base.config
-    if hasattr(env, "get_attr"):  # SB3 VecEnv
-        return env.get_attr("config", indices=[0])[0]
-    if hasattr(env, "envs"):  # gymnasium SyncVectorEnv
-        return env.envs[0].unwrapped.config
-    raise TypeError(f"cannot find a WaypointQuad EnvConfig on {env!r}")
-
-
-def _config_path_of(env: Any) -> str | None:
-    base = getattr(env, "unwrapped", env)
-    if hasattr(base, "config_path"):
-        return base.config_path
-    if hasattr(env, "get_attr"):
-        try:
-            return env.get_attr("config_path", indices=[0])[0]
-        except AttributeError:
-            return None
-    if hasattr(env, "envs"):
-        return getattr(env.envs[0].unwrapped, "config_path", None)
-    return None
