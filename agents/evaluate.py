@@ -34,6 +34,7 @@ from .metrics import entry_decision, episode_metrics, first_sight
 @dataclass
 class Scenario:
     labels: dict[str, str]  # axis -> item label
+    seed: int = 0  # reset(seed=...) of the episode
     env: dict = field(default_factory=dict)
     vehicle: dict = field(default_factory=dict)
     mpc: dict = field(default_factory=dict)
@@ -60,16 +61,17 @@ def load_scenarios(path: str | Path) -> tuple[Path, list[Scenario], dict]:
     if not path.is_file():
         raise ConfigError(f"scenario file {str(path)!r} does not exist")
     data = yaml.safe_load(path.read_text()) or {}
-    unknown = sorted(set(data) - {"base_config", "axes", "agent"})
+    unknown = sorted(set(data) - {"base_config", "axes", "agent", "seeds"})
     if unknown:
         raise ConfigError(f"scenario file {str(path)!r}: unknown key(s) {unknown}")
     if not isinstance(data.get("axes"), dict) or not data["axes"]:
         raise ConfigError(f"scenario file {str(path)!r} needs a non-empty 'axes' mapping")
     base = (path.parent / data["base_config"]).resolve() if "base_config" in data else None
+    seeds = _seeds(data.get("seeds", [0]), path)
     names = list(data["axes"])
     out = []
-    for combo in itertools.product(*(data["axes"][a] for a in names)):
-        sc = Scenario({})
+    for combo, seed in itertools.product(itertools.product(*(data["axes"][a] for a in names)), seeds):
+        sc = Scenario({}, seed)
         for axis, item in zip(names, combo):
             bad = sorted(set(item) - {"label", "env", "vehicle", "mpc"})
             if bad or "label" not in item:
@@ -79,8 +81,20 @@ def load_scenarios(path: str | Path) -> tuple[Path, list[Scenario], dict]:
             sc.env.update(item.get("env", {}))
             sc.vehicle.update(item.get("vehicle", {}))
             sc.mpc.update(item.get("mpc", {}))
+        if len(seeds) > 1:
+            sc.labels["seed"] = str(seed)
         out.append(sc)
     return base, out, data
+
+
+def _seeds(spec: Any, path: Path) -> list[int]:
+    """``seeds``: a list of ints or {start, count} (a held-out set is a seed range)."""
+    if isinstance(spec, dict) and set(spec) == {"start", "count"}:
+        return list(range(int(spec["start"]), int(spec["start"]) + int(spec["count"])))
+    if isinstance(spec, list) and spec and all(isinstance(x, int) for x in spec):
+        return spec
+    raise ConfigError(f"scenario file {str(path)!r}: 'seeds' must be a list of ints or "
+                      f"{{start, count}}, got {spec!r}")
 
 
 def make_agent_factory(spec: str, solver: str | None = None) -> Callable[[gym.Env, Scenario], Any]:
@@ -141,7 +155,7 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
         env = gym.make("WaypointQuad-v0", config=str(base) if base else None, **sc.env,
                        vehicle=sc.vehicle)
         agent = factory(env, sc)
-        run = run_episode(env, agent)
+        run = run_episode(env, agent, seed=sc.seed)
         u = env.unwrapped
         cfg = u.config
         counters = agent.counters[0] if hasattr(agent, "counters") else None
@@ -189,6 +203,27 @@ def summary_markdown(episodes: list[Episode]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def aggregate_markdown(episodes: list[Episode]) -> str:
+    """Rates and medians over all episodes (the figures to compare agents on a held-out set)."""
+    m = [e.metrics for e in episodes]
+
+    def rate(k):
+        return 100.0 * np.mean([bool(x[k]) for x in m])
+
+    done = [x["waypoints_reached"] == x["n_waypoints"] for x in m]
+    rows = [("episodes", f"{len(m)}"),
+            ("all waypoints reached", f"{100 * np.mean(done):.1f} %"),
+            ("held the last waypoint", f"{rate('held_last_waypoint'):.1f} %"),
+            ("collided", f"{rate('collision'):.1f} %"),
+            ("left the position box", f"{100 * np.mean([x['position_box_violations'] > 0 for x in m]):.1f} %"),
+            ("cross-track RMS, median [m]", f"{np.median([x['cross_track_rms_m'] for x in m]):.3f}"),
+            ("speed / v_ref, median", f"{np.median([x['speed_ratio'] for x in m]):.3f}"),
+            ("compute per step, median of medians [ms]",
+             f"{np.median([x['compute_median_ms'] for x in m]):.3f}")]
+    return ("\n## Aggregate\n\n| metric | value |\n|---|---|\n"
+            + "\n".join(f"| {k} | {v} |" for k, v in rows) + "\n")
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, (bool, np.bool_)):
         return "yes" if v else "no"
@@ -216,7 +251,7 @@ def main(argv: list[str] | None = None) -> None:
               f"Produced by `python -m agents.evaluate --scenarios {args.scenarios} --agent "
               f"{args.agent}{' --solver ' + args.solver if args.solver else ''}`; metric "
               "definitions in `agents/metrics.py` and the README.\n\n")
-    (out / "summary.md").write_text(header + summary_markdown(episodes))
+    (out / "summary.md").write_text(header + summary_markdown(episodes) + aggregate_markdown(episodes))
     from .outcome import outcome_markdown
 
     table = outcome_markdown(episodes)
@@ -226,7 +261,8 @@ def main(argv: list[str] | None = None) -> None:
         from .plots import paper_figures
 
         paper_figures(episodes, out)
-    print(summary_markdown(episodes))
+    print(summary_markdown(episodes) if len(episodes) <= 200 else "")
+    print(aggregate_markdown(episodes))
     if table:
         print(table)
     print(f"{len(episodes)} episodes in {time.perf_counter() - t0:.1f} s -> {out}/")

@@ -87,3 +87,16 @@ def test_paper_cubes_follow_the_placement_rule():
         corner, axis, sign = CORNERS[item["label"]]
         r = fly_without_obstacle(env["waypoints_m"], 3.0, env["obstacle"], corner, axis, sign, str(base))
         assert r["enters_cube"] and r["excursion_m"] > 0.3
+
+
+def test_seed_ranges_make_held_out_sets(tmp_path):
+    base, scenarios, _ = load_scenarios(ROOT / "configs/scenarios/random_heldout.yaml")
+    assert len(scenarios) == 100 and scenarios[0].seed == 100000 and scenarios[-1].seed == 100099
+    assert scenarios[3].labels["seed"] == "100003"
+    p = tmp_path / "s.yaml"
+    p.write_text("seeds: [1, 2, 3]\naxes: {a: [{label: x, env: {random_mission: true}}]}\n")
+    _, sc, _ = load_scenarios(p)
+    assert [s.seed for s in sc] == [1, 2, 3]
+    p.write_text("seeds: {start: 1}\naxes: {a: [{label: x}]}\n")
+    with pytest.raises(ConfigError, match="seeds"):
+        load_scenarios(p)

@@ -100,9 +100,11 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
                    p_disturbance: float = 0.3, max_disturbance_n: float = 0.5) -> dict:
     """Draw a random mission as config overrides (waypoints, speed, obstacle, disturbance).
 
-    * Waypoints: w(1) uniform in the position box shrunk by 5 m; each next one at a random
-      direction and a leg length in ``leg_length_m``, redrawn until inside the shrunk box.
     * v_ref uniform in ``speed_m_s``.
+    * Waypoints: w(1) uniform in the position box shrunk by 5 m; each next one at a random
+      direction and a leg length in ``leg_length_m``, redrawn until inside the shrunk box; the
+      route is cut short so that its length stays within 0.7 v_ref (time_limit_s - 10 s), so a
+      competent agent can finish before the time limit.
     * Obstacle (probability ``p_obstacle``): an axis-aligned box with sides 0.5-2 m placed where it
       matters, at an interior waypoint's overshoot region (just past the corner along the
       incoming leg, like the paper's cubes) with probability 0.7, else across a leg near its
@@ -111,18 +113,30 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
 
     The same generator state gives the same mission, so held-out sets are seeds.
     """
-    lo = np.array(cfg.position_min_m) + 5.0
-    hi = np.array(cfg.position_max_m) - 5.0
+    box_lo, box_hi = np.array(cfg.position_min_m), np.array(cfg.position_max_m)
+    margin = np.minimum(5.0, 0.25 * (box_hi - box_lo))
+    lo, hi = box_lo + margin, box_hi - margin
+    v_ref = float(rng.uniform(*speed_m_s))
+    # Keep the route flyable before the time limit: length <= 0.7 v_ref (time limit - 10 s).
+    budget = 0.7 * v_ref * max(cfg.time_limit_s - 10.0, 0.5 * cfg.time_limit_s)
     q = int(rng.integers(n_waypoints[0], n_waypoints[1] + 1))
     w = [rng.uniform(lo, hi)]
-    while len(w) < q:
+    for _ in range(1000):
+        if len(w) == q or (len(w) >= 2 and budget < leg_length_m[0]):
+            break
         d = rng.normal(size=3)
         d /= np.linalg.norm(d)
-        nxt = w[-1] + d * rng.uniform(*leg_length_m)
+        length = min(rng.uniform(*leg_length_m), max(budget, 1.0))
+        nxt = w[-1] + d * length
         if np.all(nxt >= lo) and np.all(nxt <= hi):
             w.append(nxt)
+            budget -= length
+    if len(w) < 2:
+        raise ConfigError(f"sample_mission: no leg of {leg_length_m} m fits in the position box "
+                          f"[{box_lo.tolist()}, {box_hi.tolist()}]")
     w = np.array(w)
-    out: dict = {"waypoints_m": w.tolist(), "reference_speed_m_s": float(rng.uniform(*speed_m_s))}
+    q = len(w)
+    out: dict = {"waypoints_m": w.tolist(), "reference_speed_m_s": v_ref}
     out["obstacle"] = None
     if rng.random() < p_obstacle:
         margin = cfg.detection_radius_m + 0.5
