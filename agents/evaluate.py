@@ -50,8 +50,7 @@ class Episode:
     metrics: dict
     path: np.ndarray  # (k+1, 3) positions at the control instants, m
     inside: np.ndarray  # (k,) bool, step k -> k+1 had a physics step inside the obstacle
-    mission: Any
-    reference: np.ndarray  # (q, 3) waypoints
+    mission: Any  # its waypoints are the reference polyline
     config: Any = None  # the episode's EnvConfig
 
 
@@ -167,7 +166,7 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
         m = episode_metrics(run["infos"], u.mission, cfg.physics_rate_hz, cfg.hold_radius_m,
                             run["times"], counters, sight, run["path"])
         inside = np.array([i["inside_obstacle_steps"] > 0 for i in run["infos"]])
-        episodes.append(Episode(sc, m, run["path"], inside, u.mission, u.mission.waypoints, cfg))
+        episodes.append(Episode(sc, m, run["path"], inside, u.mission, cfg))
         env.close()
     return episodes
 

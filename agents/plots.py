@@ -25,7 +25,7 @@ def draw_episode(ax, ep, axes: tuple[int, int]) -> None:
     if ep.mission.obstacle is not None:
         hull = obstacle_outline(ep.mission.obstacle.vertices, axes)
         ax.fill(hull[:, 0], hull[:, 1], color="red", alpha=0.6, lw=0)
-    w = ep.reference
+    w = ep.mission.waypoints
     ax.plot(w[:, i], w[:, j], "k--", lw=0.8)
     p = ep.path
     ax.plot(p[:, i], p[:, j], "-", color="tab:blue", lw=1.2)

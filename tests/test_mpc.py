@@ -44,7 +44,7 @@ def test_reference_eqs_33_34():
     assert np.allclose(reference(y, w, 3.0, T, N, hold=True), w)
 
 
-def _random_instance(rng, mpc):
+def _random_instance(rng):
     y = rng.uniform(0, 20, size=3)
     z = np.r_[rng.normal(scale=0.05, size=6), y]
     u_prev = rng.uniform(FBOX[0], FBOX[1]) + np.array([0, 0, -9.81])
@@ -63,7 +63,7 @@ def test_osqp_and_daqp_agree_on_random_feasible_instances():
     daqp_m = CondensedMPC(MPCConfig(solver="daqp"), T, 1.0, 9.81, *BOX, *FBOX)
     worst = 0.0
     for _ in range(30):
-        args = _random_instance(rng, osqp_m)
+        args = _random_instance(rng)
         a, Ya, sa, *_ = osqp_m.solve(*args)
         b, Yb, sb, *_ = daqp_m.solve(*args)
         assert sa == sb == "optimal"
@@ -85,7 +85,7 @@ def test_qp_solution_satisfies_kkt_conditions():
 
     rng = np.random.default_rng(2)
     m = CondensedMPC(MPCConfig(solver="daqp"), T, 1.0, 9.81, *BOX, *FBOX)
-    z, u_prev, ybar, face = _random_instance(rng, m)
+    z, u_prev, ybar, face = _random_instance(rng)
     dU, *_ = m.solve(z, u_prev, ybar, face)
     # rebuild the vectors exactly as CondensedMPC does and call DAQP independently (cold)
     q = m._qz @ z - m._qy @ ybar.ravel()

@@ -21,6 +21,16 @@ def check_action(action, space) -> np.ndarray:
     return a
 
 
+def action_to_thrust(action, space, normalized: bool, f_min: np.ndarray,
+                     f_max: np.ndarray) -> np.ndarray:
+    """The thrust command (N, frame G) for an env action: checked, then mapped if normalized.
+
+    Clipping to the box is left to the simulation core, which records it.
+    """
+    a = check_action(action, space)
+    return from_normalized(a, f_min, f_max) if normalized else a
+
+
 def from_normalized(a: np.ndarray, f_min: np.ndarray, f_max: np.ndarray) -> np.ndarray:
     """Thrust vector (N) f_min + (a + 1)/2 (f_max - f_min) for normalized a in [-1, 1]."""
     return f_min + 0.5 * (a + 1.0) * (f_max - f_min)

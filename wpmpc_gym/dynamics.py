@@ -29,6 +29,7 @@ import numba
 import numpy as np
 
 from .attitude import attitude_command, attitude_torque
+from .obstacle import signed_distance_xyz
 from .vehicle import P_G, P_JX, P_JY, P_JZ, P_MASS, P_TAU, mix, rotor_wrench
 
 STATE_DIM = 17
@@ -144,12 +145,7 @@ def advance(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_fac
             thrust, mx, my, mz = rotor_wrench(s[13:17], p)
             _rigid_body_rk4(s, thrust, mx, my, mz, fdx, fdy, fdz, c, dt, k1, k2, k3, k4, tmp)
             if nf > 0:
-                sd = -np.inf
-                for i in range(nf):
-                    a = normals[v, i]
-                    val = a[0] * s[0] + a[1] * s[1] + a[2] * s[2] - offsets[v, i]
-                    if val > sd:
-                        sd = val
+                sd = signed_distance_xyz(s[0], s[1], s[2], normals[v], offsets[v], nf)
                 if sd < min_sd:
                     min_sd = sd
                 if sd < 0.0:
@@ -163,8 +159,6 @@ def advance(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_fac
         record[v, 1] = inside
         record[v, 2] = pen
         record[v, 3] = left
-
-
 
 
 @numba.njit(cache=True)

@@ -73,7 +73,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from .actions import check_action, from_normalized
+from .actions import action_to_thrust
 from .config import ConfigError, EnvConfig, env_config, _canonical
 from .core import QuadBatch, obs_dim
 from .mission import Mission, sample_mission
@@ -155,8 +155,8 @@ class WaypointQuadEnv(gym.Env):
         return obs, {"position": obs[0:3].copy(), "waypoint_index": int(self._core.wp_index[0])}
 
     def step(self, action):
-        a = check_action(action, self.action_space)
-        f = from_normalized(a, self._core.f_min, self._core.f_max) if self.config.normalize_actions else a
+        f = action_to_thrust(action, self.action_space, self.config.normalize_actions,
+                             self._core.f_min, self._core.f_max)
         reward, terminated, truncated, info = self._core.step(f[None, :])
         obs = self._core.observations()[0]
         info = {k: v[0] for k, v in info.items()}

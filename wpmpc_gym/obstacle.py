@@ -165,11 +165,20 @@ def _positive_span(normals: np.ndarray) -> bool:
 
 
 @numba.njit(cache=True, inline="always")
-def _feasible(x0, x1, x2, normals, offsets, n_faces):
+def signed_distance_xyz(x0, x1, x2, normals, offsets, n_faces):
+    """max_i(Theta_i x - theta_i) over the first n_faces unit-normal faces (compiled form of
+    Polytope.signed_distance; also the physics' per-step collision test)."""
+    sd = -np.inf
     for f in range(n_faces):
-        if normals[f, 0] * x0 + normals[f, 1] * x1 + normals[f, 2] * x2 > offsets[f] + 1e-9:
-            return False
-    return True
+        val = normals[f, 0] * x0 + normals[f, 1] * x1 + normals[f, 2] * x2 - offsets[f]
+        if val > sd:
+            sd = val
+    return sd
+
+
+@numba.njit(cache=True, inline="always")
+def _feasible(x0, x1, x2, normals, offsets, n_faces):
+    return signed_distance_xyz(x0, x1, x2, normals, offsets, n_faces) <= 1e-9
 
 
 @numba.njit(cache=True)

@@ -23,7 +23,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .actions import check_action, from_normalized
+from .actions import action_to_thrust
 from .config import ConfigError, _canonical, env_config
 from .core import QuadBatch
 from .env import MISSION_KEYS, action_space, episode_config, observation_space, start_episode
@@ -62,12 +62,11 @@ class _Batch:
         start_episode(self.core, i, episode_config(self.config, self.rngs[i], options), self.rngs[i])
 
     def thrust(self, actions: Any) -> np.ndarray:
-        a = check_action(actions, self.single_action_space)
-        if a.shape != (self.n, 3):
-            raise ValueError(f"actions must have shape ({self.n}, 3), got {a.shape}")
-        if self.config.normalize_actions:
-            return from_normalized(a, self.core.f_min, self.core.f_max)
-        return a
+        f = action_to_thrust(actions, self.single_action_space, self.config.normalize_actions,
+                             self.core.f_min, self.core.f_max)
+        if f.shape != (self.n, 3):
+            raise ValueError(f"actions must have shape ({self.n}, 3), got {f.shape}")
+        return f
 
 
 class WaypointQuadVectorEnv(VectorEnv):
