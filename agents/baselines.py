@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from wpmpc_gym import core as layout
-from wpmpc_gym.actions import to_normalized
+from wpmpc_gym import observation as ob
+from wpmpc_gym.actions import hover_thrust, to_normalized
 
 from .envinfo import env_config_of
 
@@ -31,6 +31,7 @@ class VelocityTrackingAgent:
         self.T = cfg.control_period_s
         self.f_min, self.f_max = np.array(cfg.thrust_min_n), np.array(cfg.thrust_max_n)
         self.normalized = cfg.normalize_actions
+        self.f_hover = hover_thrust(self.m, self.g)
         self.kv, self.a_brake = kv, a_brake
 
     def reset(self) -> None:
@@ -38,9 +39,9 @@ class VelocityTrackingAgent:
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.atleast_2d(np.asarray(observation, dtype=float))
-        r, v = obs[:, 0:3], obs[:, 3:6]
-        w = obs[:, layout.OBS_WAYPOINT]
-        vref = obs[:, layout.OBS_REFERENCE_SPEED:layout.OBS_REFERENCE_SPEED + 1]
+        r, v = obs[:, ob.OBS_POSITION], obs[:, ob.OBS_VELOCITY]
+        w = obs[:, ob.OBS_WAYPOINT]
+        vref = obs[:, [ob.OBS_REFERENCE_SPEED]]
         d = w - r
         dist = np.linalg.norm(d, axis=1, keepdims=True)
         u = np.divide(d, dist, out=np.zeros_like(d), where=dist > 0)
@@ -48,7 +49,7 @@ class VelocityTrackingAgent:
         acc = self.kv * (v_des - v)
         f = np.clip(self.m * (acc + [0.0, 0.0, self.g]), self.f_min, self.f_max)
         if self.normalized:
-            f = to_normalized(f, self.f_min, self.f_max)
+            f = to_normalized(f, self.f_min, self.f_max, self.f_hover)
         return (f[0] if np.ndim(observation) == 1 else f), None
 
 

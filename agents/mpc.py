@@ -1,22 +1,25 @@
 """The paper's incremental condensed MPC (Section 3) as a deterministic agent with SB3's predict().
 
-Design model, eqs. (6)-(10): u = f_bar / m + g_G, x = [r; r'], double integrator with period T:
-    A = [[I, T I], [0, I]],  B = [[T^2/2 I], [T I]],  C = [I, 0].
-Velocity form, eqs. (11)-(13): z_k = [Delta x_k; y_k],
-    A~ = [[A, 0], [C A, I]],  B~ = [[B], [C B]],  C~ = [0, I].
-Condensed prediction, eqs. (18)-(21): Y_k = calA z_k + calB Delta U_k.
-Constraints, eqs. (22)-(31): position box on every predicted output, the chosen face
--Theta_i y <= -theta_i on every predicted output, the thrust box on every predicted input through
-U_k = [u_{k-1}]_N + T_N Delta U_k (eq. (27)).
-Cost, eq. (36): J = |Y_k - Ybar_k|^2 + rho |Delta U_k|^2, and u*_k = u_{k-1} + Delta u*_k.
-Reference, eqs. (33)-(34): a straight line from y_k towards the current waypoint at v_ref T per
-step, never past it; after the last waypoint is reached, the last waypoint itself.
-Obstacle, Section 3.3: ignored while d*_k > beta; within beta, a face i with both the vehicle and
-the current waypoint on its exterior side. Choice among several ("for some i"): ``face_rule``.
+| paper | what | here |
+|---|---|---|
+| (6)-(10) | design model: u = f_bar / m + g_G, x = [r; r'], A = [[I, T I], [0, I]], B = [[T^2/2 I], [T I]], C = [I, 0] | ``prediction_matrices`` |
+| (11)-(13) | velocity form z_k = [Delta x_k; y_k], A~ = [[A, 0], [C A, I]], B~ = [[B], [C B]], C~ = [0, I] | ``prediction_matrices`` |
+| (18)-(21) | condensed prediction Y_k = calA z_k + calB Delta U_k | ``prediction_matrices``, ``CondensedMPC.solve`` |
+| (3), (22) | position box on every predicted output | ``CondensedMPC`` rows 0:3N |
+| (4), (16)-(17) | obstacle: inactive while d*_k > beta; within beta a face i with r and w in its exterior half-space, -Theta_i y <= -theta_i on every predicted output | ``select_face``, rows 3N:4N |
+| (5), (15), (27)-(28) | thrust box on every predicted input through U_k = [u_{k-1}]_N + T_N Delta U_k | rows 4N:7N |
+| (30), (36) | QP: J = abs(Y_k - Ybar_k)^2 + rho abs(Delta U_k)^2, u*_k = u_{k-1} + Delta u*_k | ``CondensedMPC``, ``MPCAgent._act`` |
+| (33)-(34) | reference: a straight line from y_k towards the current waypoint at v_ref T per step, never past it; the last waypoint itself in the hold phase | ``reference`` |
+| (35) | waypoint switching | the environment (``wpmpc_gym.mission``) |
 
-What the agent reads: the observation (layout in wpmpc_gym.core / the env docstring) and its
-config: never the env's state. Memory per env: the previous state x_{k-1} (for Delta x_k) and the
-QP warm start; both are reset by ``episode_start``.
+``avoidance="paper"`` is Section 3.3 as written (face choice among several, "for some i":
+``face_rule``; none qualifying: ``no_face_rule``). ``avoidance="predictive"`` is this project's
+addition (per-step planes, speed-dependent activation, safety margin, detour): ``agents.avoidance``.
+
+What the agent reads: the observation (``wpmpc_gym.observation``, paper layout) and its config,
+never the env's state. Memory per env: the previous state x_{k-1} (for Delta x_k), the previous
+plan and detour point (predictive mode) and the QP warm start; ``reset``/``episode_start`` clear
+them all, so a reset agent acts exactly as a freshly built one.
 """
 
 from __future__ import annotations
@@ -24,19 +27,42 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, fields
-from typing import Any
+from enum import StrEnum
+from typing import Any, Callable
 
 import numpy as np
 
-from wpmpc_gym import core as layout
-from wpmpc_gym.actions import to_normalized
-from wpmpc_gym.config import ConfigError, EnvConfig, load_yaml
+from wpmpc_gym import observation as ob
+from wpmpc_gym.actions import hover_thrust, to_normalized
+from wpmpc_gym.config import ConfigError, EnvConfig, check_bool, check_choice, load_yaml
 
+from . import avoidance as av
 from .envinfo import config_path_of, env_config_of
-from .qp import INF, QPBackend, make_backend
+from .qp import INF, QPBackend, QPStatus, make_backend, validate_settings
 
 FACE_RULES = ("max_margin", "nearest")
 NO_FACE_RULES = ("vehicle_face", "ignore")
+AVOIDANCE_MODES = ("paper", "predictive")
+
+
+class SolveStatus(StrEnum):
+    """How the applied input was obtained."""
+
+    OPTIMAL = "optimal"  # the hard QP, solved to tolerance
+    INACCURATE = "inaccurate"  # the hard QP, solver stopped early (OSQP max_iter / inaccurate)
+    SOFT_FALLBACK = "soft_fallback"  # the hard QP failed; the slack-softened QP was used
+    HOLD_FALLBACK = "hold_fallback"  # both failed: Delta u = 0 (keep the previous input)
+
+
+class FaceReason(StrEnum):
+    """Why the obstacle rows are what they are at a step."""
+
+    OFF = "off"  # avoidance disabled or no obstacle
+    BEYOND_BETA = "beyond_beta"  # d*_k > beta (eq. (16)): rows inactive
+    QUALIFIED = "qualified"  # a face holds both the vehicle and the waypoint (paper mode)
+    NO_FACE = "no_face"  # none does: no_face_rule applies (paper mode)
+    INSIDE = "inside"  # the vehicle is inside the obstacle (paper mode: rows inactive)
+    PLANES = "planes"  # per-step separating planes active (predictive mode)
 
 
 @dataclass(frozen=True)
@@ -47,8 +73,17 @@ class MPCConfig:
     control_weight: float = 20.0  # rho of eq. (36)
     perception_radius_m: float = 1.0  # beta of eq. (16)
     obstacle_avoidance: bool = True  # False: the paper's "without deviation" column
-    face_rule: str = "max_margin"  # which qualifying face: see select_face
-    no_face_rule: str = "vehicle_face"  # what to do when no face qualifies: see select_face
+    avoidance: str = "paper"  # "paper" (Section 3.3) or "predictive" (agents.avoidance)
+    face_rule: str = "max_margin"  # paper mode: which qualifying face (select_face)
+    no_face_rule: str = "vehicle_face"  # paper mode: when no face qualifies (select_face)
+    # predictive mode (agents.avoidance); each component can be switched off for ablations
+    per_step_planes: bool = True  # one plane per predicted step from the previous plan
+    speed_activation: bool = True  # beta(v) = beta_0 + v^2/(2a) + v t_r instead of beta
+    activation_base_m: float = 1.0  # beta_0
+    reaction_time_s: float = 0.5  # t_r
+    safety_margin_m: float = 0.2  # d_safe: planes pushed out by it (0: off)
+    detour: bool = True  # reference around the obstacle when the leg to w(j) crosses it
+    detour_margin_m: float = 0.5  # inflation of the obstacle for the detour test and points
     solver: str = "osqp"  # "osqp" or "daqp"
     osqp: dict = field(default_factory=lambda: {
         "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000, "polishing": False,
@@ -58,25 +93,31 @@ class MPCConfig:
     soft_weight_quadratic: float = 1e3  # slack penalty (per m^2) of the softened fallback QP
 
     def validate(self) -> None:
-        if not isinstance(self.horizon, int) or self.horizon < 1:
-            raise ConfigError(f"mpc.horizon must be an int >= 1, got {self.horizon!r}")
+        h = self.horizon
+        if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer)) or h < 1:
+            raise ConfigError(f"mpc.horizon must be an int >= 1, got {h!r}")
         for k in ("control_weight", "soft_weight_linear", "soft_weight_quadratic"):
-            v = getattr(self, k)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"mpc.{k} must be a finite number > 0, got {v!r}")
-        b = self.perception_radius_m
-        if not (isinstance(b, (int, float)) and math.isfinite(b) and b >= 0):
-            raise ConfigError(f"mpc.perception_radius_m must be finite and >= 0, got {b!r}")
-        if self.face_rule not in FACE_RULES:
-            raise ConfigError(f"mpc.face_rule must be one of {FACE_RULES}, got {self.face_rule!r}")
-        if self.no_face_rule not in NO_FACE_RULES:
-            raise ConfigError(f"mpc.no_face_rule must be one of {NO_FACE_RULES}, "
-                              f"got {self.no_face_rule!r}")
-        if self.solver not in ("osqp", "daqp"):
-            raise ConfigError(f"mpc.solver must be 'osqp' or 'daqp', got {self.solver!r}")
+            if not _real(getattr(self, k)) or getattr(self, k) <= 0:
+                raise ConfigError(f"mpc.{k} must be a finite number > 0, got {getattr(self, k)!r}")
+        for k in ("perception_radius_m", "activation_base_m", "reaction_time_s",
+                  "safety_margin_m", "detour_margin_m"):
+            if not _real(getattr(self, k)) or getattr(self, k) < 0:
+                raise ConfigError(f"mpc.{k} must be a finite number >= 0, got {getattr(self, k)!r}")
+        for k in ("obstacle_avoidance", "per_step_planes", "speed_activation", "detour"):
+            check_bool(getattr(self, k), f"mpc.{k}")
+        check_choice(self.avoidance, "mpc.avoidance", AVOIDANCE_MODES)
+        check_choice(self.face_rule, "mpc.face_rule", FACE_RULES)
+        check_choice(self.no_face_rule, "mpc.no_face_rule", NO_FACE_RULES)
+        check_choice(self.solver, "mpc.solver", ("osqp", "daqp"))
+        for name in ("osqp", "daqp"):
+            validate_settings(name, getattr(self, name))
+        if self.detour and self.detour_margin_m <= 0 and self.avoidance == "predictive":
+            raise ConfigError("mpc.detour_margin_m must be > 0 when mpc.detour is on")
 
     @classmethod
-    def from_dict(cls, d: dict) -> "MPCConfig":
+    def from_dict(cls, d: Any) -> "MPCConfig":
+        if not isinstance(d, dict):
+            raise ConfigError(f"the mpc section must be a mapping, got {d!r}")
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
@@ -85,10 +126,17 @@ class MPCConfig:
         d = dict(d)
         for k in ("osqp", "daqp"):
             if k in d:
+                if not isinstance(d[k], dict):
+                    raise ConfigError(f"mpc.{k} must be a mapping of solver settings, got {d[k]!r}")
                 d[k] = {**getattr(base, k), **d[k]}
         cfg = cls(**d)
         cfg.validate()
         return cfg
+
+
+def _real(v: Any) -> bool:
+    return (isinstance(v, (int, float, np.integer, np.floating))
+            and not isinstance(v, (bool, np.bool_)) and math.isfinite(v))
 
 
 # ------------------------------------------------------------------ model and prediction
@@ -123,7 +171,7 @@ def prediction_matrices(T: float, N: int) -> dict[str, np.ndarray]:
 
 def reference(y: np.ndarray, waypoint: np.ndarray, v_ref: float, T: float, N: int,
               hold: bool) -> np.ndarray:
-    """Eqs. (33)-(34): (N, 3) reference outputs ybar_{k+1..k+N|k} from ybar_{k|k} = y_k."""
+    """(N, 3) reference outputs ybar_{k+1..k+N|k} from ybar_{k|k} = y_k."""
     if hold:
         return np.broadcast_to(waypoint, (N, 3)).copy()
     d = waypoint - y
@@ -132,7 +180,7 @@ def reference(y: np.ndarray, waypoint: np.ndarray, v_ref: float, T: float, N: in
         return np.broadcast_to(waypoint, (N, 3)).copy()
     steps = (v_ref * T) * _STEPS[N]
     ref = y + steps[:, None] * (d / dist)
-    ref[steps > dist] = waypoint  # eq. (34): never past the waypoint
+    ref[steps > dist] = waypoint  # never past the waypoint
     return ref
 
 
@@ -149,15 +197,14 @@ _STEPS = _Steps()
 
 def select_face(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
                 distance: float, beta: float, face_rule: str = "max_margin",
-                no_face_rule: str = "vehicle_face") -> tuple[int, str]:
+                no_face_rule: str = "vehicle_face") -> tuple[int, FaceReason]:
     """Section 3.3: the face whose exterior half-space constrains the predicted outputs.
 
     Args: vehicle position r (3,), current waypoint w (3,), unit-normal faces (n_s, 3), (n_s,),
     distance d*_k from r to the obstacle (m), perception radius beta (m).
-    Returns (face index or -1, reason), reason one of "beyond_beta", "qualified", "no_face",
-    "inside".
+    Returns (face index or -1, reason).
 
-    * ``d*_k > beta``: no face (eq. (16)).
+    * ``d*_k > beta``: no face.
     * Qualifying faces: Theta_i r >= theta_i and Theta_i w >= theta_i (r, w in I_i).
       ``max_margin`` (default) picks the one maximizing min(Theta_i r - theta_i, Theta_i w - theta_i):
       the plane separating both points from the obstacle with the most room, i.e. the constraint
@@ -169,19 +216,19 @@ def select_face(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.n
     * The vehicle inside the obstacle (no face holds it): no face; the constraint could not hold.
     """
     if distance > beta:
-        return -1, "beyond_beta"
+        return -1, FaceReason.BEYOND_BETA
     sr = normals @ r - offsets
     sw = normals @ w - offsets
     ok = (sr >= 0) & (sw >= 0)
     if np.any(ok):
         score = np.minimum(sr, sw) if face_rule == "max_margin" else sr
         score = np.where(ok, score, -np.inf)
-        return int(np.argmax(score)), "qualified"
+        return int(np.argmax(score)), FaceReason.QUALIFIED
     if not np.any(sr >= 0):
-        return -1, "inside"
+        return -1, FaceReason.INSIDE
     if no_face_rule == "vehicle_face":
-        return int(np.argmax(sr)), "no_face"
-    return -1, "no_face"
+        return int(np.argmax(sr)), FaceReason.NO_FACE
+    return -1, FaceReason.NO_FACE
 
 
 @dataclass
@@ -190,30 +237,54 @@ class Plan:
 
     Y: np.ndarray  # (N, 3) predicted outputs y_{k+1..k+N|k}, m
     Ybar: np.ndarray  # (N, 3) reference, m
-    face: int  # active obstacle face, -1 for none
-    face_reason: str
-    status: str  # "optimal", "inaccurate", "soft_fallback", "hold_fallback"
-    qp_status: str  # the hard QP's solver status
+    face: int  # active obstacle face (paper mode) or the vehicle's nearest face, -1 for none
+    face_reason: FaceReason
+    status: SolveStatus
+    qp_status: QPStatus  # the hard QP's solver status
     iterations: int
     solve_time_s: float  # QP solve time(s) of this step, s
     thrust_n: np.ndarray  # (3,) commanded thrust vector f_bar, N, frame G
+    detour: np.ndarray | None = None  # (3,) intermediate target (predictive mode), m
+
+
+@dataclass
+class Solution:
+    """One MPC solve: the input increments, the predicted outputs and how they were obtained."""
+
+    dU: np.ndarray  # (3N,) Delta U_k
+    Y: np.ndarray  # (N, 3) predicted outputs, m
+    status: SolveStatus
+    qp_status: QPStatus  # the hard QP's status
+    iterations: int
+    solve_time_s: float
+
+
+#: (name, P, A, pattern, dynamic_rows, settings) -> QPBackend; the default is qp.make_backend.
+BackendFactory = Callable[[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict], QPBackend]
 
 
 # ------------------------------------------------------------------ the QP
 
 
 class CondensedMPC:
-    """The QP of eqs. (30), (36) for one vehicle, built once and updated in place each step."""
+    """The QP of eqs. (30), (36) for one vehicle, built once and updated in place each step.
+
+    Obstacle rows: one per predicted output, row i = n_i^T calB[3i:3i+3, :] with its own unit
+    normal n_i and bound n_i . y_{k+i} >= c_i (the paper's single face is n_i = Theta_f for all i).
+    Their sparsity (block lower triangular) is fixed; only values change.
+    """
 
     def __init__(self, mpc: MPCConfig, T: float, mass_kg: float, gravity_m_s2: float,
                  position_min: np.ndarray, position_max: np.ndarray,
-                 thrust_min: np.ndarray, thrust_max: np.ndarray):
+                 thrust_min: np.ndarray, thrust_max: np.ndarray,
+                 backend_factory: BackendFactory | None = None):
         self.cfg = mpc
         N = self.N = mpc.horizon
         self.T, self.m = T, mass_kg
         self.g = np.array([0.0, 0.0, -gravity_m_s2])  # g_G
         M = prediction_matrices(T, N)
         self.calA, self.calB, self.TN = M["calA"], M["calB"], M["TN"]
+        self._Bb = self.calB.reshape(N, 3, N, 3)
         self.H = 2.0 * (self.calB.T @ self.calB + mpc.control_weight * np.eye(3 * N))
         self._qz = 2.0 * self.calB.T @ self.calA  # q = _qz z - _qy Ybar
         self._qy = 2.0 * self.calB.T
@@ -222,7 +293,7 @@ class CondensedMPC:
         self.umin_N = np.tile(np.asarray(thrust_min) / mass_kg + self.g, N)  # eq. (15)
         self.umax_N = np.tile(np.asarray(thrust_max) / mass_kg + self.g, N)
         nv = 3 * N
-        # Hard QP rows: [position box (3N); obstacle face (N); input box (3N)].
+        # Hard QP rows: [position box (3N); obstacle (N); input box (3N)].
         blocks_pattern = np.kron(np.tril(np.ones((N, N))), np.ones((1, 3))) > 0  # (N, 3N)
         self.A_hard = np.vstack([self.calB, np.zeros((N, nv)), self.TN])
         pat_hard = np.vstack([self.calB != 0, blocks_pattern, self.TN != 0])
@@ -246,40 +317,44 @@ class CondensedMPC:
         self.H_soft[nv:, nv:] = 2.0 * mpc.soft_weight_quadratic * np.eye(4 * N)
         self._q_soft_tail = np.full(4 * N, mpc.soft_weight_linear)
         settings = dict(getattr(mpc, mpc.solver))
-        self.hard: QPBackend = make_backend(mpc.solver, self.H, self.A_hard, pat_hard,
-                                            self.obs_rows, settings)
+        self._factory: BackendFactory = backend_factory or make_backend
+        self._hard_args = (mpc.solver, self.H, self.A_hard, pat_hard, self.obs_rows, settings)
         self._soft_args = (mpc.solver, self.H_soft, self.A_soft, pat_soft, self.soft_obs_rows,
                            settings)
+        self.hard: QPBackend = self._factory(*self._hard_args)
         self.soft: QPBackend | None = None  # built on first need
-        self._obs_block = np.zeros((N, nv))
-        self._obs_normal: np.ndarray | None = None
+        self._clear_rows()
+
+    def _clear_rows(self) -> None:
+        self._obs_block = np.zeros((self.N, 3 * self.N))
+        self._obs_normals: np.ndarray | None = None
 
     def reset(self) -> None:
-        self.hard.reset()
-        if self.soft is not None:
-            self.soft.reset()
+        """A fresh solver state, as after construction (OSQP's adapted rho included)."""
+        self.hard = self._factory(*self._hard_args)
+        self.soft = None
+        self._clear_rows()
 
-    def _face_rows(self, normal: np.ndarray | None) -> np.ndarray:
-        """O calB of eq. (26) for the face's unit normal (zeros when no face: rows unbounded)."""
-        if normal is None:
+    def _face_rows(self, normals: np.ndarray | None) -> np.ndarray:
+        """The obstacle rows n_i^T calB_i for (N, 3) unit normals (None: rows left inactive)."""
+        if normals is None:
             return self._obs_block  # values kept as they are; bounds make the rows inactive
-        if self._obs_normal is not None and np.array_equal(normal, self._obs_normal):
-            return self._obs_block  # same face as the last step: nothing to rebuild
-        self._obs_normal = normal.copy()
+        if self._obs_normals is not None and np.array_equal(normals, self._obs_normals):
+            return self._obs_block  # same planes as the last step: nothing to rebuild
+        self._obs_normals = normals.copy()
         N = self.N
-        rows = np.zeros((N, 3 * N))
-        Bb = self.calB.reshape(N, 3, N, 3)
-        # row i: Theta_f . calB[3i:3i+3, :]
-        rows[:] = np.einsum("c,icjd->ijd", normal, Bb).reshape(N, 3 * N)
+        if normals.strides[0] == 0:
+            # one face on every step (the paper): row i = Theta_f . calB[3i:3i+3, :]
+            rows = np.einsum("c,icjd->ijd", normals[0], self._Bb).reshape(N, 3 * N)
+        else:
+            rows = np.einsum("ic,icjd->ijd", normals, self._Bb).reshape(N, 3 * N)
         self._obs_block = rows
         return rows
 
     def solve(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
-              face: tuple[np.ndarray, float] | None) -> tuple[np.ndarray, np.ndarray, str, str, int, float]:
-        """Solve at state z (9,) with u_{k-1} (3,), reference (N, 3), face (normal, offset) or None.
-
-        Returns (dU (3N,), Y (N, 3), status, hard status, iterations, solve time s).
-        """
+              planes: tuple[np.ndarray, np.ndarray] | None) -> Solution:
+        """Solve at state z (9,) with u_{k-1} (3,), reference (N, 3) and obstacle planes
+        ((N, 3) unit normals, (N,) offsets: n_i . y_{k+i} >= c_i) or None."""
         N = self.N
         Az = self.calA @ z
         q = self._qz @ z - self._qy @ ybar.ravel()
@@ -287,121 +362,151 @@ class CondensedMPC:
         lb = np.empty(7 * N)
         lb[:3 * N] = self.rmin_N - Az
         ub[:3 * N] = self.rmax_N - Az
-        if face is None:
+        if planes is None:
             rows = self._face_rows(None)
             lb[3 * N:4 * N] = -INF
         else:
-            rows = self._face_rows(face[0])
-            lb[3 * N:4 * N] = face[1] - Az.reshape(N, 3) @ face[0]
+            normals, offsets = planes
+            rows = self._face_rows(normals)
+            if normals.strides[0] == 0:  # one face broadcast over the horizon (the paper)
+                lb[3 * N:4 * N] = offsets - Az.reshape(N, 3) @ normals[0]
+            else:
+                lb[3 * N:4 * N] = offsets - np.einsum("ic,ic->i", Az.reshape(N, 3), normals)
         ub[3 * N:4 * N] = INF
         lb[4 * N:] = (self.umin_N.reshape(N, 3) - u_prev).ravel()
         ub[4 * N:] = (self.umax_N.reshape(N, 3) - u_prev).ravel()
         res = self.hard.solve(q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
         if res.x is not None:
-            dU, status = res.x, res.status
+            dU = res.x
+            status = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
         else:
             dU, status, it2, t2 = self._solve_soft(q, lb, ub, rows)
             iters, t = iters + it2, t + t2
         Y = (Az + self.calB @ dU).reshape(N, 3)
-        return dU, Y, status, res.status, iters, t
+        return Solution(dU, Y, status, res.status, iters, t)
 
-    def _solve_soft(self, q, lb, ub, rows):
-        """Slack-softened re-solve (position box and face rows soft, thrust box hard)."""
+    def _solve_soft(self, q, lb, ub, rows) -> tuple[np.ndarray, SolveStatus, int, float]:
+        """Slack-softened re-solve (position box and obstacle rows soft, thrust box hard)."""
         N, nv = self.N, 3 * self.N
         if self.soft is None:
-            self.soft = make_backend(*self._soft_args)
+            self.soft = self._factory(*self._soft_args)
         qs = np.concatenate([q, self._q_soft_tail])
-        l = np.empty(14 * N)
-        u = np.empty(14 * N)
-        l[:nv], u[:nv] = -INF, ub[:nv]
-        l[nv:2 * nv], u[nv:2 * nv] = lb[:nv], INF
-        l[2 * nv:2 * nv + N], u[2 * nv:2 * nv + N] = lb[nv:nv + N], INF
-        l[2 * nv + N:3 * nv + N], u[2 * nv + N:3 * nv + N] = lb[4 * N:], ub[4 * N:]
-        l[3 * nv + N:], u[3 * nv + N:] = 0.0, INF
+        lo = np.empty(14 * N)
+        hi = np.empty(14 * N)
+        lo[:nv], hi[:nv] = -INF, ub[:nv]
+        lo[nv:2 * nv], hi[nv:2 * nv] = lb[:nv], INF
+        lo[2 * nv:2 * nv + N], hi[2 * nv:2 * nv + N] = lb[nv:nv + N], INF
+        lo[2 * nv + N:3 * nv + N], hi[2 * nv + N:3 * nv + N] = lb[4 * N:], ub[4 * N:]
+        lo[3 * nv + N:], hi[3 * nv + N:] = 0.0, INF
         soft_rows = np.hstack([rows, np.zeros((N, nv)), np.eye(N)])
-        res = self.soft.solve(qs, l, u, soft_rows)
+        res = self.soft.solve(qs, lo, hi, soft_rows)
         if res.x is not None:
-            return res.x[:nv], "soft_fallback", res.iterations, res.solve_time_s
-        return np.zeros(nv), "hold_fallback", res.iterations, res.solve_time_s
+            return res.x[:nv], SolveStatus.SOFT_FALLBACK, res.iterations, res.solve_time_s
+        return np.zeros(nv), SolveStatus.HOLD_FALLBACK, res.iterations, res.solve_time_s
 
 
 # ------------------------------------------------------------------ the agent
 
 
 class MPCAgent:
-    """The paper's MPC with Stable-Baselines3's ``predict()`` API.
+    """The paper's MPC with Stable-Baselines3's ``predict()`` API (a ``PolicyPredictor``).
 
     Build it with :meth:`from_env` (reads the env's configuration, never its state). Call
     ``predict(obs)`` with one observation (obs_dim,) or a VecEnv batch (n, obs_dim); pass
     ``episode_start`` (as SB3's ``evaluate_policy`` does) or call :meth:`reset` at new episodes.
     After each call, ``last_plans[i]`` holds env i's :class:`Plan` and ``counters[i]`` its step
-    counts by status.
+    counts by status. ``backend_factory`` replaces the QP backend constructor (benchmarks wrap
+    the solver with it).
     """
 
-    def __init__(self, env_cfg: EnvConfig, mpc_cfg: MPCConfig | None = None):
+    def __init__(self, env_cfg: EnvConfig, mpc_cfg: MPCConfig | None = None,
+                 backend_factory: BackendFactory | None = None):
+        if env_cfg.observation != "paper":
+            raise ConfigError(f"the MPC reads the paper observation; the env has "
+                              f"observation={env_cfg.observation!r}")
         self.env_cfg = env_cfg
         self.cfg = mpc_cfg or MPCConfig()
         self.cfg.validate()
+        self.backend_factory = backend_factory
         self.normalized = env_cfg.normalize_actions
         self.f_min = np.array(env_cfg.thrust_min_n, dtype=float)
         self.f_max = np.array(env_cfg.thrust_max_n, dtype=float)
         self.mass = env_cfg.vehicle.mass_kg
         self.g = np.array([0.0, 0.0, -env_cfg.vehicle.gravity_m_s2])
+        self.f_hover = hover_thrust(self.mass, env_cfg.vehicle.gravity_m_s2)
         self.T = env_cfg.control_period_s
         self.F = env_cfg.max_obstacle_faces
-        self._mpcs: list[CondensedMPC] = []
+        self.braking = av.weakest_braking(self.f_min, self.f_max, self.mass,
+                                          env_cfg.vehicle.gravity_m_s2)
+        self.qps: list[CondensedMPC] = []
         self._prev_x: list[np.ndarray | None] = []
+        self._prev_plan: list[np.ndarray | None] = []
+        self._detour: list[np.ndarray | None] = []
         self.last_plans: list[Plan | None] = []
         self.counters: list[dict[str, int]] = []
         self.predict_times_s: list[float] = []
 
     @classmethod
-    def from_env(cls, env: Any, config: str | None = None, **overrides: Any) -> "MPCAgent":
+    def from_env(cls, env: Any, config: str | None = None,
+                 backend_factory: BackendFactory | None = None, **overrides: Any) -> "MPCAgent":
         """An agent for ``env`` (a gym env, wrapper or VecEnv): vehicle, boxes, T and action space
         from the env's config; MPC parameters from the ``mpc`` section of ``config`` (default: the
-        file the env was built from, if any), then ``overrides``."""
+        file the env was built from, if any), then ``overrides``, all validated here."""
         env_cfg = env_config_of(env)
         path = config if config is not None else config_path_of(env)
         section = load_yaml(path).get("mpc", {}) if path is not None else {}
-        return cls(env_cfg, MPCConfig.from_dict({**section, **overrides}))
+        return cls(env_cfg, MPCConfig.from_dict({**section, **overrides}), backend_factory)
 
-    def _ensure(self, n: int) -> None:
-        if len(self._mpcs) == n:
+    def setup(self, n: int) -> None:
+        """Build the QPs for n envs (done by the first predict() of a batch of n)."""
+        if len(self.qps) == n:
             return
         e = self.env_cfg
-        self._mpcs = [CondensedMPC(self.cfg, self.T, self.mass, e.vehicle.gravity_m_s2,
-                                   np.array(e.position_min_m), np.array(e.position_max_m),
-                                   self.f_min, self.f_max) for _ in range(n)]
+        self.qps = [CondensedMPC(self.cfg, self.T, self.mass, e.vehicle.gravity_m_s2,
+                                 np.array(e.position_min_m), np.array(e.position_max_m),
+                                 self.f_min, self.f_max, self.backend_factory) for _ in range(n)]
         self._prev_x = [None] * n
+        self._prev_plan = [None] * n
+        self._detour = [None] * n
         self.last_plans = [None] * n
         self.counters = [_new_counter() for _ in range(n)]
 
     def reset(self, index: int | None = None) -> None:
-        """Forget the memory (x_{k-1}, warm start) of env ``index`` or of all envs."""
-        for i in range(len(self._mpcs)) if index is None else [index]:
+        """Forget the memory of env ``index`` or of all envs: x_{k-1}, the previous plan, the
+        detour point and the solver state (a fresh solver, as in a newly built agent)."""
+        for i in range(len(self.qps)) if index is None else [index]:
             self._prev_x[i] = None
-            self._mpcs[i].reset()
+            self._prev_plan[i] = None
+            self._detour[i] = None
+            self.qps[i].reset()
 
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, None]:
+    def predict(self, observation: np.ndarray | dict[str, np.ndarray],
+                state: tuple[np.ndarray, ...] | None = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
         """SB3-style: (action(s) in the env's action space, None). Deterministic always."""
         t0 = time.perf_counter()
+        if isinstance(observation, dict):
+            raise ValueError("the MPC takes the paper observation array, not a dict")
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         obs = np.atleast_2d(obs)
-        dim = layout.obs_dim(self.F)
-        if obs.shape[1] != dim:
+        dim = ob.obs_dim(self.F)
+        if obs.ndim != 2 or obs.shape[1] != dim:
             raise ValueError(f"observation must have {dim} entries (max_obstacle_faces={self.F}), "
                              f"got shape {np.shape(observation)}")
         if not np.all(np.isfinite(obs)):
             raise ValueError("observation holds NaN or inf")
         n = obs.shape[0]
-        self._ensure(n)
+        self.setup(n)
         if episode_start is not None:
-            for i, s in enumerate(np.atleast_1d(episode_start)):
-                if s:
-                    self.reset(i)
+            starts = np.atleast_1d(np.asarray(episode_start))
+            if starts.shape != (n,):
+                raise ValueError(f"episode_start must have one entry per observation ({n}), got "
+                                 f"shape {starts.shape}")
+            for i in np.nonzero(starts)[0]:
+                self.reset(int(i))
         actions = np.empty((n, 3))
         for i in range(n):
             actions[i] = self._act(i, obs[i])
@@ -409,42 +514,83 @@ class MPCAgent:
         return (actions[0] if single else actions), None
 
     def _act(self, i: int, o: np.ndarray) -> np.ndarray:
-        x = o[0:6]
-        y = o[layout.OBS_POSITION]
+        x = o[0:6]  # [r; r'] of eq. (6): OBS_POSITION then OBS_VELOCITY
+        y = o[ob.OBS_POSITION]
         prev = self._prev_x[i]
         dx = np.zeros(6) if prev is None else x - prev  # at rest before the first step
         self._prev_x[i] = x.copy()
         z = np.concatenate([dx, y])
-        f_prev = o[layout.OBS_PREV_THRUST]
-        u_prev = f_prev / self.mass + self.g  # eq. (7)
-        w = o[layout.OBS_WAYPOINT]
-        hold = bool(o[layout.OBS_LAST_REACHED])
-        mpc = self._mpcs[i]
-        ybar = reference(y, w, float(o[layout.OBS_REFERENCE_SPEED]), self.T, mpc.N, hold)
-        face, reason = -1, "off"
-        face_arg = None
-        if self.cfg.obstacle_avoidance and o[layout.OBS_HAS_OBSTACLE] > 0:
-            fa = o[layout.OBS_FACES:].reshape(self.F, 4)
+        u_prev = o[ob.OBS_PREV_THRUST] / self.mass + self.g  # eq. (7)
+        w = o[ob.OBS_WAYPOINT]
+        hold = bool(o[ob.OBS_LAST_REACHED])
+        v_ref = float(o[ob.OBS_REFERENCE_SPEED])
+        qp = self.qps[i]
+        face, reason = -1, FaceReason.OFF
+        planes = None
+        detour = None
+        has_obstacle = self.cfg.obstacle_avoidance and o[ob.OBS_HAS_OBSTACLE] > 0
+        if has_obstacle:
+            fa = o[ob.OBS_FACES:].reshape(self.F, 4)
             real = np.abs(fa[:, :3]).sum(axis=1) > 0.5  # unit normals vs [0, 0, 0] padding
             normals, offsets = fa[real, :3], fa[real, 3]
-            dist = float(np.linalg.norm(o[layout.OBS_TO_OBSTACLE]))
-            face, reason = select_face(y, w, normals, offsets, dist, self.cfg.perception_radius_m,
-                                       self.cfg.face_rule, self.cfg.no_face_rule)
-            if face >= 0:
-                face_arg = (normals[face], float(offsets[face]))
-        dU, Y, status, qp_status, iters, t = mpc.solve(z, u_prev, ybar, face_arg)
-        u = u_prev + dU[:3]
+            dist = float(np.linalg.norm(o[ob.OBS_TO_OBSTACLE]))
+        if has_obstacle and self.cfg.avoidance == "predictive":
+            ybar, face, reason, planes, detour = self._predictive(i, y, o[ob.OBS_VELOCITY], w,
+                                                                  hold, v_ref, normals, offsets,
+                                                                  dist, qp.N)
+        else:
+            ybar = reference(y, w, v_ref, self.T, qp.N, hold)
+            if has_obstacle:
+                face, reason = select_face(y, w, normals, offsets, dist,
+                                           self.cfg.perception_radius_m, self.cfg.face_rule,
+                                           self.cfg.no_face_rule)
+                if face >= 0:
+                    planes = (np.broadcast_to(normals[face], (qp.N, 3)),
+                              np.full(qp.N, float(offsets[face])))
+        sol = qp.solve(z, u_prev, ybar, planes)
+        self._prev_plan[i] = sol.Y
+        u = u_prev + sol.dU[:3]
         f = self.mass * (u - self.g)  # eq. (7) inverted
         f = np.clip(f, self.f_min, self.f_max)  # solver tolerance only
         c = self.counters[i]
         c["steps"] += 1
-        c[status] += 1
-        c["face_" + reason] += 1
-        self.last_plans[i] = Plan(Y, ybar, face, reason, status, qp_status, iters, t, f.copy())
-        return to_normalized(f, self.f_min, self.f_max) if self.normalized else f
+        c[sol.status.value] += 1
+        c["face_" + reason.value] += 1
+        self.last_plans[i] = Plan(sol.Y, ybar, face, reason, sol.status, sol.qp_status,
+                                  sol.iterations, sol.solve_time_s, f.copy(), detour)
+        return to_normalized(f, self.f_min, self.f_max, self.f_hover) if self.normalized else f
+
+    def _predictive(self, i: int, y: np.ndarray, v: np.ndarray, w: np.ndarray, hold: bool,
+                    v_ref: float, normals: np.ndarray, offsets: np.ndarray, dist: float, N: int):
+        """Reference and obstacle rows of the predictive mode (``agents.avoidance``)."""
+        cfg = self.cfg
+        detour = None
+        if cfg.detour and not hold:
+            detour = av.detour_point(y, w, normals, offsets, cfg.detour_margin_m, self._detour[i])
+        self._detour[i] = detour
+        if detour is None:
+            ybar = reference(y, w, v_ref, self.T, N, hold)
+        else:
+            ybar = av.polyline_reference(y, [detour, w], v_ref, self.T, N)
+        speed = float(np.linalg.norm(v))
+        beta = (av.activation_distance(speed, cfg.activation_base_m, self.braking,
+                                       cfg.reaction_time_s)
+                if cfg.speed_activation else cfg.perception_radius_m)
+        if dist > beta:
+            return ybar, -1, FaceReason.BEYOND_BETA, None, detour
+        face = int(np.argmax(normals @ y - offsets))
+        prev = self._prev_plan[i]
+        if cfg.per_step_planes:
+            # the previous plan shifted by one step (its last point repeated); the reference
+            # before there is a plan
+            pts = ybar if prev is None else np.vstack([prev[1:], prev[-1:]])
+            n_i, c_i = av.separating_planes(pts, normals, offsets)
+        else:
+            n1, c1 = av.separating_planes(y[None], normals, offsets)
+            n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
+        return ybar, face, FaceReason.PLANES, (n_i, c_i + cfg.safety_margin_m), detour
 
 
 def _new_counter() -> dict[str, int]:
-    keys = ["steps", "optimal", "inaccurate", "soft_fallback", "hold_fallback", "face_off",
-            "face_beyond_beta", "face_qualified", "face_no_face", "face_inside"]
+    keys = [s.value for s in SolveStatus] + ["steps"] + ["face_" + r.value for r in FaceReason]
     return {k: 0 for k in keys}

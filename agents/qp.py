@@ -15,40 +15,92 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from enum import StrEnum
+from typing import Any, Protocol
 
 import numpy as np
 import scipy.sparse as sp
 
+from wpmpc_gym.config import ConfigError
+
 INF = 1e30  # what both solvers treat as an infinite bound
+
+
+class QPStatus(StrEnum):
+    OPTIMAL = "optimal"
+    INACCURATE = "inaccurate"  # stopped early with a usable point
+    INFEASIBLE = "infeasible"
+    FAILED = "failed"  # anything else (no usable point)
 
 
 @dataclass
 class QPResult:
     x: np.ndarray | None  # None when no usable solution was found
-    status: str  # "optimal", "inaccurate", "infeasible", "failed"
+    status: QPStatus
     iterations: int
     solve_time_s: float
 
 
-class QPBackend:
-    """Interface. ``pattern`` is a boolean (m, n) mask of A's structural non-zeros."""
+class QPBackend(Protocol):
+    """A QP of fixed size and sparsity. Built as ``Backend(P, A, pattern, dynamic_rows,
+    settings)``, ``pattern`` a boolean (m, n) mask of A's structural non-zeros."""
 
-    name = "base"
-
-    def __init__(self, P: np.ndarray, A: np.ndarray, pattern: np.ndarray, dynamic_rows: np.ndarray,
-                 settings: dict):
-        raise NotImplementedError
+    name: str
 
     def solve(self, q: np.ndarray, l: np.ndarray, u: np.ndarray,
               dynamic_values: np.ndarray | None = None) -> QPResult:
         """Solve with new vectors; ``dynamic_values`` (len(dynamic_rows), n) replaces those rows."""
-        raise NotImplementedError
+        ...
 
     def reset(self) -> None:
         """Forget the warm start (new episode)."""
+        ...
 
 
-class OSQPBackend(QPBackend):
+#: Settings each backend accepts, with the type each must have (checked at construction, so a
+#: mistyped key fails in ``MPCAgent.from_env``, not at the first solve).
+_SETTINGS: dict[str, dict[str, type | tuple[type, ...]]] = {
+    "osqp": {"eps_abs": float, "eps_rel": float, "eps_prim_inf": float, "eps_dual_inf": float,
+             "max_iter": int, "polishing": bool, "adaptive_rho": bool, "verbose": bool,
+             "warm_starting": bool, "rho": float, "sigma": float, "alpha": float,
+             "scaling": int, "check_termination": int, "time_limit": float,
+             "adaptive_rho_interval": int, "polish_refine_iter": int},
+    "daqp": {"primal_tol": float, "dual_tol": float, "zero_tol": float, "pivot_tol": float,
+             "progress_tol": float, "cycle_tol": int, "iter_limit": int, "fval_bound": float,
+             "eps_prox": float, "eta_prox": float, "rho_soft": float, "w_soft": float,
+             "rel_subopt": float, "abs_subopt": float, "sing_tol": float, "refactor_tol": float,
+             "time_limit": float},
+}
+
+
+#: Tolerances, iteration limits and step sizes: must be > 0.
+_POSITIVE = {"eps_abs", "eps_rel", "eps_prim_inf", "eps_dual_inf", "max_iter", "rho", "sigma",
+             "alpha", "primal_tol", "dual_tol", "zero_tol", "pivot_tol", "iter_limit", "cycle_tol"}
+
+
+def validate_settings(solver: str, settings: Any) -> None:
+    """Refuse unknown keys, wrong types and non-positive tolerances/limits of a backend's settings."""
+    if not isinstance(settings, dict):
+        raise ConfigError(f"mpc.{solver} must be a mapping of solver settings, got {settings!r}")
+    known = _SETTINGS[solver]
+    for k, v in settings.items():
+        if k not in known:
+            raise ConfigError(f"unknown {solver} setting {k!r}; known: {sorted(known)}")
+        want = known[k]
+        if want is bool:
+            ok = isinstance(v, (bool, np.bool_))
+        elif want is int:
+            ok = isinstance(v, (int, np.integer)) and not isinstance(v, (bool, np.bool_))
+        else:
+            ok = isinstance(v, (int, float, np.integer, np.floating)) \
+                and not isinstance(v, (bool, np.bool_)) and np.isfinite(v)
+        if not ok:
+            raise ConfigError(f"mpc.{solver}.{k} must be a {want.__name__}, got {v!r}")
+        if k in _POSITIVE and v <= 0:
+            raise ConfigError(f"mpc.{solver}.{k} must be > 0, got {v!r}")
+
+
+class OSQPBackend:
     name = "osqp"
 
     def __init__(self, P, A, pattern, dynamic_rows, settings):
@@ -88,21 +140,21 @@ class OSQPBackend(QPBackend):
         x = res.x
         ok = x is not None and np.all(np.isfinite(x))
         if st == "solved" and ok:
-            status = "optimal"
+            status = QPStatus.OPTIMAL
         elif st in ("solved inaccurate", "maximum iterations reached") and ok:
-            status = "inaccurate"
+            status = QPStatus.INACCURATE
         elif "infeasible" in st:
-            status = "infeasible"
+            status = QPStatus.INFEASIBLE
         else:
-            status = "failed"
-        return QPResult(x.copy() if ok and status != "infeasible" else None, status,
+            status = QPStatus.FAILED
+        return QPResult(x.copy() if ok and status != QPStatus.INFEASIBLE else None, status,
                         int(res.info.iter), dt)
 
     def reset(self):
         self._osqp.warm_start(x=np.zeros(self.n), y=np.zeros(self.m))
 
 
-class DAQPBackend(QPBackend):
+class DAQPBackend:
     """DAQP through its persistent workspace (``daqp.Model``): set up once, then only the vectors
     (and A when the dynamic rows change) are updated; the working set of the last solve is the
     warm start."""
@@ -147,17 +199,19 @@ class DAQPBackend(QPBackend):
         ok = flag >= 1 and np.all(np.isfinite(x))
         if not ok:
             self._model = None  # a failed solve leaves the working set unusable: set up afresh
-        status = "optimal" if ok else ("infeasible" if flag == -1 else "failed")
+        status = QPStatus.OPTIMAL if ok else (QPStatus.INFEASIBLE if flag == -1 else QPStatus.FAILED)
         return QPResult(np.asarray(x).copy() if ok else None, status, int(info["iterations"]), dt)
 
     def reset(self):
         self._model = None
 
 
-BACKENDS = {"osqp": OSQPBackend, "daqp": DAQPBackend}
+BACKENDS: dict[str, Any] = {"osqp": OSQPBackend, "daqp": DAQPBackend}
 
 
-def make_backend(name: str, P, A, pattern, dynamic_rows, settings: dict) -> QPBackend:
+def make_backend(name: str, P: np.ndarray, A: np.ndarray, pattern: np.ndarray,
+                 dynamic_rows: np.ndarray, settings: dict) -> QPBackend:
     if name not in BACKENDS:
         raise ValueError(f"unknown QP solver {name!r}; choose one of {sorted(BACKENDS)}")
-    return BACKENDS[name](P, A, pattern, dynamic_rows, settings)
+    backend: QPBackend = BACKENDS[name](P, A, pattern, dynamic_rows, settings)
+    return backend

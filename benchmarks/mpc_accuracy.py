@@ -19,17 +19,19 @@ import numpy as np
 
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
-from agents.qp import INF
-from wpmpc_gym.config import CUBE_2_M, TRAJECTORY_2_M
+from agents.qp import INF, make_backend
+from experiments.scenarios import paper_trajectories
 
 
 class Recorder:
     """Wraps a backend: forwards solve(), and re-solves the same QP with a tight DAQP."""
 
-    def __init__(self, inner, H):
+    def __init__(self, inner, H, dynamic_rows, errors: list[float]):
         self.inner, self.H = inner, H
         self.A = None
-        self.errors: list[float] = []
+        self.inner_dyn_rows = dynamic_rows
+        self.errors = errors
+        self.name = inner.name
 
     def solve(self, q, l, u, dynamic_values=None):
         res = self.inner.solve(q, l, u, dynamic_values)
@@ -55,25 +57,28 @@ def run(solver: str, quick: bool) -> tuple[np.ndarray, list[str]]:
             for beta in ((1.0,) if quick else (0.1, 0.5, 1.0)):
                 scen.append((traj, v, beta))
     errs, names = [], []
+    trajs = paper_trajectories()
     for traj, v, beta in scen:
-        kw = {} if traj == 1 else {"waypoints": TRAJECTORY_2_M, "obstacle": CUBE_2_M}
-        env = gym.make("WaypointQuad-v0", reference_speed=v, **kw,
-                       time_limit_s=10.0 if quick else 40.0)
-        agent = MPCAgent.from_env(env, solver=solver, perception_radius_m=beta)
-        agent._ensure(1)
-        mpc = agent._mpcs[0]
-        rec = Recorder(mpc.hard, mpc.H)
-        rec.inner_dyn_rows = mpc.obs_rows
-        mpc.hard = rec
+        env = gym.make("WaypointQuad-v0", reference_speed=v, **trajs[f"traj{traj}"],
+                       time_limit_s=10.0 if quick else 40.0, dtype="float64")
+        errors: list[float] = []
+        nv = 3 * 20
+
+        def factory(name, P, A, pattern, dyn, settings, errors=errors, nv=nv):
+            backend = make_backend(name, P, A, pattern, dyn, settings)
+            return Recorder(backend, P, dyn, errors) if P.shape[0] == nv else backend  # hard QP only
+
+        agent = MPCAgent.from_env(env, solver=solver, perception_radius_m=beta,
+                                  backend_factory=factory)
         obs, _ = env.reset(seed=0)
         while True:
             a, _ = agent.predict(obs)
             obs, _, term, trunc, _ = env.step(a)
             if term or trunc:
                 break
-        errs += rec.errors
-        names.append(f"traj{traj} v={v} beta={beta}: {len(rec.errors)} steps, worst "
-                      f"{max(rec.errors):.2e} N")
+        errs += errors
+        names.append(f"traj{traj} v={v} beta={beta}: {len(errors)} steps, worst "
+                      f"{max(errors):.2e} N")
     return np.array(errs) * env.unwrapped.config.vehicle.mass_kg, names
 
 

@@ -70,20 +70,14 @@ def mpc_times(solver: str, fresh_setup: bool = False, steps: int = 400) -> np.nd
     beta = 1 m (obstacle rows active). ``fresh_setup``: a new agent (QP set up) every step."""
     from agents.mpc import MPCAgent
 
-    env = gym.make("WaypointQuad-v0", reference_speed=4.0)
+    env = gym.make("WaypointQuad-v0", reference_speed=4.0, dtype="float64")
     agent = MPCAgent.from_env(env, solver=solver)
     obs, _ = env.reset(seed=0)
     times = []
     for k in range(steps):
-        if fresh_setup:
-            prev = agent._prev_x if agent._mpcs else None
-            agent = MPCAgent.from_env(env, solver=solver)
-            t0 = time.perf_counter()
-            agent._ensure(1)
-            if prev is not None:
-                agent._prev_x = prev
-        else:
-            t0 = time.perf_counter()
+        t0 = time.perf_counter()
+        if fresh_setup and agent.qps:
+            agent.qps[0].reset()  # a freshly set-up QP (as built anew), memory kept
         a, _ = agent.predict(obs)
         times.append(time.perf_counter() - t0)
         obs, *_ , term, trunc, _ = env.step(a)

@@ -1,5 +1,6 @@
 # The paper's setting (Section 4, Table 1): vehicle, trajectory 1 with its cube, MPC parameters.
-# These are also the code's defaults (tests/test_config.py checks they agree).
+# These are also the code's defaults (tests/test_config.py checks they agree), except dtype:
+# the env's default spaces are float32 (SB3's convention), the paper evaluation keeps float64.
 vehicle:
   mass_kg: 1.0
   inertia_kg_m2: [0.02, 0.02, 0.03]
@@ -25,6 +26,7 @@ env:
   physics_rate_hz: 1000.0
   control_period_s: 0.1
   time_limit_s: 40.0
+  dtype: float64              # the evaluation keeps float64 observations (results byte-identical)
 mpc:
   horizon: 20
   control_weight: 20.0

@@ -14,7 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_paper_yaml_equals_the_code_defaults():
-    assert env_config(ROOT / "configs" / "paper.yaml") == EnvConfig()
+    # one documented difference: the evaluation keeps float64 spaces, the env defaults to float32
+    assert env_config(ROOT / "configs" / "paper.yaml") == EnvConfig().replace(dtype="float64")
     assert MPCConfig.from_dict(load_yaml(ROOT / "configs" / "paper.yaml")["mpc"]) == MPCConfig()
 
 

@@ -7,7 +7,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import wpmpc_gym  # noqa: F401
-from wpmpc_gym import core
+from wpmpc_gym import observation as core
 from wpmpc_gym.config import ConfigError, TRAJECTORY_1_M
 from wpmpc_gym.mission import switch_waypoints
 
@@ -86,7 +86,11 @@ def test_normalized_actions_map_onto_the_thrust_box():
     env = gym.make("WaypointQuad-v0", normalize_actions=True)
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.array([-1.0, 1.0, 0.0]))
-    assert np.allclose(info["thrust_commanded_n"], [-1, 1, 11])
+    assert np.allclose(info["thrust_commanded_n"], [-1, 1, 9.81])  # 0 is hover
+    _, _, _, _, info = env.step(np.array([0.5, -0.5, -0.5]))
+    assert np.allclose(info["thrust_commanded_n"], [0.5, -0.5, 9.81 - 0.5 * (9.81 - 2)])
+    _, _, _, _, info = env.step(np.array([0.0, 0.0, 0.5]))
+    assert np.allclose(info["thrust_commanded_n"], [0, 0, 9.81 + 0.5 * (20 - 9.81)])
 
 
 def test_observation_layout():
@@ -143,9 +147,11 @@ def test_reward_rewards_progress_and_punishes_effort():
     env.reset(seed=0)
     away = np.array([-1.0, -0.125, 9.81 - 0.625])
     ra = [env.step(away)[1] for _ in range(25)]
-    assert rs[-1] > 0 > ra[-1]  # once moving: positive towards the waypoint, negative away
-    assert sum(rs) > sum(ra) + 5.0
-    assert rs[0] < 0  # hovering at rest is not rewarded (speed term)
+    # once moving: progress pays towards the waypoint and costs away from it (per step, in
+    # steps of route at v_ref = 3 m/s, weight 0.5)
+    assert rs[-1] > ra[-1] + 0.5
+    assert sum(rs) > sum(ra) + 10.0
+    assert rs[0] < -0.5  # at rest: the time cost (0.5) and the speed term (0.2 * 1)
 
 
 def test_general_polytope_obstacle():

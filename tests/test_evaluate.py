@@ -6,8 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.evaluate import load_scenarios, main
-from agents.outcome import claim
+from experiments.evaluate import main
+from experiments.scenarios import load_scenarios
+from experiments.outcome import claim
 from wpmpc_gym.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,20 +35,37 @@ def test_bad_scenario_file(tmp_path):
         load_scenarios(p)
 
 
+DETERMINISTIC = ("episodes.csv", "summary.md", "outcome.md", "figure2_traj1_none_paper_gains.png")
+
+
 @pytest.mark.slow
-def test_ci_scenario_runs_end_to_end(tmp_path):
-    main(["--scenarios", str(ROOT / "configs/scenarios/ci.yaml"), "--out", str(tmp_path)])
+def test_ci_scenario_runs_end_to_end_and_reproduces_the_committed_files(tmp_path):
+    assert main(["--scenarios", str(ROOT / "configs/scenarios/ci.yaml"), "--out", str(tmp_path),
+                 "--quiet"]) == 0
     rows = list(csv.DictReader(open(tmp_path / "episodes.csv")))
     assert len(rows) == 1 and rows[0]["waypoints_reached"] == "4"
-    assert float(rows[0]["compute_median_ms"]) > 0
-    assert (tmp_path / "summary.md").read_text().count("|") > 20
+    assert "compute_median_ms" not in rows[0]  # machine-dependent: kept out of the CSV
+    times = list(csv.DictReader(open(tmp_path / "timings.csv")))
+    assert float(times[0]["compute_median_ms"]) > 0
     assert "paper states" in (tmp_path / "outcome.md").read_text()
-    pngs = list(tmp_path.glob("figure2_*.png"))
-    assert len(pngs) == 1 and pngs[0].stat().st_size > 10_000
+    # a rerun of the committed command gives the committed bytes (git status stays clean)
+    for name in DETERMINISTIC:
+        assert (tmp_path / name).read_bytes() == (ROOT / "results/ci" / name).read_bytes(), name
+
+
+def test_cli_mistakes_print_one_line_and_exit_2(tmp_path, capsys):
+    for argv, what in ((["--scenarios", str(tmp_path / "missing.yaml")], "does not exist"),
+                       (["--scenarios", str(ROOT / "configs/scenarios/ci.yaml"), "--agent",
+                         "nonsense"], "unknown agent 'nonsense'")):
+        with pytest.raises(SystemExit) as exc:
+            main(argv + ["--out", str(tmp_path), "--quiet"])
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert what in err and "Traceback" not in err
 
 
 def test_first_sight_stopping_distance():
-    from agents.metrics import first_sight
+    from experiments.metrics import first_sight
     from wpmpc_gym.mission import Mission
     from wpmpc_gym.obstacle import Polytope
 
@@ -76,7 +94,7 @@ def test_any_object_with_predict_can_be_evaluated(tmp_path):
 def test_paper_cubes_follow_the_placement_rule():
     """configs/README.md: a face plane separates each cube from every straight leg, and the
     no-avoidance flight (paper gains) passes through it."""
-    from agents.cube_placement import CORNERS, fly_without_obstacle, separating_faces
+    from experiments.cube_placement import CORNERS, fly_without_obstacle, separating_faces
     from wpmpc_gym.obstacle import Polytope
 
     base, _, raw = load_scenarios(ROOT / "configs/scenarios/paper.yaml")

@@ -51,8 +51,9 @@ def _random_instance(rng):
     ybar = y + np.cumsum(rng.normal(scale=0.4, size=(N, 3)), axis=0)
     n = rng.normal(size=3)
     n /= np.linalg.norm(n)
-    face = (n, float(n @ y - rng.uniform(0.5, 2.0)))  # vehicle 0.5-2 m outside the face
-    return z, u_prev, ybar, face
+    th = float(n @ y - rng.uniform(0.5, 2.0))  # vehicle 0.5-2 m outside the face
+    planes = (np.broadcast_to(n, (N, 3)), np.full(N, th))  # the paper's one face on every step
+    return z, u_prev, ybar, planes
 
 
 
@@ -64,13 +65,13 @@ def test_osqp_and_daqp_agree_on_random_feasible_instances():
     worst = 0.0
     for _ in range(30):
         args = _random_instance(rng)
-        a, Ya, sa, *_ = osqp_m.solve(*args)
-        b, Yb, sb, *_ = daqp_m.solve(*args)
-        assert sa == sb == "optimal"
-        worst = max(worst, np.abs(a[:3] - b[:3]).max())
-        # first-order optimality of the DAQP solution: reduced gradient vanishes on free variables
-        for dU, Y in ((a, Ya), (b, Yb)):
-            z, u_prev, ybar, (n, th) = args
+        sa, sb = osqp_m.solve(*args), daqp_m.solve(*args)
+        assert sa.status == sb.status == "optimal"
+        worst = max(worst, np.abs(sa.dU[:3] - sb.dU[:3]).max())
+        # feasibility of both solutions (optimality: test_qp_solution_satisfies_kkt_conditions)
+        for dU, Y in ((sa.dU, sa.Y), (sb.dU, sb.Y)):
+            z, u_prev, ybar, (ns, ths) = args
+            n, th = ns[0], ths[0]
             assert np.all(Y @ n >= th - 1e-4)  # face, eq. (23)
             U = u_prev + dU.reshape(N, 3).cumsum(0)  # eq. (27)
             assert np.all(U >= FBOX[0] - 9.81 * np.eye(3)[2] - 1e-4)
@@ -85,8 +86,9 @@ def test_qp_solution_satisfies_kkt_conditions():
 
     rng = np.random.default_rng(2)
     m = CondensedMPC(MPCConfig(solver="daqp"), T, 1.0, 9.81, *BOX, *FBOX)
-    z, u_prev, ybar, face = _random_instance(rng)
-    dU, *_ = m.solve(z, u_prev, ybar, face)
+    z, u_prev, ybar, planes = _random_instance(rng)
+    dU = m.solve(z, u_prev, ybar, planes).dU
+    face = (planes[0][0], planes[1][0])
     # rebuild the vectors exactly as CondensedMPC does and call DAQP independently (cold)
     q = m._qz @ z - m._qy @ ybar.ravel()
     A = m.hard.A

@@ -8,7 +8,8 @@ from stable_baselines3.common.utils import check_for_correct_spaces
 from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor
 
 import wpmpc_gym  # noqa: F401
-from wpmpc_gym.vector_env import WaypointQuadSB3VecEnv, WaypointQuadVectorEnv
+from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+from wpmpc_gym.vector_env import WaypointQuadVectorEnv
 
 KW = dict(random_mission=True, initial_position_noise_m=0.3, time_limit_s=3.0)
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -29,14 +30,15 @@ ALIASES = {
     "detection_radius": "detection_radius_m",
 }
 
-#: The paper's trajectory 1 (Section 4.2), ground frame, metres.
+#: The default mission: the paper's trajectory 1 (Section 4.2), ground frame, metres. Both
+#: trajectories and cubes of the evaluation live in configs/scenarios/paper.yaml.
 TRAJECTORY_1_M = ((0.0, 0.0, 0.0), (8.0, 1.0, 5.0), (8.0, 5.0, 5.0), (25.0, 5.0, 5.0))
-#: The paper's trajectory 2 (Section 4.2), ground frame, metres.
-TRAJECTORY_2_M = ((9.0, 8.0, 16.0), (12.0, 11.0, 16.0), (12.0, 11.0, 10.5), (20.0, 11.0, 10.5))
 #: Cube for trajectory 1 (the paper lost its numbers; placement rule in configs/README.md).
 CUBE_1_M = {"box_min_m": [9.7, 1.8, 4.25], "box_max_m": [11.2, 3.3, 5.75]}
-#: Cube for trajectory 2 (placement rule in configs/README.md).
-CUBE_2_M = {"box_min_m": [11.2, 10.25, 8.8], "box_max_m": [12.7, 11.75, 10.3]}
+
+
+#: Most waypoints one mission may hold (the simulation core's padded arrays).
+MAX_WAYPOINTS = 16
 
 
 class ConfigError(ValueError):
@@ -70,23 +72,30 @@ class VehicleConfig:
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Weights of the dense reward (documented in the env docstring and the README)."""
+    """Weights of the reward; the terms and their bounds are tabled in ``wpmpc_gym.reward``."""
 
-    progress: float = 1.0  # per step, progress towards the current waypoint / (v_ref T)
-    cross_track: float = 0.5  # per metre of distance to the current leg
-    speed: float = 0.2  # per unit of |speed - v_ref| / v_ref while en route
-    waypoint_bonus: float = 5.0  # once per waypoint reached
-    hold: float = 1.0  # per metre from the last waypoint once it is reached
-    collision: float = 10.0  # per control step spent inside the obstacle (fraction of it)
+    progress: float = 0.5  # per control step of route gained at v_ref (potential difference)
+    time: float = 0.5  # per control step until the last waypoint is reached
+    speed: float = 0.2  # per unit of min(|speed - v_ref| / v_ref, 1) until the last waypoint
+    cross_track: float = 0.2  # per metre of min(distance to the current leg, 2 m)
+    clearance: float = 0.5  # at zero clearance, fading linearly to 0 at clearance_scale_m
+    clearance_scale_m: float = 1.0  # clearance beyond which the clearance term is 0
+    waypoint_bonus: float = 2.0  # once per waypoint reached
+    success_bonus: float = 20.0  # once, when the last waypoint is reached
+    hold: float = 0.5  # per step at the last waypoint, fading to 0 at hold_radius_m
+    collision: float = 5.0  # per control step spent inside the obstacle (fraction of it)
     penetration: float = 10.0  # per metre of maximum penetration depth in the step
+    collision_entry: float = 100.0  # once, at the first entry into the obstacle
     out_of_bounds: float = 100.0  # once, when the vehicle leaves the position box
-    effort: float = 0.05  # per squared change of the normalized thrust command
+    effort: float = 0.02  # per squared change of the hover-centred normalized thrust
 
     def validate(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            if not (_is_real(v) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"reward.{f.name} must be a finite number >= 0, got {v!r}")
+        if self.clearance_scale_m <= 0:
+            raise ConfigError(f"reward.clearance_scale_m must be > 0, got {self.clearance_scale_m!r}")
 
 
 @dataclass(frozen=True)
@@ -108,8 +117,10 @@ class EnvConfig:
     control_period_s: float = 0.1  # T: one env step
     time_limit_s: float = 40.0  # truncation
     terminate_on_collision: bool = False
-    normalize_actions: bool = False  # action in [-1, 1]^3 mapped affinely onto the thrust box
+    normalize_actions: bool = False  # action in [-1, 1]^3, 0 = hover (wpmpc_gym.actions)
     max_obstacle_faces: int = 8  # padding of the obstacle half-spaces in the observation
+    observation: str = "paper"  # "paper" or "rl" (wpmpc_gym.observation)
+    dtype: str = "float32"  # of the observation and action spaces: "float32" or "float64"
     # Starting state and random missions
     initial_position_noise_m: float = 0.0  # uniform +- noise on the start at w(1)
     random_mission: bool = False  # draw a new mission from the generator at every reset
@@ -127,7 +138,12 @@ class EnvConfig:
         self.reward.validate()
         _positive(self, "reference_speed_m_s", "detection_radius_m", "physics_rate_hz",
                   "control_period_s", "time_limit_s", "hold_radius_m")
-        if self.initial_position_noise_m < 0 or not math.isfinite(self.initial_position_noise_m):
+        for flag in ("terminate_on_collision", "normalize_actions", "random_mission"):
+            check_bool(getattr(self, flag), flag)
+        check_choice(self.observation, "observation", ("paper", "rl"))
+        check_choice(self.dtype, "dtype", ("float32", "float64"))
+        noise = self.initial_position_noise_m
+        if not _is_real(noise) or noise < 0 or not math.isfinite(noise):
             raise ConfigError(f"initial_position_noise_m must be finite and >= 0, "
                               f"got {self.initial_position_noise_m!r}")
         ratio = self.control_period_s * self.physics_rate_hz
@@ -135,7 +151,10 @@ class EnvConfig:
             raise ConfigError(
                 f"control_period_s={self.control_period_s} is not a whole number of physics steps "
                 f"at physics_rate_hz={self.physics_rate_hz} (ratio {ratio})")
-        if not isinstance(self.max_obstacle_faces, int) or self.max_obstacle_faces < 4:
+        if self.time_limit_s < self.control_period_s:
+            raise ConfigError(f"time_limit_s={self.time_limit_s} is shorter than one control "
+                              f"period (control_period_s={self.control_period_s})")
+        if not _is_int(self.max_obstacle_faces) or self.max_obstacle_faces < 4:
             raise ConfigError(f"max_obstacle_faces must be an int >= 4, got {self.max_obstacle_faces!r}")
         lo = _vector(self.position_min_m, "position_min_m", 3)
         hi = _vector(self.position_max_m, "position_max_m", 3)
@@ -147,12 +166,42 @@ class EnvConfig:
             raise ConfigError(f"thrust_min_n {list(fl)} must be < thrust_max_n {list(fh)}")
         if fl[2] <= 0:
             raise ConfigError(f"thrust_min_n[2] must be > 0 (rotors keep spinning, no flips), got {fl[2]}")
-        _vector(self.disturbance_force_n, "disturbance_force_n", 3)
-        w = np.asarray(self.waypoints_m, dtype=float) if len(self.waypoints_m) else np.zeros((0, 3))
+        weight = self.vehicle.mass_kg * self.vehicle.gravity_m_s2
+        if fh[2] <= weight:
+            raise ConfigError(f"thrust_max_n[2]={fh[2]} N cannot hold the vehicle's weight "
+                              f"m g = {weight:.3g} N: it must be larger")
+        hover = np.array([0.0, 0.0, weight])
+        if np.any(fl >= hover):
+            raise ConfigError(f"thrust_min_n {fl.tolist()} must lie below the hover thrust "
+                              f"{hover.round(4).tolist()} N on every axis (the vehicle must be "
+                              "able to hover, descend and move both ways)")
+        fd = _vector(self.disturbance_force_n, "disturbance_force_n", 3)
+        # The disturbance must leave the vehicle able to hover: |f_d| at most the thrust box's
+        # authority per axis (horizontal: max |f|, vertical: the margin above the weight).
+        authority = np.array([max(-fl[0], fh[0]), max(-fl[1], fh[1]), fh[2] - weight])
+        if np.any(np.abs(fd) > authority):
+            raise ConfigError(f"disturbance_force_n {fd.tolist()} N exceeds the thrust authority "
+                              f"{authority.round(3).tolist()} N per axis (the vehicle could not "
+                              "hold position against it)")
+        half_span = 0.5 * (hi - lo)
+        if np.any(noise > half_span):
+            raise ConfigError(f"initial_position_noise_m={noise} m exceeds half the position "
+                              f"box ({half_span.min():.3g} m): starts would leave the box")
+        try:
+            w = np.asarray(self.waypoints_m, dtype=float) if len(self.waypoints_m) else np.zeros((0, 3))
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"waypoints_m must be a list of [x, y, z] numbers, got "
+                              f"{self.waypoints_m!r}") from exc
         if w.ndim != 2 or w.shape[0] == 0 or w.shape[1] != 3:
             raise ConfigError(f"waypoints_m must be a non-empty list of [x, y, z], got shape {w.shape}")
+        if w.shape[0] > MAX_WAYPOINTS:
+            raise ConfigError(f"waypoints_m has {w.shape[0]} waypoints, more than the "
+                              f"{MAX_WAYPOINTS} the simulation holds")
         if not np.all(np.isfinite(w)):
             raise ConfigError(f"waypoints_m holds a non-finite number: {w.tolist()}")
+        if not self.random_mission and (np.any(w[0] - noise < lo) or np.any(w[0] + noise > hi)):
+            raise ConfigError(f"initial_position_noise_m={noise} m can start the vehicle outside "
+                              f"the position box from w(1) = {w[0].tolist()}")
         for j, p in enumerate(w):
             if np.any(p < lo) or np.any(p > hi):
                 raise ConfigError(f"waypoint {j} {p.tolist()} lies outside the position box "
@@ -166,11 +215,31 @@ class EnvConfig:
 # ----------------------------------------------------------------------------- helpers
 
 
+def _is_real(v: Any) -> bool:
+    """A real number: Python or numpy int/float, not bool, complex or a string."""
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, (bool, np.bool_))
+
+
+def check_bool(v: Any, name: str) -> None:
+    """A flag takes a bool (or numpy bool) only: a string such as "no" would read as True."""
+    if not isinstance(v, (bool, np.bool_)):
+        raise ConfigError(f"{name} must be true or false (a bool), got {v!r}")
+
+
+def check_choice(v: Any, name: str, choices: tuple[str, ...]) -> None:
+    if not isinstance(v, str) or v not in choices:
+        raise ConfigError(f"{name} must be one of {list(choices)}, got {v!r}")
+
+
 def _positive(obj: Any, *names: str) -> None:
     prefix = "vehicle." if isinstance(obj, VehicleConfig) else ""
     for n in names:
         v = getattr(obj, n)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        if not _is_real(v) or not math.isfinite(v) or v <= 0:
             raise ConfigError(f"{prefix}{n} must be a finite number > 0, got {v!r}")
 
 

@@ -1,9 +1,10 @@
-"""The batched simulation core shared by the single env and the vector env.
+"""The batched simulation core shared by the single env and the vector envs.
 
 ``QuadBatch`` holds n vehicles, each with its own mission, and does everything one control
 period needs: clip the action to the thrust box, run the compiled physics (dynamics.advance),
-apply eq. (35), compute the reward, the observation and the per-step metrics. The single env is
-``QuadBatch(n=1)``, so the batched and single envs share every line of the physics and logic.
+apply eq. (35), compute the reward (``reward``), the observation (``observation``) and the
+per-step info (``info``). The single env is ``QuadBatch(n=1)``, so the batched and single envs
+share every line of the physics and logic.
 """
 
 from __future__ import annotations
@@ -11,32 +12,13 @@ from __future__ import annotations
 import numpy as np
 
 from . import dynamics
-from .config import EnvConfig
+from .actions import hover_thrust, to_normalized
+from .config import MAX_WAYPOINTS, EnvConfig
 from .mission import Mission, switch_waypoints, track_errors
+from .observation import paper_observation, rl_observation
 from .obstacle import to_nearest_batch
+from .reward import reward as reward_of
 from .vehicle import hover_rotor_speed, param_vector
-
-MAX_WAYPOINTS = 16
-
-# Observation layout (float64), F = max_obstacle_faces. Documented in env.py and the README.
-OBS_POSITION = slice(0, 3)          # r_G, m
-OBS_VELOCITY = slice(3, 6)          # v_G, m/s
-OBS_QUATERNION = slice(6, 10)       # q [w, x, y, z], B -> G
-OBS_BODY_RATES = slice(10, 13)      # w_B, rad/s
-OBS_WAYPOINT = slice(13, 16)        # current waypoint w(j), m
-OBS_NEXT_WAYPOINT = slice(16, 19)   # w(j+1), or w(j) when w(j) is the last one, m
-OBS_IS_LAST = 19                    # 1 when w(j) is the last waypoint w(q)
-OBS_LAST_REACHED = 20               # 1 once w(q) has been reached (hold phase)
-OBS_REFERENCE_SPEED = 21            # v_ref, m/s
-OBS_PREV_THRUST = slice(22, 25)     # f_bar_{k-1} applied at the previous step (after clipping), N
-OBS_TO_OBSTACLE = slice(25, 28)     # vector from r_G to the obstacle's nearest point, m (0 if none)
-OBS_HAS_OBSTACLE = 28               # 1 when there is an obstacle
-OBS_FACES = 29                      # F rows [Theta_i (unit), theta_i]; padding rows [0, 0, 0, 1]
-
-
-def obs_dim(max_faces: int) -> int:
-    return OBS_FACES + 4 * max_faces
-
 
 class QuadBatch:
     """n vehicles sharing one vehicle model, physics rate and boxes, each with its own mission."""
@@ -71,7 +53,11 @@ class QuadBatch:
         self.steps = np.zeros(n, dtype=np.int64)
         self.missions: list[Mission | None] = [None] * n
         self._record = np.zeros((n, dynamics.REC_DIM))
-        self._to_obstacle = np.zeros((n, 3))  # r_G -> nearest obstacle point, refreshed per step
+        self.to_obstacle = np.zeros((n, 3))  # r_G -> nearest obstacle point, refreshed per step
+        self.route_after = np.zeros((n, MAX_WAYPOINTS))  # route length from w(j) to w(q), m
+        self.potential = np.zeros(n)  # the reward's potential Phi (wpmpc_gym.reward)
+        self.collided = np.zeros(n, dtype=bool)  # entered the obstacle earlier in the episode
+        self.f_hover = hover_thrust(cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2)
         self._cross_track = np.zeros(n)
         self._leg_error = np.zeros(n)
         self._realized = np.zeros((n, 3))
@@ -100,14 +86,25 @@ class QuadBatch:
             self.normals[i], self.offsets[i] = mission.obstacle.padded(self.cfg.max_obstacle_faces)
             self.n_faces[i] = mission.obstacle.n_faces
         self.state[i] = dynamics.hover_state(1, mission.waypoints[0] + start_noise, self.hover_speed)[0]
-        self.prev_thrust[i] = (0.0, 0.0, self.cfg.vehicle.mass_kg * self.cfg.vehicle.gravity_m_s2)
+        self.prev_thrust[i] = self.f_hover
         self.steps[i] = 0
+        self.collided[i] = False
+        legs = np.linalg.norm(np.diff(mission.waypoints, axis=0), axis=1)
+        self.route_after[i] = 0.0
+        self.route_after[i, :q - 1] = np.cumsum(legs[::-1])[::-1]
         sel = slice(i, i + 1)
         newly = switch_waypoints(self.state[sel, 0:3], self.waypoints[sel], self.n_waypoints[sel],
                                  self.wp_index[sel], self.radius[sel], self.last_reached[sel])
         self.reached_count[i] += int(newly[0])
         to_nearest_batch(self.state[sel, 0:3], self.normals[sel], self.offsets[sel],
-                         self.n_faces[sel], self._to_obstacle[sel])
+                         self.n_faces[sel], self.to_obstacle[sel])
+        self.potential[i] = self._potential()[i]
+
+    def _potential(self) -> np.ndarray:
+        """(n,) Phi = -(route length left) / (v_ref T), in control steps at v_ref."""
+        rows = np.arange(self.n)
+        d = np.linalg.norm(self.state[:, 0:3] - self.waypoints[rows, self.wp_index], axis=1)
+        return -(d + self.route_after[rows, self.wp_index]) / (self.ref_speed * self.T)
 
     # ------------------------------------------------------------------ step
     def step(self, thrust_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -119,9 +116,6 @@ class QuadBatch:
         n = self.n
         cmd = np.minimum(np.maximum(thrust_cmd, self.f_min), self.f_max)
         clipped = np.any(cmd != thrust_cmd, axis=1)
-        rows = np.arange(n)
-        pos0 = self.state[:, 0:3].copy()
-        wp0 = self.waypoints[rows, self.wp_index]
         holding0 = self.last_reached.copy()
         dynamics.advance(self.state, cmd, self.disturbance, self.params, self.n_sub, self.dt,
                          self.normals, self.offsets, self.n_faces, self.box_lo, self.box_hi,
@@ -139,30 +133,30 @@ class QuadBatch:
         penetration = rec[:, dynamics.REC_MAX_PENETRATION]
         left_box = rec[:, dynamics.REC_LEFT_BOX] > 0
         speed = np.linalg.norm(vel, axis=1)
-        d0 = np.linalg.norm(pos0 - wp0, axis=1)
-        d1 = np.linalg.norm(pos - wp0, axis=1)
-        w = self.cfg.reward
-        vT = self.ref_speed * self.T
-        en_route = ~holding0
-        progress = np.clip((d0 - d1) / vT, -1.5, 1.5)
-        du = 2.0 * (cmd - self.prev_thrust) / (self.f_max - self.f_min)
-        reward = (w.progress * progress * en_route
-                  - w.speed * np.abs(speed - self.ref_speed) / self.ref_speed * en_route
-                  - w.hold * d1 * holding0
-                  - w.cross_track * self._leg_error
-                  + w.waypoint_bonus * newly
-                  - w.collision * inside_steps / self.n_sub
-                  - w.penetration * penetration
-                  - w.out_of_bounds * left_box
-                  - w.effort * np.sum(du * du, axis=1))
-        self.prev_thrust[:] = cmd
         terminated = left_box.copy()
         if self.cfg.terminate_on_collision:
             terminated |= inside_steps > 0
         truncated = (self.steps >= self.max_steps) & ~terminated
+        to_nearest_batch(pos, self.normals, self.offsets, self.n_faces, self.to_obstacle)
+        clearance = np.where(self.n_faces > 0, np.linalg.norm(self.to_obstacle, axis=1), np.inf)
+        potential = self._potential()
+        inside = inside_steps > 0
+        f_lo, f_hi, f_h = self.f_min, self.f_max, self.f_hover
+        du = to_normalized(cmd, f_lo, f_hi, f_h) - to_normalized(self.prev_thrust, f_lo, f_hi, f_h)
+        rows = np.arange(n)
+        reward = reward_of(
+            self.cfg.reward, potential_gain=potential - self.potential, en_route=~holding0,
+            speed_error=np.abs(speed - self.ref_speed) / self.ref_speed,
+            leg_error_m=self._leg_error, clearance_m=clearance, newly_reached=newly,
+            completed=self.last_reached & ~holding0, holding=holding0,
+            hold_distance_m=np.linalg.norm(pos - self.waypoints[rows, self.n_waypoints - 1], axis=1),
+            hold_radius_m=self.cfg.hold_radius_m, inside_fraction=inside_steps / self.n_sub,
+            penetration_m=penetration, first_entry=inside & ~self.collided, left_box=left_box,
+            terminated=terminated, steps_left=self.max_steps - self.steps, action_change=du)
+        self.potential = potential
+        self.collided |= inside
+        self.prev_thrust[:] = cmd
         dynamics.realized_thrust(self.state, self.params, self._realized)
-        to_nearest_batch(pos, self.normals, self.offsets, self.n_faces, self._to_obstacle)
-        clearance = np.where(self.n_faces > 0, np.linalg.norm(self._to_obstacle, axis=1), np.inf)
         info = {
             "position": pos.copy(),
             "velocity": vel.copy(),
@@ -187,23 +181,9 @@ class QuadBatch:
 
     # ------------------------------------------------------------------ views
     def observations(self) -> np.ndarray:
-        """(n, obs_dim) observations; layout in the OBS_* constants above."""
-        n = self.n
-        rows = np.arange(n)
-        F = self.cfg.max_obstacle_faces
-        obs = np.zeros((n, obs_dim(F)))
-        obs[:, 0:13] = self.state[:, 0:13]
-        obs[:, OBS_WAYPOINT] = self.waypoints[rows, self.wp_index]
-        is_last = self.wp_index >= self.n_waypoints - 1
-        nxt = np.minimum(self.wp_index + 1, self.n_waypoints - 1)
-        obs[:, OBS_NEXT_WAYPOINT] = self.waypoints[rows, nxt]
-        obs[:, OBS_IS_LAST] = is_last
-        obs[:, OBS_LAST_REACHED] = self.last_reached
-        obs[:, OBS_REFERENCE_SPEED] = self.ref_speed
-        obs[:, OBS_PREV_THRUST] = self.prev_thrust
-        obs[:, OBS_TO_OBSTACLE] = self._to_obstacle
-        obs[:, OBS_HAS_OBSTACLE] = self.n_faces > 0
-        faces = obs[:, OBS_FACES:].reshape(n, F, 4)
-        faces[:, :, 0:3] = self.normals
-        faces[:, :, 3] = self.offsets
-        return obs
+        """(n, obs_dim) observations of the config's kind (``wpmpc_gym.observation``)."""
+        paper = paper_observation(self)
+        if self.cfg.observation == "paper":
+            return paper
+        prev = to_normalized(self.prev_thrust, self.f_min, self.f_max, self.f_hover)
+        return rl_observation(self, paper, prev)

@@ -1,102 +1,141 @@
 """WaypointQuad-v0: waypoint guidance of a 6-DOF quadrotor around a polytopic obstacle.
 
+## Description
 The task of Bezerra, Santos and Prado, *Waypoint-Based Guidance for Multirotor Aerial Vehicles
 Using a Model Predictive Controller*: fly through the waypoints w(1..q) at the reference speed
-v_ref, hold at the last one, stay inside the position box, avoid the obstacle Theta r <= theta.
-Frames: ground G (z up), body B. Units: SI.
+v_ref, hold at the last one, stay inside the position box and out of the convex obstacle
+{r : Theta r <= theta}. The agent is the guidance law: every T = 0.1 s it commands the thrust
+vector f_bar in the ground frame; an inner saturated-PD attitude loop, the motors and the rigid
+body run at 1 kHz underneath (``dynamics.py``, ``attitude.py``). Frames: ground G (z up),
+body B. Units: SI.
 
-## Action space
-The guidance command of the paper: the thrust vector f_bar in frame G, newtons,
-``Box(f_min, f_max, (3,), float64)`` with Table 1's f_min = (-1, -1, 2) N, f_max = (1, 1, 20) N.
-With ``normalize_actions=True`` the action is ``a`` in ``Box(-1, 1, (3,))`` and
-f_bar = f_min + (a + 1) / 2 (f_max - f_min) (see ``wpmpc_gym.actions``). A finite action outside the
-box is clipped to it (``info["action_clipped"]``); a NaN or inf raises ``ValueError``.
+## Action Space
+``Box(thrust_min_n, thrust_max_n, (3,), dtype)``: f_bar in frame G, newtons (Table 1:
+(-1, -1, 2) to (1, 1, 20) N). With ``normalize_actions=True``: ``Box(-1, 1, (3,), dtype)``, mapped
+piecewise linearly with 0 at the hover thrust (0, 0, m g) (``wpmpc_gym.actions``). A finite action
+outside the box is clipped (``info["action_clipped"]``); NaN, inf, a complex, bool or string
+action, or a wrong shape raises ``ValueError``.
 
-## Observation space
-``Box(-inf, inf, (29 + 4 F,), float64)``, F = ``max_obstacle_faces`` (8 by default: 61 entries):
+## Observation Space
+``observation="paper"`` (default): the 29 + 4F quantities the paper's MPC reads, physical units;
+``observation="rl"``: 43 + 5F features scaled to order one, derived from the same information.
+Layouts with Min/Max per entry: ``wpmpc_gym.observation`` (F = ``max_obstacle_faces`` = 8).
+The disturbance force is never observed (Assumption 1 of the paper).
 
-| index | content |
-|---|---|
-| 0:3 | position r_G (m) |
-| 3:6 | velocity v_G (m/s) |
-| 6:10 | attitude quaternion [w, x, y, z], rotating B -> G |
-| 10:13 | body rates w_B (rad/s) |
-| 13:16 | current waypoint w(j) (m) |
-| 16:19 | next waypoint w(j+1), or w(j) if it is the last (m) |
-| 19 | 1 if w(j) is the last waypoint |
-| 20 | 1 once the last waypoint has been reached (hold phase) |
-| 21 | reference speed v_ref (m/s) |
-| 22:25 | thrust command applied at the previous step, after clipping (N, G) |
-| 25:28 | vector from r_G to the nearest point of the obstacle (m; 0 inside or without obstacle) |
-| 28 | 1 if there is an obstacle |
-| 29: | F rows [Theta_i, theta_i] of the obstacle with unit normals; padding rows [0, 0, 0, 1] |
+## Rewards
+Potential-based progress along the remaining route, a time cost until the route is done, bounded
+speed, cross-track and clearance terms, waypoint and success bonuses, a non-negative hold term,
+collision and box-exit penalties, and a termination charge that makes ending early never pay.
+The term table with weights and bounds: ``wpmpc_gym.reward``.
 
-The disturbance force is not observed (Assumption 1 of the paper).
+## Starting State
+At rest and level at w(1) plus uniform noise of +-``initial_position_noise_m`` per axis (0 by
+default), rotors at hover speed, previous thrust (0, 0, m g). Eq. (35) is applied at k = 0, so a
+start inside the ball of w(1) makes w(2) current at once. ``random_mission=True`` draws the
+mission from the episode's generator first (``mission.sample_mission``).
 
-## Inner loop and physics
-One step is one control period T = 0.1 s: the command is held while the physics runs at
-``physics_rate_hz`` (1 kHz): inner loop (thrust magnitude |f_bar|, attitude with yaw 0, saturated
-PD law tau = J(-Kp sat(e) - Kd w)), mixer, first-order motor lag, RK4 rigid body. See
-``dynamics.py`` and ``attitude.py``.
+## Episode End
+1. Termination: the vehicle leaves the position box at any physics step (``out_of_bounds``).
+2. Termination: with ``terminate_on_collision=True``, the vehicle enters the obstacle (by default
+   collisions are recorded, ``inside_obstacle``, and flight goes on, as in the paper's figures).
+3. Truncation: ``time_limit_s`` (40 s, 400 steps) is reached.
 
-## Reward
-Dense, per step, with weights ``reward.*`` of the config (defaults in brackets):
-``+progress[1.0] * clip((d_{k} - d_{k+1}) / (v_ref T), -1.5, 1.5)`` en route (d: distance to the
-waypoint current at step start), ``-speed[0.2] * |speed - v_ref| / v_ref`` en route,
-``-hold[1.0] * d`` (m) once the last waypoint is reached, ``-cross_track[0.5] * e`` (m, distance to
-the current leg), ``+waypoint_bonus[5] `` per waypoint reached, ``-collision[10] *`` (fraction of
-physics steps inside the obstacle) ``- penetration[10] *`` max depth (m), ``-out_of_bounds[100]``
-on leaving the box, ``-effort[0.05] * |Delta f_bar|^2`` (normalized to the box, [-1, 1] units).
+## Arguments
+``gym.make("WaypointQuad-v0", config=None, render_mode=None, **fields)``: every field of
+``EnvConfig`` (``wpmpc_gym.config``), from a YAML file's ``env``/``vehicle``/``reward``
+sections, then keyword arguments, validated at construction (``ConfigError`` names the field):
 
-## Starting state
-At rest and level at w(1) (plus uniform noise of ``initial_position_noise_m``, 0 by default),
-rotors at hover speed, previous thrust (0, 0, m g). Eq. (35) is applied at k = 0, so a start
-inside the ball of w(1) makes w(2) current at once.
+| field | default | unit | meaning |
+|---|---|---|---|
+| waypoints_m (alias waypoints) | the paper's trajectory 1 | m | (q, 3) waypoints, q <= 16 |
+| reference_speed_m_s (reference_speed) | 3.0 | m/s | v_ref of eq. (33) |
+| detection_radius_m (detection_radius) | 0.5 | m | lambda of eq. (35) |
+| obstacle | the trajectory-1 cube | m | ``{box_min_m, box_max_m}``, ``{normals, offsets}`` or None |
+| disturbance_force_n (disturbance_force) | (0, 0, 0) | N | constant f_d in G, within the thrust authority |
+| position_min_m / position_max_m | (-5,)*3 / (50,)*3 | m | position box, eq. (3) |
+| thrust_min_n / thrust_max_n | (-1, -1, 2) / (1, 1, 20) | N | thrust box, eq. (5), must contain hover |
+| physics_rate_hz | 1000 | Hz | physics and inner-loop rate |
+| control_period_s | 0.1 | s | T, one env step |
+| time_limit_s | 40 | s | truncation |
+| terminate_on_collision | False | - | end the episode on entering the obstacle |
+| normalize_actions | False | - | [-1, 1]^3 actions, 0 = hover |
+| max_obstacle_faces | 8 | - | F, padding of the face rows |
+| observation | "paper" | - | "paper" or "rl" |
+| dtype | "float32" | - | dtype of both spaces ("float64" for the paper evaluation) |
+| initial_position_noise_m | 0 | m | uniform start noise per axis |
+| random_mission | False | - | a seeded random mission at every reset |
+| hold_radius_m | 1.0 | m | radius of the hold term and the "held" metric |
+| vehicle.* | the paper's quadrotor | SI | ``VehicleConfig`` |
+| reward.* | see ``wpmpc_gym.reward`` | - | ``RewardConfig`` |
 
-## Episode end
-Terminated when the vehicle leaves the position box at any physics step, or, with
-``terminate_on_collision=True``, on entering the obstacle (by default collisions are recorded and
-flight goes on, as in the paper's figures). Truncated at ``time_limit_s`` (40 s: 400 steps).
+``reset(options=...)`` takes a mapping of the same fields for that episode only; fields that
+change the spaces are refused there.
 
-## Mission and parameters
-Defaults: the paper's trajectory 1, its cube (placement documented in configs/README.md),
-v_ref = 3 m/s, lambda = 0.5 m, no disturbance. Every field of ``EnvConfig`` can be set by a config
-file (``config="configs/..."``), by ``gym.make`` kwargs and by ``reset(options=...)`` (for that
-episode only; keys that would change the spaces are refused at reset). ``random_mission=True``
-draws a seeded mission per reset (``mission.sample_mission``).
+## Information
+Per-step ``info`` keys with units: ``wpmpc_gym.info``.
+
+## Vectorized environment
+``gym.make_vec("WaypointQuad-v0", num_envs=n, vectorization_mode="vector_entry_point")`` steps
+all vehicles together in compiled code (``vector_env.py``); ``wpmpc_gym.sb3.WaypointQuadSB3VecEnv``
+is the same core as a Stable-Baselines3 ``VecEnv``. Sub-env i seeded with seed + i reproduces the
+single env seeded with seed + i bit for bit.
+
+## Version History
+* v0: first release (the reward was redesigned and the normalized action centred on hover before
+  any result was published with them).
+
+## Example
+>>> import gymnasium as gym, wpmpc_gym
+>>> env = gym.make("WaypointQuad-v0", obstacle=None, waypoints=[[0, 0, 0], [5, 0, 2]])
+>>> obs, info = env.reset(seed=0)
+>>> obs.shape, obs.dtype
+((61,), dtype('float32'))
+>>> obs, reward, terminated, truncated, info = env.step([0.5, 0.0, 10.5])
+>>> bool(terminated), bool(truncated), round(float(info["time_s"]), 1)
+(False, False, 0.1)
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from .actions import action_to_thrust
-from .config import ConfigError, EnvConfig, env_config, _canonical
-from .core import QuadBatch, obs_dim
+from .config import ConfigError, EnvConfig, _canonical, env_config
+from .core import QuadBatch
 from .mission import Mission, sample_mission
+from .observation import obs_dim, paper_bounds, rl_bounds
 
 #: Keys that change the spaces: allowed in gym.make, refused in reset(options=...).
-SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust_max_n")
+SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust_max_n",
+              "observation", "dtype")
 #: Keys that only change the mission (no need to rebuild the simulation core).
 MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle",
                 "disturbance_force_n", "random_mission", "initial_position_noise_m")
 
 
 def action_space(cfg: EnvConfig) -> gym.spaces.Box:
+    dtype = np.dtype(cfg.dtype)
     if cfg.normalize_actions:
-        return gym.spaces.Box(-1.0, 1.0, (3,), np.float64)
-    return gym.spaces.Box(np.array(cfg.thrust_min_n), np.array(cfg.thrust_max_n), (3,), np.float64)
+        return gym.spaces.Box(-1.0, 1.0, (3,), dtype)
+    return gym.spaces.Box(np.array(cfg.thrust_min_n, dtype), np.array(cfg.thrust_max_n, dtype),
+                          (3,), dtype)
 
 
 def observation_space(cfg: EnvConfig) -> gym.spaces.Box:
-    return gym.spaces.Box(-np.inf, np.inf, (obs_dim(cfg.max_obstacle_faces),), np.float64)
+    lo, hi = paper_bounds(cfg) if cfg.observation == "paper" else rl_bounds(cfg)
+    assert lo.shape == (obs_dim(cfg.max_obstacle_faces, cfg.observation),)
+    return gym.spaces.Box(lo.astype(cfg.dtype), hi.astype(cfg.dtype), dtype=np.dtype(cfg.dtype))
 
 
-def episode_config(cfg: EnvConfig, rng: np.random.Generator, options: dict | None) -> EnvConfig:
+def episode_config(cfg: EnvConfig, rng: np.random.Generator, options: Any) -> EnvConfig:
     """The config of one episode: ``cfg`` with reset options, then a random mission if asked."""
+    if options is not None and not isinstance(options, Mapping):
+        raise ConfigError(f"reset(options=...) must be a mapping of config fields or None, "
+                          f"got {type(options).__name__}: {options!r}")
     if options:
         opts = _canonical(options)
         bad = sorted(set(opts) & set(SPACE_KEYS))
@@ -137,6 +176,7 @@ class WaypointQuadEnv(gym.Env):
         Mission.from_config(self.config)  # validate the mission at construction
         self.action_space = action_space(self.config)
         self.observation_space = observation_space(self.config)
+        self._dtype = np.dtype(self.config.dtype)
         self._core = QuadBatch(self.config, 1)
         self.episode_config = self.config
         self.mission: Mission | None = None
@@ -150,22 +190,29 @@ class WaypointQuadEnv(gym.Env):
             self._core = QuadBatch(cfg, 1)
         self.episode_config = cfg
         self.mission = start_episode(self._core, 0, cfg, self.np_random)
-        obs = self._core.observations()[0]
-        self._path = [obs[0:3].copy()]
-        return obs, {"position": obs[0:3].copy(), "waypoint_index": int(self._core.wp_index[0])}
+        pos = self._core.state[0, 0:3].copy()
+        self._path = [pos]
+        obs = self._core.observations()[0].astype(self._dtype)
+        return obs, {"position": pos.copy(), "velocity": self._core.state[0, 3:6].copy(),
+                     "waypoint_index": int(self._core.wp_index[0])}
 
     def step(self, action):
+        if self.mission is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        core = self._core
         f = action_to_thrust(action, self.action_space, self.config.normalize_actions,
-                             self._core.f_min, self._core.f_max)
-        reward, terminated, truncated, info = self._core.step(f[None, :])
-        obs = self._core.observations()[0]
+                             core.f_min, core.f_max, core.f_hover)
+        if f.shape != (3,):
+            raise ValueError(f"action must have shape (3,), got {f.shape}")
+        reward, terminated, truncated, info = core.step(f[None, :])
+        obs = core.observations()[0].astype(self._dtype)
         info = {k: v[0] for k, v in info.items()}
-        q = self._core.n_waypoints[0]
-        flags = np.arange(q) < self._core.wp_index[0]
-        flags[q - 1] = bool(self._core.last_reached[0])
+        q = core.n_waypoints[0]
+        flags = np.arange(q) < core.wp_index[0]
+        flags[q - 1] = bool(core.last_reached[0])
         info["reached_flags"] = flags
         if self.render_mode is not None:
-            self._path.append(obs[0:3].copy())
+            self._path.append(info["position"].copy())
         return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):

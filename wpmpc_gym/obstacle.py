@@ -266,3 +266,26 @@ def to_nearest_batch(pos, normals, offsets, n_faces, out):
         _nearest_into(pos[v, 0], pos[v, 1], pos[v, 2], normals[v], offsets[v], n_faces[v], p)
         for c in range(3):
             out[v, c] = p[c] - pos[v, c]
+
+
+def segment_entry(p0: np.ndarray, p1: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+                  margin: float | np.ndarray = 0.0) -> np.ndarray:
+    """Where the segments p0 -> p1 first enter the polytopes inflated by ``margin`` (batched).
+
+    Liang-Barsky clipping against the half-spaces Theta_i r <= theta_i + margin: the segment
+    p0 + t (p1 - p0), t in [0, 1], meets the inflated polytope on [t_in, t_out].
+
+    Args: p0, p1 (n, 3) m; normals (n, F, 3) unit (padding rows zero); offsets (n, F) m
+    (padding rows > 0, so they never bind); margin m, scalar or (n,).
+    Returns: (n,) t_in in [0, 1] where the segment meets the inflated polytope, else ``inf``.
+    """
+    d = p1 - p0
+    a = np.einsum("nfc,nc->nf", normals, d)  # rate of approach to each plane along t
+    b = offsets + np.reshape(margin, (-1, 1)) - np.einsum("nfc,nc->nf", normals, p0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = b / a
+    t_lo = np.max(np.where(a < 0, ratio, -np.inf), axis=1, initial=0.0)
+    t_hi = np.min(np.where(a > 0, ratio, np.inf), axis=1, initial=1.0)
+    parallel_out = np.any((a == 0) & (b < 0), axis=1)
+    hit = (t_lo <= t_hi) & ~parallel_out
+    return np.where(hit, t_lo, np.inf)

@@ -28,15 +28,14 @@ def _cross2(o, a, b) -> float:
 
 def render_scene(path: np.ndarray, mission, cfg, size_px: tuple[int, int] = (960, 480)) -> np.ndarray:
     """(H, W, 3) uint8 image of the scene: flown path so far, waypoints, obstacle, vehicle."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A bare Figure on an Agg canvas: no pyplot, so the caller's backend and figures are untouched.
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     dpi = 96
-    fig, axs = plt.subplots(1, 2, figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
+    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
     FigureCanvasAgg(fig)
+    axs = fig.subplots(1, 2)
     w = mission.waypoints
     for ax, (i, j), name in zip(axs, [(0, 1), (0, 2)], ["Y", "Z"]):
         if mission.obstacle is not None:
@@ -54,6 +53,4 @@ def render_scene(path: np.ndarray, mission, cfg, size_px: tuple[int, int] = (960
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.canvas.draw()
-    img = np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
-    plt.close(fig)
-    return img
+    return np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()

@@ -109,6 +109,6 @@ def outcome_markdown(episodes: list) -> str:
         rows.append(f"| {inner} | {lab['trajectory']} | {lab['avoidance']} | {lab['speed']} | "
                     f"{lab['disturbance']} | {expected} | {measured}{depth} | {'yes' if match else '**no**'} | {cause} |")
     head = (f"# Outcome table: the paper's statements against this project's measurements\n\n"
-            f"{n_match} of {n_all} cells match. Produced by `python -m agents.evaluate` "
-            "(see the README); claims coded in `agents/outcome.py`.\n\n")
+            f"{n_match} of {n_all} cells match. Produced by `python -m experiments.evaluate` "
+            "(see the README); claims coded in `experiments/outcome.py`.\n\n")
     return head + "\n".join(rows) + "\n"

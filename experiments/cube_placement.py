@@ -7,7 +7,7 @@ time at which the x (traj1) / z (traj2) thrust first saturates against the overs
 the time the corner's waypoint is reached, and, statically, which face plane separates the cube
 from each straight leg. Prints and writes results/cube_placement.md.
 
-    python -m agents.cube_placement
+    python -m experiments.cube_placement
 """
 
 from __future__ import annotations
@@ -20,8 +20,9 @@ import numpy as np
 import wpmpc_gym  # noqa: F401
 from wpmpc_gym.obstacle import Polytope
 
-from .evaluate import load_scenarios
-from .mpc import MPCAgent
+from agents.mpc import MPCAgent
+
+from .scenarios import load_scenarios
 
 #: per trajectory: the corner waypoint index, the overshoot axis and its sign
 CORNERS = {"traj1": (1, 0, +1.0), "traj2": (2, 2, -1.0)}
@@ -42,15 +43,15 @@ def fly_without_obstacle(waypoints, v: float, cube_spec, corner: int, axis: int,
                    obstacle=None)
     agent = MPCAgent.from_env(env, solver="daqp", obstacle_avoidance=False)
     cube = Polytope.from_spec(cube_spec)
-    obs, _ = env.reset(seed=0)
+    obs, info = env.reset(seed=0)
     f_lim = env.unwrapped.config.thrust_min_n[axis] if sign > 0 else env.unwrapped.config.thrust_max_n[axis]
-    path, t_sat, t_corner, leg = [obs[:3]], None, None, [0]
+    path, t_sat, t_corner, leg = [info["position"]], None, None, [0]
     for k in range(400):
         a, _ = agent.predict(obs)
         if t_sat is None and abs(a[axis] - f_lim) < 1e-6:
             t_sat = k * env.unwrapped.config.control_period_s
         obs, _, term, trunc, info = env.step(a)
-        path.append(obs[:3])
+        path.append(info["position"])
         leg.append(info["waypoint_index"])
         if t_corner is None and info["waypoint_index"] > corner:
             t_corner = info["time_s"]
@@ -70,7 +71,7 @@ def fly_without_obstacle(waypoints, v: float, cube_spec, corner: int, axis: int,
 def main() -> None:
     base, scenarios, raw = load_scenarios("configs/scenarios/paper.yaml")
     lines = ["# Cube placement check", "",
-             "Produced by `python -m agents.cube_placement`: the MPC flown without the obstacle "
+             "Produced by `python -m experiments.cube_placement`: the MPC flown without the obstacle "
              "(paper gains, no disturbance), and the face planes that separate each cube from "
              "each straight leg.", ""]
     for item in raw["axes"]["trajectory"]:

@@ -1,0 +1,160 @@
+"""Geometry of the MPC's ``predictive`` avoidance mode (beyond the paper), for any convex polytope.
+
+The paper's rule (Section 3.3) puts one face of the obstacle on all N predicted outputs, once the
+vehicle is within a fixed distance beta, and only when a face holds both the vehicle and the
+waypoint. Measured on held-out random missions it collides about as often as an obstacle-blind
+tracker (README). This mode is built from components, each of which can be switched off:
+
+* ``per_step_planes``: each predicted output y_{k+i} gets its own separating plane, from the
+  previous plan's point at that step: the plane through the obstacle's nearest point with the
+  normal pointing at the point (for a point inside: its least-violated face). Still one linear
+  row per step, so the QP keeps its size and sparsity. Off: one such plane, from the vehicle.
+* ``speed_activation``: the constraint is active within beta(v) = beta_0 + v^2 / (2 a) + v t_r
+  (stopping distance at the thrust box's weakest braking a, plus a reaction allowance) instead of
+  the fixed beta. Off: the fixed ``perception_radius_m``.
+* ``safety_margin_m``: every plane pushed out by d_safe, which covers the dips of the continuous
+  path between the 0.1 s samples (eq. (23) binds only at the samples). 0: off.
+* ``detour``: when the segment from the vehicle to the current waypoint meets the obstacle
+  inflated by the detour margin, the reference (33)-(34) runs along the polyline
+  vehicle -> detour point -> waypoint, the detour point being the candidate on the inflated
+  polytope's boundary (its vertices and boundary edge midpoints) with the shortest such
+  polyline whose first leg clears the obstacle.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+
+from wpmpc_gym.obstacle import Polytope, nearest_point, segment_entry
+
+
+def activation_distance(speed_m_s: float, base_m: float, braking_m_s2: float,
+                        reaction_time_s: float) -> float:
+    """beta(v) = beta_0 + v^2 / (2 a) + v t_r, m."""
+    return base_m + speed_m_s * speed_m_s / (2.0 * braking_m_s2) + speed_m_s * reaction_time_s
+
+
+def weakest_braking(thrust_min: np.ndarray, thrust_max: np.ndarray, mass_kg: float,
+                    gravity_m_s2: float) -> float:
+    """The smallest deceleration the thrust box allows along any axis direction, m/s^2
+    (Table 1: 1 m/s^2 horizontally)."""
+    g = np.array([0.0, 0.0, -gravity_m_s2])
+    acc_hi = thrust_max / mass_kg + g
+    acc_lo = thrust_min / mass_kg + g
+    return float(min(np.min(acc_hi), np.min(-acc_lo)))
+
+
+def separating_planes(points: np.ndarray, normals: np.ndarray,
+                      offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For each point (k, 3): a plane n . y >= c separating it from the polytope.
+
+    Outside the polytope: n = (p - p*) / abs(p - p*), c = n . p* with p* the nearest point (the
+    supporting plane at p*, which keeps the whole convex polytope on its other side). Inside:
+    the face with the largest signed distance (the shallowest way out), c = theta_i.
+    Returns (k, 3) unit normals and (k,) offsets.
+    """
+    k = len(points)
+    n_out = np.empty((k, 3))
+    c_out = np.empty(k)
+    normals = np.ascontiguousarray(normals, dtype=float)
+    offsets = np.ascontiguousarray(offsets, dtype=float)
+    for j in range(k):
+        p = np.ascontiguousarray(points[j], dtype=float)
+        near = nearest_point(p, normals, offsets, len(offsets))
+        d = p - near
+        dist = float(np.linalg.norm(d))
+        if dist > 1e-9:
+            n_out[j] = d / dist
+            c_out[j] = float(n_out[j] @ near)
+        else:
+            i = int(np.argmax(normals @ p - offsets))
+            n_out[j] = normals[i]
+            c_out[j] = offsets[i]
+    return n_out, c_out
+
+
+_CACHE: dict[bytes, Polytope] = {}
+
+
+def _polytope(normals: np.ndarray, offsets: np.ndarray) -> Polytope:
+    """The Polytope of these faces, built once per distinct obstacle (vertex enumeration)."""
+    key = normals.tobytes() + offsets.tobytes()
+    poly = _CACHE.get(key)
+    if poly is None:
+        if len(_CACHE) > 256:
+            _CACHE.clear()
+        poly = _CACHE[key] = Polytope(normals, offsets)
+    return poly
+
+
+def detour_candidates(normals: np.ndarray, offsets: np.ndarray, margin_m: float) -> np.ndarray:
+    """(k, 3) candidate detour points: vertices and boundary edge midpoints of the polytope with
+    every face pushed out by ``margin_m``."""
+    key = (normals.tobytes(), offsets.tobytes(), float(margin_m))
+    cand = _CANDIDATES.get(key)
+    if cand is None:
+        inflated = _polytope(normals, offsets + margin_m)
+        v = inflated.vertices
+        mids = np.array([(a + b) / 2 for a, b in combinations(v, 2)]) if len(v) > 1 else v
+        # keep midpoints on the boundary (some face plane through them): edges and face
+        # diagonals; drop interior ones (body diagonals)
+        on_boundary = np.max(mids @ normals.T - (offsets + margin_m), axis=1) > -1e-9
+        cand = np.vstack([v, mids[on_boundary]])
+        if len(_CANDIDATES) > 256:
+            _CANDIDATES.clear()
+        _CANDIDATES[key] = cand
+    return cand
+
+
+_CANDIDATES: dict[tuple, np.ndarray] = {}
+
+
+def detour_point(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+                 margin_m: float, previous: np.ndarray | None = None) -> np.ndarray | None:
+    """The intermediate target when the segment r -> w meets the obstacle inflated by
+    ``margin_m``; None when the segment is clear (or no candidate's first leg is clear).
+
+    Among the candidates whose segment from r clears the obstacle inflated by margin_m / 2,
+    the one minimizing abs(r - p) + abs(p - w). ``previous`` (the last step's detour point) is
+    kept while it stays valid and within 10 % of the best, so the choice does not chatter.
+    """
+    if not np.isfinite(_entry(r, w, normals, offsets, margin_m)):
+        return None
+    cand = detour_candidates(normals, offsets, margin_m)
+    k = len(cand)
+    t_in = segment_entry(np.broadcast_to(r, (k, 3)), cand, np.broadcast_to(normals, (k,) + normals.shape),
+                         np.broadcast_to(offsets, (k,) + offsets.shape), 0.5 * margin_m)
+    ok = ~np.isfinite(t_in)
+    if not np.any(ok):
+        return None
+    cost = np.linalg.norm(cand - r, axis=1) + np.linalg.norm(w - cand, axis=1)
+    cost = np.where(ok, cost, np.inf)
+    best = int(np.argmin(cost))
+    if previous is not None:
+        match = np.nonzero(np.all(np.abs(cand - previous) < 1e-9, axis=1) & ok)[0]
+        if len(match) and cost[match[0]] <= 1.1 * cost[best]:
+            return cand[match[0]]
+    return cand[best]
+
+
+def _entry(p0: np.ndarray, p1: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+           margin_m: float) -> float:
+    return float(segment_entry(p0[None], p1[None], normals[None], offsets[None], margin_m)[0])
+
+
+def polyline_reference(y: np.ndarray, targets: list[np.ndarray], v_ref: float, T: float,
+                       N: int) -> np.ndarray:
+    """(N, 3) reference: points at v_ref T spacing along y -> targets[0] -> ... -> targets[-1],
+    never past the last one (eqs. (33)-(34) along a polyline)."""
+    pts = [y] + list(targets)
+    seg = np.array([np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])])
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.minimum((v_ref * T) * np.arange(1.0, N + 1.0), cum[-1])
+    out = np.empty((N, 3))
+    for i, si in enumerate(s):
+        j = min(int(np.searchsorted(cum, si, side="right")) - 1, len(seg) - 1)
+        frac = 0.0 if seg[j] == 0 else (si - cum[j]) / seg[j]
+        out[i] = pts[j] + frac * (pts[j + 1] - pts[j])
+    return out

@@ -1,0 +1,116 @@
+"""Reports of a set of episodes: the per-episode CSV, the Markdown summary with aggregate rates
+and 95 % bootstrap confidence intervals over missions, and the machine-dependent timings kept
+apart (so that the deterministic files are byte-identical on every rerun)."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+from scipy import stats
+
+#: Metrics that depend on the machine (wall time): written to timings.csv only.
+TIMING_KEYS = ("compute_median_ms", "compute_p95_ms", "compute_max_ms")
+
+
+def write_csv(episodes: list, path: Path, timings: bool = False) -> None:
+    """The per-episode metrics (``timings=False``) or the compute times (``timings=True``)."""
+    axes = list(episodes[0].scenario.labels)
+    keys = [k for k in episodes[0].metrics if (k in TIMING_KEYS) == timings]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(axes + keys)
+        for e in episodes:
+            w.writerow([e.scenario.labels[a] for a in axes] + [_fmt(e.metrics[k]) for k in keys])
+
+
+def summary_markdown(episodes: list) -> str:
+    axes = list(episodes[0].scenario.labels)
+    cols = [("waypoints_reached", "wp"), ("held_last_waypoint", "held"), ("collision", "collision"),
+            ("time_inside_s", "inside [s]"), ("max_penetration_m", "pen. [m]"),
+            ("min_clearance_m", "clear. [m]"), ("cross_track_rms_m", "xt RMS [m]"),
+            ("speed_ratio", "speed/v"), ("time_to_last_waypoint_s", "t_last [s]"),
+            ("qp_fallback_steps", "fallback"), ("no_face_steps", "no face")]
+    lines = ["| " + " | ".join(axes + [c for _, c in cols]) + " |",
+             "|" + "---|" * (len(axes) + len(cols))]
+    for e in episodes:
+        vals = [e.scenario.labels[a] for a in axes]
+        for k, _ in cols:
+            v = e.metrics[k]
+            if k == "waypoints_reached":
+                v = f"{v}/{e.metrics['n_waypoints']}"
+            vals.append(_fmt(v))
+        lines.append("| " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def success(m: dict) -> bool:
+    """Every waypoint reached and no collision."""
+    return m["waypoints_reached"] == m["n_waypoints"] and not m["collision"]
+
+
+#: (name, per-episode value, statistic) of the aggregate table; rates in %, others medians.
+AGGREGATES: list[tuple[str, Callable[[dict], float], str]] = [
+    ("success (every waypoint, no collision)", lambda m: 100.0 * success(m), "mean"),
+    ("all waypoints reached", lambda m: 100.0 * (m["waypoints_reached"] == m["n_waypoints"]), "mean"),
+    ("collided", lambda m: 100.0 * bool(m["collision"]), "mean"),
+    ("left the position box", lambda m: 100.0 * (m["position_box_violations"] > 0), "mean"),
+    ("held the last waypoint", lambda m: 100.0 * bool(m["held_last_waypoint"]), "mean"),
+    ("cross-track RMS [m]", lambda m: m["cross_track_rms_m"], "median"),
+    ("speed / v_ref", lambda m: m["speed_ratio"], "median"),
+    ("time to the last waypoint [s]", lambda m: m["time_to_last_waypoint_s"], "median"),
+]
+
+
+def bootstrap_ci(values: np.ndarray, statistic: str, seed: int = 0) -> tuple[float, float, float]:
+    """(estimate, low, high): the statistic and its 95 % percentile-bootstrap interval over
+    episodes (scipy.stats.bootstrap, 2,000 resamples, fixed seed: reproducible)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return math.nan, math.nan, math.nan
+    fn = np.mean if statistic == "mean" else np.median
+    est = float(fn(v))
+    if len(v) < 2 or np.all(v == v[0]):
+        return est, est, est
+    res = stats.bootstrap((v,), fn, n_resamples=2000, confidence_level=0.95, method="percentile",
+                          rng=np.random.default_rng(seed))
+    return est, float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def aggregate_rows(episodes: list) -> list[tuple[str, str]]:
+    m = [e.metrics for e in episodes]
+    rows = [("episodes", f"{len(m)}")]
+    for name, fn, stat in AGGREGATES:
+        est, lo, hi = bootstrap_ci(np.array([fn(x) for x in m]), stat)
+        unit = " %" if stat == "mean" else ""
+        label = name if stat == "mean" else f"{name}, median"
+        rows.append((label, f"{est:.1f}{unit} [{lo:.1f}, {hi:.1f}]" if stat == "mean"
+                     else f"{est:.3f} [{lo:.3f}, {hi:.3f}]"))
+    return rows
+
+
+def aggregate_markdown(episodes: list) -> str:
+    """Rates and medians over all episodes with 95 % bootstrap intervals (the figures to compare
+    agents on a held-out set)."""
+    return ("\n## Aggregate (95 % bootstrap interval over episodes)\n\n| metric | value |\n|---|---|\n"
+            + "\n".join(f"| {k} | {v} |" for k, v in aggregate_rows(episodes)) + "\n")
+
+
+def timing_markdown(episodes: list) -> str:
+    ms = np.array([e.metrics["compute_median_ms"] for e in episodes])
+    p95 = np.array([e.metrics["compute_p95_ms"] for e in episodes])
+    return (f"agent compute per step over {len(episodes)} episodes: median of medians "
+            f"{np.nanmedian(ms):.3f} ms, median p95 {np.nanmedian(p95):.3f} ms, worst max "
+            f"{np.nanmax([e.metrics['compute_max_ms'] for e in episodes]):.3f} ms\n")
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return "nan" if np.isnan(v) else f"{v:.3g}" if abs(v) < 1e4 else f"{v:.0f}"
+    return str(v)

@@ -1,0 +1,33 @@
+"""The per-step ``info`` of WaypointQuad-v0: every key, in one table.
+
+The single env returns scalars / (3,) arrays; the batched envs return (n,) / (n, 3) arrays
+(gymnasium's vector env adds the ``_key`` masks). ``reset`` returns only ``position``,
+``velocity`` and ``waypoint_index``. The single env adds ``reached_flags``.
+"""
+
+from __future__ import annotations
+
+#: key -> (unit, meaning). The core builds exactly these keys (tests/test_env.py checks).
+INFO_KEYS: dict[str, tuple[str, str]] = {
+    "position": ("m", "r_G after the step"),
+    "velocity": ("m/s", "v_G after the step"),
+    "speed": ("m/s", "abs(v_G)"),
+    "waypoint_index": ("1", "index j of the current waypoint after eq. (35), 0-based"),
+    "waypoints_reached": ("1", "waypoints whose ball has been entered so far"),
+    "reached_waypoint": ("bool", "a waypoint was reached at this instant"),
+    "last_waypoint_reached": ("bool", "the last waypoint has been reached (hold phase)"),
+    "inside_obstacle": ("bool", "some physics step of this control step was inside the obstacle"),
+    "inside_obstacle_steps": ("1", "physics steps of this control step inside the obstacle"),
+    "penetration_m": ("m", "deepest penetration during the step (0 outside)"),
+    "min_signed_distance_m": ("m", "minimum over the physics steps of the signed distance"),
+    "clearance_m": ("m", "distance to the obstacle at the end of the step (inf without one)"),
+    "cross_track_error_m": ("m", "distance to the polyline w(1)..w(q)"),
+    "thrust_commanded_n": ("N", "thrust command applied, after clipping to the box, frame G"),
+    "thrust_realized_n": ("N", "thrust vector the rotors produce at the end of the step, frame G"),
+    "action_clipped": ("bool", "the action lay outside the thrust box and was clipped"),
+    "out_of_bounds": ("bool", "the vehicle left the position box (the episode terminates)"),
+    "time_s": ("s", "time since the start of the episode"),
+}
+
+#: The single env's addition: (q,) bool, waypoint i has been reached.
+SINGLE_ENV_KEYS = ("reached_flags",)

@@ -1,0 +1,241 @@
+"""The observation contract of WaypointQuad-v0: layouts, sizes and builders, in one place.
+
+Two observations, chosen by ``EnvConfig.observation``:
+
+* ``"paper"`` (default): the quantities the paper's MPC reads, in physical units, frame G.
+  Readers (the MPC, the baselines, the evaluation) use the ``OBS_*`` names below, never raw
+  slices.
+* ``"rl"``: features for learning, every entry scaled to order one. Each is a function of the
+  paper observation, the mission's previous waypoint (the start of the current leg) and the
+  fraction of the episode left, so the learner sees nothing the MPC could not: in particular
+  not the disturbance (Assumption 1).
+
+F = ``max_obstacle_faces`` (8 by default). Frames: ground G (z up), body B.
+
+## Paper observation, 29 + 4 F entries (61 by default)
+
+| index | name | content | unit | min | max |
+|---|---|---|---|---|---|
+| 0:3 | OBS_POSITION | position r_G | m | position_min_m | position_max_m |
+| 3:6 | OBS_VELOCITY | velocity v_G | m/s | -inf | inf |
+| 6:10 | OBS_QUATERNION | attitude quaternion [w, x, y, z], B -> G | 1 | -1 | 1 |
+| 10:13 | OBS_BODY_RATES | body rates w_B | rad/s | -inf | inf |
+| 13:16 | OBS_WAYPOINT | current waypoint w(j) | m | position_min_m | position_max_m |
+| 16:19 | OBS_NEXT_WAYPOINT | w(j+1), or w(j) when it is the last | m | position_min_m | position_max_m |
+| 19 | OBS_IS_LAST | 1 when w(j) is the last waypoint w(q) | 1 | 0 | 1 |
+| 20 | OBS_LAST_REACHED | 1 once w(q) has been reached (hold phase) | 1 | 0 | 1 |
+| 21 | OBS_REFERENCE_SPEED | reference speed v_ref | m/s | 0 | inf |
+| 22:25 | OBS_PREV_THRUST | thrust command applied at the previous step, after clipping | N | thrust_min_n | thrust_max_n |
+| 25:28 | OBS_TO_OBSTACLE | vector from r_G to the obstacle's nearest point (0 inside / none) | m | -inf | inf |
+| 28 | OBS_HAS_OBSTACLE | 1 when there is an obstacle | 1 | 0 | 1 |
+| 29: | OBS_FACES | F rows [Theta_i (unit), theta_i]; padding rows [0, 0, 0, 1] | 1, m | -1 / -inf | 1 / inf |
+
+## RL observation, 43 + 5 F entries (83 by default)
+
+| index | name | content | scale |
+|---|---|---|---|
+| 0:3 | RL_TO_WAYPOINT | w(j) - r, clipped to +-2 after scaling | 1 / 10 m |
+| 3:6 | RL_WAYPOINT_DIR | unit vector from r to w(j) (0 at it) | 1 |
+| 6 | RL_WAYPOINT_DIST | min(abs(w(j) - r), 20 m) | 1 / 10 m |
+| 7:10 | RL_NEXT_LEG | w(j+1) - w(j), clipped to +-2 after scaling | 1 / 10 m |
+| 10:13 | RL_LEG_DIR | unit direction of the current leg w(j-1) -> w(j) | 1 |
+| 13:16 | RL_CROSS_TRACK | r minus its projection on the current leg, clipped to +-2 | 1 / 2 m |
+| 16:19 | RL_VELOCITY | v_G | 1 / 5 m/s |
+| 19:22 | RL_VELOCITY_ERROR | v_ref (w(j) - r)/abs(w(j) - r) - v_G, clipped to +-3 | 1 / v_ref |
+| 22 | RL_REFERENCE_SPEED | v_ref | 1 / 5 m/s |
+| 23:26 | RL_BODY_Z | body z axis in G (the thrust direction) | 1 |
+| 26:29 | RL_BODY_RATES | w_B, clipped to +-3 | 1 / 5 rad/s |
+| 29:32 | RL_PREV_ACTION | previous thrust command in the hover-centred normalized units | 1 |
+| 32 | RL_IS_LAST | 1 when w(j) is the last waypoint | 1 |
+| 33 | RL_LAST_REACHED | 1 in the hold phase | 1 |
+| 34 | RL_TIME_LEFT | fraction of the time limit left | 1 |
+| 35 | RL_HAS_OBSTACLE | 1 when there is an obstacle | 1 |
+| 36:39 | RL_OBSTACLE_DIR | unit vector from r to the obstacle's nearest point (0 if none) | 1 |
+| 39 | RL_PROXIMITY | exp(-clearance / 1 m) (0 if none) | 1 |
+| 40 | RL_CLOSING_SPEED | v_G . RL_OBSTACLE_DIR, clipped to +-3 | 1 / v_ref |
+| 41 | RL_CONTACT_SOON | exp(-time to contact / 1 s) at the current closing speed (0 moving away) | 1 |
+| 42 | RL_LEG_BLOCKED | 1 when the segment r -> w(j) meets the obstacle inflated by 0.3 m | 1 |
+| 43: | RL_FACES | F rows [Theta_i, tanh((Theta_i r - theta_i)/2 m), tanh((Theta_i w(j) - theta_i)/2 m)]; padding rows 0 | 1 |
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .obstacle import segment_entry
+
+OBSERVATIONS = ("paper", "rl")
+
+# ------------------------------------------------------------------ the paper observation
+OBS_POSITION = slice(0, 3)
+OBS_VELOCITY = slice(3, 6)
+OBS_QUATERNION = slice(6, 10)
+OBS_BODY_RATES = slice(10, 13)
+OBS_WAYPOINT = slice(13, 16)
+OBS_NEXT_WAYPOINT = slice(16, 19)
+OBS_IS_LAST = 19
+OBS_LAST_REACHED = 20
+OBS_REFERENCE_SPEED = 21
+OBS_PREV_THRUST = slice(22, 25)
+OBS_TO_OBSTACLE = slice(25, 28)
+OBS_HAS_OBSTACLE = 28
+OBS_FACES = 29  # start of the F face rows of 4 entries
+
+# ------------------------------------------------------------------ the RL observation
+RL_TO_WAYPOINT = slice(0, 3)
+RL_WAYPOINT_DIR = slice(3, 6)
+RL_WAYPOINT_DIST = 6
+RL_NEXT_LEG = slice(7, 10)
+RL_LEG_DIR = slice(10, 13)
+RL_CROSS_TRACK = slice(13, 16)
+RL_VELOCITY = slice(16, 19)
+RL_VELOCITY_ERROR = slice(19, 22)
+RL_REFERENCE_SPEED = 22
+RL_BODY_Z = slice(23, 26)
+RL_BODY_RATES = slice(26, 29)
+RL_PREV_ACTION = slice(29, 32)
+RL_IS_LAST = 32
+RL_LAST_REACHED = 33
+RL_TIME_LEFT = 34
+RL_HAS_OBSTACLE = 35
+RL_OBSTACLE_DIR = slice(36, 39)
+RL_PROXIMITY = 39
+RL_CLOSING_SPEED = 40
+RL_CONTACT_SOON = 41
+RL_LEG_BLOCKED = 42
+RL_FACES = 43  # start of the F face rows of 5 entries
+
+#: Inflation of the obstacle for RL_LEG_BLOCKED, m.
+LEG_BLOCKED_MARGIN_M = 0.3
+
+
+def obs_dim(max_faces: int, observation: str = "paper") -> int:
+    """Number of entries of the observation kind for F = ``max_faces``."""
+    return OBS_FACES + 4 * max_faces if observation == "paper" else RL_FACES + 5 * max_faces
+
+
+def paper_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the paper observation for an EnvConfig (the table above)."""
+    F = cfg.max_obstacle_faces
+    lo = np.full(obs_dim(F), -np.inf)
+    hi = np.full(obs_dim(F), np.inf)
+    for s in (OBS_WAYPOINT, OBS_NEXT_WAYPOINT):
+        lo[s], hi[s] = cfg.position_min_m, cfg.position_max_m
+    lo[OBS_QUATERNION], hi[OBS_QUATERNION] = -1.0, 1.0
+    for k in (OBS_IS_LAST, OBS_LAST_REACHED, OBS_HAS_OBSTACLE):
+        lo[k], hi[k] = 0.0, 1.0
+    lo[OBS_REFERENCE_SPEED] = 0.0
+    lo[OBS_PREV_THRUST], hi[OBS_PREV_THRUST] = cfg.thrust_min_n, cfg.thrust_max_n
+    faces_lo = lo[OBS_FACES:].reshape(F, 4)
+    faces_hi = hi[OBS_FACES:].reshape(F, 4)
+    faces_lo[:, :3], faces_hi[:, :3] = -1.0, 1.0
+    # Positions can leave the box within the step that ends the episode: left unbounded.
+    return lo, hi
+
+
+def rl_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the RL observation: every entry is clipped or bounded by construction."""
+    F = cfg.max_obstacle_faces
+    hi = np.ones(obs_dim(F, "rl"))
+    for s, v in ((RL_TO_WAYPOINT, 2.0), (RL_WAYPOINT_DIST, 2.0), (RL_NEXT_LEG, 2.0),
+                 (RL_CROSS_TRACK, 2.0), (RL_VELOCITY_ERROR, 3.0), (RL_BODY_RATES, 3.0),
+                 (RL_CLOSING_SPEED, 3.0), (RL_VELOCITY, np.inf), (RL_REFERENCE_SPEED, np.inf)):
+        hi[s] = v
+    lo = -hi
+    for k in (RL_WAYPOINT_DIST, RL_IS_LAST, RL_LAST_REACHED, RL_TIME_LEFT, RL_HAS_OBSTACLE,
+              RL_PROXIMITY, RL_CONTACT_SOON, RL_LEG_BLOCKED, RL_REFERENCE_SPEED):
+        lo[k] = 0.0
+    return lo, hi
+
+
+def paper_observation(core: Any) -> np.ndarray:
+    """(n, 29 + 4F) paper observations of a ``QuadBatch`` (layout: module docstring)."""
+    n = core.n
+    rows = np.arange(n)
+    F = core.cfg.max_obstacle_faces
+    obs = np.zeros((n, obs_dim(F)))
+    obs[:, 0:13] = core.state[:, 0:13]  # r, v, q, w_B: the state vector's first 13 entries
+    obs[:, OBS_WAYPOINT] = core.waypoints[rows, core.wp_index]
+    nxt = np.minimum(core.wp_index + 1, core.n_waypoints - 1)
+    obs[:, OBS_NEXT_WAYPOINT] = core.waypoints[rows, nxt]
+    obs[:, OBS_IS_LAST] = core.wp_index >= core.n_waypoints - 1
+    obs[:, OBS_LAST_REACHED] = core.last_reached
+    obs[:, OBS_REFERENCE_SPEED] = core.ref_speed
+    obs[:, OBS_PREV_THRUST] = core.prev_thrust
+    obs[:, OBS_TO_OBSTACLE] = core.to_obstacle
+    obs[:, OBS_HAS_OBSTACLE] = core.n_faces > 0
+    faces = obs[:, OBS_FACES:].reshape(n, F, 4)
+    faces[:, :, 0:3] = core.normals
+    faces[:, :, 3] = core.offsets
+    return obs
+
+
+def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row-wise unit vectors (0 for zero rows) and norms."""
+    norm = np.linalg.norm(v, axis=1)
+    unit = np.divide(v, norm[:, None], out=np.zeros_like(v), where=norm[:, None] > 1e-9)
+    return unit, norm
+
+
+def rl_observation(core: Any, paper: np.ndarray, prev_action: np.ndarray) -> np.ndarray:
+    """(n, 43 + 5F) RL features of a ``QuadBatch`` from its paper observation ``paper``.
+
+    Reads from the core only what the paper observation lacks and the MPC could know as well:
+    the start of the current leg (mission data) and the step count (for the time left).
+    ``prev_action`` (n, 3): the previous thrust in hover-centred normalized units.
+    """
+    n = core.n
+    rows = np.arange(n)
+    F = core.cfg.max_obstacle_faces
+    out = np.zeros((n, obs_dim(F, "rl")))
+    r, v = paper[:, OBS_POSITION], paper[:, OBS_VELOCITY]
+    w, w_next = paper[:, OBS_WAYPOINT], paper[:, OBS_NEXT_WAYPOINT]
+    v_ref = paper[:, OBS_REFERENCE_SPEED]
+    to_w = w - r
+    u_w, d_w = _unit(to_w)
+    out[:, RL_TO_WAYPOINT] = np.clip(to_w / 10.0, -2.0, 2.0)
+    out[:, RL_WAYPOINT_DIR] = u_w
+    out[:, RL_WAYPOINT_DIST] = np.minimum(d_w, 20.0) / 10.0
+    out[:, RL_NEXT_LEG] = np.clip((w_next - w) / 10.0, -2.0, 2.0)
+    w_prev = core.waypoints[rows, np.maximum(core.wp_index - 1, 0)]
+    leg, leg_len = _unit(w - w_prev)
+    leg = np.where(leg_len[:, None] > 1e-9, leg, u_w)  # before the first switch: towards w(1)
+    along = np.einsum("ij,ij->i", r - w_prev, leg)
+    out[:, RL_LEG_DIR] = leg
+    out[:, RL_CROSS_TRACK] = np.clip((r - w_prev - along[:, None] * leg) / 2.0, -2.0, 2.0)
+    out[:, RL_VELOCITY] = v / 5.0
+    out[:, RL_VELOCITY_ERROR] = np.clip((v_ref[:, None] * u_w - v) / v_ref[:, None], -3.0, 3.0)
+    out[:, RL_REFERENCE_SPEED] = v_ref / 5.0
+    qw, qx, qy, qz = (paper[:, OBS_QUATERNION][:, i] for i in range(4))
+    out[:, RL_BODY_Z] = np.stack([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx),
+                                  1 - 2 * (qx * qx + qy * qy)], axis=1)
+    out[:, RL_BODY_RATES] = np.clip(paper[:, OBS_BODY_RATES] / 5.0, -3.0, 3.0)
+    out[:, RL_PREV_ACTION] = prev_action
+    out[:, RL_IS_LAST] = paper[:, OBS_IS_LAST]
+    out[:, RL_LAST_REACHED] = paper[:, OBS_LAST_REACHED]
+    out[:, RL_TIME_LEFT] = 1.0 - core.steps / core.max_steps
+    has = paper[:, OBS_HAS_OBSTACLE] > 0
+    out[:, RL_HAS_OBSTACLE] = has
+    if np.any(has):
+        u_o, clearance = _unit(paper[:, OBS_TO_OBSTACLE])
+        closing = np.einsum("ij,ij->i", v, u_o)
+        with np.errstate(divide="ignore"):
+            ttc = np.where(closing > 1e-6, clearance / np.maximum(closing, 1e-6), np.inf)
+        faces = paper[:, OBS_FACES:].reshape(n, F, 4)
+        normals, offsets = faces[:, :, :3], faces[:, :, 3]
+        real = np.abs(normals).sum(axis=2) > 0.5
+        t_in = segment_entry(r, w, normals, offsets, LEG_BLOCKED_MARGIN_M)
+        rl_faces = out[:, RL_FACES:].reshape(n, F, 5)
+        rl_faces[:, :, :3] = normals
+        rl_faces[:, :, 3] = np.tanh((np.einsum("nfc,nc->nf", normals, r) - offsets) / 2.0) * real
+        rl_faces[:, :, 4] = np.tanh((np.einsum("nfc,nc->nf", normals, w) - offsets) / 2.0) * real
+        hm = has[:, None]
+        out[:, RL_OBSTACLE_DIR] = u_o * hm
+        out[:, RL_PROXIMITY] = np.exp(-clearance) * has
+        out[:, RL_CLOSING_SPEED] = np.clip(closing / v_ref, -3.0, 3.0) * has
+        out[:, RL_CONTACT_SOON] = np.exp(-ttc) * has
+        out[:, RL_LEG_BLOCKED] = np.isfinite(t_in) & has
+        rl_faces *= hm[:, :, None]
+    return out
