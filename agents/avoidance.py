@@ -16,9 +16,9 @@ tracker (README). This mode is built from components, each of which can be switc
   path between the 0.1 s samples (eq. (23) binds only at the samples). 0: off.
 * ``detour``: when the segment from the vehicle to the current waypoint meets the obstacle
   inflated by the detour margin, the reference (33)-(34) runs along the polyline
-  vehicle -> detour point -> waypoint, the detour point being the candidate on the inflated
-  polytope's boundary (its vertices and boundary edge midpoints) with the shortest such
-  polyline whose first leg clears the obstacle.
+  vehicle -> detour point -> waypoint, the detour point being the vertex or edge midpoint of
+  the inflated polytope with the shortest such polyline whose legs clear the obstacle
+  (``detour_point``); re-planned every step.
 """
 
 from __future__ import annotations
@@ -44,6 +44,13 @@ def weakest_braking(thrust_min: np.ndarray, thrust_max: np.ndarray, mass_kg: flo
     acc_hi = thrust_max / mass_kg + g
     acc_lo = thrust_min / mass_kg + g
     return float(min(np.min(acc_hi), np.min(-acc_lo)))
+
+
+def best_acceleration(normal: np.ndarray, thrust_min: np.ndarray, thrust_max: np.ndarray,
+                      mass_kg: float, gravity_m_s2: float) -> float:
+    """max over the thrust box of n . (f / m + g_G), m/s^2: how fast the vehicle can move along n."""
+    return float(np.sum(np.maximum(normal * thrust_min, normal * thrust_max)) / mass_kg
+                 - normal[2] * gravity_m_s2)
 
 
 def separating_planes(points: np.ndarray, normals: np.ndarray,
@@ -90,18 +97,17 @@ def _polytope(normals: np.ndarray, offsets: np.ndarray) -> Polytope:
 
 
 def detour_candidates(normals: np.ndarray, offsets: np.ndarray, margin_m: float) -> np.ndarray:
-    """(k, 3) candidate detour points: vertices and boundary edge midpoints of the polytope with
-    every face pushed out by ``margin_m``."""
+    """(k, 3) candidate detour points: the vertices and edge midpoints of the polytope with every
+    face pushed out by ``margin_m`` (an edge: two vertices sharing two face planes)."""
     key = (normals.tobytes(), offsets.tobytes(), float(margin_m))
     cand = _CANDIDATES.get(key)
     if cand is None:
-        inflated = _polytope(normals, offsets + margin_m)
-        v = inflated.vertices
-        mids = np.array([(a + b) / 2 for a, b in combinations(v, 2)]) if len(v) > 1 else v
-        # keep midpoints on the boundary (some face plane through them): edges and face
-        # diagonals; drop interior ones (body diagonals)
-        on_boundary = np.max(mids @ normals.T - (offsets + margin_m), axis=1) > -1e-9
-        cand = np.vstack([v, mids[on_boundary]])
+        th = offsets + margin_m
+        v = _polytope(normals, th).vertices
+        active = np.abs(v @ normals.T - th) < 1e-7  # (k, n_s): face planes through each vertex
+        mids = [(v[a] + v[b]) / 2 for a, b in combinations(range(len(v)), 2)
+                if np.count_nonzero(active[a] & active[b]) >= 2]
+        cand = np.vstack([v] + ([np.array(mids)] if mids else []))
         if len(_CANDIDATES) > 256:
             _CANDIDATES.clear()
         _CANDIDATES[key] = cand
@@ -112,31 +118,41 @@ _CANDIDATES: dict[tuple, np.ndarray] = {}
 
 
 def detour_point(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
-                 margin_m: float, previous: np.ndarray | None = None) -> np.ndarray | None:
+                 margin_m: float, previous: np.ndarray | None = None,
+                 clearance_m: float = np.inf) -> tuple[np.ndarray | None, bool]:
     """The intermediate target when the segment r -> w meets the obstacle inflated by
-    ``margin_m``; None when the segment is clear (or no candidate's first leg is clear).
+    ``margin_m``, and whether its leg on to w is clear; (None, True) when r -> w is clear (or no
+    candidate's first leg is clear).
 
-    Among the candidates whose segment from r clears the obstacle inflated by margin_m / 2,
-    the one minimizing abs(r - p) + abs(p - w). ``previous`` (the last step's detour point) is
-    kept while it stays valid and within 10 % of the best, so the choice does not chatter.
+    Candidates whose leg from r clears the obstacle inflated by min(margin_m, clearance_m) / 2
+    (``clearance_m``: r's distance to the obstacle, so that a vehicle already close to it can
+    still leave); among them those
+    whose leg on to w clears it too if any (one detour point suffices), else all (the detour is
+    then re-planned from the next position, going round edge by edge); the one minimizing
+    abs(r - p) + abs(p - w). ``previous`` (the last step's point) is kept while it stays a valid
+    candidate of the same kind within 10 % of the best, so the choice does not chatter.
     """
     if not np.isfinite(_entry(r, w, normals, offsets, margin_m)):
-        return None
+        return None, True
     cand = detour_candidates(normals, offsets, margin_m)
     k = len(cand)
-    t_in = segment_entry(np.broadcast_to(r, (k, 3)), cand, np.broadcast_to(normals, (k,) + normals.shape),
-                         np.broadcast_to(offsets, (k,) + offsets.shape), 0.5 * margin_m)
-    ok = ~np.isfinite(t_in)
-    if not np.any(ok):
-        return None
+    nb = np.broadcast_to(normals, (k,) + normals.shape)
+    ob = np.broadcast_to(offsets, (k,) + offsets.shape)
+    m1 = 0.5 * min(margin_m, clearance_m)
+    first = ~np.isfinite(segment_entry(np.broadcast_to(r, (k, 3)), cand, nb, ob, m1))
+    if not np.any(first):
+        return None, True
+    second = ~np.isfinite(segment_entry(cand, np.broadcast_to(w, (k, 3)), nb, ob, 0.5 * margin_m))
+    both = bool(np.any(first & second))
+    ok = first & second if both else first
     cost = np.linalg.norm(cand - r, axis=1) + np.linalg.norm(w - cand, axis=1)
     cost = np.where(ok, cost, np.inf)
     best = int(np.argmin(cost))
     if previous is not None:
         match = np.nonzero(np.all(np.abs(cand - previous) < 1e-9, axis=1) & ok)[0]
         if len(match) and cost[match[0]] <= 1.1 * cost[best]:
-            return cand[match[0]]
-    return cand[best]
+            return cand[match[0]], both
+    return cand[best], both
 
 
 def _entry(p0: np.ndarray, p1: np.ndarray, normals: np.ndarray, offsets: np.ndarray,

@@ -53,6 +53,6 @@ class VelocityTrackingAgent:
         return (f[0] if np.ndim(observation) == 1 else f), None
 
 
-def make_velocity_agent(env: Any) -> "VelocityTrackingAgent":
+def make_velocity_agent(env: Any) -> VelocityTrackingAgent:
     """Factory for ``python -m agents.evaluate --agent agents.baselines:make_velocity_agent``."""
     return VelocityTrackingAgent(env)

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from enum import StrEnum
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -50,6 +51,7 @@ class SolveStatus(StrEnum):
 
     OPTIMAL = "optimal"  # the hard QP, solved to tolerance
     INACCURATE = "inaccurate"  # the hard QP, solver stopped early (OSQP max_iter / inaccurate)
+    ALTERNATIVE = "alternative"  # predictive mode: the planned rows infeasible, another face used
     SOFT_FALLBACK = "soft_fallback"  # the hard QP failed; the slack-softened QP was used
     HOLD_FALLBACK = "hold_fallback"  # both failed: Delta u = 0 (keep the previous input)
 
@@ -84,6 +86,7 @@ class MPCConfig:
     safety_margin_m: float = 0.2  # d_safe: planes pushed out by it (0: off)
     detour: bool = True  # reference around the obstacle when the leg to w(j) crosses it
     detour_margin_m: float = 0.5  # inflation of the obstacle for the detour test and points
+    face_alternatives: bool = True  # planned rows infeasible: try each exterior face first
     solver: str = "osqp"  # "osqp" or "daqp"
     osqp: dict = field(default_factory=lambda: {
         "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000, "polishing": False,
@@ -103,7 +106,8 @@ class MPCConfig:
                   "safety_margin_m", "detour_margin_m"):
             if not _real(getattr(self, k)) or getattr(self, k) < 0:
                 raise ConfigError(f"mpc.{k} must be a finite number >= 0, got {getattr(self, k)!r}")
-        for k in ("obstacle_avoidance", "per_step_planes", "speed_activation", "detour"):
+        for k in ("obstacle_avoidance", "per_step_planes", "speed_activation", "detour",
+                  "face_alternatives"):
             check_bool(getattr(self, k), f"mpc.{k}")
         check_choice(self.avoidance, "mpc.avoidance", AVOIDANCE_MODES)
         check_choice(self.face_rule, "mpc.face_rule", FACE_RULES)
@@ -115,7 +119,7 @@ class MPCConfig:
             raise ConfigError("mpc.detour_margin_m must be > 0 when mpc.detour is on")
 
     @classmethod
-    def from_dict(cls, d: Any) -> "MPCConfig":
+    def from_dict(cls, d: Any) -> MPCConfig:
         if not isinstance(d, dict):
             raise ConfigError(f"the mpc section must be a mapping, got {d!r}")
         names = {f.name for f in fields(cls)}
@@ -352,9 +356,14 @@ class CondensedMPC:
         return rows
 
     def solve(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
-              planes: tuple[np.ndarray, np.ndarray] | None) -> Solution:
+              planes: tuple[np.ndarray, np.ndarray] | None,
+              alternatives: list[tuple[np.ndarray, np.ndarray]] | None = None) -> Solution:
         """Solve at state z (9,) with u_{k-1} (3,), reference (N, 3) and obstacle planes
-        ((N, 3) unit normals, (N,) offsets: n_i . y_{k+i} >= c_i) or None."""
+        ((N, 3) unit normals, (N,) offsets: n_i . y_{k+i} >= c_i) or None.
+
+        ``alternatives``: other plane sets tried, only when the hard QP with ``planes`` is
+        infeasible; the feasible one with the lowest cost is used (status ``alternative``)
+        before the softened fallback."""
         N = self.N
         Az = self.calA @ z
         q = self._qz @ z - self._qy @ ybar.ravel()
@@ -377,6 +386,23 @@ class CondensedMPC:
         ub[4 * N:] = (self.umax_N.reshape(N, 3) - u_prev).ravel()
         res = self.hard.solve(q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
+        if res.x is None and alternatives:
+            best = None
+            for alt in alternatives:
+                lb_a = lb.copy()
+                lb_a[3 * N:4 * N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
+                r_a = self.hard.solve(q, lb_a, ub, self._face_rows(alt[0]))
+                iters, t = iters + r_a.iterations, t + r_a.solve_time_s
+                if r_a.x is not None:
+                    cost = 0.5 * r_a.x @ self.H @ r_a.x + q @ r_a.x
+                    if best is None or cost < best[0]:
+                        best = (cost, r_a.x, lb_a, alt)
+            if best is not None:
+                if best[3] is not alternatives[-1]:  # leave the solver warm on the chosen rows
+                    self.hard.solve(q, best[2], ub, self._face_rows(best[3][0]))
+                Y = (Az + self.calB @ best[1]).reshape(N, 3)
+                return Solution(best[1], Y, SolveStatus.ALTERNATIVE, res.status, iters, t)
+            rows = self._face_rows(planes[0]) if planes is not None else rows
         if res.x is not None:
             dU = res.x
             status = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
@@ -449,7 +475,7 @@ class MPCAgent:
 
     @classmethod
     def from_env(cls, env: Any, config: str | None = None,
-                 backend_factory: BackendFactory | None = None, **overrides: Any) -> "MPCAgent":
+                 backend_factory: BackendFactory | None = None, **overrides: Any) -> MPCAgent:
         """An agent for ``env`` (a gym env, wrapper or VecEnv): vehicle, boxes, T and action space
         from the env's config; MPC parameters from the ``mpc`` section of ``config`` (default: the
         file the env was built from, if any), then ``overrides``, all validated here."""
@@ -505,8 +531,8 @@ class MPCAgent:
             if starts.shape != (n,):
                 raise ValueError(f"episode_start must have one entry per observation ({n}), got "
                                  f"shape {starts.shape}")
-            for i in np.nonzero(starts)[0]:
-                self.reset(int(i))
+            for j in np.nonzero(starts)[0].tolist():
+                self.reset(j)
         actions = np.empty((n, 3))
         for i in range(n):
             actions[i] = self._act(i, obs[i])
@@ -534,10 +560,13 @@ class MPCAgent:
             real = np.abs(fa[:, :3]).sum(axis=1) > 0.5  # unit normals vs [0, 0, 0] padding
             normals, offsets = fa[real, :3], fa[real, 3]
             dist = float(np.linalg.norm(o[ob.OBS_TO_OBSTACLE]))
+        alternatives = None
         if has_obstacle and self.cfg.avoidance == "predictive":
             ybar, face, reason, planes, detour = self._predictive(i, y, o[ob.OBS_VELOCITY], w,
                                                                   hold, v_ref, normals, offsets,
                                                                   dist, qp.N)
+            if planes is not None and self.cfg.face_alternatives:
+                alternatives = self._face_alternatives(y, normals, offsets, qp.N)
         else:
             ybar = reference(y, w, v_ref, self.T, qp.N, hold)
             if has_obstacle:
@@ -547,7 +576,7 @@ class MPCAgent:
                 if face >= 0:
                     planes = (np.broadcast_to(normals[face], (qp.N, 3)),
                               np.full(qp.N, float(offsets[face])))
-        sol = qp.solve(z, u_prev, ybar, planes)
+        sol = qp.solve(z, u_prev, ybar, planes, alternatives)
         self._prev_plan[i] = sol.Y
         u = u_prev + sol.dU[:3]
         f = self.mass * (u - self.g)  # eq. (7) inverted
@@ -565,13 +594,15 @@ class MPCAgent:
         """Reference and obstacle rows of the predictive mode (``agents.avoidance``)."""
         cfg = self.cfg
         detour = None
+        through = True
         if cfg.detour and not hold:
-            detour = av.detour_point(y, w, normals, offsets, cfg.detour_margin_m, self._detour[i])
+            detour, through = av.detour_point(y, w, normals, offsets, cfg.detour_margin_m,
+                                              self._detour[i], dist)
         self._detour[i] = detour
         if detour is None:
             ybar = reference(y, w, v_ref, self.T, N, hold)
-        else:
-            ybar = av.polyline_reference(y, [detour, w], v_ref, self.T, N)
+        else:  # on to w only when that leg clears the obstacle; else stop at the detour point
+            ybar = av.polyline_reference(y, [detour, w] if through else [detour], v_ref, self.T, N)
         speed = float(np.linalg.norm(v))
         beta = (av.activation_distance(speed, cfg.activation_base_m, self.braking,
                                        cfg.reaction_time_s)
@@ -589,6 +620,18 @@ class MPCAgent:
             n1, c1 = av.separating_planes(y[None], normals, offsets)
             n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
         return ybar, face, FaceReason.PLANES, (n_i, c_i + cfg.safety_margin_m), detour
+
+    def _face_alternatives(self, y: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+                           N: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """One face on every step, for each face whose exterior holds the vehicle, the faces the
+        vehicle can move away from fastest first (tried only when the planned rows are
+        infeasible)."""
+        sr = normals @ y - offsets
+        alts = []
+        for j in np.nonzero(sr >= 0)[0]:
+            alts.append((np.broadcast_to(normals[j], (N, 3)),
+                         np.full(N, float(offsets[j]) + self.cfg.safety_margin_m)))
+        return alts
 
 
 def _new_counter() -> dict[str, int]:

@@ -95,7 +95,8 @@ def validate_settings(solver: str, settings: Any) -> None:
             ok = isinstance(v, (int, float, np.integer, np.floating)) \
                 and not isinstance(v, (bool, np.bool_)) and np.isfinite(v)
         if not ok:
-            raise ConfigError(f"mpc.{solver}.{k} must be a {want.__name__}, got {v!r}")
+            raise ConfigError(f"mpc.{solver}.{k} must be a {getattr(want, '__name__', want)}, "
+                              f"got {v!r}")
         if k in _POSITIVE and v <= 0:
             raise ConfigError(f"mpc.{solver}.{k} must be > 0, got {v!r}")
 

@@ -17,8 +17,6 @@ import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401
-from wpmpc_gym.vector_env import WaypointQuadVectorEnv
-
 
 REPEATS = 5
 
@@ -74,7 +72,7 @@ def mpc_times(solver: str, fresh_setup: bool = False, steps: int = 400) -> np.nd
     agent = MPCAgent.from_env(env, solver=solver)
     obs, _ = env.reset(seed=0)
     times = []
-    for k in range(steps):
+    for _ in range(steps):
         t0 = time.perf_counter()
         if fresh_setup and agent.qps:
             agent.qps[0].reset()  # a freshly set-up QP (as built anew), memory kept
@@ -99,7 +97,7 @@ def main(argv=None) -> None:
     batched = {}
     for n in (1, 16, 256):
         batched[n] = batched_rate(n, sec)
-        rows.append((f"batched VectorEnv", n, batched[n]))
+        rows.append(("batched VectorEnv", n, batched[n]))
     sync = {n: sync_rate(n, sec) for n in (16,) if True}
     rows.append(("gymnasium SyncVectorEnv over single envs (naive)", 16, sync[16]))
     steps = 60 if args.quick else 400

@@ -13,14 +13,14 @@ from each straight leg. Prints and writes results/cube_placement.md.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401
-from wpmpc_gym.obstacle import Polytope
-
 from agents.mpc import MPCAgent
+from wpmpc_gym.obstacle import Polytope
 
 from .scenarios import load_scenarios
 
@@ -43,21 +43,24 @@ def fly_without_obstacle(waypoints, v: float, cube_spec, corner: int, axis: int,
                    obstacle=None)
     agent = MPCAgent.from_env(env, solver="daqp", obstacle_avoidance=False)
     cube = Polytope.from_spec(cube_spec)
+    assert cube is not None, "the placement check needs a cube"
+    u: Any = env.unwrapped
+    cfg = u.config
     obs, info = env.reset(seed=0)
-    f_lim = env.unwrapped.config.thrust_min_n[axis] if sign > 0 else env.unwrapped.config.thrust_max_n[axis]
-    path, t_sat, t_corner, leg = [info["position"]], None, None, [0]
+    f_lim = cfg.thrust_min_n[axis] if sign > 0 else cfg.thrust_max_n[axis]
+    points, t_sat, t_corner, leg = [info["position"]], None, None, [0]
     for k in range(400):
         a, _ = agent.predict(obs)
         if t_sat is None and abs(a[axis] - f_lim) < 1e-6:
-            t_sat = k * env.unwrapped.config.control_period_s
+            t_sat = k * cfg.control_period_s
         obs, _, term, trunc, info = env.step(a)
-        path.append(info["position"])
+        points.append(info["position"])
         leg.append(info["waypoint_index"])
         if t_corner is None and info["waypoint_index"] > corner:
             t_corner = info["time_s"]
         if term or trunc:
             break
-    path = np.array(path)
+    path = np.array(points)
     w = np.asarray(waypoints, dtype=float)[corner]
     # the overshoot: while the corner or the waypoint after it is the current one
     near = np.isin(np.array(leg), (corner, corner + 1))
@@ -78,6 +81,7 @@ def main() -> None:
         name, env = item["label"], item["env"]
         corner, axis, sign = CORNERS[name]
         poly = Polytope.from_spec(env["obstacle"])
+        assert poly is not None, f"{name}: the scenario file gives no cube"
         w = np.array(env["waypoints_m"], dtype=float)
         seps = separating_faces(poly, w)
         lines += [f"## {name}: cube {env['obstacle']}", "",

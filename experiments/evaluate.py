@@ -23,6 +23,7 @@ from wpmpc_gym.config import ConfigError
 from .report import aggregate_markdown, summary_markdown, timing_markdown, write_csv
 from .runner import AGENT_KINDS, EvaluationError, evaluate
 
+
 def write_outputs(episodes: list, out: Path, header: str, figures: bool = True) -> dict:
     """Write every output file of a run into ``out``; returns {kind: path}."""
     from .outcome import outcome_markdown
@@ -46,6 +47,18 @@ def write_outputs(episodes: list, out: Path, header: str, figures: bool = True) 
     return files
 
 
+def _key_values(items: list[str]) -> dict:
+    import yaml
+
+    out = {}
+    for kv in items:
+        if "=" not in kv:
+            raise ValueError(f"--mpc takes KEY=VALUE, got {kv!r}")
+        k, v = kv.split("=", 1)
+        out[k.strip()] = yaml.safe_load(v)
+    return out
+
+
 def _repo_relative(path: str) -> str:
     """A path inside the repository as written from its root (so headers do not depend on the
     directory the command ran in)."""
@@ -64,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--agent", default="mpc", help=AGENT_KINDS.replace("'", ""))
     ap.add_argument("--solver", default=None, choices=["osqp", "daqp"],
                     help="MPC QP backend override")
+    ap.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
+                    help="MPC override on top of the scenarios' (YAML value), e.g. "
+                         "avoidance=predictive; repeatable")
     ap.add_argument("--out", default=None, help="output folder (default results/<scenario set>)")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--workers", type=int, default=1, help="local worker processes (default 1: serial)")
@@ -74,6 +90,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.workers < 1:
         ap.error(f"--workers must be >= 1, got {args.workers}")
+    try:
+        mpc_overrides = _key_values(args.mpc)
+    except ValueError as exc:
+        ap.error(str(exc))
     name = Path(args.scenarios).stem
     out = Path(args.out or f"results/{name}")
     t0 = time.perf_counter()
@@ -81,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         episodes = evaluate(args.scenarios, args.agent, args.solver, progress=not args.quiet,
                             workers=args.workers, use_ray=args.ray is not None,
-                            ray_address=args.ray or None)
+                            ray_address=args.ray or None, mpc_overrides=mpc_overrides)
     except ConfigError as exc:
         ap.error(str(exc))  # one line, exit status 2
     except EvaluationError as exc:
@@ -89,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     if not episodes:
         print(f"wpmpc-evaluate: every episode failed; first: {failed[0]}", file=sys.stderr)
         return 1
-    agent = args.agent + (f" --solver {args.solver}" if args.solver else "")
+    agent = args.agent + (f" --solver {args.solver}" if args.solver else "") + "".join(
+        f" --mpc {kv}" for kv in args.mpc)
     shown = _repo_relative(args.scenarios)
     header = (f"# Scenario set `{name}`, agent `{args.agent}`"
               f"{' (' + args.solver + ')' if args.solver else ''}\n\n"

@@ -15,6 +15,7 @@ the agent's per-step compute times and, when the agent has them, its ``counters`
 | position_box_violations | control steps in which a physics step left the position box |
 | thrust_box_violations | actions outside the thrust box (clipped by the env) |
 | qp_fallback_steps, qp_inaccurate_steps, no_face_steps | MPC only: softened/held steps, inaccurate solves, steps with no qualifying face |
+| alternative_steps | MPC predictive mode only: steps whose planned rows were infeasible and another face was used |
 | compute_median_ms, compute_p95_ms, compute_max_ms | wall time of the agent's predict() per step |
 | samples_inside | control instants (the MPC's sampling points) at which the vehicle was inside |
 | sight_gap_m, sight_approach_m_s, sight_stopping_m | MPC only: when a face first became active, the distance to its plane, the speed towards it and the distance needed to stop at the thrust box's best acceleration away from it |
@@ -99,6 +100,7 @@ def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float,
         "qp_fallback_steps": c.get("soft_fallback", 0) + c.get("hold_fallback", 0) if c else math.nan,
         "qp_inaccurate_steps": c.get("inaccurate", math.nan) if c else math.nan,
         "no_face_steps": c.get("face_no_face", math.nan) if c else math.nan,
+        "alternative_steps": c.get("alternative", math.nan) if c else math.nan,
         "compute_median_ms": float(np.median(ms)),
         "compute_p95_ms": float(np.percentile(ms, 95)),
         "compute_max_ms": float(ms.max()),

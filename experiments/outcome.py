@@ -82,7 +82,8 @@ def outcome_markdown(episodes: list) -> str:
     need = {"trajectory", "speed", "avoidance", "disturbance"}
     if not episodes or not need <= set(episodes[0].scenario.labels):
         return ""
-    rows = ["| inner loop | trajectory | column | v̄ [m/s] | disturbance | paper states | measured | match | measured cause of a mismatch |",
+    rows = ["| inner loop | trajectory | column | v̄ [m/s] | disturbance | paper states | measured | match | "
+            "measured cause of a mismatch |",
             "|---|---|---|---|---|---|---|---|---|"]
     n_match = n_all = 0
     for e in episodes:
@@ -107,7 +108,8 @@ def outcome_markdown(episodes: list) -> str:
         cause = _cause(e, m, measured, expected) if lab["disturbance"] == "none" else (
             "" if match else _disturbance_cause(e, m))
         rows.append(f"| {inner} | {lab['trajectory']} | {lab['avoidance']} | {lab['speed']} | "
-                    f"{lab['disturbance']} | {expected} | {measured}{depth} | {'yes' if match else '**no**'} | {cause} |")
+                    f"{lab['disturbance']} | {expected} | {measured}{depth} | "
+                    f"{'yes' if match else '**no**'} | {cause} |")
     head = (f"# Outcome table: the paper's statements against this project's measurements\n\n"
             f"{n_match} of {n_all} cells match. Produced by `python -m experiments.evaluate` "
             "(see the README); claims coded in `experiments/outcome.py`.\n\n")

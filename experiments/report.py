@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -93,11 +94,28 @@ def aggregate_rows(episodes: list) -> list[tuple[str, str]]:
     return rows
 
 
+def groups(episodes: list) -> dict[str, list]:
+    """Episodes grouped by the labels of the axes that vary (the seed axis excluded)."""
+    axes = [a for a in episodes[0].scenario.labels if a != "seed"
+            and len({e.scenario.labels[a] for e in episodes}) > 1]
+    out: dict[str, list] = {}
+    for e in episodes:
+        out.setdefault(" | ".join(e.scenario.labels[a] for a in axes) or "all", []).append(e)
+    return out
+
+
 def aggregate_markdown(episodes: list) -> str:
-    """Rates and medians over all episodes with 95 % bootstrap intervals (the figures to compare
-    agents on a held-out set)."""
-    return ("\n## Aggregate (95 % bootstrap interval over episodes)\n\n| metric | value |\n|---|---|\n"
-            + "\n".join(f"| {k} | {v} |" for k, v in aggregate_rows(episodes)) + "\n")
+    """Rates and medians with 95 % bootstrap intervals over episodes, one column per group of
+    the varying axes (the figures to compare agents or variants on a held-out set)."""
+    g = groups(episodes)
+    tables = {name: aggregate_rows(eps) for name, eps in g.items()}
+    names = list(tables)
+    lines = ["", "## Aggregate (95 % bootstrap interval over episodes)", "",
+             "| metric | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for k in range(len(tables[names[0]])):
+        lines.append(f"| {tables[names[0]][k][0]} | "
+                     + " | ".join(tables[n][k][1] for n in names) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def timing_markdown(episodes: list) -> str:

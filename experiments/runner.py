@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import importlib
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -49,12 +50,15 @@ class AgentFactory:
         return self.build(env, sc)
 
 
-def make_agent_factory(spec: str, solver: str | None = None) -> AgentFactory:
-    """The factory of an agent spec (module docstring); ConfigError names a bad one."""
+def make_agent_factory(spec: str, solver: str | None = None,
+                       mpc_overrides: dict | None = None) -> AgentFactory:
+    """The factory of an agent spec (module docstring); ConfigError names a bad one.
+    ``solver`` and ``mpc_overrides`` apply to the MPC on top of each scenario's ``mpc`` items."""
     if spec == "mpc":
-        from agents.mpc import MPCAgent
+        from agents.mpc import MPCAgent, MPCConfig
 
-        extra = {"solver": solver} if solver else {}
+        extra = {**(mpc_overrides or {}), **({"solver": solver} if solver else {})}
+        MPCConfig.from_dict(extra)  # refuse a bad override before flying anything
         return AgentFactory(lambda env, sc: MPCAgent.from_env(env, **{**sc.mpc, **extra}))
     if spec.startswith("ppo:"):
         from agents.learned import LearnedAgent
@@ -103,7 +107,7 @@ def fly(base: Path | None, sc: Scenario, factory: AgentFactory) -> Episode:
                    **{**sc.env, **factory.env_overrides}, vehicle=sc.vehicle)
     agent = factory(env, sc)
     run = run_episode(env, agent, seed=sc.seed)
-    u = env.unwrapped
+    u: Any = env.unwrapped
     cfg = u.config
     counters = agent.counters[0] if hasattr(agent, "counters") else None
     faces = [d["face"] if d else -1 for d in run["decisions"]]
@@ -124,12 +128,12 @@ _WORKER_FACTORY: dict[tuple, AgentFactory] = {}
 
 
 def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: str,
-              solver: str | None) -> list[tuple[int, Episode | str]]:
+              solver: str | None, mpc_overrides: dict | None = None) -> list[tuple[int, Episode | str]]:
     """Worker task: fly a chunk of (index, scenario); a failure becomes an error string naming
     the scenario and seed, so the driver keeps every episode that did finish."""
-    key = (agent_spec, solver)
+    key = (agent_spec, solver, repr(sorted((mpc_overrides or {}).items())))
     if key not in _WORKER_FACTORY:  # load a learned model once per worker process
-        _WORKER_FACTORY[key] = make_agent_factory(agent_spec, solver)
+        _WORKER_FACTORY[key] = make_agent_factory(agent_spec, solver, mpc_overrides)
     factory = _WORKER_FACTORY[key]
     out: list[tuple[int, Episode | str]] = []
     for i, sc in items:
@@ -150,12 +154,13 @@ class EvaluationError(RuntimeError):
 
 def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | None = None,
              progress: bool = True, workers: int = 1, ray_address: str | None = None,
-             use_ray: bool = False, chunk_size: int = 4) -> list[Episode]:
+             use_ray: bool = False, chunk_size: int = 4,
+             mpc_overrides: dict | None = None) -> list[Episode]:
     """Fly every scenario of a set; the episodes come back in the file's order whatever the
     distribution (serial, ``workers`` local processes, or Ray at ``ray_address``)."""
     base, scenarios, _ = load_scenarios(scenario_file)
     if not use_ray and workers == 1:
-        make_agent_factory(agent_spec, solver)  # fail on a bad spec before flying anything
+        make_agent_factory(agent_spec, solver, mpc_overrides)  # fail early on a bad spec
     items = list(enumerate(scenarios))
     chunks = [items[k:k + chunk_size] for k in range(0, len(items), chunk_size)]
     bar = None
@@ -172,19 +177,20 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
                 bar.update(1)
 
     if use_ray:
-        _run_ray(base, chunks, agent_spec, solver, ray_address, collect)
+        _run_ray(base, chunks, (agent_spec, solver, mpc_overrides), ray_address, collect)
     elif workers > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("spawn")  # no forked numba/torch/OSQP state
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futs = [pool.submit(fly_chunk, base, c, agent_spec, solver) for c in chunks]
+            futs = [pool.submit(fly_chunk, base, c, agent_spec, solver, mpc_overrides)
+                    for c in chunks]
             for fut in as_completed(futs):
                 collect(fut.result())
     else:
         for c in chunks:
-            collect(fly_chunk(base, c, agent_spec, solver))
+            collect(fly_chunk(base, c, agent_spec, solver, mpc_overrides))
     if bar is not None:
         bar.close()
     episodes = [r for i, r in sorted(results.items()) if isinstance(r, Episode)]
@@ -194,7 +200,8 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
     return episodes
 
 
-def _run_ray(base, chunks, agent_spec, solver, address, collect) -> None:
+def _run_ray(base: Path | None, chunks: list, agent: tuple, address: str | None,
+             collect: Callable[[Iterable[tuple[int, Episode | str]]], None]) -> None:
     try:
         import ray
     except ImportError as exc:
@@ -202,14 +209,14 @@ def _run_ray(base, chunks, agent_spec, solver, address, collect) -> None:
     started = not ray.is_initialized()
     if started:
         root = str(Path(__file__).resolve().parents[1])
-        env = {"working_dir": None, "env_vars": {"PYTHONPATH": root}}
+        env = {"env_vars": {"PYTHONPATH": root}}
         if address:
             ray.init(address=address, runtime_env=env, log_to_driver=False)
         else:
             ray.init(runtime_env=env, log_to_driver=False, include_dashboard=False)
     try:
         task = ray.remote(fly_chunk)
-        pending = [task.remote(base, c, agent_spec, solver) for c in chunks]
+        pending = [task.remote(base, c, *agent) for c in chunks]
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             collect(ray.get(done[0]))

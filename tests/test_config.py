@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import wpmpc_gym  # noqa: F401
-from wpmpc_gym.config import ConfigError, EnvConfig, env_config, load_yaml
 from agents.mpc import MPCConfig
+from wpmpc_gym.config import ConfigError, EnvConfig, env_config, load_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -8,7 +8,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import wpmpc_gym  # noqa: F401
 from wpmpc_gym import observation as core
-from wpmpc_gym.config import ConfigError, TRAJECTORY_1_M
+from wpmpc_gym.config import TRAJECTORY_1_M, ConfigError
 from wpmpc_gym.mission import switch_waypoints
 
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from experiments.evaluate import main
-from experiments.scenarios import load_scenarios
 from experiments.outcome import claim
+from experiments.scenarios import load_scenarios
 from wpmpc_gym.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,7 @@ import pytest
 from wpmpc_gym import dynamics as D
 from wpmpc_gym.config import VehicleConfig
 from wpmpc_gym.obstacle import Polytope
-from wpmpc_gym.vehicle import hover_rotor_speed, param_vector, rotor_wrench, mix
+from wpmpc_gym.vehicle import hover_rotor_speed, mix, param_vector, rotor_wrench
 
 V = VehicleConfig()
 P = param_vector(V)

@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 
 import numba
-import numpy as np
 
 from .vehicle import P_EMAX, P_JX, P_JY, P_JZ, P_KD, P_KP
 

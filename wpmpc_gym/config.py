@@ -13,9 +13,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -124,6 +125,7 @@ class EnvConfig:
     # Starting state and random missions
     initial_position_noise_m: float = 0.0  # uniform +- noise on the start at w(1)
     random_mission: bool = False  # draw a new mission from the generator at every reset
+    mission_options: dict = field(default_factory=dict)  # kwargs of mission.sample_mission
     hold_radius_m: float = 1.0  # metric: "held the last waypoint" means staying inside it
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
@@ -141,6 +143,7 @@ class EnvConfig:
         for flag in ("terminate_on_collision", "normalize_actions", "random_mission"):
             check_bool(getattr(self, flag), flag)
         check_choice(self.observation, "observation", ("paper", "rl"))
+        _check_mission_options(self.mission_options)
         check_choice(self.dtype, "dtype", ("float32", "float64"))
         noise = self.initial_position_noise_m
         if not _is_real(noise) or noise < 0 or not math.isfinite(noise):
@@ -207,7 +210,7 @@ class EnvConfig:
                 raise ConfigError(f"waypoint {j} {p.tolist()} lies outside the position box "
                                   f"[{lo.tolist()}, {hi.tolist()}]")
 
-    def replace(self, **changes: Any) -> "EnvConfig":
+    def replace(self, **changes: Any) -> EnvConfig:
         """A copy with ``changes`` applied (aliases and nested dicts accepted), validated."""
         return from_dict({**_as_dict(self), **_canonical(changes)})
 
@@ -233,6 +236,34 @@ def check_bool(v: Any, name: str) -> None:
 def check_choice(v: Any, name: str, choices: tuple[str, ...]) -> None:
     if not isinstance(v, str) or v not in choices:
         raise ConfigError(f"{name} must be one of {list(choices)}, got {v!r}")
+
+
+#: sample_mission's keyword arguments: range pairs, probabilities and positive scales.
+_MISSION_RANGES = ("n_waypoints", "leg_length_m", "speed_m_s")
+_MISSION_PROBABILITIES = ("p_obstacle", "p_disturbance", "corner_fraction")
+_MISSION_SCALES = ("max_disturbance_n", "leg_offset_m")
+
+
+def _check_mission_options(opts: Any) -> None:
+    if not isinstance(opts, Mapping):
+        raise ConfigError(f"mission_options must be a mapping, got {opts!r}")
+    known = _MISSION_RANGES + _MISSION_PROBABILITIES + _MISSION_SCALES
+    for k, v in opts.items():
+        if k not in known:
+            raise ConfigError(f"unknown mission_options key {k!r}; known: {sorted(known)}")
+        if k in _MISSION_RANGES:
+            ok = (isinstance(v, (list, tuple)) and len(v) == 2 and all(_is_real(x) for x in v)
+                  and 0 < v[0] <= v[1] and (k != "n_waypoints" or all(_is_int(x) for x in v)))
+            if not ok or (k == "n_waypoints" and v[0] < 2):
+                raise ConfigError(f"mission_options.{k} must be a range [lo, hi] with 0 < lo <= hi"
+                                  f"{' (ints >= 2)' if k == 'n_waypoints' else ''}, got {v!r}")
+        elif k in _MISSION_PROBABILITIES:
+            if not _is_real(v) or not 0 <= v <= 1:
+                raise ConfigError(f"mission_options.{k} must be a probability in [0, 1], got {v!r}")
+        elif not _is_real(v) or not math.isfinite(v) or v <= 0:
+            raise ConfigError(f"mission_options.{k} must be a finite number > 0, got {v!r}")
+    if opts.get("n_waypoints", (2, 5))[1] > MAX_WAYPOINTS:
+        raise ConfigError(f"mission_options.n_waypoints exceeds {MAX_WAYPOINTS}")
 
 
 def _positive(obj: Any, *names: str) -> None:

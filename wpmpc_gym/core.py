@@ -20,6 +20,7 @@ from .obstacle import to_nearest_batch
 from .reward import reward as reward_of
 from .vehicle import hover_rotor_speed, param_vector
 
+
 class QuadBatch:
     """n vehicles sharing one vehicle model, physics rate and boxes, each with its own mission."""
 

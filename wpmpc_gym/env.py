@@ -64,6 +64,7 @@ sections, then keyword arguments, validated at construction (``ConfigError`` nam
 | dtype | "float32" | - | dtype of both spaces ("float64" for the paper evaluation) |
 | initial_position_noise_m | 0 | m | uniform start noise per axis |
 | random_mission | False | - | a seeded random mission at every reset |
+| mission_options | {} | - | keyword arguments of ``mission.sample_mission`` (the mission distribution) |
 | hold_radius_m | 1.0 | m | radius of the hold term and the "held" metric |
 | vehicle.* | the paper's quadrotor | SI | ``VehicleConfig`` |
 | reward.* | see ``wpmpc_gym.reward`` | - | ``RewardConfig`` |
@@ -114,7 +115,8 @@ SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust
               "observation", "dtype")
 #: Keys that only change the mission (no need to rebuild the simulation core).
 MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle",
-                "disturbance_force_n", "random_mission", "initial_position_noise_m")
+                "disturbance_force_n", "random_mission", "initial_position_noise_m",
+                "mission_options")
 
 
 def action_space(cfg: EnvConfig) -> gym.spaces.Box:
@@ -144,7 +146,7 @@ def episode_config(cfg: EnvConfig, rng: np.random.Generator, options: Any) -> En
                               "pass them to gym.make")
         cfg = cfg.replace(**opts)
     if cfg.random_mission:
-        cfg = cfg.replace(**sample_mission(rng, cfg))
+        cfg = cfg.replace(**sample_mission(rng, cfg, **cfg.mission_options))
     return cfg
 
 

@@ -28,7 +28,7 @@ class Mission:
     disturbance: np.ndarray
 
     @classmethod
-    def from_config(cls, cfg: EnvConfig) -> "Mission":
+    def from_config(cls, cfg: EnvConfig) -> Mission:
         """Build the mission of a validated config, checking the waypoints against the obstacle."""
         obstacle = Polytope.from_spec(cfg.obstacle)
         w = np.array(cfg.waypoints_m, dtype=float).reshape(-1, 3)
@@ -97,7 +97,8 @@ def track_errors(pos, waypoints, n_waypoints, index, cross_track, leg_error):
 def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tuple[int, int] = (2, 5),
                    leg_length_m: tuple[float, float] = (4.0, 15.0),
                    speed_m_s: tuple[float, float] = (1.0, 5.0), p_obstacle: float = 0.9,
-                   p_disturbance: float = 0.3, max_disturbance_n: float = 0.5) -> dict:
+                   p_disturbance: float = 0.3, max_disturbance_n: float = 0.5,
+                   corner_fraction: float = 0.7, leg_offset_m: float = 1.0) -> dict:
     """Draw a random mission as config overrides (waypoints, speed, obstacle, disturbance).
 
     * v_ref uniform in ``speed_m_s``.
@@ -107,8 +108,9 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
       competent agent can finish before the time limit.
     * Obstacle (probability ``p_obstacle``): an axis-aligned box with sides 0.5-2 m placed where it
       matters, at an interior waypoint's overshoot region (just past the corner along the
-      incoming leg, like the paper's cubes) with probability 0.7, else across a leg near its
-      midpoint with a lateral offset. Redrawn until every waypoint is at least lambda + 0.5 m away.
+      incoming leg, like the paper's cubes) with probability ``corner_fraction``, else across a
+      leg near its midpoint with a normal offset of scale ``leg_offset_m`` per axis (smaller: on
+      the route more often). Redrawn until every waypoint is at least lambda + 0.5 m away.
     * Disturbance (probability ``p_disturbance``): a horizontal f_d with |f_d| <= max_disturbance_n.
 
     The same generator state gives the same mission, so held-out sets are seeds.
@@ -134,23 +136,23 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
     if len(w) < 2:
         raise ConfigError(f"sample_mission: no leg of {leg_length_m} m fits in the position box "
                           f"[{box_lo.tolist()}, {box_hi.tolist()}]")
-    w = np.array(w)
-    q = len(w)
-    out: dict = {"waypoints_m": w.tolist(), "reference_speed_m_s": v_ref}
+    route = np.array(w)
+    q = len(route)
+    out: dict = {"waypoints_m": route.tolist(), "reference_speed_m_s": v_ref}
     out["obstacle"] = None
     if rng.random() < p_obstacle:
         margin = cfg.detection_radius_m + 0.5
         for _ in range(100):
             half = rng.uniform(0.25, 1.0, size=3)
-            if q >= 3 and rng.random() < 0.7:
+            if q >= 3 and rng.random() < corner_fraction:
                 j = int(rng.integers(1, q - 1))
-                inc = (w[j] - w[j - 1]) / np.linalg.norm(w[j] - w[j - 1])
-                centre = w[j] + inc * rng.uniform(1.0, 3.0) + rng.normal(scale=0.5, size=3)
+                inc = (route[j] - route[j - 1]) / np.linalg.norm(route[j] - route[j - 1])
+                centre = route[j] + inc * rng.uniform(1.0, 3.0) + rng.normal(scale=0.5, size=3)
             else:
                 j = int(rng.integers(0, q - 1))
-                centre = 0.5 * (w[j] + w[j + 1]) + rng.normal(scale=1.0, size=3)
+                centre = 0.5 * (route[j] + route[j + 1]) + rng.normal(scale=leg_offset_m, size=3)
             poly = Polytope.box(centre - half, centre + half)
-            if all(poly.distance(p) >= margin for p in w) and np.all(centre - half > lo - 5.0) \
+            if all(poly.distance(p) >= margin for p in route) and np.all(centre - half > lo - 5.0) \
                     and np.all(centre + half < hi + 5.0):
                 out["obstacle"] = {"box_min_m": (centre - half).tolist(),
                                    "box_max_m": (centre + half).tolist()}

@@ -54,7 +54,7 @@ class Polytope:
         self.center = self.vertices.mean(axis=0)
 
     @classmethod
-    def box(cls, box_min: Any, box_max: Any) -> "Polytope":
+    def box(cls, box_min: Any, box_max: Any) -> Polytope:
         """The axis-aligned box box_min <= r <= box_max (metres, frame G)."""
         lo = np.asarray(box_min, dtype=float)
         hi = np.asarray(box_max, dtype=float)
@@ -75,7 +75,7 @@ class Polytope:
         return box
 
     @classmethod
-    def from_spec(cls, spec: Any) -> "Polytope | None":
+    def from_spec(cls, spec: Any) -> Polytope | None:
         """Parse the config's ``obstacle`` value.
 
         Accepted: None (no obstacle); ``{"box_min_m": [...], "box_max_m": [...]}``;
@@ -137,8 +137,7 @@ class Polytope:
                 pts.append(p)
         if not pts:
             return np.zeros((0, 3))
-        pts = np.unique(np.round(np.array(pts), 9), axis=0)
-        return pts
+        return np.unique(np.round(np.array(pts), 9), axis=0)
 
     def __repr__(self) -> str:
         return f"Polytope(n_faces={self.n_faces}, center={np.round(self.center, 3).tolist()})"

@@ -53,4 +53,5 @@ def render_scene(path: np.ndarray, mission, cfg, size_px: tuple[int, int] = (960
         ax.grid(True, alpha=0.3)
     fig.tight_layout()
     fig.canvas.draw()
-    return np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()
+    canvas = FigureCanvasAgg(fig) if not isinstance(fig.canvas, FigureCanvasAgg) else fig.canvas
+    return np.asarray(canvas.buffer_rgba())[:, :, :3].copy()

@@ -7,7 +7,8 @@ This module imports SB3 (and so torch); ``wpmpc_gym.vector_env`` does not.
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -36,7 +37,7 @@ class WaypointQuadSB3VecEnv(VecEnv):
         self._seeds: list[int | None] = [None] * num_envs
         self._options: list[dict] = [{} for _ in range(num_envs)]
         super().__init__(num_envs, self._b.single_observation_space, self._b.single_action_space)
-        self._actions = None
+        self._actions: np.ndarray | None = None
 
     def reset(self):
         for i in range(self.num_envs):
@@ -57,6 +58,8 @@ class WaypointQuadSB3VecEnv(VecEnv):
 
     def step_wait(self):
         core = self._b.core
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
         reward, term, trunc, info = core.step(self._b.thrust(self._actions))
         done = term | trunc
         obs = self._b.observations()
@@ -68,6 +71,16 @@ class WaypointQuadSB3VecEnv(VecEnv):
         if done.any():
             obs = self._b.observations()
         return obs, reward.astype(np.float32), done, infos
+
+    def set_mission_options(self, options: dict) -> None:
+        """Change the random-mission distribution (``mission_options``) from the next resets on
+        (a curriculum); validated like the config field."""
+        self._b.config = self._b.config.replace(mission_options=dict(options))
+        self.config = self._b.config
+
+    def missions(self) -> list:
+        """The current ``Mission`` of every sub-env."""
+        return list(self._b.core.missions)
 
     def close(self) -> None:
         pass

@@ -15,7 +15,8 @@ Sub-env i seeded with ``seed + i`` gives, bit for bit, the trajectory of the sin
 from __future__ import annotations
 
 import numbers
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -24,7 +25,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .actions import action_to_thrust
-from .config import ConfigError, _canonical, env_config
+from .config import ConfigError, EnvConfig, _canonical, env_config
 from .core import QuadBatch
 from .env import MISSION_KEYS, action_space, episode_config, observation_space, start_episode
 from .mission import Mission
@@ -33,25 +34,32 @@ from .mission import Mission
 class _Batch:
     """n episodes over one QuadBatch: per-env generators, configs and resets."""
 
-    def __init__(self, num_envs: int, config: str | None, overrides: dict):
+    def __init__(self, num_envs: Any, config: str | None, overrides: dict):
         if not isinstance(num_envs, numbers.Integral) or isinstance(num_envs, (bool, np.bool_)) \
-                or num_envs < 1:
+                or int(num_envs) < 1:
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
-        num_envs = int(num_envs)
-        self.n = num_envs
-        self.config_path = None if config is None else str(config)
-        self.config = env_config(config, **overrides)
+        self.n: int = int(num_envs)
+        num_envs = self.n
+        self.config_path: str | None = None if config is None else str(config)
+        self.config: EnvConfig = env_config(config, **overrides)
         Mission.from_config(self.config)
-        self.core = QuadBatch(self.config, num_envs)
-        self.rngs = [seeding.np_random(None)[0] for _ in range(num_envs)]
-        self.single_action_space = action_space(self.config)
-        self.single_observation_space = observation_space(self.config)
-        self.dtype = np.dtype(self.config.dtype)
-        self.started = np.zeros(num_envs, dtype=bool)  # reset at least once
+        self.core: QuadBatch = QuadBatch(self.config, num_envs)
+        self.rngs: list[np.random.Generator] = [seeding.np_random(None)[0] for _ in range(num_envs)]
+        self.single_action_space: gym.spaces.Box = action_space(self.config)
+        self.single_observation_space: gym.spaces.Box = observation_space(self.config)
+        self.dtype: np.dtype = np.dtype(self.config.dtype)
+        self.started: np.ndarray = np.zeros(num_envs, dtype=bool)  # reset at least once
 
     def seed(self, seed: int | Sequence[int | None] | None) -> None:
-        seeds = seed if isinstance(seed, (list, tuple, np.ndarray)) else (
-            [None] * self.n if seed is None else [seed + i for i in range(self.n)])
+        seeds: Sequence[int | None]
+        if isinstance(seed, (list, tuple, np.ndarray)):
+            seeds = list(seed)
+        elif seed is None:
+            seeds = [None] * self.n
+        elif isinstance(seed, numbers.Integral):
+            seeds = [int(seed) + i for i in range(self.n)]
+        else:
+            raise ValueError(f"seed must be an int, a sequence of {self.n} ints or None, got {seed!r}")
         if len(seeds) != self.n:
             raise ValueError(f"need {self.n} seeds, got {len(seeds)}")
         self.rngs = [seeding.np_random(s)[0] for s in seeds]

@@ -1,0 +1,115 @@
+"""A trained Stable-Baselines3 policy as an agent: the model with the observation normalization
+and the env conventions it was trained with.
+
+A run folder (written by ``experiments.train``) holds ``ppo_model.zip`` (``PPO.load``-able),
+``vecnormalize.pkl`` (SB3 ``VecNormalize`` statistics) and ``run.yaml`` (the env overrides the
+policy needs, e.g. ``observation: rl``, ``normalize_actions: true``, and how it was trained).
+``LearnedAgent.load(path)`` takes the folder or the model zip inside it.
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from wpmpc_gym.config import ConfigError
+
+from .envinfo import env_config_of
+
+#: Env fields a run may fix (its observation and action conventions).
+CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces")
+
+
+class LearnedAgent:
+    """SB3 ``predict()`` with the run's observation normalization applied first.
+
+    Args: model (an SB3 algorithm), obs_rms (mean/var arrays of VecNormalize or None), clip_obs,
+    epsilon (as VecNormalize), env_overrides (the conventions the env must use).
+    """
+
+    def __init__(self, model: Any, obs_mean: np.ndarray | None, obs_var: np.ndarray | None,
+                 clip_obs: float, epsilon: float, env_overrides: dict):
+        self.model = model
+        self.obs_mean, self.obs_var = obs_mean, obs_var
+        self.clip_obs, self.epsilon = clip_obs, epsilon
+        self.env_overrides = dict(env_overrides)
+
+    @classmethod
+    def load(cls, path: str | Path) -> LearnedAgent:
+        """Load a run folder (or its model zip); every problem is a ConfigError naming the file."""
+        p = Path(path)
+        run = p if p.is_dir() else p.parent
+        model_path = p if p.is_file() else run / "ppo_model.zip"
+        if not model_path.is_file():
+            raise ConfigError(f"learned agent: no model at {str(model_path)!r} (give a run folder "
+                              "holding ppo_model.zip, or the zip itself)")
+        meta_path = run / "run.yaml"
+        meta: dict = {}
+        if meta_path.is_file():
+            meta = yaml.safe_load(meta_path.read_text()) or {}
+        overrides = {k: v for k, v in (meta.get("env") or {}).items() if k in CONVENTION_KEYS}
+        from stable_baselines3 import PPO
+
+        try:
+            model = PPO.load(str(model_path), device="cpu")
+        except Exception as exc:  # a truncated or foreign zip: say which file
+            raise ConfigError(f"learned agent: cannot load {str(model_path)!r} as a PPO model "
+                              f"({type(exc).__name__}: {exc})") from exc
+        mean = var = None
+        clip, eps = 10.0, 1e-8
+        norm_path = run / "vecnormalize.pkl"
+        if norm_path.is_file():
+            try:
+                with open(norm_path, "rb") as fh:
+                    vn = pickle.load(fh)
+                mean, var = np.asarray(vn.obs_rms.mean), np.asarray(vn.obs_rms.var)
+                clip, eps = float(vn.clip_obs), float(vn.epsilon)
+            except Exception as exc:
+                raise ConfigError(f"learned agent: cannot read the normalization statistics "
+                                  f"{str(norm_path)!r} ({type(exc).__name__}: {exc})") from exc
+        elif meta.get("normalize", False):
+            raise ConfigError(f"learned agent: {str(meta_path)!r} says the run normalized "
+                              f"observations, but {str(norm_path)!r} is missing")
+        return cls(model, mean, var, clip, eps, overrides)
+
+    def for_env(self, env: Any) -> LearnedAgent:
+        """This agent after checking that ``env``'s spaces match the model's; ConfigError if not."""
+        cfg = env_config_of(env)
+        for k, v in self.env_overrides.items():
+            if getattr(cfg, k) != v:
+                raise ConfigError(f"learned agent: the policy was trained with {k}={v!r}, the "
+                                  f"env has {k}={getattr(cfg, k)!r}")
+        ms, es = self.model.observation_space, getattr(env, "observation_space", None)
+        if es is not None and getattr(env, "single_observation_space", None) is not None:
+            es = env.single_observation_space
+        if es is not None and ms.shape != es.shape:
+            raise ConfigError(f"learned agent: the policy's observation space {ms.shape} does not "
+                              f"match the env's {es.shape}")
+        ma = self.model.action_space
+        ea = getattr(env, "single_action_space", None) or getattr(env, "action_space", None)
+        if ea is not None and (ma.shape != ea.shape or not np.allclose(ma.low, ea.low)
+                               or not np.allclose(ma.high, ea.high)):
+            raise ConfigError(f"learned agent: the policy's action space {ma} does not match the "
+                              f"env's {ea}")
+        return self
+
+    def reset(self) -> None:
+        """Feed-forward policy: no memory."""
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        if self.obs_mean is None or self.obs_var is None:
+            return obs
+        return np.clip((obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon),
+                       -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def predict(self, observation: np.ndarray | dict[str, np.ndarray],
+                state: tuple[np.ndarray, ...] | None = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        obs = self.normalize(np.asarray(observation, dtype=np.float64))
+        action, _ = self.model.predict(obs, deterministic=deterministic)
+        return action, None

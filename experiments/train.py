@@ -1,0 +1,335 @@
+"""Train the PPO comparator in one command, from a YAML config (RL Zoo hyperparameter format).
+
+    python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0 --out results/ppo
+    python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0 1 2 --ray   # one Ray task per seed
+    python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0 --budget-min 1 --out /tmp/smoke
+
+Each seed writes its own run folder ``<out>/seed<k>/``: ``ppo_model.zip`` (``PPO.load``-able),
+``vecnormalize.pkl``, ``run.yaml`` (config, seed, env conventions, steps, wall time, machine,
+throughput), ``progress.csv`` (validation success rate and return against env steps and wall
+minutes), ``learning_curve.png``, checkpoints and, optionally, TensorBoard logs.
+
+Training runs through the batched SB3 VecEnv (``wpmpc_gym.sb3``) with VecMonitor and
+VecNormalize. Every ``eval_freq_steps`` the policy flies the validation missions (seeds
+``validation_seeds``, disjoint from the held-out evaluation seeds) under the evaluation rules
+(no termination on collision); the model with the best validation success is kept as
+``ppo_model.zip`` (the last one as ``last_model.zip``): selection never sees held-out missions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from wpmpc_gym.config import ConfigError
+
+from . import resolve_path
+
+ENV_ID = "WaypointQuad-v0"
+PPO_KEYS = ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
+            "clip_range", "ent_coef", "vf_coef", "max_grad_norm")
+ZOO_KEYS = PPO_KEYS + ("policy", "n_envs", "n_timesteps", "normalize", "normalize_kwargs",
+                       "policy_kwargs")
+WPMPC_KEYS = ("base_config", "env", "curriculum", "wall_clock_budget_min", "torch_threads",
+              "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard")
+#: Seeds of the training envs' generators: far from the evaluation seed ranges.
+TRAIN_SEED_BASE = 10_000_000
+
+
+def load_config(path: str | Path) -> tuple[dict, dict, Path]:
+    """(zoo hyperparameters, wpmpc section, resolved path), validated."""
+    p = resolve_path(path)
+    if not p.is_file():
+        raise ConfigError(f"training config {str(p)!r} does not exist")
+    data = yaml.safe_load(p.read_text()) or {}
+    if not isinstance(data, dict) or ENV_ID not in data:
+        raise ConfigError(f"training config {str(p)!r} needs a {ENV_ID!r} section (RL Zoo format)")
+    zoo, ours = data[ENV_ID], data.get("wpmpc", {})
+    bad = sorted(set(zoo) - set(ZOO_KEYS)) + sorted(set(ours) - set(WPMPC_KEYS))
+    if bad or set(data) - {ENV_ID, "wpmpc"}:
+        raise ConfigError(f"training config {str(p)!r}: unknown key(s) "
+                          f"{bad + sorted(set(data) - {ENV_ID, 'wpmpc'})}")
+    if zoo.get("policy", "MlpPolicy") != "MlpPolicy":
+        raise ConfigError(f"training config: policy must be MlpPolicy, got {zoo['policy']!r}")
+    for k in ("n_envs", "n_steps", "batch_size", "n_epochs"):
+        if not isinstance(zoo.get(k, 1), int) or zoo.get(k, 1) < 1:
+            raise ConfigError(f"training config: {k} must be an int >= 1, got {zoo.get(k)!r}")
+    return zoo, ours, p
+
+
+class _Trainer:
+    """One seed's run: envs, model, callbacks, outputs."""
+
+    def __init__(self, zoo: dict, ours: dict, cfg_path: Path, seed: int, out: Path,
+                 budget_min: float | None, total_steps: int | None):
+        self.zoo, self.ours, self.seed, self.out = zoo, ours, seed, out
+        self.cfg_path = cfg_path
+        self.base = str((cfg_path.parent / ours["base_config"]).resolve()) \
+            if "base_config" in ours else None
+        self.budget_s = 60.0 * (budget_min if budget_min is not None
+                                else float(ours.get("wall_clock_budget_min", 60)))
+        self.total = int(total_steps if total_steps is not None else float(zoo.get("n_timesteps", 1e7)))
+        self.env_overrides = dict(ours.get("env", {}))
+
+    def make_env(self, n: int, **extra: Any):
+        from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+        return WaypointQuadSB3VecEnv(n, config=self.base, **{**self.env_overrides, **extra})
+
+    def run(self) -> dict:
+        import torch
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+        torch.set_num_threads(int(self.ours.get("torch_threads", 1)))
+        self.out.mkdir(parents=True, exist_ok=True)
+        n_envs = int(self.zoo.get("n_envs", 64))
+        venv: Any = VecMonitor(self.make_env(n_envs))
+        venv.seed(TRAIN_SEED_BASE * (self.seed + 1))
+        if self.zoo.get("normalize", False):
+            venv = VecNormalize(venv, gamma=float(self.zoo.get("gamma", 0.99)),
+                                **self.zoo.get("normalize_kwargs", {}))
+        kwargs = {k: self.zoo[k] for k in PPO_KEYS if k in self.zoo}
+        for k in ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef",
+                  "max_grad_norm"):
+            if k in kwargs:
+                kwargs[k] = float(kwargs[k])
+        tb = str(self.out / "tb") if self.ours.get("tensorboard", False) else None
+        model = PPO("MlpPolicy", venv, seed=self.seed, device="cpu", verbose=0,
+                    policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
+        callback = _Callback(self)
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=self.total, callback=callback, progress_bar=sys.stderr.isatty())
+        wall = time.perf_counter() - t0
+        steps = int(model.num_timesteps)
+        model.save(self.out / "last_model.zip")
+        if isinstance(venv, VecNormalize):
+            venv.save(str(self.out / "last_vecnormalize.pkl"))
+        callback.evaluate_and_keep(model)  # a final validation of the last policy
+        meta = {
+            "algorithm": "PPO (stable-baselines3)", "seed": self.seed,
+            "config_file": os.path.relpath(self.cfg_path, Path(__file__).resolve().parents[1]),
+            "hyperparameters": self.zoo, "wpmpc": self.ours, "env": self.env_overrides,
+            "normalize": bool(self.zoo.get("normalize", False)),
+            "env_steps": steps, "wall_time_s": round(wall, 1),
+            "env_steps_per_s": round(steps / wall, 1),
+            "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
+            "validation_seeds": self.ours.get("validation_seeds"),
+            "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
+            "machine": {"platform": platform.platform(), "processor": platform.machine(),
+                        "cpus": os.cpu_count(), "python": platform.python_version(),
+                        "torch": str(torch.__version__), "torch_threads": torch.get_num_threads()},
+        }
+        (self.out / "run.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+        plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png",
+                            f"PPO seed {self.seed}")
+        venv.close()
+        return meta
+
+
+def _validation_seeds(spec: Any) -> tuple[int, int]:
+    if isinstance(spec, dict) and set(spec) == {"start", "count"}:
+        return int(spec["start"]), int(spec["count"])
+    raise ConfigError(f"validation_seeds must be {{start, count}}, got {spec!r}")
+
+
+def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count: int) -> dict:
+    """Fly the validation missions (seed start + i in sub-env i), first episode of each, under
+    the evaluation rules; returns success rate (every waypoint, no collision), collision rate and
+    mean return."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    env = make_env(count, terminate_on_collision=False,
+                   info_keys=("waypoints_reached", "inside_obstacle", "last_waypoint_reached"))
+    env.seed(start)
+    obs = env.reset()
+    n_wp = np.array([len(m.waypoints) for m in env.missions()])
+    done = np.zeros(count, dtype=bool)
+    collided = np.zeros(count, dtype=bool)
+    reached = np.zeros(count, dtype=np.int64)
+    ret = np.zeros(count)
+    while not done.all():
+        o = venv_norm.normalize_obs(obs) if isinstance(venv_norm, VecNormalize) else obs
+        act, _ = model.predict(o, deterministic=True)
+        obs, r, d, infos = env.step(act)
+        live = ~done
+        ret[live] += r[live]
+        for i in np.nonzero(live)[0]:
+            collided[i] |= bool(infos[i]["inside_obstacle"])
+            reached[i] = infos[i]["waypoints_reached"]
+        done |= d
+    env.close()
+    success = (reached >= n_wp) & ~collided
+    return {"success": float(success.mean()), "collided": float(collided.mean()),
+            "all_waypoints": float((reached >= n_wp).mean()), "return": float(ret.mean())}
+
+
+def _callback_base():
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    return BaseCallback
+
+
+class _Callback(_callback_base()):  # type: ignore[misc]
+    """Wall-clock budget, curriculum, periodic validation (keeps the best), checkpoints."""
+
+    def __init__(self, trainer: _Trainer):
+        super().__init__()
+        self.tr = trainer
+        self.t0 = time.perf_counter()
+        self.start, self.count = _validation_seeds(trainer.ours.get("validation_seeds",
+                                                                     {"start": 200000, "count": 64}))
+        self.eval_freq = int(float(trainer.ours.get("eval_freq_steps", 1e6)))
+        self.ckpt_freq = int(float(trainer.ours.get("checkpoint_freq_steps", 5e6)))
+        self.curriculum = list(trainer.ours.get("curriculum", []))
+        self.stage = -1
+        self.next_eval = 0
+        self.next_ckpt = self.ckpt_freq
+        self.best = -1.0
+        self.best_steps = 0
+        self.csv_path = trainer.out / "progress.csv"
+        with open(self.csv_path, "w", newline="") as fh:
+            csv.writer(fh).writerow(["env_steps", "wall_min", "success", "collided",
+                                     "all_waypoints", "return", "curriculum_stage"])
+
+    def _progress(self) -> float:
+        return max((time.perf_counter() - self.t0) / self.tr.budget_s,
+                   self.num_timesteps / self.tr.total)
+
+    def _set_stage(self) -> None:
+        frac = self._progress()
+        stage = next((k for k, st in enumerate(self.curriculum) if frac < float(st["until"])),
+                     len(self.curriculum) - 1)
+        if stage != self.stage and self.curriculum:
+            self.stage = stage
+            opts = dict(self.curriculum[stage].get("mission_options", {}))
+            base = self.training_env
+            while hasattr(base, "venv"):
+                base = base.venv
+            base.set_mission_options(opts)
+
+    def evaluate_and_keep(self, model: Any) -> dict:
+        res = validate_policy(model, self.training_env, self.tr.make_env, self.start, self.count)
+        wall = (time.perf_counter() - self.t0) / 60.0
+        with open(self.csv_path, "a", newline="") as fh:
+            csv.writer(fh).writerow([self.num_timesteps, f"{wall:.2f}", res["success"],
+                                     res["collided"], res["all_waypoints"], f"{res['return']:.2f}",
+                                     self.stage])
+        print(f"[seed {self.tr.seed}] {self.num_timesteps:>10d} steps {wall:6.1f} min  "
+              f"validation success {res['success']:.3f} collided {res['collided']:.3f} "
+              f"return {res['return']:.1f}", flush=True)
+        # keep the best validated policy (ties: the later one, trained longer)
+        if res["success"] >= self.best:
+            self.best, self.best_steps = res["success"], self.num_timesteps
+            model.save(self.tr.out / "ppo_model.zip")
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            if isinstance(self.training_env, VecNormalize):
+                self.training_env.save(str(self.tr.out / "vecnormalize.pkl"))
+        return res
+
+    def _on_training_start(self) -> None:
+        self._set_stage()
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.next_eval:
+            self.next_eval += self.eval_freq
+            self._set_stage()
+            self.evaluate_and_keep(self.model)
+        if self.num_timesteps >= self.next_ckpt:
+            self.next_ckpt += self.ckpt_freq
+            ck = self.tr.out / "checkpoints"
+            ck.mkdir(exist_ok=True)
+            self.model.save(ck / f"ppo_{self.num_timesteps}_steps.zip")
+        return time.perf_counter() - self.t0 < self.tr.budget_s
+
+
+def plot_learning_curve(progress_csv: Path, png: Path, title: str) -> None:
+    """Validation success rate and return against env steps and wall minutes."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    rows = list(csv.DictReader(open(progress_csv)))
+    if not rows:
+        return
+    steps = np.array([float(r["env_steps"]) for r in rows]) / 1e6
+    wall = np.array([float(r["wall_min"]) for r in rows])
+    succ = np.array([float(r["success"]) for r in rows]) * 100
+    coll = np.array([float(r["collided"]) for r in rows]) * 100
+    ret = np.array([float(r["return"]) for r in rows])
+    fig = Figure(figsize=(10, 3.6), dpi=100)
+    FigureCanvasAgg(fig)
+    a1, a2, a3 = fig.subplots(1, 3)
+    a1.plot(steps, succ, "b.-", label="success")
+    a1.plot(steps, coll, "r.-", label="collided")
+    a1.set_xlabel("env steps [M]")
+    a1.set_ylabel("validation missions [%]")
+    a1.legend()
+    a2.plot(wall, succ, "b.-")
+    a2.set_xlabel("wall time [min]")
+    a2.set_ylabel("validation success [%]")
+    a3.plot(steps, ret, "k.-")
+    a3.set_xlabel("env steps [M]")
+    a3.set_ylabel("validation return")
+    for a in (a1, a2, a3):
+        a.grid(True, alpha=0.3)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(png)
+
+
+def train_seed(config: str, seed: int, out: str, budget_min: float | None = None,
+               total_steps: int | None = None) -> dict:
+    """One seed's run (also the Ray task)."""
+    zoo, ours, path = load_config(config)
+    return _Trainer(zoo, ours, path, seed, Path(out), budget_min, total_steps).run()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="wpmpc-train", description=__doc__.split("\n")[0])
+    ap.add_argument("--config", default="configs/ppo/ppo.yaml")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--out", default="results/ppo")
+    ap.add_argument("--budget-min", type=float, default=None, help="wall-clock budget per seed")
+    ap.add_argument("--steps", type=int, default=None, help="env steps per seed (upper bound)")
+    ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
+                    help="one Ray task per seed (no address: a local instance)")
+    args = ap.parse_args(argv)
+    try:
+        load_config(args.config)
+    except ConfigError as exc:
+        ap.error(str(exc))
+    outs = {s: str(Path(args.out) / f"seed{s}") for s in args.seeds}
+    if args.ray is None:
+        for s in args.seeds:
+            meta = train_seed(args.config, s, outs[s], args.budget_min, args.steps)
+            print(f"seed {s}: {meta['env_steps']} steps in {meta['wall_time_s']} s "
+                  f"({meta['env_steps_per_s']} steps/s), best validation success "
+                  f"{meta['best_validation_success']:.3f} -> {outs[s]}/")
+        return 0
+    try:
+        import ray
+    except ImportError:
+        ap.error('--ray needs Ray: pip install -e ".[ray]"')
+    ray.init(address=args.ray or None, log_to_driver=True, include_dashboard=False)
+    task = ray.remote(num_cpus=1)(train_seed)
+    metas = ray.get([task.remote(args.config, s, outs[s], args.budget_min, args.steps)
+                     for s in args.seeds])
+    for s, meta in zip(args.seeds, metas):
+        print(f"seed {s}: {meta['env_steps']} steps, best validation success "
+              f"{meta['best_validation_success']:.3f} -> {outs[s]}/")
+    ray.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
