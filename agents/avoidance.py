@@ -121,8 +121,9 @@ def detour_point(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.
                  margin_m: float, previous: np.ndarray | None = None,
                  clearance_m: float = np.inf) -> tuple[np.ndarray | None, bool]:
     """The intermediate target when the segment r -> w meets the obstacle inflated by
-    ``margin_m``, and whether its leg on to w is clear; (None, True) when r -> w is clear (or no
-    candidate's first leg is clear).
+    ``margin_m`` (at most 0.9 times w's own distance to it, so that w stays reachable), and
+    whether its leg on to w is clear; (None, True) when r -> w is clear (or no candidate's first
+    leg is clear).
 
     Candidates whose leg from r clears the obstacle inflated by min(margin_m, clearance_m) / 2
     (``clearance_m``: r's distance to the obstacle, so that a vehicle already close to it can
@@ -132,7 +133,11 @@ def detour_point(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.
     abs(r - p) + abs(p - w). ``previous`` (the last step's point) is kept while it stays a valid
     candidate of the same kind within 10 % of the best, so the choice does not chatter.
     """
-    if not np.isfinite(_entry(r, w, normals, offsets, margin_m)):
+    # a waypoint closer to the obstacle than the margin must stay reachable: inflate less
+    d_w = float(np.linalg.norm(nearest_point(np.ascontiguousarray(w, dtype=float), normals,
+                                             offsets, len(offsets)) - w))
+    margin_m = min(margin_m, 0.9 * d_w)
+    if margin_m <= 0 or not np.isfinite(_entry(r, w, normals, offsets, margin_m)):
         return None, True
     cand = detour_candidates(normals, offsets, margin_m)
     k = len(cand)

@@ -42,6 +42,8 @@ class LearnedAgent:
     def load(cls, path: str | Path) -> LearnedAgent:
         """Load a run folder (or its model zip); every problem is a ConfigError naming the file."""
         p = Path(path)
+        if not p.exists():
+            raise ConfigError(f"learned agent: no model at {str(p)!r} (no such run folder or file)")
         run = p if p.is_dir() else p.parent
         model_path = p if p.is_file() else run / "ppo_model.zip"
         if not model_path.is_file():

@@ -20,6 +20,10 @@ import math
 import numpy as np
 
 
+#: The avoidance columns of the paper's Figures 2-3 (the claims above are about these only).
+PAPER_COLUMNS = ("without deviation", "beta=0.1", "beta=0.5", "beta=1.0")
+
+
 def claim(traj: str, avoidance: str, speed: str) -> str:
     """'collides' or 'avoids' for the no-disturbance cells."""
     v = float(speed)
@@ -86,8 +90,11 @@ def outcome_markdown(episodes: list) -> str:
             "measured cause of a mismatch |",
             "|---|---|---|---|---|---|---|---|---|"]
     n_match = n_all = 0
+    extra = [e for e in episodes if e.scenario.labels["avoidance"] not in PAPER_COLUMNS]
     for e in episodes:
         lab, m = e.scenario.labels, e.metrics
+        if lab["avoidance"] not in PAPER_COLUMNS:
+            continue
         inner = lab.get("inner_loop", "paper gains")
         if lab["disturbance"] == "none":
             expected = claim(lab["trajectory"], lab["avoidance"], lab["speed"])
@@ -113,4 +120,21 @@ def outcome_markdown(episodes: list) -> str:
     head = (f"# Outcome table: the paper's statements against this project's measurements\n\n"
             f"{n_match} of {n_all} cells match. Produced by `python -m experiments.evaluate` "
             "(see the README); claims coded in `experiments/outcome.py`.\n\n")
-    return head + "\n".join(rows) + "\n"
+    return head + "\n".join(rows) + "\n" + _beyond_markdown(extra)
+
+
+def _beyond_markdown(episodes: list) -> str:
+    """Cells of columns the paper does not have (this project's avoidance mode): measured only."""
+    if not episodes:
+        return ""
+    rows = ["", "## Beyond the paper: columns the paper has no statement for", "",
+            "| inner loop | trajectory | column | v̄ [m/s] | disturbance | measured | waypoints | "
+            "min clearance [m] |", "|---|---|---|---|---|---|---|---|"]
+    for e in episodes:
+        lab, m = e.scenario.labels, e.metrics
+        measured = (f"collides ({1e3 * m['max_penetration_m']:.1f} mm deep, {m['time_inside_s']:.2f} s)"
+                    if m["collision"] else "avoids")
+        rows.append(f"| {lab.get('inner_loop', 'paper gains')} | {lab['trajectory']} | "
+                    f"{lab['avoidance']} | {lab['speed']} | {lab['disturbance']} | {measured} | "
+                    f"{m['waypoints_reached']}/{m['n_waypoints']} | {m['min_clearance_m']:.3f} |")
+    return "\n".join(rows) + "\n"

@@ -3,7 +3,8 @@ config's ``env``, ``vehicle`` and ``mpc`` sections, times an optional seed list.
 
 A scenario set is ``{base_config, agent, seeds, axes}``: ``axes`` maps an axis name to a list of
 items ``{label, env: {...}, vehicle: {...}, mpc: {...}}``; every combination of one item per axis
-is a scenario. ``seeds`` is a list of ints or ``{start, count}`` (a held-out set is a seed range).
+is a scenario. An axis given as ``{from: other.yaml}`` is that file's axis of the same name.
+``seeds`` is a list of ints or ``{start, count}`` (a held-out set is a seed range).
 """
 
 from __future__ import annotations
@@ -53,6 +54,13 @@ def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]
     seeds = _seeds(data.get("seeds", [0]), path)
     names = list(data["axes"])
     for a in names:
+        ref = data["axes"][a]
+        if isinstance(ref, dict) and set(ref) == {"from"}:  # the axis of another scenario file
+            other = yaml.safe_load((path.parent / str(ref["from"])).read_text()) or {}
+            if a not in (other.get("axes") or {}):
+                raise ConfigError(f"scenario file {str(path)!r}: axis {a!r} refers to "
+                                  f"{ref['from']!r}, which has no such axis")
+            data["axes"][a] = other["axes"][a]
         if not isinstance(data["axes"][a], list) or not data["axes"][a]:
             raise ConfigError(f"scenario file {str(path)!r}: axis {a!r} must be a non-empty list")
     out = []

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_paper_grid_expands_to_every_cell():
     base, scenarios, _ = load_scenarios(ROOT / "configs/scenarios/paper.yaml")
-    assert base.name == "paper.yaml" and len(scenarios) == 2 * 3 * 4 * 3 * 2
+    assert base.name == "paper.yaml" and len(scenarios) == 2 * 3 * 5 * 3 * 2
     names = {s.name for s in scenarios}
     assert len(names) == len(scenarios)
 

@@ -21,6 +21,7 @@ axes:
     - {label: "beta=0.1", mpc: {perception_radius_m: 0.1}}
     - {label: "beta=0.5", mpc: {perception_radius_m: 0.5}}
     - {label: "beta=1.0", mpc: {perception_radius_m: 1.0}}
+    - {label: "predictive [this project]", mpc: {avoidance: predictive}}   # agents/avoidance.py
   disturbance:
     - {label: "none", env: {disturbance_force_n: [0, 0, 0]}}
     - {label: "fd=(1,0,0)", env: {disturbance_force_n: [1, 0, 0]}}            # the paper's
