@@ -39,7 +39,7 @@ from wpmpc_gym.config import ConfigError, EnvConfig, check_bool, check_choice, l
 
 from . import avoidance as av
 from .envinfo import config_path_of, env_config_of
-from .qp import INF, QPBackend, QPStatus, make_backend, validate_settings
+from .qp import INF, QPBackend, QPResult, QPStatus, make_backend, validate_settings
 
 FACE_RULES = ("max_margin", "nearest")
 NO_FACE_RULES = ("vehicle_face", "ignore")
@@ -327,6 +327,7 @@ class CondensedMPC:
                            settings)
         self.hard: QPBackend = self._factory(*self._hard_args)
         self.soft: QPBackend | None = None  # built on first need
+        self.solver_errors = 0  # solver exceptions turned into failed solves
         self._clear_rows()
 
     def _clear_rows(self) -> None:
@@ -384,14 +385,14 @@ class CondensedMPC:
         ub[3 * N:4 * N] = INF
         lb[4 * N:] = (self.umin_N.reshape(N, 3) - u_prev).ravel()
         ub[4 * N:] = (self.umax_N.reshape(N, 3) - u_prev).ravel()
-        res = self.hard.solve(q, lb, ub, rows)
+        res = self._guarded(self.hard, q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
         if res.x is None and alternatives:
             best = None
             for alt in alternatives:
                 lb_a = lb.copy()
                 lb_a[3 * N:4 * N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
-                r_a = self.hard.solve(q, lb_a, ub, self._face_rows(alt[0]))
+                r_a = self._guarded(self.hard, q, lb_a, ub, self._face_rows(alt[0]))
                 iters, t = iters + r_a.iterations, t + r_a.solve_time_s
                 if r_a.x is not None:
                     cost = 0.5 * r_a.x @ self.H @ r_a.x + q @ r_a.x
@@ -399,7 +400,7 @@ class CondensedMPC:
                         best = (cost, r_a.x, lb_a, alt)
             if best is not None:
                 if best[3] is not alternatives[-1]:  # leave the solver warm on the chosen rows
-                    self.hard.solve(q, best[2], ub, self._face_rows(best[3][0]))
+                    self._guarded(self.hard, q, best[2], ub, self._face_rows(best[3][0]))
                 Y = (Az + self.calB @ best[1]).reshape(N, 3)
                 return Solution(best[1], Y, SolveStatus.ALTERNATIVE, res.status, iters, t)
             rows = self._face_rows(planes[0]) if planes is not None else rows
@@ -411,6 +412,20 @@ class CondensedMPC:
             iters, t = iters + it2, t + t2
         Y = (Az + self.calB @ dU).reshape(N, 3)
         return Solution(dU, Y, status, res.status, iters, t)
+
+    def _guarded(self, backend: QPBackend, q: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 rows: np.ndarray) -> QPResult:
+        """A backend solve that never raises: a solver exception is a failed solve (counted in
+        ``solver_errors``), so the documented fallbacks apply instead of a crash."""
+        try:
+            res = backend.solve(q, lo, hi, rows)
+        except Exception:  # any solver failure takes the fallback path, by design
+            self.solver_errors += 1
+            backend.reset()
+            return QPResult(None, QPStatus.FAILED, 0, 0.0)
+        if res.x is not None and not np.all(np.isfinite(res.x)):
+            return QPResult(None, QPStatus.FAILED, res.iterations, res.solve_time_s)
+        return res
 
     def _solve_soft(self, q, lb, ub, rows) -> tuple[np.ndarray, SolveStatus, int, float]:
         """Slack-softened re-solve (position box and obstacle rows soft, thrust box hard)."""
@@ -426,7 +441,7 @@ class CondensedMPC:
         lo[2 * nv + N:3 * nv + N], hi[2 * nv + N:3 * nv + N] = lb[4 * N:], ub[4 * N:]
         lo[3 * nv + N:], hi[3 * nv + N:] = 0.0, INF
         soft_rows = np.hstack([rows, np.zeros((N, nv)), np.eye(N)])
-        res = self.soft.solve(qs, lo, hi, soft_rows)
+        res = self._guarded(self.soft, qs, lo, hi, soft_rows)
         if res.x is not None:
             return res.x[:nv], SolveStatus.SOFT_FALLBACK, res.iterations, res.solve_time_s
         return np.zeros(nv), SolveStatus.HOLD_FALLBACK, res.iterations, res.solve_time_s
@@ -583,6 +598,7 @@ class MPCAgent:
         f = np.clip(f, self.f_min, self.f_max)  # solver tolerance only
         c = self.counters[i]
         c["steps"] += 1
+        c["solver_errors"] = qp.solver_errors
         c[sol.status.value] += 1
         c["face_" + reason.value] += 1
         self.last_plans[i] = Plan(sol.Y, ybar, face, reason, sol.status, sol.qp_status,
@@ -635,5 +651,6 @@ class MPCAgent:
 
 
 def _new_counter() -> dict[str, int]:
-    keys = [s.value for s in SolveStatus] + ["steps"] + ["face_" + r.value for r in FaceReason]
+    keys = ([s.value for s in SolveStatus] + ["steps", "solver_errors"]
+            + ["face_" + r.value for r in FaceReason])
     return {k: 0 for k in keys}

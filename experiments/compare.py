@@ -28,12 +28,13 @@ HELDOUT = ("configs/scenarios/random_heldout.yaml", "configs/scenarios/random_un
 PAPER = "configs/scenarios/paper_trajectories.yaml"
 
 #: (label, agent spec, MPC overrides)
-MPC_AGENTS = [
+MPC_AGENTS: list[tuple[str, str, dict]] = [
     ("MPC, paper rule, beta = 0.5 m", "mpc", {"perception_radius_m": 0.5}),
     ("MPC, paper rule, beta = 1.0 m", "mpc", {"perception_radius_m": 1.0}),
     ("MPC, predictive avoidance", "mpc", {"avoidance": "predictive"}),
 ]
-VELOCITY = ("velocity tracking (obstacle-blind)", "agents.baselines:make_velocity_agent", {})
+VELOCITY: tuple[str, str, dict] = ("velocity tracking (obstacle-blind)",
+                                   "agents.baselines:make_velocity_agent", {})
 
 COLUMNS = [
     ("success", lambda m: 100.0 * success(m), "mean", "%"),

@@ -19,7 +19,6 @@ import math
 
 import numpy as np
 
-
 #: The avoidance columns of the paper's Figures 2-3 (the claims above are about these only).
 PAPER_COLUMNS = ("without deviation", "beta=0.1", "beta=0.5", "beta=1.0")
 

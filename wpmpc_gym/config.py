@@ -190,6 +190,7 @@ class EnvConfig:
         if np.any(noise > half_span):
             raise ConfigError(f"initial_position_noise_m={noise} m exceeds half the position "
                               f"box ({half_span.min():.3g} m): starts would leave the box")
+        _no_strings(self.waypoints_m, "waypoints_m")
         try:
             w = np.asarray(self.waypoints_m, dtype=float) if len(self.waypoints_m) else np.zeros((0, 3))
         except (TypeError, ValueError) as exc:
@@ -266,6 +267,17 @@ def _check_mission_options(opts: Any) -> None:
         raise ConfigError(f"mission_options.n_waypoints exceeds {MAX_WAYPOINTS}")
 
 
+def _no_strings(value: Any, name: str) -> None:
+    """Numbers given as strings ("1.5") would be cast silently by numpy: refuse them."""
+    if isinstance(value, (str, bytes)):
+        raise ConfigError(f"{name} must hold numbers, got the string {value!r}")
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            _no_strings(v, name)
+    elif isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"{name} must hold numbers, got the bool {value!r}")
+
+
 def _positive(obj: Any, *names: str) -> None:
     prefix = "vehicle." if isinstance(obj, VehicleConfig) else ""
     for n in names:
@@ -275,6 +287,7 @@ def _positive(obj: Any, *names: str) -> None:
 
 
 def _vector(value: Any, name: str, n: int) -> np.ndarray:
+    _no_strings(value, name)
     try:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -323,6 +336,12 @@ def from_dict(d: Mapping[str, Any]) -> EnvConfig:
     d = _canonical(d)
     veh = d.get("vehicle", {})
     rew = d.get("reward", {})
+    for name, sect, cls in (("vehicle", veh, VehicleConfig), ("reward", rew, RewardConfig)):
+        if not isinstance(sect, (Mapping, cls)):
+            hint = (" (there are no named vehicle presets: give the fields, or a config file such "
+                    "as configs/paper.yaml or configs/fast_inner_loop.yaml)") if name == "vehicle" else ""
+            raise ConfigError(f"{name} must be a mapping of {cls.__name__} fields "
+                              f"{sorted(f.name for f in fields(cls))}, got {sect!r}{hint}")
     if not isinstance(veh, VehicleConfig):
         veh = _build(VehicleConfig, {**_as_dict(VehicleConfig()), **dict(veh)}, "vehicle")
     if not isinstance(rew, RewardConfig):
@@ -337,10 +356,16 @@ def load_yaml(path: str | Path) -> dict:
     import yaml
 
     path = Path(path)
+    if path.is_dir():
+        raise ConfigError(f"config file {str(path)!r} is a directory; give a YAML file such as "
+                          "configs/paper.yaml")
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
-    with open(path) as fh:
-        data = yaml.safe_load(fh) or {}
+    try:
+        with open(path) as fh:
+            data = yaml.safe_load(fh) or {}
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"config file {str(path)!r} is not valid YAML: {exc}") from exc
     if not isinstance(data, dict):
         raise ConfigError(f"config file {str(path)!r} must hold a mapping of sections")
     unknown = sorted(set(data) - set(KNOWN_SECTIONS))

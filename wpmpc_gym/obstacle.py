@@ -51,6 +51,11 @@ class Polytope:
         if len(self.vertices) < 4:
             raise ConfigError("obstacle: the polytope Theta r <= theta is empty or flat "
                               f"(only {len(self.vertices)} vertices)")
+        spread = np.linalg.svd(self.vertices - self.vertices.mean(axis=0), compute_uv=False)
+        if spread[-1] < 1e-6:
+            # strictly-inside collisions could never be counted in a zero-volume set
+            raise ConfigError("obstacle: the polytope has zero volume (its vertices are coplanar "
+                              f"to {spread[-1]:.1e} m): a collision could never be counted")
         self.center = self.vertices.mean(axis=0)
 
     @classmethod
