@@ -1,0 +1,68 @@
+"""Serial, local worker processes and local Ray give the same files; a failing worker is reported."""
+
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+from experiments import netns
+from experiments.evaluate import main
+
+ROOT = Path(__file__).resolve().parents[1]
+CI = str(ROOT / "configs/scenarios/ci.yaml")
+FILES = ("episodes.csv", "summary.md", "outcome.md", "figure2_traj1_none_paper_gains.png")
+
+
+def _same(a: Path, b: Path) -> None:
+    for f in FILES:
+        assert (a / f).read_bytes() == (b / f).read_bytes(), f
+
+
+@pytest.mark.slow
+def test_workers_give_the_serial_results_byte_for_byte(tmp_path):
+    assert main(["--scenarios", CI, "--out", str(tmp_path / "w2"), "--workers", "2", "--quiet"]) == 0
+    _same(tmp_path / "w2", ROOT / "results/ci")  # the committed serial run
+
+
+@pytest.mark.slow
+def test_local_ray_in_a_loopback_namespace_gives_the_serial_results(tmp_path):
+    pytest.importorskip("ray", reason='ray not installed (pip install -e ".[ray]")')
+    ok, why = netns.available()
+    if not ok:
+        pytest.skip(why)
+    logs = Path(tempfile.mkdtemp(prefix="r", dir="/tmp"))  # AF_UNIX paths are short (107 bytes)
+    cmd = netns.wrap([sys.executable, "-m", "experiments.evaluate", "--scenarios", CI, "--out",
+                      str(tmp_path / "ray"), "--ray", "--quiet"])
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_TMPDIR": str(logs)}
+    r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    _same(tmp_path / "ray", ROOT / "results/ci")
+    assert any(logs.rglob("*.log")), "no Ray logs found"
+    assert netns.foreign_addresses(logs) == set()  # Ray used 127.0.0.1 throughout
+
+
+def failing_agent(env):
+    """A factory that fails for one scenario (v_ref = 4 m/s), for the test below."""
+    from agents.baselines import VelocityTrackingAgent
+
+    if env.unwrapped.config.reference_speed_m_s == 4.0:
+        raise RuntimeError("injected failure")
+    return VelocityTrackingAgent(env)
+
+
+@pytest.mark.slow
+def test_a_failing_worker_names_its_scenario_and_the_finished_episodes_are_written(tmp_path, capsys):
+    sc = tmp_path / "three.yaml"
+    sc.write_text(f"base_config: {ROOT / 'configs/paper.yaml'}\naxes:\n  speed:\n"
+                  + "".join(f"    - {{label: '{v}', env: {{reference_speed_m_s: {v}, time_limit_s: 3.0}}}}\n"
+                            for v in (3.0, 4.0, 5.0)))
+    code = main(["--scenarios", str(sc), "--out", str(tmp_path / "out"), "--workers", "2", "--quiet",
+                 "--agent", "test_distributed:failing_agent", "--no-figures"])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "FAILED: scenario '4.0' (seed 0): RuntimeError: injected failure" in err
+    rows = (tmp_path / "out" / "episodes.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[1].startswith("3.0") and rows[2].startswith("5.0")
