@@ -19,7 +19,7 @@ INFO_KEYS: dict[str, tuple[str, str]] = {
     "inside_obstacle": ("bool", "some physics step of this control step was inside the obstacle"),
     "inside_obstacle_steps": ("1", "physics steps of this control step inside the obstacle"),
     "penetration_m": ("m", "deepest penetration during the step (0 outside)"),
-    "min_signed_distance_m": ("m", "minimum over the physics steps of the signed distance"),
+    "min_signed_distance_m": ("m", "minimum over the physics steps of the signed distance (inf without an obstacle)"),
     "clearance_m": ("m", "distance to the obstacle at the end of the step (inf without one)"),
     "cross_track_error_m": ("m", "distance to the polyline w(1)..w(q)"),
     "thrust_commanded_n": ("N", "thrust command applied, after clipping to the box, frame G"),
