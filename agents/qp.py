@@ -207,6 +207,22 @@ class DAQPBackend:
         self._model = None
 
 
+class RaisingBackend:
+    """A backend whose every solve raises: fault injection (the MPC must fall back, not crash)."""
+
+    name = "raising"
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        pass
+
+    def solve(self, q: np.ndarray, l: np.ndarray, u: np.ndarray,
+              dynamic_values: np.ndarray | None = None) -> QPResult:
+        raise RuntimeError("injected solver failure")
+
+    def reset(self) -> None:
+        pass
+
+
 BACKENDS: dict[str, Any] = {"osqp": OSQPBackend, "daqp": DAQPBackend}
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
-from agents.qp import make_backend
+from agents.qp import RaisingBackend, make_backend
 from experiments import CONFIGS
 from experiments.runner import EvaluationError, evaluate, run_episode
 from wpmpc_gym.observation import OBS_POSITION, OBS_QUATERNION, OBS_VELOCITY, OBS_WAYPOINT
@@ -129,16 +129,6 @@ def sweep(missions: int, workers: int) -> list[dict]:
     return out
 
 
-class _Raising:
-    name = "raising"
-
-    def solve(self, q, l, u, dynamic_values=None):
-        raise RuntimeError("injected solver failure")
-
-    def reset(self):
-        pass
-
-
 def faults() -> list[tuple[str, str, bool]]:
     """(fault, what happened, as documented)."""
     rows = []
@@ -146,7 +136,7 @@ def faults() -> list[tuple[str, str, bool]]:
     for name, factory in (
             ("OSQP limited to 1 iteration", lambda n, P, A, pat, dyn, s: make_backend(
                 "osqp", P, A, pat, dyn, {**s, "max_iter": 1})),
-            ("a QP solver that raises", lambda *a: _Raising())):
+            ("a QP solver that raises", RaisingBackend)):
         agent = MPCAgent.from_env(env, solver="osqp", backend_factory=factory)
         run = run_episode(env, agent, seed=0)
         finite = all(np.all(np.isfinite(i["thrust_commanded_n"])) for i in run["infos"])

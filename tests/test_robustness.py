@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent, MPCConfig
-from agents.qp import make_backend
+from agents.qp import RaisingBackend, make_backend
 from experiments.runner import run_episode
 from wpmpc_gym.config import ConfigError, env_config
 from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
@@ -150,18 +150,8 @@ def test_a_reused_agent_flies_an_episode_exactly_as_a_fresh_one(solver):
     assert np.array_equal(pa, pb)
 
 
-class _Raising:
-    name = "raising"
-
-    def solve(self, q, l, u, dynamic_values=None):
-        raise RuntimeError("solver crashed")
-
-    def reset(self):
-        pass
-
-
 @pytest.mark.parametrize("factory, status", [
-    (lambda *a: _Raising(), "hold_fallback"),  # a solver that raises: hold the input, counted
+    (RaisingBackend, "hold_fallback"),  # a solver that raises: hold the input, counted
     (lambda name, P, A, pat, dyn, s: make_backend("osqp", P, A, pat, dyn,
                                                    {**s, "max_iter": 1}), None),
 ])
