@@ -38,7 +38,6 @@ from experiments.runner import EvaluationError, evaluate, run_episode
 from wpmpc_gym.observation import OBS_POSITION, OBS_QUATERNION, OBS_VELOCITY, OBS_WAYPOINT
 from wpmpc_gym.vector_env import WaypointQuadVectorEnv
 
-
 #: Info keys that are +inf when the mission has no obstacle (wpmpc_gym.info).
 INF_WITHOUT_OBSTACLE = ("clearance_m", "min_signed_distance_m")
 
