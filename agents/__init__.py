@@ -1,5 +1,7 @@
-"""Agents for WaypointQuad-v0: the paper's MPC baseline, evaluation and the PPO comparator."""
+"""Controllers for WaypointQuad-v0, each with SB3's ``predict()``: the paper's MPC (and its
+predictive avoidance mode), a velocity-tracking baseline, and trained SB3 policies."""
 
+from .learned import LearnedAgent
 from .mpc import MPCAgent, MPCConfig
 
-__all__ = ["MPCAgent", "MPCConfig"]
+__all__ = ["LearnedAgent", "MPCAgent", "MPCConfig"]
