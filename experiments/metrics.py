@@ -18,6 +18,7 @@ the agent's per-step compute times and, when the agent has them, its ``counters`
 | alternative_steps | MPC predictive mode only: steps whose planned rows were infeasible and another face was used |
 | compute_median_ms, compute_p95_ms, compute_max_ms | wall time of the agent's predict() per step |
 | samples_inside | control instants (the MPC's sampling points) at which the vehicle was inside |
+| route_crosses_obstacle | a straight leg w(i) -> w(i+1) of the route passes through the obstacle (no single face can hold both of its ends) |
 | sight_gap_m, sight_approach_m_s, sight_stopping_m | MPC only: when a face first became active, the distance to its plane, the speed towards it and the distance needed to stop at the thrust box's best acceleration away from it |
 | entry_reason, entry_status, entry_clearance_m, entry_speed_m_s | MPC only: for the step in which the vehicle first entered, the face decision ("beyond_beta", "no_face", "qualified", "off") and solve status, and the clearance and speed at its start |
 """
@@ -29,6 +30,7 @@ import math
 import numpy as np
 
 from wpmpc_gym.mission import Mission
+from wpmpc_gym.obstacle import segment_entry
 
 
 def first_sight(path: np.ndarray, velocity: np.ndarray, faces: list[int], mission: Mission,
@@ -62,6 +64,18 @@ def entry_decision(infos: list[dict], decisions: list[dict | None], velocity: np
     clr = infos[k - 1]["clearance_m"] if k > 0 else math.nan
     return {"entry_reason": d.get("reason", ""), "entry_status": d.get("status", ""),
             "entry_clearance_m": float(clr), "entry_speed_m_s": float(np.linalg.norm(velocity[k]))}
+
+
+def route_crosses(mission: Mission) -> bool:
+    """Whether a straight leg of the route passes through the obstacle's interior."""
+    if mission.obstacle is None or len(mission.waypoints) < 2:
+        return False
+    w = mission.waypoints
+    k = len(w) - 1
+    o = mission.obstacle
+    t = segment_entry(w[:-1], w[1:], np.broadcast_to(o.normals, (k,) + o.normals.shape),
+                      np.broadcast_to(o.offsets, (k,) + o.offsets.shape), -1e-9)
+    return bool(np.any(np.isfinite(t)))
 
 
 def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float, hold_radius_m: float,
@@ -106,5 +120,6 @@ def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float,
         "compute_max_ms": float(ms.max()),
         "samples_inside": int(np.sum(mission.obstacle.contains(path)))
         if (mission.obstacle is not None and path is not None) else 0,
+        "route_crosses_obstacle": route_crosses(mission),
         **(sight or {}),
     }

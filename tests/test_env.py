@@ -196,3 +196,21 @@ def test_physics_rate_is_configurable_and_converges():
         ends.append(obs[0:3])
     e500, e1000 = np.abs(ends[0] - ends[2]).max(), np.abs(ends[1] - ends[2]).max()
     assert e1000 < 1e-3 and e500 > 2 * e1000  # 2 s of flight: sub-millimetre at 1 kHz
+
+
+def test_rl_observation_derives_from_what_the_mpc_sees_and_never_the_disturbance():
+    from wpmpc_gym.observation import RL_TO_WAYPOINT, RL_VELOCITY
+
+    kw = dict(observation="rl", waypoints=[[0, 0, 0], [8, 1, 5], [8, 5, 5]])
+    a = gym.make("WaypointQuad-v0", disturbance_force=[0.4, 0, 0], **kw)
+    b = gym.make("WaypointQuad-v0", disturbance_force=[-0.4, 0.3, 0], **kw)
+    oa, _ = a.reset(seed=3)
+    ob_, _ = b.reset(seed=3)
+    assert np.array_equal(oa, ob_)  # same state, different disturbance: same observation
+    # the features are the paper observation's quantities, scaled
+    from wpmpc_gym.observation import paper_observation
+
+    p = paper_observation(a.unwrapped._core)[0]
+    assert np.allclose(oa[RL_TO_WAYPOINT], np.clip((p[core.OBS_WAYPOINT] - p[0:3]) / 10, -2, 2))
+    assert np.allclose(oa[RL_VELOCITY], p[3:6] / 5)
+    assert a.observation_space.contains(oa) and a.observation_space.dtype == np.float32
