@@ -288,9 +288,11 @@ def plot_learning_curve(progress_csv: Path, png: Path, title: str) -> None:
 
 
 def train_seed(config: str, seed: int, out: str, budget_min: float | None = None,
-               total_steps: int | None = None) -> dict:
+               total_steps: int | None = None, torch_threads: int | None = None) -> dict:
     """One seed's run (also the Ray task)."""
     zoo, ours, path = load_config(config)
+    if torch_threads is not None:
+        ours = {**ours, "torch_threads": torch_threads}
     return _Trainer(zoo, ours, path, seed, Path(out), budget_min, total_steps).run()
 
 
@@ -301,6 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="results/ppo")
     ap.add_argument("--budget-min", type=float, default=None, help="wall-clock budget per seed")
     ap.add_argument("--steps", type=int, default=None, help="env steps per seed (upper bound)")
+    ap.add_argument("--torch-threads", type=int, default=None, help="override the config's torch_threads")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="one Ray task per seed (no address: a local instance)")
     args = ap.parse_args(argv)
@@ -308,10 +311,11 @@ def main(argv: list[str] | None = None) -> int:
         load_config(args.config)
     except ConfigError as exc:
         ap.error(str(exc))
+
     outs = {s: str(Path(args.out) / f"seed{s}") for s in args.seeds}
     if args.ray is None:
         for s in args.seeds:
-            meta = train_seed(args.config, s, outs[s], args.budget_min, args.steps)
+            meta = train_seed(args.config, s, outs[s], args.budget_min, args.steps, args.torch_threads)
             print(f"seed {s}: {meta['env_steps']} steps in {meta['wall_time_s']} s "
                   f"({meta['env_steps_per_s']} steps/s), best validation success "
                   f"{meta['best_validation_success']:.3f} -> {outs[s]}/")
@@ -322,8 +326,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error('--ray needs Ray: pip install -e ".[ray]"')
     ray.init(address=args.ray or None, log_to_driver=True, include_dashboard=False)
     task = ray.remote(num_cpus=1)(train_seed)
-    metas = ray.get([task.remote(args.config, s, outs[s], args.budget_min, args.steps)
-                     for s in args.seeds])
+    metas = ray.get([task.remote(args.config, s, outs[s], args.budget_min, args.steps,
+                                 args.torch_threads) for s in args.seeds])
     for s, meta in zip(args.seeds, metas):
         print(f"seed {s}: {meta['env_steps']} steps, best validation success "
               f"{meta['best_validation_success']:.3f} -> {outs[s]}/")
