@@ -200,20 +200,28 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
     return episodes
 
 
-def _run_ray(base: Path | None, chunks: list, agent: tuple, address: str | None,
-             collect: Callable[[Iterable[tuple[int, Episode | str]]], None]) -> None:
+def init_ray(address: str | None) -> bool:
+    """Start (no address) or join (``auto``, ``ray://host:10001``) Ray, with this repository on
+    the workers' path; returns whether this call started it (and so must shut it down)."""
     try:
         import ray
     except ImportError as exc:
-        raise ConfigError("--ray needs Ray: pip install -e \".[ray]\"") from exc
-    started = not ray.is_initialized()
-    if started:
-        root = str(Path(__file__).resolve().parents[1])
-        env = {"env_vars": {"PYTHONPATH": root}}
-        if address:
-            ray.init(address=address, runtime_env=env, log_to_driver=False)
-        else:
-            ray.init(runtime_env=env, log_to_driver=False, include_dashboard=False)
+        raise ConfigError('--ray needs Ray: pip install -e ".[ray]"') from exc
+    if ray.is_initialized():
+        return False
+    runtime_env = {"env_vars": {"PYTHONPATH": str(Path(__file__).resolve().parents[1])}}
+    if address:
+        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+    else:
+        ray.init(runtime_env=runtime_env, log_to_driver=False, include_dashboard=False)
+    return True
+
+
+def _run_ray(base: Path | None, chunks: list, agent: tuple, address: str | None,
+             collect: Callable[[Iterable[tuple[int, Episode | str]]], None]) -> None:
+    import ray
+
+    started = init_ray(address)
     try:
         task = ray.remote(fly_chunk)
         pending = [task.remote(base, c, *agent) for c in chunks]

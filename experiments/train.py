@@ -312,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         ap.error(str(exc))
 
-    outs = {s: str(Path(args.out) / f"seed{s}") for s in args.seeds}
+    outs = {s: str(Path(args.out).resolve() / f"seed{s}") for s in args.seeds}  # Ray workers: absolute
     if args.ray is None:
         for s in args.seeds:
             meta = train_seed(args.config, s, outs[s], args.budget_min, args.steps, args.torch_threads)
@@ -320,11 +320,14 @@ def main(argv: list[str] | None = None) -> int:
                   f"({meta['env_steps_per_s']} steps/s), best validation success "
                   f"{meta['best_validation_success']:.3f} -> {outs[s]}/")
         return 0
+    from .runner import init_ray
+
     try:
-        import ray
-    except ImportError:
-        ap.error('--ray needs Ray: pip install -e ".[ray]"')
-    ray.init(address=args.ray or None, log_to_driver=True, include_dashboard=False)
+        init_ray(args.ray or None)
+    except ConfigError as exc:
+        ap.error(str(exc))
+    import ray
+
     task = ray.remote(num_cpus=1)(train_seed)
     metas = ray.get([task.remote(args.config, s, outs[s], args.budget_min, args.steps,
                                  args.torch_threads) for s in args.seeds])
