@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from experiments.evaluate import main
-from experiments.outcome import claim
 from experiments.scenarios import load_scenarios
 from wpmpc_gym.config import ConfigError
 
@@ -21,11 +20,28 @@ def test_paper_grid_expands_to_every_cell():
     assert len(names) == len(scenarios)
 
 
-def test_claims_follow_section_4_2():
-    assert claim("traj1", "without deviation", "3.0") == "collides"
-    assert [claim("traj1", "beta=0.1", v) for v in ("3.0", "4.0", "5.0")] == ["avoids", "collides", "collides"]
-    assert [claim("traj2", "beta=0.1", v) for v in ("3.0", "4.0", "5.0")] == ["avoids", "avoids", "collides"]
-    assert claim("traj2", "beta=0.5", "5.0") == claim("traj1", "beta=1.0", "5.0") == "avoids"
+def test_outcome_table_matches_measurements_against_the_stated_claims():
+    """A cell matches when the measured outcome equals the paper's statement; a mismatch carries a
+    measured cause. Synthetic episodes: trajectory 1, beta = 0.1 (paper: avoids at 3, collides at 4)."""
+    from types import SimpleNamespace
+
+    from experiments.outcome import outcome_markdown
+    from experiments.scenarios import Scenario
+
+    def episode(speed, collided):
+        m = {"collision": collided, "max_penetration_m": 0.01 if collided else 0.0,
+             "time_inside_s": 0.1 if collided else 0.0, "min_clearance_m": 0.0 if collided else 0.4,
+             "entry_reason": "beyond_beta", "entry_clearance_m": 0.2, "entry_speed_m_s": 2.0}
+        sc = Scenario({"trajectory": "traj1", "speed": speed, "avoidance": "beta=0.1",
+                       "disturbance": "none"})
+        return SimpleNamespace(scenario=sc, metrics=m, config=SimpleNamespace(control_period_s=0.1))
+
+    table = outcome_markdown([episode("3.0", True), episode("4.0", True), episode("5.0", False)])
+    rows = [r for r in table.splitlines() if r.startswith("| paper gains")]
+    assert "1 of 3 cells match" in table
+    assert "| avoids | collides (10.0 mm deep, 0.10 s) | **no** | entered during a step that began 0.20 m" in rows[0]
+    assert "| collides | collides (10.0 mm deep, 0.10 s) | yes |" in rows[1]
+    assert "| collides | avoids | **no** | never entered: min clearance 0.40 m |" in rows[2]
 
 
 def test_bad_scenario_file(tmp_path):

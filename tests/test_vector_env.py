@@ -8,6 +8,7 @@ from stable_baselines3.common.utils import check_for_correct_spaces
 from stable_baselines3.common.vec_env import VecCheckNan, VecMonitor
 
 import wpmpc_gym  # noqa: F401
+from wpmpc_gym.config import ConfigError
 from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
 from wpmpc_gym.vector_env import WaypointQuadVectorEnv
 
@@ -86,7 +87,7 @@ def test_sb3_vecenv_matches_and_trains():
 
 def test_vector_reset_refuses_shared_parameters():
     venv = WaypointQuadVectorEnv(2)
-    with pytest.raises(Exception, match="only change the mission"):
+    with pytest.raises(ConfigError, match="only change the mission"):
         venv.reset(seed=0, options={"physics_rate_hz": 500.0})
     with pytest.raises(ValueError, match="NaN"):
         venv.reset(seed=0)
