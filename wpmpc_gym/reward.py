@@ -24,9 +24,10 @@ Weights are the ``reward`` section of the config (``RewardConfig``; defaults in 
 | termination | on any termination before the time limit (box exit, or a collision with terminate_on_collision): - (steps left) x (time + speed + 2 cross_track + clearance), the most the per-step costs could have charged | - |
 | effort [0.02] | - w sum of squared changes of the hover-centred normalized thrust | 12 w |
 
-With the defaults, on the random missions: a flight that completes scores about +100, hovering
-in place about -300 to -450, leaving the box at once about -740 (``tests/test_reward.py``
-checks the order on missions flown by the MPC, by hovering and by falling).
+With the defaults a completed route nets roughly its bonuses plus the hold term, hovering in place
+pays the time and speed costs for the whole episode (-0.7 per step, -280 over 40 s), and dropping
+out of the box pays its penalty plus the bound for every step left (about -740 at once).
+``tests/test_ppo.py`` checks that order (MPC flight > hovering > falling) on seeded missions.
 """
 
 from __future__ import annotations
