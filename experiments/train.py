@@ -296,6 +296,22 @@ def train_seed(config: str, seed: int, out: str, budget_min: float | None = None
     return _Trainer(zoo, ours, path, seed, Path(out), budget_min, total_steps).run()
 
 
+def choose(runs: Path) -> str:
+    """Pick, among ``runs/seed*/``, the run with the best validation success (ties: the lower
+    seed) and write ``runs/CHOSEN``; selection sees validation missions only, never held-out ones."""
+    metas = {int(p.parent.name[4:]): yaml.safe_load(p.read_text()) for p in runs.glob("seed*/run.yaml")}
+    if not metas:
+        raise ConfigError(f"no finished runs (seed*/run.yaml) in {str(runs)!r}")
+    best = max(sorted(metas), key=lambda k: metas[k]["best_validation_success"])
+    lines = [f"{best}", "", "chosen by `python -m experiments.train --choose`: best validation success "
+             f"(seeds {metas[best]['validation_seeds']}), ties to the lower seed", ""]
+    lines += [f"seed {k}: best validation success {m['best_validation_success']:.3f} at "
+              f"{m['best_at_steps']} steps, {m['env_steps']} steps in {m['wall_time_s'] / 60:.1f} min"
+              for k, m in sorted(metas.items())]
+    (runs / "CHOSEN").write_text("\n".join(lines) + "\n")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="wpmpc-train", description=__doc__.split("\n")[0])
     ap.add_argument("--config", default="configs/ppo/ppo.yaml")
@@ -306,7 +322,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--torch-threads", type=int, default=None, help="override the config's torch_threads")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="one Ray task per seed (no address: a local instance)")
+    ap.add_argument("--choose", action="store_true",
+                    help="only pick the run with the best validation success in --out (writes CHOSEN)")
     args = ap.parse_args(argv)
+    if args.choose:
+        print(choose(Path(args.out)))
+        return 0
     try:
         load_config(args.config)
     except ConfigError as exc:
