@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from stable_baselines3.common.callbacks import BaseCallback
 
 from wpmpc_gym.config import ConfigError
 
@@ -173,13 +174,7 @@ def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count
             "all_waypoints": float((reached >= n_wp).mean()), "return": float(ret.mean())}
 
 
-def _callback_base():
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    return BaseCallback
-
-
-class _Callback(_callback_base()):  # type: ignore[misc]
+class _Callback(BaseCallback):
     """Wall-clock budget, curriculum, periodic validation (keeps the best), checkpoints."""
 
     def __init__(self, trainer: _Trainer):
