@@ -207,8 +207,8 @@ class _Callback(BaseCallback):
         if stage != self.stage and self.curriculum:
             self.stage = stage
             opts = dict(self.curriculum[stage].get("mission_options", {}))
-            base = self.training_env
-            while hasattr(base, "venv"):
+            base: Any = self.training_env
+            while hasattr(base, "venv"):  # through VecNormalize and VecMonitor to the batch
                 base = base.venv
             base.set_mission_options(opts)
 
