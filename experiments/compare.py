@@ -15,6 +15,7 @@ tasks, seeds as runs).
 from __future__ import annotations
 
 import argparse
+import pickle
 import sys
 from pathlib import Path
 
@@ -52,10 +53,20 @@ def slug(label: str) -> str:
 
 
 def run_agent(label: str, spec: str, mpc: dict, scenario_file: str, out: Path,
-              workers: int) -> list[Episode]:
+              workers: int, reuse: bool = False) -> list[Episode]:
+    """Fly one agent over a scenario set (or, with ``reuse``, load the episodes a previous run of
+    this script pickled in ``out``), and write its outputs."""
+    cache = out / "episodes.pkl"  # full-precision episodes, so that a rerun can reuse them
+    if reuse and cache.is_file():
+        with open(cache, "rb") as fh:
+            eps = pickle.load(fh)
+        print(f"  {label} on {Path(scenario_file).stem}: {len(eps)} episodes (reused)", flush=True)
+        return eps
     eps = evaluate(scenario_file, spec, progress=False, workers=workers, mpc_overrides=mpc)
     header = f"# `{Path(scenario_file).stem}`, {label}\n\nProduced by `python -m experiments.compare`.\n\n"
     write_outputs(eps, out, header, figures=False)
+    with open(cache, "wb") as fh:
+        pickle.dump(eps, fh)
     print(f"  {label} on {Path(scenario_file).stem}: {len(eps)} episodes", flush=True)
     return eps
 
@@ -92,8 +103,8 @@ def seed_spread(per_seed: dict[int, list[Episode]]) -> list[str]:
             {"ppo": mat}, lambda x: np.array([rmetrics.aggregate_mean(x)]), reps=2000)
         lines.append(f"| all seeds (rliable stratified bootstrap, 95 %) | {100 * pt['ppo'][0]:.1f} % "
                      f"[{100 * ci['ppo'][0, 0]:.1f}, {100 * ci['ppo'][1, 0]:.1f}] |")
-    except ImportError:
-        lines.append('| all seeds | rliable not installed (pip install -e ".[rl]") |')
+    except ImportError as exc:
+        lines.append(f'| all seeds | rliable unavailable ({exc}; pip install -e ".[rl]") |')
     return lines
 
 
@@ -147,6 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (seed*/)")
     ap.add_argument("--out", default="results/comparison")
+    ap.add_argument("--reuse", action="store_true",
+                    help="load the episodes a previous run pickled (episodes.pkl) instead of flying them")
     args = ap.parse_args(argv)
     out = Path(args.out)
     ppo_dir = Path(args.ppo)
@@ -161,9 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     for label, spec, mpc in agents:
         held[label] = []
         for sf in HELDOUT:
-            held[label] += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers)
+            held[label] += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem,
+                                     args.workers, args.reuse)
         paper[label] = run_agent(label, spec, mpc, PAPER, out / slug(label) / "paper_trajectories",
-                                 args.workers)
+                                 args.workers, args.reuse)
     per_seed = {}
     for s in seeds:
         if s == chosen:
@@ -172,7 +186,7 @@ def main(argv: list[str] | None = None) -> int:
         per_seed[s] = []
         for sf in HELDOUT:
             per_seed[s] += run_agent(f"PPO seed {s}", f"ppo:{ppo_dir / f'seed{s}'}", {}, sf,
-                                     out / f"ppo_seed{s}" / Path(sf).stem, args.workers)
+                                     out / f"ppo_seed{s}" / Path(sf).stem, args.workers, args.reuse)
     paper_figure({k: v for k, v in paper.items() if not k.startswith("velocity")},
                  out / "paper_trajectories.png")
     lines = ["# Learned vs MPC: the comparison", "",

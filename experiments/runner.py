@@ -132,6 +132,10 @@ def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: 
     """Worker task: fly a chunk of (index, scenario); a failure becomes an error string naming
     the scenario and seed, so the driver keeps every episode that did finish."""
     key = (agent_spec, solver, repr(sorted((mpc_overrides or {}).items())))
+    if agent_spec.startswith("ppo:"):
+        import torch
+
+        torch.set_num_threads(1)  # one small forward pass per step: threads only contend
     if key not in _WORKER_FACTORY:  # load a learned model once per worker process
         _WORKER_FACTORY[key] = make_agent_factory(agent_spec, solver, mpc_overrides)
     factory = _WORKER_FACTORY[key]
