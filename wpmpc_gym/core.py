@@ -40,6 +40,7 @@ class QuadBatch:
         F = cfg.max_obstacle_faces
         self.state = np.zeros((n, dynamics.STATE_DIM))
         self.prev_thrust = np.zeros((n, 3))
+        self.prev_action = np.zeros((n, 3))  # prev_thrust in hover-centred normalized units
         self.waypoints = np.zeros((n, MAX_WAYPOINTS, 3))
         self.n_waypoints = np.ones(n, dtype=np.int64)
         self.wp_index = np.zeros(n, dtype=np.int64)
@@ -88,6 +89,7 @@ class QuadBatch:
             self.n_faces[i] = mission.obstacle.n_faces
         self.state[i] = dynamics.hover_state(1, mission.waypoints[0] + start_noise, self.hover_speed)[0]
         self.prev_thrust[i] = self.f_hover
+        self.prev_action[i] = 0.0  # hover
         self.steps[i] = 0
         self.collided[i] = False
         legs = np.linalg.norm(np.diff(mission.waypoints, axis=0), axis=1)
@@ -143,7 +145,8 @@ class QuadBatch:
         potential = self._potential()
         inside = inside_steps > 0
         f_lo, f_hi, f_h = self.f_min, self.f_max, self.f_hover
-        du = to_normalized(cmd, f_lo, f_hi, f_h) - to_normalized(self.prev_thrust, f_lo, f_hi, f_h)
+        action = to_normalized(cmd, f_lo, f_hi, f_h)
+        du = action - self.prev_action
         rows = np.arange(n)
         reward = reward_of(
             self.cfg.reward, potential_gain=potential - self.potential, en_route=~holding0,
@@ -157,6 +160,7 @@ class QuadBatch:
         self.potential = potential
         self.collided |= inside
         self.prev_thrust[:] = cmd
+        self.prev_action[:] = action
         dynamics.realized_thrust(self.state, self.params, self._realized)
         info = {
             "position": pos.copy(),
@@ -186,5 +190,4 @@ class QuadBatch:
         paper = paper_observation(self)
         if self.cfg.observation == "paper":
             return paper
-        prev = to_normalized(self.prev_thrust, self.f_min, self.f_max, self.f_hover)
-        return rl_observation(self, paper, prev)
+        return rl_observation(self, paper, self.prev_action)
