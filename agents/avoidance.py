@@ -46,13 +46,6 @@ def weakest_braking(thrust_min: np.ndarray, thrust_max: np.ndarray, mass_kg: flo
     return float(min(np.min(acc_hi), np.min(-acc_lo)))
 
 
-def best_acceleration(normal: np.ndarray, thrust_min: np.ndarray, thrust_max: np.ndarray,
-                      mass_kg: float, gravity_m_s2: float) -> float:
-    """max over the thrust box of n . (f / m + g_G), m/s^2: how fast the vehicle can move along n."""
-    return float(np.sum(np.maximum(normal * thrust_min, normal * thrust_max)) / mass_kg
-                 - normal[2] * gravity_m_s2)
-
-
 def separating_planes(points: np.ndarray, normals: np.ndarray,
                       offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For each point (k, 3): a plane n . y >= c separating it from the polytope.

@@ -35,7 +35,7 @@ import numpy as np
 
 from wpmpc_gym import observation as ob
 from wpmpc_gym.actions import hover_thrust, to_normalized
-from wpmpc_gym.config import ConfigError, EnvConfig, check_bool, check_choice, load_yaml
+from wpmpc_gym.config import ConfigError, EnvConfig, check_bool, check_choice, is_real, load_yaml
 
 from . import avoidance as av
 from .envinfo import config_path_of, env_config_of
@@ -100,11 +100,11 @@ class MPCConfig:
         if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer)) or h < 1:
             raise ConfigError(f"mpc.horizon must be an int >= 1, got {h!r}")
         for k in ("control_weight", "soft_weight_linear", "soft_weight_quadratic"):
-            if not _real(getattr(self, k)) or getattr(self, k) <= 0:
+            if not _finite(getattr(self, k)) or getattr(self, k) <= 0:
                 raise ConfigError(f"mpc.{k} must be a finite number > 0, got {getattr(self, k)!r}")
         for k in ("perception_radius_m", "activation_base_m", "reaction_time_s",
                   "safety_margin_m", "detour_margin_m"):
-            if not _real(getattr(self, k)) or getattr(self, k) < 0:
+            if not _finite(getattr(self, k)) or getattr(self, k) < 0:
                 raise ConfigError(f"mpc.{k} must be a finite number >= 0, got {getattr(self, k)!r}")
         for k in ("obstacle_avoidance", "per_step_planes", "speed_activation", "detour",
                   "face_alternatives"):
@@ -138,9 +138,8 @@ class MPCConfig:
         return cfg
 
 
-def _real(v: Any) -> bool:
-    return (isinstance(v, (int, float, np.integer, np.floating))
-            and not isinstance(v, (bool, np.bool_)) and math.isfinite(v))
+def _finite(v: Any) -> bool:
+    return is_real(v) and math.isfinite(v)
 
 
 # ------------------------------------------------------------------ model and prediction
@@ -639,9 +638,8 @@ class MPCAgent:
 
     def _face_alternatives(self, y: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
                            N: int) -> list[tuple[np.ndarray, np.ndarray]]:
-        """One face on every step, for each face whose exterior holds the vehicle, the faces the
-        vehicle can move away from fastest first (tried only when the planned rows are
-        infeasible)."""
+        """One face on every step, for each face whose exterior holds the vehicle (tried, in face
+        order, only when the planned rows are infeasible; the cheapest feasible one is used)."""
         sr = normals @ y - offsets
         alts = []
         for j in np.nonzero(sr >= 0)[0]:

@@ -75,7 +75,7 @@ def row(label: str, episodes: list[Episode]) -> str:
     cells = []
     for _, fn, stat, unit in COLUMNS:
         est, lo, hi = bootstrap_ci(np.array([fn(e.metrics) for e in episodes]), stat)
-        f = ".1f" if unit in ("%", "s") else ".3f" if unit != "ms" else ".3f"
+        f = ".1f" if unit in ("%", "s") else ".3f"
         cells.append(f"{est:{f}} [{lo:{f}}, {hi:{f}}]")
     return f"| {label} | {len(episodes)} | " + " | ".join(cells) + " |"
 

@@ -93,7 +93,7 @@ class RewardConfig:
     def validate(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)
-            if not (_is_real(v) and math.isfinite(v) and v >= 0):
+            if not (is_real(v) and math.isfinite(v) and v >= 0):
                 raise ConfigError(f"reward.{f.name} must be a finite number >= 0, got {v!r}")
         if self.clearance_scale_m <= 0:
             raise ConfigError(f"reward.clearance_scale_m must be > 0, got {self.clearance_scale_m!r}")
@@ -146,7 +146,7 @@ class EnvConfig:
         _check_mission_options(self.mission_options)
         check_choice(self.dtype, "dtype", ("float32", "float64"))
         noise = self.initial_position_noise_m
-        if not _is_real(noise) or noise < 0 or not math.isfinite(noise):
+        if not is_real(noise) or noise < 0 or not math.isfinite(noise):
             raise ConfigError(f"initial_position_noise_m must be finite and >= 0, "
                               f"got {self.initial_position_noise_m!r}")
         ratio = self.control_period_s * self.physics_rate_hz
@@ -219,7 +219,7 @@ class EnvConfig:
 # ----------------------------------------------------------------------------- helpers
 
 
-def _is_real(v: Any) -> bool:
+def is_real(v: Any) -> bool:
     """A real number: Python or numpy int/float, not bool, complex or a string."""
     return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
 
@@ -253,15 +253,15 @@ def _check_mission_options(opts: Any) -> None:
         if k not in known:
             raise ConfigError(f"unknown mission_options key {k!r}; known: {sorted(known)}")
         if k in _MISSION_RANGES:
-            ok = (isinstance(v, (list, tuple)) and len(v) == 2 and all(_is_real(x) for x in v)
+            ok = (isinstance(v, (list, tuple)) and len(v) == 2 and all(is_real(x) for x in v)
                   and 0 < v[0] <= v[1] and (k != "n_waypoints" or all(_is_int(x) for x in v)))
             if not ok or (k == "n_waypoints" and v[0] < 2):
                 raise ConfigError(f"mission_options.{k} must be a range [lo, hi] with 0 < lo <= hi"
                                   f"{' (ints >= 2)' if k == 'n_waypoints' else ''}, got {v!r}")
         elif k in _MISSION_PROBABILITIES:
-            if not _is_real(v) or not 0 <= v <= 1:
+            if not is_real(v) or not 0 <= v <= 1:
                 raise ConfigError(f"mission_options.{k} must be a probability in [0, 1], got {v!r}")
-        elif not _is_real(v) or not math.isfinite(v) or v <= 0:
+        elif not is_real(v) or not math.isfinite(v) or v <= 0:
             raise ConfigError(f"mission_options.{k} must be a finite number > 0, got {v!r}")
     if opts.get("n_waypoints", (2, 5))[1] > MAX_WAYPOINTS:
         raise ConfigError(f"mission_options.n_waypoints exceeds {MAX_WAYPOINTS}")
@@ -282,7 +282,7 @@ def _positive(obj: Any, *names: str) -> None:
     prefix = "vehicle." if isinstance(obj, VehicleConfig) else ""
     for n in names:
         v = getattr(obj, n)
-        if not _is_real(v) or not math.isfinite(v) or v <= 0:
+        if not is_real(v) or not math.isfinite(v) or v <= 0:
             raise ConfigError(f"{prefix}{n} must be a finite number > 0, got {v!r}")
 
 
