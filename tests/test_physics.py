@@ -145,3 +145,91 @@ def test_saturated_pd_restores_and_saturates():
     assert tb[0] == pytest.approx(-V.inertia_kg_m2[0] * V.attitude_kp_1_s2 * V.attitude_error_limit_rad)
     td = attitude_torque(qd, np.array([0, 0, 2.0]), qd, P)
     assert td[2] == pytest.approx(-V.inertia_kg_m2[2] * V.attitude_kd_1_s * 2.0)  # J(-Kd w)
+
+
+# ---------------------------------------------------------------- integrator and kernel checks
+def _open_loop_case(dt, commands, hold_s=0.01):
+    """Open-loop rotor commands, each held for hold_s, from hover at the origin."""
+    s = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
+    n = int(round(hold_s / dt))
+    for c in commands:
+        D.advance_open_loop(s, c[None, :], np.zeros((1, 3)), P, n, dt)
+    return s[0]
+
+
+def test_integrator_is_fourth_order_through_motor_transients():
+    # rotor commands changing every 10 ms for 0.3 s: the motors never settle (tau = 10 ms)
+    rng = np.random.default_rng(0)
+    commands = hover_rotor_speed(V) * (1 + rng.uniform(-0.1, 0.1, (30, 4)))
+    ref = _open_loop_case(DT / 32, commands)
+    err = [np.linalg.norm(_open_loop_case(dt, commands)[:3] - ref[:3]) for dt in (DT, DT / 2, DT / 4)]
+    orders = np.log2(np.array(err[:-1]) / np.array(err[1:]))
+    assert np.all(orders > 3.5), (err, orders)  # classical RK4: 4 (the 0.2 kernel: 1.0)
+    assert err[0] < 1e-6
+
+
+def test_rotor_commands_and_speeds_are_capped_at_w_max():
+    w_max = V.max_rotor_speed_rpm * 2 * math.pi / 60
+    s = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
+    s[0, 13] = 2 * w_max  # a state beyond the motor's limit is brought back to it
+    D.advance_open_loop(s, np.array([[3 * w_max, -50.0, w_max, 0.0]]), np.zeros((1, 3)), P, 200, DT)
+    assert s[0, 13] == pytest.approx(w_max, rel=1e-9) and s[0, 13] <= w_max
+    assert 0.0 <= s[0, 14] < 1e-3 * w_max  # negative command -> 0 (rotors do not reverse)
+    assert s[0, 15] <= w_max
+    c = np.empty(4)
+    mix(1e4, 0.0, 0.0, 0.0, P, c)  # far more thrust than the rotors give
+    assert np.all(c == w_max)
+
+
+def _reference_run(seconds, seed):
+    from reference_dynamics import ReferenceVehicle
+
+    ref = ReferenceVehicle(V)
+    rng = np.random.default_rng(seed)
+    s_fast = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
+    s_ref = s_fast[0].copy()
+    f_d = np.array([0.3, -0.2, 0.1])
+    worst = 0.0
+    for _ in range(int(round(seconds / 0.1))):  # a new thrust command every control period
+        f_bar = rng.uniform([-1, -1, 2], [1, 1, 20])
+        _advance(s_fast, f_bar, 100, dist=f_d)
+        for _ in range(100):
+            s_ref = ref.closed_loop_step(s_ref, f_bar, f_d, DT)
+        worst = max(worst, np.abs(s_fast[0, :13] - s_ref[:13]).max(),
+                    np.abs(s_fast[0, 13:] - s_ref[13:]).max() / 1e3)  # rotor speeds relative
+    return worst, s_fast[0]
+
+
+def test_fast_kernel_matches_the_plain_reference_implementation():
+    worst, s = _reference_run(2.0, seed=1)
+    assert np.linalg.norm(s[3:6]) > 1.0  # it did fly
+    assert worst < 1e-9
+
+
+@pytest.mark.slow
+def test_fast_kernel_matches_the_reference_over_an_episode():
+    worst, _ = _reference_run(40.0, seed=2)
+    assert worst < 1e-9
+
+
+def test_batched_kernel_is_bitwise_independent_of_batch_size_position_and_threads():
+    rng = np.random.default_rng(4)
+    n = 3 * D.PARALLEL_MIN_VEHICLES + 5  # parallel path, a partial last block
+    s0 = D.hover_state(n, rng.uniform(-1, 1, (n, 3)), hover_rotor_speed(V))
+    cmd = rng.uniform([-1, -1, 2], [1, 1, 20], (n, 3))
+    fd = rng.uniform(-0.5, 0.5, (n, 3))
+    wall = Polytope.box([0.0, -5, -5], [0.3, 5, 5])
+    normals, offsets = np.zeros((n, 8, 3)), np.ones((n, 8))
+    normals[:], offsets[:] = wall.padded(8)
+    nf = np.where(np.arange(n) % 2 == 0, wall.n_faces, 0)
+    args = (P, 100, DT, normals, offsets, nf, np.full(3, -1e3), np.full(3, 1e3))
+    big, rec = s0.copy(), np.zeros((n, 4))
+    D.advance(big, cmd, fd, *args, rec)
+    serial, rec_s = s0.copy(), np.zeros((n, 4))
+    D._advance_serial(serial, cmd, fd, *args, rec_s)
+    assert np.array_equal(big, serial) and np.array_equal(rec, rec_s)
+    for i in (0, 13, n - 1):  # each vehicle alone gives the same bits
+        one, rec1 = s0[i:i + 1].copy(), np.zeros((1, 4))
+        D.advance(one, cmd[i:i + 1], fd[i:i + 1], P, 100, DT, normals[i:i + 1], offsets[i:i + 1],
+                  nf[i:i + 1], np.full(3, -1e3), np.full(3, 1e3), rec1)
+        assert np.array_equal(one[0], big[i]) and np.array_equal(rec1[0], rec[i])

@@ -70,28 +70,32 @@ def rotation_to_quaternion(r00, r01, r02, r10, r11, r12, r20, r21, r22, q):
             q[i] = -q[i]
 
 
-@numba.njit(cache=True, inline="always")
-def attitude_torque(q, w, qd, p):
-    """Saturated PD torque (N m, frame B) driving attitude q [w,x,y,z] with body rates w to qd."""
-    # q_e = conj(qd) (x) q
-    aw, ax, ay, az = qd[0], -qd[1], -qd[2], -qd[3]
-    bw, bx, by, bz = q[0], q[1], q[2], q[3]
-    ew = aw * bw - ax * bx - ay * by - az * bz
-    ex = aw * bx + ax * bw + ay * bz - az * by
-    ey = aw * by - ax * bz + ay * bw + az * bx
-    ez = aw * bz + ax * by - ay * bx + az * bw
-    sg = 2.0 if ew >= 0.0 else -2.0
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def attitude_torque_xyz(qw, qx, qy, qz, wx, wy, wz, dw, dx, dy, dz, p):
+    """Saturated PD torque (N m, frame B) driving attitude q with body rates w_B to q_d.
+
+    Scalar, branch-free form (the physics kernel vectorizes it across vehicles): q and q_d are
+    [w, x, y, z] quaternions B -> G, w_B in rad/s.
+    """
+    # q_e = conj(q_d) (x) q
+    ew = dw * qw + dx * qx + dy * qy + dz * qz
+    ex = dw * qx - dx * qw - dy * qz + dz * qy
+    ey = dw * qy + dx * qz - dy * qw - dz * qx
+    ez = dw * qz - dx * qy + dy * qx - dz * qw
+    sg = math.copysign(2.0, ew)  # e = 2 sgn(q_e,w) q_e,vec: the shortest way round (branch-free)
     ex *= sg
     ey *= sg
     ez *= sg
     en = math.sqrt(ex * ex + ey * ey + ez * ez)
-    if en > p[P_EMAX]:
-        k = p[P_EMAX] / en
-        ex *= k
-        ey *= k
-        ez *= k
+    k = min(1.0, p[P_EMAX] / en)  # sat(e) = e min(1, e_max / |e|); en = 0 gives inf -> 1
     kp = p[P_KP]
     kd = p[P_KD]
-    return (p[P_JX] * (-kp * ex - kd * w[0]),
-            p[P_JY] * (-kp * ey - kd * w[1]),
-            p[P_JZ] * (-kp * ez - kd * w[2]))
+    return (p[P_JX] * (-kp * ex * k - kd * wx),
+            p[P_JY] * (-kp * ey * k - kd * wy),
+            p[P_JZ] * (-kp * ez * k - kd * wz))
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def attitude_torque(q, w, qd, p):
+    """Array form of :func:`attitude_torque_xyz`: q, qd (4,) quaternions, w (3,) body rates."""
+    return attitude_torque_xyz(q[0], q[1], q[2], q[3], w[0], w[1], w[2], qd[0], qd[1], qd[2], qd[3], p)

@@ -41,27 +41,46 @@ def param_vector(v: VehicleConfig) -> np.ndarray:
     return p
 
 
+@numba.njit(cache=True, inline="always")
+def param_tuple(p):
+    """The parameter vector as a tuple, indexed with the same P_* constants.
+
+    Compiled kernels read the parameters from this tuple rather than from the array: tuple
+    elements are registers, so LLVM needs no alias checks against the state arrays and can
+    vectorize the physics loop across vehicles.
+    """
+    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12])
+
+
 def hover_rotor_speed(v: VehicleConfig) -> float:
     """Rotor speed (rad/s) at which the four rotors balance m g."""
     return math.sqrt(v.mass_kg * v.gravity_m_s2 / (4.0 * v.thrust_coefficient_n_s2))
 
 
 @numba.njit(cache=True, inline="always")
-def mix(thrust, tx, ty, tz, p, out):
+def mix4(thrust, tx, ty, tz, p):
     """Rotor speed commands (rad/s) for total thrust (N) and body torques (N m), M^-1 above.
 
-    Rotor thrusts are clipped at 0 (rotors do not reverse) and speeds at w_max.
+    Rotor thrusts are clipped at 0 (rotors do not reverse) and speeds at w_max. Scalar and
+    branch-free: the physics kernel vectorizes it across vehicles.
     """
     l = p[P_ARM]
     c = p[P_KT] / p[P_KF]
+    kf = p[P_KF]
+    w_max = p[P_WMAX]
     f0 = 0.25 * thrust
-    fr = (f0 - 0.5 * ty / l - 0.25 * tz / c,
-          f0 + 0.5 * tx / l + 0.25 * tz / c,
-          f0 + 0.5 * ty / l - 0.25 * tz / c,
-          f0 - 0.5 * tx / l + 0.25 * tz / c)
-    for i in range(4):
-        w = math.sqrt(max(fr[i], 0.0) / p[P_KF])
-        out[i] = min(w, p[P_WMAX])
+    f1 = f0 - 0.5 * ty / l - 0.25 * tz / c
+    f2 = f0 + 0.5 * tx / l + 0.25 * tz / c
+    f3 = f0 + 0.5 * ty / l - 0.25 * tz / c
+    f4 = f0 - 0.5 * tx / l + 0.25 * tz / c
+    return (min(math.sqrt(max(f1, 0.0) / kf), w_max), min(math.sqrt(max(f2, 0.0) / kf), w_max),
+            min(math.sqrt(max(f3, 0.0) / kf), w_max), min(math.sqrt(max(f4, 0.0) / kf), w_max))
+
+
+@numba.njit(cache=True, inline="always")
+def mix(thrust, tx, ty, tz, p, out):
+    """Array form of :func:`mix4`: writes the four rotor speed commands (rad/s) to out (4,)."""
+    out[0], out[1], out[2], out[3] = mix4(thrust, tx, ty, tz, p)
 
 
 @numba.njit(cache=True, inline="always")
