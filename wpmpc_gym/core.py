@@ -5,19 +5,26 @@ period needs: clip the action to the thrust box, run the compiled physics (dynam
 apply eq. (35), compute the reward (``reward``), the observation (``observation``) and the
 per-step info (``info``). The single env is ``QuadBatch(n=1)``, so the batched and single envs
 share every line of the physics and logic.
+
+Everything after the physics (tracking errors, eq. (35), the nearest obstacle point, the reward,
+episode ends, the paper observation, the realized thrust) is one compiled pass over the vehicles,
+``_after_physics``: a control step costs the physics plus a few microseconds of Python.
 """
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 
 from . import dynamics
-from .actions import hover_thrust, to_normalized
+from .actions import hover_thrust
 from .config import MAX_WAYPOINTS, EnvConfig
-from .mission import Mission, switch_waypoints, track_errors
-from .observation import paper_observation, rl_observation
-from .obstacle import to_nearest_batch
-from .reward import reward as reward_of
+from .mission import Mission, segment_distance, switch_step
+from .observation import fill_face_rows, fill_paper_row, obs_dim, paper_observation, rl_observation
+from .obstacle import nearest_into, to_nearest_batch
+from .reward import step_reward, weight_vector
 from .vehicle import hover_rotor_speed, param_vector
 
 
@@ -60,9 +67,17 @@ class QuadBatch:
         self.potential = np.zeros(n)  # the reward's potential Phi (wpmpc_gym.reward)
         self.collided = np.zeros(n, dtype=bool)  # entered the obstacle earlier in the episode
         self.f_hover = hover_thrust(cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2)
+        self.weights = weight_vector(cfg.reward)
+        self.obs = np.zeros((n, obs_dim(F)))  # paper observations, kept current
+        # per-step outputs of _after_physics (copied into the info dict)
         self._cross_track = np.zeros(n)
-        self._leg_error = np.zeros(n)
         self._realized = np.zeros((n, 3))
+        self._reward = np.zeros(n)
+        self._terminated = np.zeros(n, dtype=bool)
+        self._truncated = np.zeros(n, dtype=bool)
+        self._newly = np.zeros(n, dtype=bool)
+        self._clearance = np.zeros(n)
+        self._speed = np.zeros(n)
 
     # ------------------------------------------------------------------ reset
     def reset_vehicle(self, i: int, mission: Mission, start_noise: np.ndarray) -> None:
@@ -95,19 +110,18 @@ class QuadBatch:
         legs = np.linalg.norm(np.diff(mission.waypoints, axis=0), axis=1)
         self.route_after[i] = 0.0
         self.route_after[i, :q - 1] = np.cumsum(legs[::-1])[::-1]
-        sel = slice(i, i + 1)
-        newly = switch_waypoints(self.state[sel, 0:3], self.waypoints[sel], self.n_waypoints[sel],
-                                 self.wp_index[sel], self.radius[sel], self.last_reached[sel])
-        self.reached_count[i] += int(newly[0])
-        to_nearest_batch(self.state[sel, 0:3], self.normals[sel], self.offsets[sel],
-                         self.n_faces[sel], self.to_obstacle[sel])
-        self.potential[i] = self._potential()[i]
-
-    def _potential(self) -> np.ndarray:
-        """(n,) Phi = -(route length left) / (v_ref T), in control steps at v_ref."""
-        rows = np.arange(self.n)
-        d = np.linalg.norm(self.state[:, 0:3] - self.waypoints[rows, self.wp_index], axis=1)
-        return -(d + self.route_after[rows, self.wp_index]) / (self.ref_speed * self.T)
+        p = self.state[i]
+        newly, self.wp_index[i], self.last_reached[i] = switch_step(
+            p[0], p[1], p[2], self.waypoints[i], q, self.wp_index[i], self.radius[i], False)
+        self.reached_count[i] += int(newly)
+        to_nearest_batch(self.state[i:i + 1, 0:3], self.normals[i:i + 1], self.offsets[i:i + 1],
+                         self.n_faces[i:i + 1], self.to_obstacle[i:i + 1])
+        self.potential[i] = route_potential(p, self.waypoints[i], self.wp_index[i], self.route_after[i],
+                                      self.ref_speed[i], self.T)
+        fill_face_rows(self.obs[i], self.normals[i], self.offsets[i])
+        fill_paper_row(self.obs[i], self.state[i], self.waypoints[i], q, self.wp_index[i],
+                       self.last_reached[i], self.ref_speed[i], self.prev_thrust[i],
+                       self.to_obstacle[i], self.n_faces[i])
 
     # ------------------------------------------------------------------ step
     def step(self, thrust_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -116,73 +130,43 @@ class QuadBatch:
         The command must be finite (checked by the callers); it is clipped to the thrust box.
         Returns rewards (n,), terminated (n,), truncated (n,), info dict of (n, ...) arrays.
         """
-        n = self.n
         cmd = np.minimum(np.maximum(thrust_cmd, self.f_min), self.f_max)
-        clipped = np.any(cmd != thrust_cmd, axis=1)
-        holding0 = self.last_reached.copy()
         dynamics.advance(self.state, cmd, self.disturbance, self.params, self.n_sub, self.dt,
                          self.normals, self.offsets, self.n_faces, self.box_lo, self.box_hi,
                          self._record)
         self.steps += 1
-        pos = self.state[:, 0:3]
-        vel = self.state[:, 3:6]
-        track_errors(pos, self.waypoints, self.n_waypoints, self.wp_index, self._cross_track,
-                     self._leg_error)  # leg: the one flown during this step
-        newly = switch_waypoints(pos, self.waypoints, self.n_waypoints, self.wp_index,
-                                 self.radius, self.last_reached)
-        self.reached_count += newly
-        rec = self._record.copy()  # the info arrays must not change at the next step
-        inside_steps = rec[:, dynamics.REC_INSIDE_STEPS]
-        penetration = rec[:, dynamics.REC_MAX_PENETRATION]
-        left_box = rec[:, dynamics.REC_LEFT_BOX] > 0
-        speed = np.linalg.norm(vel, axis=1)
-        terminated = left_box.copy()
-        if self.cfg.terminate_on_collision:
-            terminated |= inside_steps > 0
-        truncated = (self.steps >= self.max_steps) & ~terminated
-        to_nearest_batch(pos, self.normals, self.offsets, self.n_faces, self.to_obstacle)
-        clearance = np.where(self.n_faces > 0, np.linalg.norm(self.to_obstacle, axis=1), np.inf)
-        potential = self._potential()
-        inside = inside_steps > 0
-        f_lo, f_hi, f_h = self.f_min, self.f_max, self.f_hover
-        action = to_normalized(cmd, f_lo, f_hi, f_h)
-        du = action - self.prev_action
-        rows = np.arange(n)
-        reward = reward_of(
-            self.cfg.reward, potential_gain=potential - self.potential, en_route=~holding0,
-            speed_error=np.abs(speed - self.ref_speed) / self.ref_speed,
-            leg_error_m=self._leg_error, clearance_m=clearance, newly_reached=newly,
-            completed=self.last_reached & ~holding0, holding=holding0,
-            hold_distance_m=np.linalg.norm(pos - self.waypoints[rows, self.n_waypoints - 1], axis=1),
-            hold_radius_m=self.cfg.hold_radius_m, inside_fraction=inside_steps / self.n_sub,
-            penetration_m=penetration, first_entry=inside & ~self.collided, left_box=left_box,
-            terminated=terminated, steps_left=self.max_steps - self.steps, action_change=du)
-        self.potential = potential
-        self.collided |= inside
-        self.prev_thrust[:] = cmd
-        self.prev_action[:] = action
-        dynamics.realized_thrust(self.state, self.params, self._realized)
+        _after_physics(self.state, self._record, cmd, self.waypoints, self.n_waypoints,
+                       self.wp_index, self.last_reached, self.reached_count, self.radius,
+                       self.ref_speed, self.route_after, self.potential, self.collided, self.steps,
+                       self.max_steps, self.normals, self.offsets, self.n_faces, self.to_obstacle,
+                       self.prev_thrust, self.prev_action, self.f_min, self.f_max, self.f_hover,
+                       self.weights, self.cfg.hold_radius_m, self.cfg.terminate_on_collision,
+                       self.n_sub, self.T, self.params, self.obs, self._reward, self._terminated,
+                       self._truncated, self._newly, self._cross_track, self._clearance,
+                       self._speed, self._realized)
+        rec = self._record
+        inside_steps = rec[:, dynamics.REC_INSIDE_STEPS].astype(np.int64)
         info = {
-            "position": pos.copy(),
-            "velocity": vel.copy(),
-            "speed": speed,
+            "position": self.state[:, 0:3].copy(),
+            "velocity": self.state[:, 3:6].copy(),
+            "speed": self._speed.copy(),
             "waypoint_index": self.wp_index.copy(),
             "waypoints_reached": self.reached_count.copy(),
-            "reached_waypoint": newly,
+            "reached_waypoint": self._newly.copy(),
             "last_waypoint_reached": self.last_reached.copy(),
             "inside_obstacle": inside_steps > 0,
-            "inside_obstacle_steps": inside_steps.astype(np.int64),
-            "penetration_m": penetration,
-            "min_signed_distance_m": rec[:, dynamics.REC_MIN_SIGNED_DIST],
-            "clearance_m": clearance,
+            "inside_obstacle_steps": inside_steps,
+            "penetration_m": rec[:, dynamics.REC_MAX_PENETRATION].copy(),
+            "min_signed_distance_m": rec[:, dynamics.REC_MIN_SIGNED_DIST].copy(),
+            "clearance_m": self._clearance.copy(),
             "cross_track_error_m": self._cross_track.copy(),
             "thrust_commanded_n": cmd,
             "thrust_realized_n": self._realized.copy(),
-            "action_clipped": clipped,
-            "out_of_bounds": left_box,
+            "action_clipped": np.any(cmd != thrust_cmd, axis=1),
+            "out_of_bounds": rec[:, dynamics.REC_LEFT_BOX] > 0,
             "time_s": self.steps * self.T,
         }
-        return reward, terminated, truncated, info
+        return self._reward.copy(), self._terminated.copy(), self._truncated.copy(), info
 
     # ------------------------------------------------------------------ views
     def observations(self) -> np.ndarray:
@@ -191,3 +175,91 @@ class QuadBatch:
         if self.cfg.observation == "paper":
             return paper
         return rl_observation(self, paper, self.prev_action)
+
+
+@numba.njit(cache=True)
+def route_potential(s, waypoints, j, route_after, ref_speed, T):
+    """The reward's potential Phi (``wpmpc_gym.reward``) of state s: minus the route left from
+    r_G through w(j) to w(q), in control steps at v_ref. route_after (Q,): route length from w(j)."""
+    w = waypoints[j]
+    d = math.sqrt((s[0] - w[0]) ** 2 + (s[1] - w[1]) ** 2 + (s[2] - w[2]) ** 2)
+    return -(d + route_after[j]) / (ref_speed * T)
+
+
+@numba.njit(cache=True)
+def _normalized(f, f_lo, f_hi, f_h):
+    """actions.to_normalized for one component: the hover-centred normalized thrust."""
+    d = f - f_h
+    return d / (f_hi - f_h) if d >= 0 else d / (f_h - f_lo)
+
+
+@numba.njit(cache=True)
+def _after_physics(state, record, cmd, waypoints, n_waypoints, wp_index, last_reached,
+                   reached_count, radius, ref_speed, route_after, potential, collided, steps,
+                   max_steps, normals, offsets, n_faces, to_obstacle, prev_thrust, prev_action,
+                   f_min, f_max, f_hover, weights, hold_radius, terminate_on_collision, n_sub, T,
+                   params, obs, reward, terminated, truncated, newly, cross_track, clearance, speed,
+                   realized):
+    """Everything a control step does after the physics, per vehicle, in place.
+
+    Updates the episode state (wp_index, last_reached, reached_count, potential, collided,
+    prev_thrust, prev_action, to_obstacle, the paper observation rows obs) and writes the step's
+    outputs (reward, terminated, truncated, newly, cross_track, clearance, speed, realized).
+    """
+    nearest = np.empty(3)
+    for v in range(state.shape[0]):
+        s = state[v]
+        px, py, pz = s[0], s[1], s[2]
+        j = wp_index[v]
+        q = n_waypoints[v]
+        wv = waypoints[v]
+        holding0 = last_reached[v]
+        # cross-track to the polyline w(1)..w(q) (w(1) alone counts), and to the leg flown
+        best = segment_distance(s, wv[0], wv[0])
+        for k in range(q - 1):
+            best = min(best, segment_distance(s, wv[k], wv[k + 1]))
+        cross_track[v] = best
+        leg_error = segment_distance(s, wv[max(j - 1, 0)], wv[j])
+        # eq. (35)
+        newly[v], j, last_reached[v] = switch_step(px, py, pz, wv, q, j, radius[v], holding0)
+        wp_index[v] = j
+        if newly[v]:
+            reached_count[v] += 1
+        # episode ends
+        inside_steps = record[v, dynamics.REC_INSIDE_STEPS]
+        inside = inside_steps > 0
+        left_box = record[v, dynamics.REC_LEFT_BOX] > 0
+        terminated[v] = left_box or (terminate_on_collision and inside)
+        truncated[v] = steps[v] >= max_steps and not terminated[v]
+        # nearest obstacle point
+        if n_faces[v] > 0:
+            nearest_into(px, py, pz, normals[v], offsets[v], n_faces[v], nearest)
+            for c in range(3):
+                to_obstacle[v, c] = nearest[c] - s[c]
+            clearance[v] = math.sqrt(to_obstacle[v, 0] ** 2 + to_obstacle[v, 1] ** 2
+                                     + to_obstacle[v, 2] ** 2)
+        else:
+            to_obstacle[v, 0] = to_obstacle[v, 1] = to_obstacle[v, 2] = 0.0
+            clearance[v] = np.inf
+        phi = route_potential(s, wv, j, route_after[v], ref_speed[v], T)
+        sp = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
+        speed[v] = sp
+        du2 = 0.0
+        for c in range(3):
+            a = _normalized(cmd[v, c], f_min[c], f_max[c], f_hover[c])
+            du2 += (a - prev_action[v, c]) ** 2
+            prev_action[v, c] = a
+            prev_thrust[v, c] = cmd[v, c]
+        wq = wv[q - 1]
+        hold_distance = math.sqrt((px - wq[0]) ** 2 + (py - wq[1]) ** 2 + (pz - wq[2]) ** 2)
+        reward[v] = step_reward(
+            weights, phi - potential[v], not holding0, abs(sp - ref_speed[v]) / ref_speed[v],
+            leg_error, clearance[v], newly[v], last_reached[v] and not holding0, holding0,
+            hold_distance, hold_radius, inside_steps / n_sub, record[v, dynamics.REC_MAX_PENETRATION],
+            inside and not collided[v], left_box, terminated[v], max_steps - steps[v], du2)
+        potential[v] = phi
+        if inside:
+            collided[v] = True
+        fill_paper_row(obs[v], s, wv, q, j, last_reached[v], ref_speed[v], prev_thrust[v],
+                       to_obstacle[v], n_faces[v])
+    dynamics.realized_thrust(state, params, realized)

@@ -69,8 +69,10 @@ def _deriv(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, thrust, tx, ty, tz, fdx, fdy,
     Returns (v', q', w_B') as 10 scalars for the state (v, q, w_B) under the rotor wrench
     (thrust along z_B in N, torques tau_B in N m) and the disturbance f_d in G (N).
     """
+    # multiplications by inverses (hoisted out of the loops): divisions would dominate the step
     inv_m = 1.0 / p[P_MASS]
     jx, jy, jz = p[P_JX], p[P_JY], p[P_JZ]
+    ijx, ijy, ijz = 1.0 / jx, 1.0 / jy, 1.0 / jz
     # R(q) e_z * thrust: the third column of the rotation matrix
     ax = 2.0 * (qx * qz + qw * qy) * thrust
     ay = 2.0 * (qy * qz - qw * qx) * thrust
@@ -83,9 +85,9 @@ def _deriv(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, thrust, tx, ty, tz, fdx, fdy,
     dqy = 0.5 * (qw * wy - qx * wz + qz * wx)
     dqz = 0.5 * (qw * wz + qx * wy - qy * wx)
     # J w' = tau - w x J w (J diagonal)
-    dwx = (tx - (wy * jz * wz - wz * jy * wy)) / jx
-    dwy = (ty - (wz * jx * wx - wx * jz * wz)) / jy
-    dwz = (tz - (wx * jy * wy - wy * jx * wx)) / jz
+    dwx = (tx - (wy * jz * wz - wz * jy * wy)) * ijx
+    dwy = (ty - (wz * jx * wx - wx * jz * wz)) * ijy
+    dwz = (tz - (wx * jy * wy - wy * jx * wx)) * ijz
     return dvx, dvy, dvz, dqw, dqx, dqy, dqz, dwx, dwy, dwz
 
 

@@ -4,6 +4,7 @@ seeded random-mission generator for learning and held-out evaluation.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numba
@@ -46,27 +47,43 @@ class Mission:
                    np.array(cfg.disturbance_force_n, dtype=float))
 
 
-def switch_waypoints(position: np.ndarray, waypoints: np.ndarray, n_waypoints: np.ndarray,
-                     index: np.ndarray, radius: np.ndarray, last_reached: np.ndarray) -> np.ndarray:
-    """Eq. (35) for a batch: where y_k is inside the ball of radius lambda around the current
-    waypoint, the next one becomes current (once per instant); at the last one, mark it reached.
+@numba.njit(cache=True)
+def switch_step(px, py, pz, waypoints, q, index, radius, last_reached):
+    """Eq. (35) for one vehicle at position (px, py, pz): inside the ball of radius lambda around
+    the current waypoint w(index), the next one becomes current (once per instant); at the last
+    one, mark it reached. waypoints (Q, 3) padded, q of them real.
+
+    Returns (newly reached at this instant, new index, new last_reached).
+    """
+    w = waypoints[index]
+    hit = math.sqrt((px - w[0]) ** 2 + (py - w[1]) ** 2 + (pz - w[2]) ** 2) <= radius
+    is_last = index == q - 1
+    newly = hit and not (is_last and last_reached)
+    if hit and is_last:
+        last_reached = True
+    if hit and not is_last:
+        index += 1
+    return newly, index, last_reached
+
+
+@numba.njit(cache=True)
+def switch_waypoints(position, waypoints, n_waypoints, index, radius, last_reached):
+    """:func:`switch_step` for a batch.
 
     Args: position (n, 3); waypoints (n, Q, 3) padded; n_waypoints (n,); index (n,) current
     waypoint, updated in place; radius (n,); last_reached (n,) bool, updated in place.
     Returns: (n,) bool, which vehicles reached a waypoint at this instant.
     """
-    rows = np.arange(position.shape[0])
-    d = np.linalg.norm(position - waypoints[rows, index], axis=1)
-    hit = d <= radius
-    is_last = index == n_waypoints - 1
-    newly = hit & ~(is_last & last_reached)
-    last_reached |= hit & is_last
-    index += (hit & ~is_last).astype(index.dtype)
+    newly = np.zeros(position.shape[0], dtype=np.bool_)
+    for v in range(position.shape[0]):
+        newly[v], index[v], last_reached[v] = switch_step(
+            position[v, 0], position[v, 1], position[v, 2], waypoints[v], n_waypoints[v],
+            index[v], radius[v], last_reached[v])
     return newly
 
 
 @numba.njit(cache=True, inline="always")
-def _segment_distance(p, a, b):
+def segment_distance(p, a, b):
     ab0, ab1, ab2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
     den = ab0 * ab0 + ab1 * ab1 + ab2 * ab2
     t = 0.0
@@ -75,23 +92,6 @@ def _segment_distance(p, a, b):
         t = min(max(t, 0.0), 1.0)
     d0, d1, d2 = p[0] - a[0] - t * ab0, p[1] - a[1] - t * ab1, p[2] - a[2] - t * ab2
     return np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-
-
-@numba.njit(cache=True)
-def track_errors(pos, waypoints, n_waypoints, index, cross_track, leg_error):
-    """Per vehicle: cross-track error to the polyline w(1)..w(q) and distance to the current leg
-    [w(j-1), w(j)] (to w(1) itself before the first switch), m. Writes both (n,) outputs."""
-    for v in range(pos.shape[0]):
-        p = pos[v]
-        q = n_waypoints[v]
-        best = _segment_distance(p, waypoints[v, 0], waypoints[v, 0])
-        for k in range(q - 1):
-            d = _segment_distance(p, waypoints[v, k], waypoints[v, k + 1])
-            if d < best:
-                best = d
-        cross_track[v] = best
-        j = index[v]
-        leg_error[v] = _segment_distance(p, waypoints[v, max(j - 1, 0)], waypoints[v, j])
 
 
 def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tuple[int, int] = (2, 5),

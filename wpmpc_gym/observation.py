@@ -62,6 +62,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numba
 import numpy as np
 
 from .obstacle import segment_entry
@@ -82,6 +83,9 @@ OBS_PREV_THRUST = slice(22, 25)
 OBS_TO_OBSTACLE = slice(25, 28)
 OBS_HAS_OBSTACLE = 28
 OBS_FACES = 29  # start of the F face rows of 4 entries
+# first indices of the 3-vector entries, as ints for the compiled writer
+_WAYPOINT0, _NEXT_WAYPOINT0 = OBS_WAYPOINT.start, OBS_NEXT_WAYPOINT.start
+_PREV_THRUST0, _TO_OBSTACLE0 = OBS_PREV_THRUST.start, OBS_TO_OBSTACLE.start
 
 # ------------------------------------------------------------------ the RL observation
 RL_TO_WAYPOINT = slice(0, 3)
@@ -150,26 +154,39 @@ def rl_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+@numba.njit(cache=True)
+def fill_paper_row(out, state, waypoints, n_waypoints, index, last_reached, ref_speed, prev_thrust,
+                   to_obstacle, n_faces):
+    """Write the per-step entries of one vehicle's paper observation into ``out`` (layout above).
+
+    ``out``: its (29 + 4F,) row; state (17,); waypoints (Q, 3) padded; index j of the current
+    waypoint; prev_thrust (3,) the command applied; to_obstacle (3,). The face rows OBS_FACES:
+    are mission data, written once per episode (:func:`fill_face_rows`).
+    """
+    for k in range(13):  # r, v, q, w_B: the state vector's first 13 entries
+        out[k] = state[k]
+    nxt = min(index + 1, n_waypoints - 1)
+    for k in range(3):
+        out[_WAYPOINT0 + k] = waypoints[index, k]
+        out[_NEXT_WAYPOINT0 + k] = waypoints[nxt, k]
+        out[_PREV_THRUST0 + k] = prev_thrust[k]
+        out[_TO_OBSTACLE0 + k] = to_obstacle[k]
+    out[OBS_IS_LAST] = 1.0 if index >= n_waypoints - 1 else 0.0
+    out[OBS_LAST_REACHED] = 1.0 if last_reached else 0.0
+    out[OBS_REFERENCE_SPEED] = ref_speed
+    out[OBS_HAS_OBSTACLE] = 1.0 if n_faces > 0 else 0.0
+
+
+def fill_face_rows(out: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> None:
+    """Write the F padded face rows [Theta_i, theta_i] into one observation row ``out``."""
+    faces = out[OBS_FACES:].reshape(-1, 4)
+    faces[:, 0:3] = normals
+    faces[:, 3] = offsets
+
+
 def paper_observation(core: Any) -> np.ndarray:
-    """(n, 29 + 4F) paper observations of a ``QuadBatch`` (layout: module docstring)."""
-    n = core.n
-    rows = np.arange(n)
-    F = core.cfg.max_obstacle_faces
-    obs = np.zeros((n, obs_dim(F)))
-    obs[:, 0:13] = core.state[:, 0:13]  # r, v, q, w_B: the state vector's first 13 entries
-    obs[:, OBS_WAYPOINT] = core.waypoints[rows, core.wp_index]
-    nxt = np.minimum(core.wp_index + 1, core.n_waypoints - 1)
-    obs[:, OBS_NEXT_WAYPOINT] = core.waypoints[rows, nxt]
-    obs[:, OBS_IS_LAST] = core.wp_index >= core.n_waypoints - 1
-    obs[:, OBS_LAST_REACHED] = core.last_reached
-    obs[:, OBS_REFERENCE_SPEED] = core.ref_speed
-    obs[:, OBS_PREV_THRUST] = core.prev_thrust
-    obs[:, OBS_TO_OBSTACLE] = core.to_obstacle
-    obs[:, OBS_HAS_OBSTACLE] = core.n_faces > 0
-    faces = obs[:, OBS_FACES:].reshape(n, F, 4)
-    faces[:, :, 0:3] = core.normals
-    faces[:, :, 3] = core.offsets
-    return obs
+    """(n, 29 + 4F) paper observations of a ``QuadBatch`` (a copy of the rows it keeps current)."""
+    return core.obs.copy()
 
 
 def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

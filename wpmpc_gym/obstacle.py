@@ -186,7 +186,7 @@ def _feasible(x0, x1, x2, normals, offsets, n_faces):
 
 
 @numba.njit(cache=True)
-def _nearest_into(r0, r1, r2, normals, offsets, n_faces, out):
+def nearest_into(r0, r1, r2, normals, offsets, n_faces, out):
     """Projection of (r0, r1, r2) onto {x : normals x <= offsets} (unit normals), written to out.
 
     The projection is the unique point satisfying the KKT conditions; it lies in the relative
@@ -255,7 +255,7 @@ def _nearest_into(r0, r1, r2, normals, offsets, n_faces, out):
 def nearest_point(r, normals, offsets, n_faces):
     """Euclidean projection of r (3,) onto {x : normals x <= offsets} (unit-norm rows)."""
     out = np.empty(3)
-    _nearest_into(r[0], r[1], r[2], normals, offsets, n_faces, out)
+    nearest_into(r[0], r[1], r[2], normals, offsets, n_faces, out)
     return out
 
 
@@ -267,7 +267,7 @@ def to_nearest_batch(pos, normals, offsets, n_faces, out):
         if n_faces[v] == 0:
             out[v, 0] = out[v, 1] = out[v, 2] = 0.0
             continue
-        _nearest_into(pos[v, 0], pos[v, 1], pos[v, 2], normals[v], offsets[v], n_faces[v], p)
+        nearest_into(pos[v, 0], pos[v, 1], pos[v, 2], normals[v], offsets[v], n_faces[v], p)
         for c in range(3):
             out[v, c] = p[c] - pos[v, c]
 

@@ -32,14 +32,26 @@ out of the box pays its penalty plus the bound for every step left (about -740 a
 
 from __future__ import annotations
 
+from dataclasses import astuple, fields
 from typing import Any
 
+import numba
 import numpy as np
 
-#: Reward weight names, in the order of the table above.
-TERMS = ("progress", "time", "speed", "cross_track", "clearance", "waypoint_bonus",
-         "success_bonus", "hold", "collision", "penetration", "collision_entry", "out_of_bounds",
-         "effort")
+from .config import RewardConfig
+
+# Index of each weight in the vector the compiled step reads (the RewardConfig field order).
+(W_PROGRESS, W_TIME, W_SPEED, W_CROSS_TRACK, W_CLEARANCE, W_CLEARANCE_SCALE, W_WAYPOINT_BONUS,
+ W_SUCCESS_BONUS, W_HOLD, W_COLLISION, W_PENETRATION, W_COLLISION_ENTRY, W_OUT_OF_BOUNDS,
+ W_EFFORT) = range(14)
+assert tuple(f.name for f in fields(RewardConfig)) == (
+    "progress", "time", "speed", "cross_track", "clearance", "clearance_scale_m", "waypoint_bonus",
+    "success_bonus", "hold", "collision", "penetration", "collision_entry", "out_of_bounds", "effort")
+
+
+def weight_vector(weights: RewardConfig) -> np.ndarray:
+    """The (14,) float64 weight vector of ``step_reward``, in RewardConfig's field order."""
+    return np.array(astuple(weights), dtype=float)
 
 
 def per_step_cost_bound(w: Any) -> float:
@@ -47,27 +59,33 @@ def per_step_cost_bound(w: Any) -> float:
     return float(w.time + w.speed + 2.0 * w.cross_track + w.clearance)
 
 
-def reward(w: Any, *, potential_gain: np.ndarray, en_route: np.ndarray, speed_error: np.ndarray,
-           leg_error_m: np.ndarray, clearance_m: np.ndarray, newly_reached: np.ndarray,
-           completed: np.ndarray, holding: np.ndarray, hold_distance_m: np.ndarray,
-           hold_radius_m: float, inside_fraction: np.ndarray, penetration_m: np.ndarray,
-           first_entry: np.ndarray, left_box: np.ndarray, terminated: np.ndarray,
-           steps_left: np.ndarray, action_change: np.ndarray) -> np.ndarray:
-    """(n,) rewards of one control step (terms: module docstring). All inputs are (n,) arrays,
-    ``action_change`` (n, 3); ``speed_error`` = abs(speed - v_ref) / v_ref; ``clearance_m`` inf
-    without obstacle; ``terminated`` ends the episode before the time limit."""
-    r = (w.progress * potential_gain
-         - w.time * en_route
-         - w.speed * np.minimum(speed_error, 1.0) * en_route
-         - w.cross_track * np.minimum(leg_error_m, 2.0)
-         - w.clearance * np.maximum(0.0, 1.0 - clearance_m / w.clearance_scale_m)
-         + w.waypoint_bonus * newly_reached
-         + w.success_bonus * completed
-         + w.hold * np.maximum(0.0, 1.0 - hold_distance_m / hold_radius_m) * holding
-         - w.collision * inside_fraction
-         - w.penetration * penetration_m
-         - w.collision_entry * first_entry
-         - w.out_of_bounds * left_box
-         - per_step_cost_bound(w) * steps_left * terminated
-         - w.effort * np.sum(action_change * action_change, axis=1))
-    return r
+@numba.njit(cache=True)
+def step_reward(w, potential_gain, en_route, speed_error, leg_error_m, clearance_m, newly_reached,
+                completed, holding, hold_distance_m, hold_radius_m, inside_fraction, penetration_m,
+                first_entry, left_box, terminated, steps_left, action_change_sq):
+    """The reward of one vehicle for one control step (terms: module docstring).
+
+    ``w``: ``weight_vector``. Flags are booleans; ``speed_error`` = abs(speed - v_ref) / v_ref;
+    ``clearance_m`` inf without obstacle; ``terminated`` ends the episode before the time limit;
+    ``action_change_sq`` = sum of squared changes of the normalized thrust.
+    """
+    bound = w[W_TIME] + w[W_SPEED] + 2.0 * w[W_CROSS_TRACK] + w[W_CLEARANCE]  # per_step_cost_bound
+    r = w[W_PROGRESS] * potential_gain
+    if en_route:
+        r -= w[W_TIME] + w[W_SPEED] * min(speed_error, 1.0)
+    r -= w[W_CROSS_TRACK] * min(leg_error_m, 2.0)
+    r -= w[W_CLEARANCE] * max(0.0, 1.0 - clearance_m / w[W_CLEARANCE_SCALE])
+    if newly_reached:
+        r += w[W_WAYPOINT_BONUS]
+    if completed:
+        r += w[W_SUCCESS_BONUS]
+    if holding:
+        r += w[W_HOLD] * max(0.0, 1.0 - hold_distance_m / hold_radius_m)
+    r -= w[W_COLLISION] * inside_fraction + w[W_PENETRATION] * penetration_m
+    if first_entry:
+        r -= w[W_COLLISION_ENTRY]
+    if left_box:
+        r -= w[W_OUT_OF_BOUNDS]
+    if terminated:
+        r -= bound * steps_left
+    return r - w[W_EFFORT] * action_change_sq

@@ -64,17 +64,17 @@ def mix4(thrust, tx, ty, tz, p):
     Rotor thrusts are clipped at 0 (rotors do not reverse) and speeds at w_max. Scalar and
     branch-free: the physics kernel vectorizes it across vehicles.
     """
-    l = p[P_ARM]
-    c = p[P_KT] / p[P_KF]
-    kf = p[P_KF]
+    half_inv_l = 0.5 / p[P_ARM]
+    quarter_inv_c = 0.25 * p[P_KF] / p[P_KT]  # 1 / (4 c), c = kt / kf
+    inv_kf = 1.0 / p[P_KF]
     w_max = p[P_WMAX]
     f0 = 0.25 * thrust
-    f1 = f0 - 0.5 * ty / l - 0.25 * tz / c
-    f2 = f0 + 0.5 * tx / l + 0.25 * tz / c
-    f3 = f0 + 0.5 * ty / l - 0.25 * tz / c
-    f4 = f0 - 0.5 * tx / l + 0.25 * tz / c
-    return (min(math.sqrt(max(f1, 0.0) / kf), w_max), min(math.sqrt(max(f2, 0.0) / kf), w_max),
-            min(math.sqrt(max(f3, 0.0) / kf), w_max), min(math.sqrt(max(f4, 0.0) / kf), w_max))
+    f1 = f0 - ty * half_inv_l - tz * quarter_inv_c
+    f2 = f0 + tx * half_inv_l + tz * quarter_inv_c
+    f3 = f0 + ty * half_inv_l - tz * quarter_inv_c
+    f4 = f0 - tx * half_inv_l + tz * quarter_inv_c
+    return (min(math.sqrt(max(f1, 0.0) * inv_kf), w_max), min(math.sqrt(max(f2, 0.0) * inv_kf), w_max),
+            min(math.sqrt(max(f3, 0.0) * inv_kf), w_max), min(math.sqrt(max(f4, 0.0) * inv_kf), w_max))
 
 
 @numba.njit(cache=True, inline="always")
