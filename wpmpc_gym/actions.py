@@ -22,6 +22,11 @@ def check_action(action: Any, space: Any) -> np.ndarray:
     Works for one action (3,) or a batch (n, 3) when ``space`` is the single-env space.
     Real numbers only: a complex, bool or string action is refused, not cast.
     """
+    if type(action) is np.ndarray and action.dtype.kind == "f" and action.shape == space.shape:
+        # the common case (a float array of the space's shape), without the general conversions
+        if not np.isfinite(action).all():
+            raise ValueError(f"action holds NaN or inf: {action.tolist()}")
+        return action.astype(np.float64, copy=False)
     a = np.asarray(action)
     if a.dtype == object or not (np.issubdtype(a.dtype, np.floating)
                                  or np.issubdtype(a.dtype, np.integer)):

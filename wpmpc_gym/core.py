@@ -78,6 +78,10 @@ class QuadBatch:
         self._newly = np.zeros(n, dtype=bool)
         self._clearance = np.zeros(n)
         self._speed = np.zeros(n)
+        self._cmd = np.zeros((n, 3))
+        self._clipped = np.zeros(n, dtype=bool)
+        self._inside_steps = np.zeros(n, dtype=np.int64)
+        self._left_box = np.zeros(n, dtype=bool)
 
     # ------------------------------------------------------------------ reset
     def reset_vehicle(self, i: int, mission: Mission, start_noise: np.ndarray) -> None:
@@ -130,7 +134,8 @@ class QuadBatch:
         The command must be finite (checked by the callers); it is clipped to the thrust box.
         Returns rewards (n,), terminated (n,), truncated (n,), info dict of (n, ...) arrays.
         """
-        cmd = np.minimum(np.maximum(thrust_cmd, self.f_min), self.f_max)
+        cmd, clipped = self._cmd, self._clipped
+        _clip_to_box(thrust_cmd, self.f_min, self.f_max, cmd, clipped)
         dynamics.advance(self.state, cmd, self.disturbance, self.params, self.n_sub, self.dt,
                          self.normals, self.offsets, self.n_faces, self.box_lo, self.box_hi,
                          self._record)
@@ -143,9 +148,8 @@ class QuadBatch:
                        self.weights, self.cfg.hold_radius_m, self.cfg.terminate_on_collision,
                        self.n_sub, self.T, self.params, self.obs, self._reward, self._terminated,
                        self._truncated, self._newly, self._cross_track, self._clearance,
-                       self._speed, self._realized)
+                       self._speed, self._realized, self._inside_steps, self._left_box)
         rec = self._record
-        inside_steps = rec[:, dynamics.REC_INSIDE_STEPS].astype(np.int64)
         info = {
             "position": self.state[:, 0:3].copy(),
             "velocity": self.state[:, 3:6].copy(),
@@ -154,16 +158,16 @@ class QuadBatch:
             "waypoints_reached": self.reached_count.copy(),
             "reached_waypoint": self._newly.copy(),
             "last_waypoint_reached": self.last_reached.copy(),
-            "inside_obstacle": inside_steps > 0,
-            "inside_obstacle_steps": inside_steps,
+            "inside_obstacle": self._inside_steps > 0,
+            "inside_obstacle_steps": self._inside_steps.copy(),
             "penetration_m": rec[:, dynamics.REC_MAX_PENETRATION].copy(),
             "min_signed_distance_m": rec[:, dynamics.REC_MIN_SIGNED_DIST].copy(),
             "clearance_m": self._clearance.copy(),
             "cross_track_error_m": self._cross_track.copy(),
-            "thrust_commanded_n": cmd,
+            "thrust_commanded_n": cmd.copy(),
             "thrust_realized_n": self._realized.copy(),
-            "action_clipped": np.any(cmd != thrust_cmd, axis=1),
-            "out_of_bounds": rec[:, dynamics.REC_LEFT_BOX] > 0,
+            "action_clipped": clipped.copy(),
+            "out_of_bounds": self._left_box.copy(),
             "time_s": self.steps * self.T,
         }
         return self._reward.copy(), self._terminated.copy(), self._truncated.copy(), info
@@ -187,6 +191,17 @@ def route_potential(s, waypoints, j, route_after, ref_speed, T):
 
 
 @numba.njit(cache=True)
+def _clip_to_box(thrust_cmd, f_min, f_max, out, clipped):
+    """out = thrust_cmd clipped to the thrust box [f_min, f_max]; clipped[v]: any axis was."""
+    for v in range(thrust_cmd.shape[0]):
+        clipped[v] = False
+        for c in range(3):
+            f = min(max(thrust_cmd[v, c], f_min[c]), f_max[c])
+            clipped[v] |= f != thrust_cmd[v, c]
+            out[v, c] = f
+
+
+@numba.njit(cache=True)
 def _normalized(f, f_lo, f_hi, f_h):
     """actions.to_normalized for one component: the hover-centred normalized thrust."""
     d = f - f_h
@@ -199,12 +214,13 @@ def _after_physics(state, record, cmd, waypoints, n_waypoints, wp_index, last_re
                    max_steps, normals, offsets, n_faces, to_obstacle, prev_thrust, prev_action,
                    f_min, f_max, f_hover, weights, hold_radius, terminate_on_collision, n_sub, T,
                    params, obs, reward, terminated, truncated, newly, cross_track, clearance, speed,
-                   realized):
+                   realized, inside_steps_out, left_box_out):
     """Everything a control step does after the physics, per vehicle, in place.
 
     Updates the episode state (wp_index, last_reached, reached_count, potential, collided,
     prev_thrust, prev_action, to_obstacle, the paper observation rows obs) and writes the step's
-    outputs (reward, terminated, truncated, newly, cross_track, clearance, speed, realized).
+    outputs (reward, terminated, truncated, newly, cross_track, clearance, speed, realized,
+    inside_steps_out, left_box_out).
     """
     nearest = np.empty(3)
     for v in range(state.shape[0]):
@@ -229,6 +245,8 @@ def _after_physics(state, record, cmd, waypoints, n_waypoints, wp_index, last_re
         inside_steps = record[v, dynamics.REC_INSIDE_STEPS]
         inside = inside_steps > 0
         left_box = record[v, dynamics.REC_LEFT_BOX] > 0
+        inside_steps_out[v] = int(inside_steps)
+        left_box_out[v] = left_box
         terminated[v] = left_box or (terminate_on_collision and inside)
         truncated[v] = steps[v] >= max_steps and not terminated[v]
         # nearest obstacle point
