@@ -19,6 +19,12 @@ tracker (README). This mode is built from components, each of which can be switc
   vehicle -> detour point -> waypoint, the detour point being the vertex or edge midpoint of
   the inflated polytope with the shortest such polyline whose legs clear the obstacle
   (``detour_point``); re-planned every step.
+* ``terminal_braking``: the plan must end where the vehicle can still stop short of its terminal
+  plane with the thrust box's braking (two linear rows; derivation in ``MPCAgent._predictive``).
+* ``speed_governor``: the reference slows into its end point where the ray past it along the
+  approach direction meets the inflated obstacle (``overshoot_speed``, ``polyline_reference``).
+* ``lag_model``: the design model carries the inner loop's first-order thrust lag
+  (``agents.mpc.design_model``), the realized acceleration estimated from the observation.
 """
 
 from __future__ import annotations
@@ -158,14 +164,47 @@ def _entry(p0: np.ndarray, p1: np.ndarray, normals: np.ndarray, offsets: np.ndar
     return float(segment_entry(p0[None], p1[None], normals[None], offsets[None], margin_m)[0])
 
 
+def overshoot_speed(start: np.ndarray, end: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+                    margin_m: float, v_ref: float, braking_m_s2: float) -> float:
+    """The speed at ``end`` from which a vehicle arriving along start -> end can stop, at
+    ``braking_m_s2``, short of the obstacle inflated by ``margin_m`` (and 0.1 m more): the
+    reference governor's end speed, sqrt(2 a (D - 0.1 m)) with D the distance from ``end`` along
+    the approach direction to the inflated obstacle; ``v_ref`` when that ray misses it within
+    the stopping distance from v_ref (the geometry demands no slow-down)."""
+    d = end - start
+    n = float(np.linalg.norm(d))
+    if n < 1e-9 or braking_m_s2 <= 0:
+        return v_ref
+    reach = v_ref * v_ref / (2.0 * braking_m_s2) + margin_m + 0.1
+    far = end + d / n * reach
+    t = float(segment_entry(end[None], far[None], normals[None], offsets[None], margin_m)[0])
+    if not np.isfinite(t):
+        return v_ref
+    room = t * reach - 0.1
+    return min(v_ref, float(np.sqrt(2.0 * braking_m_s2 * max(room, 0.0))))
+
+
 def polyline_reference(y: np.ndarray, targets: list[np.ndarray], v_ref: float, T: float,
-                       N: int) -> np.ndarray:
+                       N: int, end_speed: float = np.inf, braking_m_s2: float = np.inf) -> np.ndarray:
     """(N, 3) reference: points at v_ref T spacing along y -> targets[0] -> ... -> targets[-1],
-    never past the last one (eqs. (33)-(34) along a polyline)."""
+    never past the last one (eqs. (33)-(34) along a polyline).
+
+    With ``end_speed`` < v_ref, the spacing follows the braking profile
+    v(s) = min(v_ref, sqrt(end_speed^2 + 2 a (L - s))) at arc length s of the polyline's
+    length L, a = ``braking_m_s2``: the reference arrives at the end at ``end_speed``."""
     pts = [y] + list(targets)
     seg = np.array([np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])])
     cum = np.concatenate([[0.0], np.cumsum(seg)])
-    s = np.minimum((v_ref * T) * np.arange(1.0, N + 1.0), cum[-1])
+    L = cum[-1]
+    if end_speed >= v_ref:
+        s = np.minimum((v_ref * T) * np.arange(1.0, N + 1.0), L)
+    else:
+        s = np.empty(N)
+        si = 0.0
+        for i in range(N):
+            v = min(v_ref, float(np.sqrt(end_speed * end_speed + 2.0 * braking_m_s2 * max(L - si, 0.0))))
+            si = min(si + v * T, L)
+            s[i] = si
     out = np.empty((N, 3))
     for i, si in enumerate(s):
         j = min(int(np.searchsorted(cum, si, side="right")) - 1, len(seg) - 1)

@@ -42,6 +42,8 @@ from .envinfo import config_path_of, env_config_of
 from .qp import INF, QPBackend, QPResult, QPStatus, make_backend, validate_settings
 
 FACE_RULES = ("max_margin", "nearest")
+#: Terminal rows: the highest terminal approach speed they cover, above max(speed, v_ref) (m/s).
+TERMINAL_SPEED_HEADROOM_M_S = 1.0
 NO_FACE_RULES = ("vehicle_face", "ignore")
 AVOIDANCE_MODES = ("paper", "predictive")
 
@@ -87,6 +89,16 @@ class MPCConfig:
     detour: bool = True  # reference around the obstacle when the leg to w(j) crosses it
     detour_margin_m: float = 0.5  # inflation of the obstacle for the detour test and points
     face_alternatives: bool = True  # planned rows infeasible: try each exterior face first
+    # predictive mode, braking awareness (CondensedMPC, agents.avoidance.governed_reference)
+    terminal_braking: bool = True  # the plan must end where it can still stop short of its plane
+    terminal_segments: int = 8  # K: chords of the stopping-distance parabola (K + 1 rows)
+    braking_fraction: float = 0.8  # share of the thrust box's braking the terminal condition uses
+    speed_governor: bool = True  # slow into waypoints whose overshoot ray meets the obstacle
+    governor_braking_fraction: float = 0.5  # share of the weakest braking the governor's profile uses
+    governor_margin_m: float = 0.5  # inflation of the obstacle for the governor's overshoot ray
+    # the inner loop's lag in the design model: None = on in the predictive mode, off in the paper's
+    lag_model: bool | None = None
+    lag_time_constant_s: float | None = None  # horizontal thrust lag; None: K_d / K_p of the vehicle
     solver: str = "osqp"  # "osqp" or "daqp"
     osqp: dict = field(default_factory=lambda: {
         "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000, "polishing": False,
@@ -99,16 +111,28 @@ class MPCConfig:
         h = self.horizon
         if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer)) or h < 1:
             raise ConfigError(f"mpc.horizon must be an int >= 1, got {h!r}")
+        K = self.terminal_segments
+        if isinstance(K, (bool, np.bool_)) or not isinstance(K, (int, np.integer)) or not 1 <= K <= 64:
+            raise ConfigError(f"mpc.terminal_segments must be an int in [1, 64], got {K!r}")
         for k in ("control_weight", "soft_weight_linear", "soft_weight_quadratic"):
             if not _finite(getattr(self, k)) or getattr(self, k) <= 0:
                 raise ConfigError(f"mpc.{k} must be a finite number > 0, got {getattr(self, k)!r}")
         for k in ("perception_radius_m", "activation_base_m", "reaction_time_s",
-                  "safety_margin_m", "detour_margin_m"):
+                  "safety_margin_m", "detour_margin_m", "governor_margin_m"):
             if not _finite(getattr(self, k)) or getattr(self, k) < 0:
                 raise ConfigError(f"mpc.{k} must be a finite number >= 0, got {getattr(self, k)!r}")
         for k in ("obstacle_avoidance", "per_step_planes", "speed_activation", "detour",
-                  "face_alternatives"):
+                  "face_alternatives", "terminal_braking", "speed_governor"):
             check_bool(getattr(self, k), f"mpc.{k}")
+        for k in ("braking_fraction", "governor_braking_fraction"):
+            v = getattr(self, k)
+            if not _finite(v) or not 0 < v <= 1:
+                raise ConfigError(f"mpc.{k} must be a number in (0, 1], got {v!r}")
+        if self.lag_model is not None:
+            check_bool(self.lag_model, "mpc.lag_model")
+        tau = self.lag_time_constant_s
+        if tau is not None and (not _finite(tau) or not 0 < tau <= 10):
+            raise ConfigError(f"mpc.lag_time_constant_s must be a number in (0, 10] s or null, got {tau!r}")
         check_choice(self.avoidance, "mpc.avoidance", AVOIDANCE_MODES)
         check_choice(self.face_rule, "mpc.face_rule", FACE_RULES)
         check_choice(self.no_face_rule, "mpc.no_face_rule", NO_FACE_RULES)
@@ -145,21 +169,49 @@ def _finite(v: Any) -> bool:
 # ------------------------------------------------------------------ model and prediction
 
 
-def prediction_matrices(T: float, N: int) -> dict[str, np.ndarray]:
-    """Eqs. (8)-(13), (20)-(21), (27)-(28): the condensed incremental model.
+def design_model(T: float, lag_s: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The discrete design model (A, B, C), input u = f_bar / m + g_G (eq. (7)).
 
-    Returns A~ (9, 9), B~ (9, 3), C~ (3, 9), calA (3N, 9), calB (3N, 3N), T_N (3N, 3N).
+    ``lag_s`` None: eqs. (6)-(10), x = [r; r'] (6), the input acting at once (Assumption 2).
+    ``lag_s`` (3,) time constants tau per axis: x = [r; r'; a] (9), the realized acceleration a
+    following the commanded u through a first-order lag tau a' = u - a, discretized exactly
+    with u held over T (e = exp(-T / tau)):
+
+        a+ = e a + (1 - e) u,   v+ = v + tau (1 - e) a + (T - tau (1 - e)) u,
+        r+ = r + T v + tau (T - tau (1 - e)) a + (T^2 / 2 - tau (T - tau (1 - e))) u.
     """
     I3, Z3 = np.eye(3), np.zeros((3, 3))
-    A = np.block([[I3, T * I3], [Z3, I3]])
-    B = np.vstack([0.5 * T * T * I3, T * I3])
-    C = np.hstack([I3, Z3])
-    At = np.block([[A, np.zeros((6, 3))], [C @ A, I3]])
+    if lag_s is None:
+        A = np.block([[I3, T * I3], [Z3, I3]])
+        B = np.vstack([0.5 * T * T * I3, T * I3])
+        return A, B, np.hstack([I3, Z3])
+    tau = np.asarray(lag_s, dtype=float)
+    with np.errstate(divide="ignore"):
+        e = np.where(tau > 0, np.exp(-T / np.where(tau > 0, tau, 1.0)), 0.0)  # tau = 0: no lag
+    g1 = tau * (1 - e)  # integral of the lag's step response deficit over T
+    g2 = tau * (T - g1)
+    A = np.block([[I3, T * I3, np.diag(g2)], [Z3, I3, np.diag(g1)], [Z3, Z3, np.diag(e)]])
+    B = np.vstack([np.diag(0.5 * T * T - g2), np.diag(T - g1), np.diag(1 - e)])
+    return A, B, np.hstack([I3, Z3, Z3])
+
+
+def prediction_matrices(T: float, N: int, lag_s: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Eqs. (8)-(13), (20)-(21), (27)-(28): the condensed incremental model of ``design_model``.
+
+    Returns A~, B~, C~, calA (3N, nz), calB (3N, 3N), T_N (3N, 3N) with nz = 9 (12 with the lag),
+    and the terminal velocity map: v_{k+N} = v_k + Vz z_k + VB Delta U_k, Vz (3, nz), VB (3, 3N)
+    (the sum of the predicted velocity increments).
+    """
+    A, B, C = design_model(T, lag_s)
+    nx = A.shape[0]
+    I3 = np.eye(3)
+    At = np.block([[A, np.zeros((nx, 3))], [C @ A, I3]])
     Bt = np.vstack([B, C @ B])
-    Ct = np.hstack([np.zeros((3, 6)), I3])
-    calA = np.zeros((3 * N, 9))
+    Ct = np.hstack([np.zeros((3, nx)), I3])
+    nz = nx + 3
+    calA = np.zeros((3 * N, nz))
     calB = np.zeros((3 * N, 3 * N))
-    Ap = np.eye(9)
+    Ap = np.eye(nz)
     powers = []  # C~ A~^k B~, k = 0..N-1
     for k in range(N):
         powers.append(Ct @ Ap @ Bt)
@@ -169,7 +221,21 @@ def prediction_matrices(T: float, N: int) -> dict[str, np.ndarray]:
         for j in range(i + 1):
             calB[3 * i:3 * i + 3, 3 * j:3 * j + 3] = powers[i - j]
     TN = np.kron(np.tril(np.ones((N, N))), I3)
-    return {"At": At, "Bt": Bt, "Ct": Ct, "calA": calA, "calB": calB, "TN": TN}
+    # velocity increments: Delta v_{k+j} = S (A^j Delta x_k + sum_{i<j} A^{j-1-i} B Delta u_{k+i})
+    S = np.zeros((3, nx))
+    S[:, 3:6] = I3
+    Vz = np.zeros((3, nz))
+    VB = np.zeros((3, 3 * N))
+    Aj = np.eye(nx)
+    SAB = []  # S A^m B, m = 0..N-1
+    for _ in range(N):
+        SAB.append(S @ Aj @ B)
+        Aj = A @ Aj
+        Vz[:, :nx] += S @ Aj
+    for i in range(N):
+        VB[:, 3 * i:3 * i + 3] = sum(SAB[m] for m in range(N - i))
+    return {"At": At, "Bt": Bt, "Ct": Ct, "calA": calA, "calB": calB, "TN": TN, "Vz": Vz,
+            "VB": VB}
 
 
 def reference(y: np.ndarray, waypoint: np.ndarray, v_ref: float, T: float, N: int,
@@ -280,13 +346,18 @@ class CondensedMPC:
     def __init__(self, mpc: MPCConfig, T: float, mass_kg: float, gravity_m_s2: float,
                  position_min: np.ndarray, position_max: np.ndarray,
                  thrust_min: np.ndarray, thrust_max: np.ndarray,
-                 backend_factory: BackendFactory | None = None):
+                 backend_factory: BackendFactory | None = None,
+                 lag_s: np.ndarray | None = None, terminal: bool = False):
         self.cfg = mpc
         N = self.N = mpc.horizon
         self.T, self.m = T, mass_kg
         self.g = np.array([0.0, 0.0, -gravity_m_s2])  # g_G
-        M = prediction_matrices(T, N)
+        M = prediction_matrices(T, N, lag_s)
         self.calA, self.calB, self.TN = M["calA"], M["calB"], M["TN"]
+        self.Vz, self.VB = M["Vz"], M["VB"]
+        self.nz = self.calA.shape[1]
+        self.terminal = terminal
+        n_term = mpc.terminal_segments + 1 if terminal else 0
         self._Bb = self.calB.reshape(N, 3, N, 3)
         self.H = 2.0 * (self.calB.T @ self.calB + mpc.control_weight * np.eye(3 * N))
         self._qz = 2.0 * self.calB.T @ self.calA  # q = _qz z - _qy Ybar
@@ -296,29 +367,37 @@ class CondensedMPC:
         self.umin_N = np.tile(np.asarray(thrust_min) / mass_kg + self.g, N)  # eq. (15)
         self.umax_N = np.tile(np.asarray(thrust_max) / mass_kg + self.g, N)
         nv = 3 * N
-        # Hard QP rows: [position box (3N); obstacle (N); input box (3N)].
+        # Hard QP rows: [position box (3N); obstacle (N); input box (3N); terminal (K + 1, if on)].
         blocks_pattern = np.kron(np.tril(np.ones((N, N))), np.ones((1, 3))) > 0  # (N, 3N)
-        self.A_hard = np.vstack([self.calB, np.zeros((N, nv)), self.TN])
-        pat_hard = np.vstack([self.calB != 0, blocks_pattern, self.TN != 0])
-        self.obs_rows = np.arange(3 * N, 4 * N)
-        # Soft QP: variables [dU (3N); s_box (3N); s_obs (N)], rows
+        self.A_hard = np.vstack([self.calB, np.zeros((N, nv)), self.TN, np.zeros((n_term, nv))])
+        pat_hard = np.vstack([self.calB != 0, blocks_pattern, self.TN != 0,
+                              np.ones((n_term, nv), dtype=bool)])
+        # rows whose values change: the obstacle rows, then the terminal rows
+        self.obs_rows = np.r_[np.arange(3 * N, 4 * N), np.arange(7 * N, 7 * N + n_term)]
+        # Soft QP: variables [dU (3N); s_box (3N); s_obs (N); s_term (1, if terminal rows)], rows
         # [calB dU - s_box <= rmax - calA z; calB dU + s_box >= rmin - calA z;
-        #  O calB dU + s_obs >= theta - O calA z; T_N dU in input box; s >= 0].
+        #  O calB dU + s_obs >= theta - O calA z; T_N dU in input box; s >= 0;
+        #  terminal rows + s_term >= their bounds]. The terminal rows stay in, softened: the
+        # fallback must still brake for the obstacle, not drop the condition.
         I, Z = np.eye, np.zeros
+        ns = 4 * N + (1 if terminal else 0)  # slack variables
         self.A_soft = np.block([
-            [self.calB, -I(nv), Z((nv, N))],
-            [self.calB, I(nv), Z((nv, N))],
-            [Z((N, nv)), Z((N, nv)), I(N)],
-            [self.TN, Z((nv, nv)), Z((nv, N))],
-            [Z((4 * N, nv)), I(4 * N)],
+            [self.calB, -I(nv), Z((nv, ns - nv))],
+            [self.calB, I(nv), Z((nv, ns - nv))],
+            [Z((N, 2 * nv)), I(N), Z((N, ns - 4 * N))],
+            [self.TN, Z((nv, ns))],
+            [Z((ns, nv)), I(ns)],
+            [Z((n_term, nv)), Z((n_term, ns - 1)), np.ones((n_term, 1))],
         ])
         pat_soft = self.A_soft != 0
         pat_soft[2 * nv:2 * nv + N, :nv] = blocks_pattern
-        self.soft_obs_rows = np.arange(2 * nv, 2 * nv + N)
-        self.H_soft = np.zeros((7 * N, 7 * N))
+        term0 = 3 * nv + N + ns  # first terminal row of the soft QP
+        pat_soft[term0:, :nv] = True
+        self.soft_obs_rows = np.r_[np.arange(2 * nv, 2 * nv + N), np.arange(term0, term0 + n_term)]
+        self.H_soft = np.zeros((nv + ns, nv + ns))
         self.H_soft[:nv, :nv] = self.H
-        self.H_soft[nv:, nv:] = 2.0 * mpc.soft_weight_quadratic * np.eye(4 * N)
-        self._q_soft_tail = np.full(4 * N, mpc.soft_weight_linear)
+        self.H_soft[nv:, nv:] = 2.0 * mpc.soft_weight_quadratic * np.eye(ns)
+        self._q_soft_tail = np.full(ns, mpc.soft_weight_linear)
         settings = dict(getattr(mpc, mpc.solver))
         self._factory: BackendFactory = backend_factory or make_backend
         self._hard_args = (mpc.solver, self.H, self.A_hard, pat_hard, self.obs_rows, settings)
@@ -332,6 +411,32 @@ class CondensedMPC:
     def _clear_rows(self) -> None:
         self._obs_block = np.zeros((self.N, 3 * self.N))
         self._obs_normals: np.ndarray | None = None
+        self._term_rows = np.zeros((self.cfg.terminal_segments + 1 if self.terminal else 0, 3 * self.N))
+
+    def terminal_rows(self, z: np.ndarray, v_now: np.ndarray,
+                      terminal: tuple[np.ndarray, float, float, float] | None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The K + 1 terminal rows and their lower bounds for (n, c, a, s_top), or inactive.
+
+        With y_N, v_N the predicted terminal position and velocity: K chords of the stopping
+        distance s^2 / (2 a), s = -n . v_N, over the knots j s_top / K, and s <= s_top
+        (derivation: ``MPCAgent._predictive``). Rows (K + 1, 3N), bounds (K + 1,).
+        """
+        K = self.cfg.terminal_segments
+        if terminal is None:
+            return self._term_rows, np.full(K + 1, -INF)
+        n, c, a, s_top = terminal
+        N = self.N
+        vB = n @ self.VB
+        yB = n @ self.calB[3 * N - 3:]
+        y_free = float(n @ (self.calA[3 * N - 3:] @ z))  # n . y_N without input changes
+        v_free = float(n @ (v_now + self.Vz @ z))
+        knots = np.linspace(0.0, s_top, K + 1)
+        alpha = (knots[:-1] + knots[1:]) / (2.0 * a)
+        beta = knots[:-1] * knots[1:] / (2.0 * a)
+        self._term_rows = np.vstack([yB[None, :] + alpha[:, None] * vB[None, :], vB[None, :]])
+        lb = np.r_[c - beta - y_free - alpha * v_free, -s_top - v_free]
+        return self._term_rows, lb
 
     def reset(self) -> None:
         """A fresh solver state, as after construction (OSQP's adapted rho included)."""
@@ -357,18 +462,23 @@ class CondensedMPC:
 
     def solve(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
               planes: tuple[np.ndarray, np.ndarray] | None,
-              alternatives: list[tuple[np.ndarray, np.ndarray]] | None = None) -> Solution:
-        """Solve at state z (9,) with u_{k-1} (3,), reference (N, 3) and obstacle planes
+              alternatives: list[tuple[np.ndarray, np.ndarray]] | None = None,
+              terminal: tuple[np.ndarray, float, float, float] | None = None,
+              v_now: np.ndarray | None = None) -> Solution:
+        """Solve at state z (nz,) with u_{k-1} (3,), reference (N, 3) and obstacle planes
         ((N, 3) unit normals, (N,) offsets: n_i . y_{k+i} >= c_i) or None.
 
         ``alternatives``: other plane sets tried, only when the hard QP with ``planes`` is
         infeasible; the feasible one with the lowest cost is used (status ``alternative``)
-        before the softened fallback."""
+        before the softened fallback. ``terminal``: (n, c, a, s_top) of the terminal rows
+        (:meth:`terminal_rows`, only when built with ``terminal=True``), ``v_now`` the current
+        velocity (m/s) they need."""
         N = self.N
         Az = self.calA @ z
         q = self._qz @ z - self._qy @ ybar.ravel()
-        ub = np.empty(7 * N)
-        lb = np.empty(7 * N)
+        n_rows = self.A_hard.shape[0]
+        ub = np.empty(n_rows)
+        lb = np.empty(n_rows)
         lb[:3 * N] = self.rmin_N - Az
         ub[:3 * N] = self.rmax_N - Az
         if planes is None:
@@ -382,8 +492,13 @@ class CondensedMPC:
             else:
                 lb[3 * N:4 * N] = offsets - np.einsum("ic,ic->i", Az.reshape(N, 3), normals)
         ub[3 * N:4 * N] = INF
-        lb[4 * N:] = (self.umin_N.reshape(N, 3) - u_prev).ravel()
-        ub[4 * N:] = (self.umax_N.reshape(N, 3) - u_prev).ravel()
+        lb[4 * N:7 * N] = (self.umin_N.reshape(N, 3) - u_prev).ravel()
+        ub[4 * N:7 * N] = (self.umax_N.reshape(N, 3) - u_prev).ravel()
+        if self.terminal:
+            term, lb[7 * N:] = self.terminal_rows(z, np.zeros(3) if v_now is None else v_now,
+                                                  terminal)
+            ub[7 * N:] = INF
+            rows = np.vstack([rows, term])
         res = self._guarded(self.hard, q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
         if res.x is None and alternatives:
@@ -391,7 +506,7 @@ class CondensedMPC:
             for alt in alternatives:
                 lb_a = lb.copy()
                 lb_a[3 * N:4 * N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
-                r_a = self._guarded(self.hard, q, lb_a, ub, self._face_rows(alt[0]))
+                r_a = self._guarded(self.hard, q, lb_a, ub, self._dynamic(self._face_rows(alt[0])))
                 iters, t = iters + r_a.iterations, t + r_a.solve_time_s
                 if r_a.x is not None:
                     cost = 0.5 * r_a.x @ self.H @ r_a.x + q @ r_a.x
@@ -399,10 +514,10 @@ class CondensedMPC:
                         best = (cost, r_a.x, lb_a, alt)
             if best is not None:
                 if best[3] is not alternatives[-1]:  # leave the solver warm on the chosen rows
-                    self._guarded(self.hard, q, best[2], ub, self._face_rows(best[3][0]))
+                    self._guarded(self.hard, q, best[2], ub, self._dynamic(self._face_rows(best[3][0])))
                 Y = (Az + self.calB @ best[1]).reshape(N, 3)
                 return Solution(best[1], Y, SolveStatus.ALTERNATIVE, res.status, iters, t)
-            rows = self._face_rows(planes[0]) if planes is not None else rows
+            rows = self._dynamic(self._face_rows(planes[0])) if planes is not None else rows
         if res.x is not None:
             dU = res.x
             status = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
@@ -411,6 +526,10 @@ class CondensedMPC:
             iters, t = iters + it2, t + t2
         Y = (Az + self.calB @ dU).reshape(N, 3)
         return Solution(dU, Y, status, res.status, iters, t)
+
+    def _dynamic(self, obs_rows: np.ndarray) -> np.ndarray:
+        """The values of all dynamic rows: the obstacle rows, then the terminal rows if on."""
+        return np.vstack([obs_rows, self._term_rows]) if self.terminal else obs_rows
 
     def _guarded(self, backend: QPBackend, q: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  rows: np.ndarray) -> QPResult:
@@ -427,19 +546,27 @@ class CondensedMPC:
         return res
 
     def _solve_soft(self, q, lb, ub, rows) -> tuple[np.ndarray, SolveStatus, int, float]:
-        """Slack-softened re-solve (position box and obstacle rows soft, thrust box hard)."""
+        """Slack-softened re-solve: position box, obstacle and terminal rows soft, thrust box
+        hard. ``lb``, ``ub``: the hard QP's bounds; ``rows``: its dynamic rows' values."""
         N, nv = self.N, 3 * self.N
         if self.soft is None:
             self.soft = self._factory(*self._soft_args)
+        m, n = self.A_soft.shape
+        ns = n - nv
+        n_term = len(lb) - 7 * N
         qs = np.concatenate([q, self._q_soft_tail])
-        lo = np.empty(14 * N)
-        hi = np.empty(14 * N)
+        lo = np.empty(m)
+        hi = np.empty(m)
         lo[:nv], hi[:nv] = -INF, ub[:nv]
         lo[nv:2 * nv], hi[nv:2 * nv] = lb[:nv], INF
         lo[2 * nv:2 * nv + N], hi[2 * nv:2 * nv + N] = lb[nv:nv + N], INF
-        lo[2 * nv + N:3 * nv + N], hi[2 * nv + N:3 * nv + N] = lb[4 * N:], ub[4 * N:]
-        lo[3 * nv + N:], hi[3 * nv + N:] = 0.0, INF
-        soft_rows = np.hstack([rows, np.zeros((N, nv)), np.eye(N)])
+        lo[2 * nv + N:3 * nv + N], hi[2 * nv + N:3 * nv + N] = lb[4 * N:7 * N], ub[4 * N:7 * N]
+        lo[3 * nv + N:3 * nv + N + ns], hi[3 * nv + N:3 * nv + N + ns] = 0.0, INF
+        lo[3 * nv + N + ns:], hi[3 * nv + N + ns:] = lb[7 * N:], INF
+        soft_rows = np.vstack([
+            np.hstack([rows[:N], np.zeros((N, nv)), np.eye(N), np.zeros((N, ns - 4 * N))]),
+            np.hstack([rows[N:], np.zeros((n_term, ns - 1)), np.ones((n_term, 1))]),
+        ])
         res = self._guarded(self.soft, qs, lo, hi, soft_rows)
         if res.x is not None:
             return res.x[:nv], SolveStatus.SOFT_FALLBACK, res.iterations, res.solve_time_s
@@ -479,6 +606,17 @@ class MPCAgent:
         self.F = env_cfg.max_obstacle_faces
         self.braking = av.weakest_braking(self.f_min, self.f_max, self.mass,
                                           env_cfg.vehicle.gravity_m_s2)
+        self.u_min = self.f_min / self.mass + self.g  # eq. (15): the input box, m/s^2
+        self.u_max = self.f_max / self.mass + self.g
+        predictive = self.cfg.avoidance == "predictive"
+        lag_on = self.cfg.lag_model if self.cfg.lag_model is not None else predictive
+        #: (3,) lag time constants of the design model (s), or None (Assumption 2: f = f_bar)
+        self.lag_s = lag_time_constants(env_cfg, self.cfg.lag_time_constant_s) if lag_on else None
+        if self.lag_s is not None:
+            with np.errstate(divide="ignore"):
+                e = np.where(self.lag_s > 0, np.exp(-self.T / np.where(self.lag_s > 0, self.lag_s, 1.0)), 0.0)
+            self._lag_gain = np.where(e > 0, (1 - e) / np.where(e > 0, e, 1.0), 0.0)
+        self.terminal = predictive and self.cfg.obstacle_avoidance and self.cfg.terminal_braking
         self.qps: list[CondensedMPC] = []
         self._prev_x: list[np.ndarray | None] = []
         self._prev_plan: list[np.ndarray | None] = []
@@ -505,7 +643,8 @@ class MPCAgent:
         e = self.env_cfg
         self.qps = [CondensedMPC(self.cfg, self.T, self.mass, e.vehicle.gravity_m_s2,
                                  np.array(e.position_min_m), np.array(e.position_max_m),
-                                 self.f_min, self.f_max, self.backend_factory) for _ in range(n)]
+                                 self.f_min, self.f_max, self.backend_factory, self.lag_s,
+                                 self.terminal) for _ in range(n)]
         self._prev_x = [None] * n
         self._prev_plan = [None] * n
         self._detour = [None] * n
@@ -554,13 +693,16 @@ class MPCAgent:
         return (actions[0] if single else actions), None
 
     def _act(self, i: int, o: np.ndarray) -> np.ndarray:
+        u_prev = o[ob.OBS_PREV_THRUST] / self.mass + self.g  # eq. (7)
         x = o[0:6]  # [r; r'] of eq. (6): OBS_POSITION then OBS_VELOCITY
         y = o[ob.OBS_POSITION]
         prev = self._prev_x[i]
         dx = np.zeros(6) if prev is None else x - prev  # at rest before the first step
         self._prev_x[i] = x.copy()
+        if self.lag_s is not None:
+            dx = np.concatenate([dx, self._lag_increment(realized_acceleration(o, self.mass, self.g),
+                                                         u_prev)])
         z = np.concatenate([dx, y])
-        u_prev = o[ob.OBS_PREV_THRUST] / self.mass + self.g  # eq. (7)
         w = o[ob.OBS_WAYPOINT]
         hold = bool(o[ob.OBS_LAST_REACHED])
         v_ref = float(o[ob.OBS_REFERENCE_SPEED])
@@ -575,10 +717,10 @@ class MPCAgent:
             normals, offsets = fa[real, :3], fa[real, 3]
             dist = float(np.linalg.norm(o[ob.OBS_TO_OBSTACLE]))
         alternatives = None
+        terminal = None
         if has_obstacle and self.cfg.avoidance == "predictive":
-            ybar, face, reason, planes, detour = self._predictive(i, y, o[ob.OBS_VELOCITY], w,
-                                                                  hold, v_ref, normals, offsets,
-                                                                  dist, qp.N)
+            ybar, face, reason, planes, detour, terminal = self._predictive(
+                i, y, o[ob.OBS_VELOCITY], w, hold, v_ref, normals, offsets, dist, qp.N)
             if planes is not None and self.cfg.face_alternatives:
                 alternatives = self._face_alternatives(y, normals, offsets, qp.N)
         else:
@@ -590,7 +732,7 @@ class MPCAgent:
                 if face >= 0:
                     planes = (np.broadcast_to(normals[face], (qp.N, 3)),
                               np.full(qp.N, float(offsets[face])))
-        sol = qp.solve(z, u_prev, ybar, planes, alternatives)
+        sol = qp.solve(z, u_prev, ybar, planes, alternatives, terminal, o[ob.OBS_VELOCITY])
         self._prev_plan[i] = sol.Y
         u = u_prev + sol.dU[:3]
         f = self.mass * (u - self.g)  # eq. (7) inverted
@@ -604,9 +746,53 @@ class MPCAgent:
                                   sol.iterations, sol.solve_time_s, f.copy(), detour)
         return to_normalized(f, self.f_min, self.f_max, self.f_hover) if self.normalized else f
 
+    def _lag_increment(self, a_now: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
+        """Delta a_k of the lag model, from the realized acceleration a_k and the last input.
+
+        The model gives a_k = e a_{k-1} + (1 - e) u_{k-1}, so its increment is a function of
+        the gap between the realized and the commanded acceleration:
+        Delta a_k = -((1 - e) / e) (a_k - u_{k-1}). Differencing two estimates of a instead
+        would read the inner loop's second-order start (slower than the model's first order)
+        as a gap that is not there, and predict no braking where the gap will close.
+        """
+        return -self._lag_gain * (a_now - u_prev)
+
     def _predictive(self, i: int, y: np.ndarray, v: np.ndarray, w: np.ndarray, hold: bool,
                     v_ref: float, normals: np.ndarray, offsets: np.ndarray, dist: float, N: int):
-        """Reference and obstacle rows of the predictive mode (``agents.avoidance``)."""
+        """Reference, obstacle rows and terminal condition of the predictive mode.
+
+        Returns (ybar, face, reason, planes or None, detour point or None, terminal or None).
+
+        Terminal condition (``terminal_braking``), safe by construction under the design model:
+        let the plan's last point y_N with velocity v_N face the plane n . y >= c (the per-step
+        separating plane of step N, margin included), d = n . y_N - c its distance and
+        s = -n . v_N its speed towards the plane. With the best acceleration a away from the
+        plane that the thrust box gives (its support function in the direction n, times
+        ``braking_fraction``), the vehicle can stop short of the plane after the horizon iff
+        d >= f(s) = s_+^2 / (2 a), and that set is invariant under full braking (d - s^2/(2a)
+        stays constant while braking): a plan ending in it has a safe continuation, braking at a.
+        The set is convex but not polyhedral. Its inner approximation by K linear rows: f is
+        convex, so the chords between the knots s_j = j s_top / K lie above it on their own
+        interval, and their maximum is f's piecewise-linear interpolant, >= f on [0, s_top];
+        with s <= s_top as one more row,
+            n . y_N + alpha_j (n . v_N) >= c - beta_j,  alpha_j = (s_j + s_j+1) / (2 a),
+            beta_j = s_j s_j+1 / (2 a),  j < K;   -n . v_N <= s_top
+        define a subset of the safe set, conservative by at most (s_top / K)^2 / (8 a)
+        (4 cm at s_top = 5 m/s, K = 8, a = 0.8 m/s^2). s_top = max(speed, v_ref) + 1 m/s
+        (``TERMINAL_SPEED_HEADROOM_M_S``), so the last row binds only in a plan that speeds up.
+        The QP keeps its variables and its other rows; K + 1 dense rows are added.
+        The guarantee is for a fixed plane and the model; the planes are re-derived from the
+        previous plan each step and the vehicle lags its model, so collisions remain possible
+        and are measured (results/adversarial/).
+
+        Reference governor (``speed_governor``): the reference of eqs. (33)-(34) runs at v_ref
+        but slows into its end point p (the waypoint, or the detour point) to
+        v_end = sqrt(2 a_g (D - 0.1 m)), D the distance from p along the approach direction to
+        the obstacle inflated by ``governor_margin_m`` (v_ref when that ray misses it), so the
+        overshoot past p at the governor's braking a_g (``governor_braking_fraction`` of the
+        weakest braking) stays short of the obstacle: the slow-down happens only where the
+        geometry demands it.
+        """
         cfg = self.cfg
         detour = None
         through = True
@@ -614,16 +800,30 @@ class MPCAgent:
             detour, through = av.detour_point(y, w, normals, offsets, cfg.detour_margin_m,
                                               self._detour[i], dist)
         self._detour[i] = detour
-        if detour is None:
+        targets = [w] if detour is None else ([detour, w] if through else [detour])
+        if cfg.speed_governor and not hold:
+            a_g = cfg.governor_braking_fraction * self.braking
+            start = y if len(targets) == 1 else targets[-2]
+            v_end = av.overshoot_speed(start, targets[-1], normals, offsets, cfg.governor_margin_m,
+                                       v_ref, a_g)
+            ybar = av.polyline_reference(y, targets, v_ref, self.T, N, v_end, a_g)
+        elif detour is None:
             ybar = reference(y, w, v_ref, self.T, N, hold)
         else:  # on to w only when that leg clears the obstacle; else stop at the detour point
-            ybar = av.polyline_reference(y, [detour, w] if through else [detour], v_ref, self.T, N)
+            ybar = av.polyline_reference(y, targets, v_ref, self.T, N)
         speed = float(np.linalg.norm(v))
-        beta = (av.activation_distance(speed, cfg.activation_base_m, self.braking,
-                                       cfg.reaction_time_s)
-                if cfg.speed_activation else cfg.perception_radius_m)
+        if not cfg.speed_activation:
+            beta = cfg.perception_radius_m
+        elif self.terminal:  # early enough for the terminal rows: their braking, plus the lag
+            lag = 0.0 if self.lag_s is None else float(self.lag_s[0])
+            beta = av.activation_distance(speed, cfg.activation_base_m,
+                                          cfg.braking_fraction * self.braking,
+                                          cfg.reaction_time_s + lag)
+        else:
+            beta = av.activation_distance(speed, cfg.activation_base_m, self.braking,
+                                          cfg.reaction_time_s)
         if dist > beta:
-            return ybar, -1, FaceReason.BEYOND_BETA, None, detour
+            return ybar, -1, FaceReason.BEYOND_BETA, None, detour, None
         face = int(np.argmax(normals @ y - offsets))
         prev = self._prev_plan[i]
         if cfg.per_step_planes:
@@ -634,7 +834,14 @@ class MPCAgent:
         else:
             n1, c1 = av.separating_planes(y[None], normals, offsets)
             n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
-        return ybar, face, FaceReason.PLANES, (n_i, c_i + cfg.safety_margin_m), detour
+        c_i = c_i + cfg.safety_margin_m
+        terminal = None
+        if self.terminal:
+            n_t = n_i[-1]
+            a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
+            s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
+            terminal = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
+        return ybar, face, FaceReason.PLANES, (n_i, c_i), detour, terminal
 
     def _face_alternatives(self, y: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
                            N: int) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -652,3 +859,31 @@ def _new_counter() -> dict[str, int]:
     keys = ([s.value for s in SolveStatus] + ["steps", "solver_errors"]
             + ["face_" + r.value for r in FaceReason])
     return {k: 0 for k in keys}
+
+
+def lag_time_constants(env_cfg: EnvConfig, horizontal_s: float | None = None) -> np.ndarray:
+    """(3,) time constants (s) of the design model's first-order thrust lag, from the config.
+
+    Horizontal: the tilt loop. For small angles the horizontal thrust follows the attitude,
+    whose J-scaled PD loop gives f_x / f_x,cmd = K_p / (s^2 + K_d s + K_p); the first-order lag
+    with the same mean delay (the integral of the step response's deficit) has tau = K_d / K_p:
+    0.4 s with the paper's gains (the measured 63 % time is 0.44 s, results/inner_loop.md),
+    0.1 s with the fast variant (0.102 s). ``horizontal_s`` overrides it. Vertical: the thrust
+    magnitude follows the rotors within the motor lag (10 ms, a tenth of T): no lag (tau = 0).
+    """
+    v = env_cfg.vehicle
+    tau_h = horizontal_s if horizontal_s is not None else v.attitude_kd_1_s / v.attitude_kp_1_s2
+    return np.array([tau_h, tau_h, 0.0])
+
+
+def realized_acceleration(o: np.ndarray, mass_kg: float, g: np.ndarray) -> np.ndarray:
+    """The acceleration the rotors realize now, from the observation only (m/s^2, frame G).
+
+    Direction: the body z axis R(q) e_z of the observed attitude; magnitude: the previous
+    command's (the rotors follow it within the 10 ms motor lag); plus g_G. The disturbance is
+    not in it (the velocity form's increments carry it, as in the paper).
+    """
+    qw, qx, qy, qz = o[ob.OBS_QUATERNION]
+    b3 = np.array([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)])
+    f = o[ob.OBS_PREV_THRUST]
+    return b3 * math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) / mass_kg + g

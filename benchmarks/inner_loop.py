@@ -3,13 +3,17 @@
 From hover, the command steps to f_bar = (1, 0, m g) N (the full lateral authority of Table 1's
 box) and is held; the realized thrust R(q) [0, 0, T] is sampled at every 1 ms physics step.
 Prints and writes results/inner_loop.md: the times to 63 %, 90 % and 99 % of the 1 N step,
-the overshoot, and the realized lateral force after one control period T = 0.1 s.
+the overshoot, the realized lateral force after one control period T = 0.1 s, and the first-order
+lag identified from the response (the MPC's lag model, ``agents.mpc.lag_time_constants``): its
+mean delay (the integral of 1 - f_x, the time constant of the first-order lag with the same
+first moment) and the least-squares fit of 1 - exp(-t / tau), beside K_d / K_p.
 
-    python -m benchmarks.inner_loop
+    python -m benchmarks.inner_loop [--out results/inner_loop.md]
 """
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -37,21 +41,39 @@ def _t(fx: np.ndarray, frac: float, dt: float = 1e-3) -> float:
     return (k[0] + 1) * dt if len(k) else float("nan")
 
 
-def main() -> None:
+def first_order_fit(fx: np.ndarray, dt: float = 1e-3) -> tuple[float, float]:
+    """(mean delay, least-squares tau) of a unit step response sampled every dt from t = dt."""
+    t = dt * np.arange(1, len(fx) + 1)
+    mean_delay = float(np.sum(1.0 - fx) * dt)
+    taus = np.linspace(0.01, 2.0, 1991)
+    sse = [float(np.sum((fx - (1 - np.exp(-t / tau))) ** 2)) for tau in taus]
+    return mean_delay, float(taus[int(np.argmin(sse))])
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="results/inner_loop.md", help="the Markdown report")
+    args = ap.parse_args(argv)
     rows = ["# Inner loop: realized thrust after a commanded step of 1 N in x", "",
-            "Produced by `python -m benchmarks.inner_loop`. From hover, f_bar steps to (1, 0, m g) N.", "",
-            "| attitude gains | t 63 % [s] | t 90 % [s] | t 99 % [s] | overshoot [%] | f_x after T = 0.1 s [N] |",
-            "|---|---|---|---|---|---|"]
+            "Produced by `python -m benchmarks.inner_loop`. From hover, f_bar steps to (1, 0, m g) N. "
+            "Identified first-order lag: the mean delay (integral of 1 - f_x) and the least-squares "
+            "tau of 1 - exp(-t / tau); the MPC's lag model uses K_d / K_p.", "",
+            "| attitude gains | t 63 % [s] | t 90 % [s] | t 99 % [s] | overshoot [%] | f_x after T = 0.1 s [N] "
+            "| mean delay [s] | least-squares tau [s] | K_d / K_p [s] |",
+            "|---|---|---|---|---|---|---|---|---|"]
     for name, veh in [("paper: Kp = 20, Kd = 8 (J-scaled)", VehicleConfig()),
                       ("fast variant: Kp = 400, Kd = 40", VehicleConfig(attitude_kp_1_s2=400.0,
                                                                       attitude_kd_1_s=40.0))]:
         fx = step_response(veh)
+        delay, tau = first_order_fit(fx)
         rows.append(f"| {name} | {_t(fx, 0.63):.3f} | {_t(fx, 0.90):.3f} | {_t(fx, 0.99):.3f} | "
-                    f"{100 * max(fx.max() - 1.0, 0.0):.1f} | {fx[99]:.3f} |")
+                    f"{100 * max(fx.max() - 1.0, 0.0):.1f} | {fx[99]:.3f} | {delay:.3f} | {tau:.3f} | "
+                    f"{veh.attitude_kd_1_s / veh.attitude_kp_1_s2:.3f} |")
     text = "\n".join(rows) + "\n"
     print(text)
-    Path("results").mkdir(exist_ok=True)
-    Path("results/inner_loop.md").write_text(text)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(text)
 
 
 if __name__ == "__main__":

@@ -6,8 +6,9 @@ Agents: the MPC with the paper's rule at beta = 0.5 and 1.0 m and with the predi
 mode (OSQP, the design card's solver), PPO (the seed chosen on validation missions, from
 ``results/ppo/CHOSEN``; every trained seed for the spread), and the obstacle-blind velocity
 tracker. Missions: the held-out random sets ``random_heldout`` (seeds 100000-100099) and
-``random_untouched`` (100100-100299), 300 missions, never used for training or selection; and
-the paper's trajectories (``paper_trajectories``). Each figure has a 95 % bootstrap interval over
+``random_untouched`` (100100-100299), 300 missions, never used for training or selection; the
+paper's trajectories (``paper_trajectories``); and the adversarial overshoot family's untuned
+range (``adversarial_test``, 200 missions, ``experiments.adversarial``). Each figure has a 95 % bootstrap interval over
 missions; the PPO spread across training seeds uses rliable's stratified bootstrap (missions as
 tasks, seeds as runs).
 """
@@ -27,6 +28,7 @@ from .runner import Episode, evaluate
 
 HELDOUT = ("configs/scenarios/random_heldout.yaml", "configs/scenarios/random_untouched.yaml")
 PAPER = "configs/scenarios/paper_trajectories.yaml"
+ADVERSARIAL = "configs/scenarios/adversarial_test.yaml"  # the untuned range (experiments.adversarial)
 
 #: (label, agent spec, MPC overrides)
 MPC_AGENTS: list[tuple[str, str, dict]] = [
@@ -44,6 +46,7 @@ COLUMNS = [
     ("cross-track RMS", lambda m: m["cross_track_rms_m"], "median", "m"),
     ("speed / v_ref", lambda m: m["speed_ratio"], "median", ""),
     ("time to last wp", lambda m: m["time_to_last_waypoint_s"], "median", "s"),
+    ("overshoot", lambda m: m["overshoot_max_m"], "median", "m"),
     ("compute / step", lambda m: m["compute_median_ms"], "median", "ms"),
 ]
 
@@ -171,6 +174,7 @@ def main(argv: list[str] | None = None) -> int:
     agents.append(VELOCITY)
     held: dict[str, list[Episode]] = {}
     paper: dict[str, list[Episode]] = {}
+    adversarial: dict[str, list[Episode]] = {}
     for label, spec, mpc in agents:
         held[label] = []
         for sf in HELDOUT:
@@ -178,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
                                      args.workers, args.reuse)
         paper[label] = run_agent(label, spec, mpc, PAPER, out / slug(label) / "paper_trajectories",
                                  args.workers, args.reuse)
+        adversarial[label] = run_agent(label, spec, mpc, ADVERSARIAL,
+                                       out / slug(label) / "adversarial_test", args.workers,
+                                       args.reuse)
     per_seed = {}
     for s in seeds:
         if s == chosen:
@@ -200,7 +207,14 @@ def main(argv: list[str] | None = None) -> int:
              "paper gains; 12 cells)", "",
              *table([row(k, v) for k, v in paper.items()]), "",
              "Per-cell results: `results/comparison/<agent>/paper_trajectories/summary.md`; paths "
-             "without disturbance: `results/comparison/paper_trajectories.png`.", ""]
+             "without disturbance: `results/comparison/paper_trajectories.png`.", "",
+             f"## The adversarial overshoot family, untuned range ({len(next(iter(adversarial.values())))} "
+             "missions)", "",
+             "Cubes on the overshoot bulge of a corner or past the final waypoint, where the "
+             "obstacle-blind flight enters them, every straight leg clear by >= 0.3 m "
+             "(`python -m experiments.adversarial`, `configs/scenarios/adversarial_test.yaml`; never "
+             "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
+             *table([row(k, v) for k, v in adversarial.items()]), ""]
     if per_seed:
         lines += ["## PPO across training seeds", "", *seed_spread(per_seed), ""]
     (out.parent / "comparison.md").write_text("\n".join(lines))

@@ -15,7 +15,6 @@ import csv
 import io
 import math
 import subprocess
-from pathlib import Path
 
 from . import resolve_path
 

@@ -18,6 +18,7 @@ the agent's per-step compute times and, when the agent has them, its ``counters`
 | alternative_steps | MPC predictive mode only: steps whose planned rows were infeasible and another face was used |
 | compute_median_ms, compute_p95_ms, compute_max_ms | wall time of the agent's predict() per step |
 | samples_inside | control instants (the MPC's sampling points) at which the vehicle was inside |
+| overshoot_max_m, final_overshoot_m | the largest distance past a waypoint along its incoming leg's direction, over the steps after it was reached (for a corner w(j): until w(j+1) is reached; for w(q): the hold); the max over the waypoints w(2..q), and w(q)'s alone (0 when never past) |
 | route_crosses_obstacle | a straight leg w(i) -> w(i+1) of the route passes through the obstacle (no single face can hold both of its ends) |
 | sight_gap_m, sight_approach_m_s, sight_stopping_m | MPC only: when a face first became active, the distance to its plane, the speed towards it and the distance needed to stop at the thrust box's best acceleration away from it |
 | entry_reason, entry_status, entry_clearance_m, entry_speed_m_s | MPC only: for the step in which the vehicle first entered, the face decision ("beyond_beta", "no_face", "qualified", "off") and solve status, and the clearance and speed at its start |
@@ -78,6 +79,28 @@ def route_crosses(mission: Mission) -> bool:
     return bool(np.any(np.isfinite(t)))
 
 
+def overshoot(pos: np.ndarray, index: np.ndarray, last: np.ndarray, waypoints: np.ndarray
+              ) -> tuple[float, float]:
+    """(max over w(2..q), w(q) alone) of the distance flown past each waypoint along its incoming
+    leg (m, >= 0): positions (k, 3), the current waypoint index (k,) and the hold flag (k,) after
+    each step."""
+    q = len(waypoints)
+    worst, final = 0.0, 0.0
+    for j in range(1, q):
+        leg = waypoints[j] - waypoints[j - 1]
+        n = float(np.linalg.norm(leg))
+        if n < 1e-9:
+            continue
+        after = last if j == q - 1 else index == j + 1
+        if not np.any(after):
+            continue
+        past = float(np.max((pos[after] - waypoints[j]) @ (leg / n)))
+        worst = max(worst, past)
+        if j == q - 1:
+            final = max(0.0, past)
+    return max(0.0, worst), final
+
+
 def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float, hold_radius_m: float,
                     compute_times_s: list[float], counters: dict | None = None,
                     sight: dict | None = None, path: np.ndarray | None = None) -> dict:
@@ -87,6 +110,8 @@ def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float,
     xt = np.array([i["cross_track_error_m"] for i in infos])
     last = np.array([bool(i["last_waypoint_reached"]) for i in infos])
     k_last = int(np.argmax(last)) if last.any() else None
+    over, over_final = overshoot(pos, np.array([i["waypoint_index"] for i in infos]), last,
+                                 mission.waypoints)
     en_route = speed[: k_last + 1] if k_last is not None else speed
     wq = mission.waypoints[-1]
     tail = t >= t[-1] - 5.0
@@ -120,6 +145,8 @@ def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float,
         "compute_max_ms": float(ms.max()),
         "samples_inside": int(np.sum(mission.obstacle.contains(path)))
         if (mission.obstacle is not None and path is not None) else 0,
+        "overshoot_max_m": over,
+        "final_overshoot_m": over_final,
         "route_crosses_obstacle": route_crosses(mission),
         **(sight or {}),
     }

@@ -63,6 +63,7 @@ AGGREGATES: list[tuple[str, Callable[[dict], float], str]] = [
     ("cross-track RMS [m]", lambda m: m["cross_track_rms_m"], "median"),
     ("speed / v_ref", lambda m: m["speed_ratio"], "median"),
     ("time to the last waypoint [s]", lambda m: m["time_to_last_waypoint_s"], "median"),
+    ("overshoot past a waypoint [m]", lambda m: m["overshoot_max_m"], "median"),
 ]
 
 
