@@ -29,11 +29,13 @@ tracker (README). This mode is built from components, each of which can be switc
 
 from __future__ import annotations
 
+import math
 from itertools import combinations
 
+import numba
 import numpy as np
 
-from wpmpc_gym.obstacle import Polytope, nearest_point, segment_entry
+from wpmpc_gym.obstacle import Polytope, nearest_into, segment_entry, segment_entry_one
 
 
 def activation_distance(speed_m_s: float, base_m: float, braking_m_s2: float,
@@ -61,24 +63,34 @@ def separating_planes(points: np.ndarray, normals: np.ndarray,
     the face with the largest signed distance (the shallowest way out), c = theta_i.
     Returns (k, 3) unit normals and (k,) offsets.
     """
-    k = len(points)
-    n_out = np.empty((k, 3))
-    c_out = np.empty(k)
-    normals = np.ascontiguousarray(normals, dtype=float)
-    offsets = np.ascontiguousarray(offsets, dtype=float)
-    for j in range(k):
-        p = np.ascontiguousarray(points[j], dtype=float)
-        near = nearest_point(p, normals, offsets, len(offsets))
-        d = p - near
-        dist = float(np.linalg.norm(d))
-        if dist > 1e-9:
-            n_out[j] = d / dist
-            c_out[j] = float(n_out[j] @ near)
-        else:
-            i = int(np.argmax(normals @ p - offsets))
-            n_out[j] = normals[i]
-            c_out[j] = offsets[i]
+    pts = np.ascontiguousarray(points, dtype=float)
+    n_out = np.empty((len(pts), 3))
+    c_out = np.empty(len(pts))
+    _separating_planes(pts, np.ascontiguousarray(normals, dtype=float),
+                       np.ascontiguousarray(offsets, dtype=float), n_out, c_out)
     return n_out, c_out
+
+
+@numba.njit(cache=True)
+def _separating_planes(points, normals, offsets, n_out, c_out):
+    near = np.empty(3)
+    nf = offsets.shape[0]
+    for j in range(points.shape[0]):
+        p = points[j]
+        nearest_into(p[0], p[1], p[2], normals, offsets, nf, near)
+        d0, d1, d2 = p[0] - near[0], p[1] - near[1], p[2] - near[2]
+        dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        if dist > 1e-9:
+            n_out[j, 0], n_out[j, 1], n_out[j, 2] = d0 / dist, d1 / dist, d2 / dist
+            c_out[j] = n_out[j, 0] * near[0] + n_out[j, 1] * near[1] + n_out[j, 2] * near[2]
+        else:
+            best, val = 0, -np.inf
+            for i in range(nf):
+                v = normals[i, 0] * p[0] + normals[i, 1] * p[1] + normals[i, 2] * p[2] - offsets[i]
+                if v > val:
+                    best, val = i, v
+            n_out[j, 0], n_out[j, 1], n_out[j, 2] = normals[best, 0], normals[best, 1], normals[best, 2]
+            c_out[j] = offsets[best]
 
 
 _CACHE: dict[bytes, Polytope] = {}
@@ -133,8 +145,7 @@ def detour_point(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.
     candidate of the same kind within 10 % of the best, so the choice does not chatter.
     """
     # a waypoint closer to the obstacle than the margin must stay reachable: inflate less
-    d_w = float(np.linalg.norm(nearest_point(np.ascontiguousarray(w, dtype=float), normals,
-                                             offsets, len(offsets)) - w))
+    d_w = _distance(w, normals, offsets)
     margin_m = min(margin_m, 0.9 * d_w)
     if margin_m <= 0 or not np.isfinite(_entry(r, w, normals, offsets, margin_m)):
         return None, True
@@ -159,9 +170,23 @@ def detour_point(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.
     return cand[best], both
 
 
+@numba.njit(cache=True)
+def _distance_into(p, normals, offsets):
+    near = np.empty(3)
+    nearest_into(p[0], p[1], p[2], normals, offsets, offsets.shape[0], near)
+    return math.sqrt((p[0] - near[0]) ** 2 + (p[1] - near[1]) ** 2 + (p[2] - near[2]) ** 2)
+
+
+def _distance(p: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> float:
+    """Euclidean distance (m) from p (3,) to the polytope (0 inside)."""
+    return float(_distance_into(np.ascontiguousarray(p, dtype=float), normals, offsets))
+
+
 def _entry(p0: np.ndarray, p1: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
            margin_m: float) -> float:
-    return float(segment_entry(p0[None], p1[None], normals[None], offsets[None], margin_m)[0])
+    return float(segment_entry_one(np.ascontiguousarray(p0, dtype=float),
+                                   np.ascontiguousarray(p1, dtype=float), normals, offsets,
+                                   len(offsets), float(margin_m)))
 
 
 def overshoot_speed(start: np.ndarray, end: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
@@ -176,8 +201,10 @@ def overshoot_speed(start: np.ndarray, end: np.ndarray, normals: np.ndarray, off
     if n < 1e-9 or braking_m_s2 <= 0:
         return v_ref
     reach = v_ref * v_ref / (2.0 * braking_m_s2) + margin_m + 0.1
+    if _distance(end, normals, offsets) > reach + 2.0 * margin_m:
+        return v_ref  # beyond the ray's reach (face inflation moves a corner by <= sqrt(3) margin)
     far = end + d / n * reach
-    t = float(segment_entry(end[None], far[None], normals[None], offsets[None], margin_m)[0])
+    t = _entry(end, far, normals, offsets, margin_m)
     if not np.isfinite(t):
         return v_ref
     room = t * reach - 0.1
@@ -192,22 +219,33 @@ def polyline_reference(y: np.ndarray, targets: list[np.ndarray], v_ref: float, T
     With ``end_speed`` < v_ref, the spacing follows the braking profile
     v(s) = min(v_ref, sqrt(end_speed^2 + 2 a (L - s))) at arc length s of the polyline's
     length L, a = ``braking_m_s2``: the reference arrives at the end at ``end_speed``."""
-    pts = [y] + list(targets)
-    seg = np.array([np.linalg.norm(b - a) for a, b in zip(pts[:-1], pts[1:])])
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    L = cum[-1]
-    if end_speed >= v_ref:
-        s = np.minimum((v_ref * T) * np.arange(1.0, N + 1.0), L)
-    else:
-        s = np.empty(N)
-        si = 0.0
-        for i in range(N):
-            v = min(v_ref, float(np.sqrt(end_speed * end_speed + 2.0 * braking_m_s2 * max(L - si, 0.0))))
-            si = min(si + v * T, L)
-            s[i] = si
+    pts = np.vstack([np.asarray(y, dtype=float)[None]] + [np.asarray(t, dtype=float)[None] for t in targets])
     out = np.empty((N, 3))
-    for i, si in enumerate(s):
-        j = min(int(np.searchsorted(cum, si, side="right")) - 1, len(seg) - 1)
-        frac = 0.0 if seg[j] == 0 else (si - cum[j]) / seg[j]
-        out[i] = pts[j] + frac * (pts[j + 1] - pts[j])
+    _polyline_reference(pts, float(v_ref), float(T), float(end_speed), float(braking_m_s2), out)
     return out
+
+
+@numba.njit(cache=True)
+def _polyline_reference(pts, v_ref, T, end_speed, braking, out):
+    k = pts.shape[0] - 1
+    seg = np.empty(k)
+    L = 0.0
+    for j in range(k):
+        d0, d1, d2 = pts[j + 1, 0] - pts[j, 0], pts[j + 1, 1] - pts[j, 1], pts[j + 1, 2] - pts[j, 2]
+        seg[j] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        L += seg[j]
+    si = 0.0
+    for i in range(out.shape[0]):
+        if end_speed >= v_ref:
+            si = min((v_ref * T) * (i + 1.0), L)
+        else:
+            v = min(v_ref, math.sqrt(end_speed * end_speed + 2.0 * braking * max(L - si, 0.0)))
+            si = min(si + v * T, L)
+        # the segment holding arc length si (the last one at the end)
+        j, start = 0, 0.0
+        while j < k - 1 and start + seg[j] <= si:
+            start += seg[j]
+            j += 1
+        frac = 0.0 if seg[j] == 0.0 else (si - start) / seg[j]
+        for c in range(3):
+            out[i, c] = pts[j, c] + frac * (pts[j + 1, c] - pts[j, c])

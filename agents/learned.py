@@ -24,6 +24,10 @@ from .envinfo import env_config_of
 CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces")
 
 
+#: The policy is evaluated on a multiple of this many rows (``LearnedAgent.predict``).
+ROWS = 16
+
+
 class LearnedAgent:
     """SB3 ``predict()`` with the run's observation normalization applied first.
 
@@ -112,6 +116,19 @@ class LearnedAgent:
                 state: tuple[np.ndarray, ...] | None = None,
                 episode_start: np.ndarray | None = None,
                 deterministic: bool = True) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3's predict on one observation or a batch, batch-invariant: the policy always sees a
+        multiple of ``ROWS`` rows (padded with copies of the last), because torch's float32
+        matrix products give a row different last bits for batches of 1-15 rows than for 16 or
+        more, while every multiple of 16 gives each row the same bits whatever its position
+        (measured on this machine's CPU kernels, 1 or 2 threads). So one episode flies the same
+        in a single env and in a batched evaluation (tests/test_batched_eval.py)."""
         obs = self.normalize(np.asarray(observation, dtype=np.float64))
-        action, _ = self.model.predict(obs, deterministic=deterministic)
-        return action, None
+        single = obs.ndim == 1
+        rows = np.atleast_2d(obs)
+        n = rows.shape[0]
+        pad = (-n) % ROWS
+        if pad:
+            rows = np.vstack([rows, np.repeat(rows[-1:], pad, axis=0)])
+        action, _ = self.model.predict(rows, deterministic=deterministic)
+        action = action[:n]
+        return (action[0] if single else action), None

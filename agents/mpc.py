@@ -31,6 +31,7 @@ from dataclasses import dataclass, field, fields
 from enum import StrEnum
 from typing import Any
 
+import numba
 import numpy as np
 
 from wpmpc_gym import observation as ob
@@ -39,7 +40,7 @@ from wpmpc_gym.config import ConfigError, EnvConfig, check_bool, check_choice, i
 
 from . import avoidance as av
 from .envinfo import config_path_of, env_config_of
-from .qp import INF, QPBackend, QPResult, QPStatus, make_backend, validate_settings
+from .qp import INF, QPBackend, QPResult, QPStatus, finite, make_backend, validate_settings
 
 FACE_RULES = ("max_margin", "nearest")
 #: Terminal rows: the highest terminal approach speed they cover, above max(speed, v_ref) (m/s).
@@ -240,28 +241,27 @@ def prediction_matrices(T: float, N: int, lag_s: np.ndarray | None = None) -> di
 
 def reference(y: np.ndarray, waypoint: np.ndarray, v_ref: float, T: float, N: int,
               hold: bool) -> np.ndarray:
-    """(N, 3) reference outputs ybar_{k+1..k+N|k} from ybar_{k|k} = y_k."""
-    if hold:
-        return np.broadcast_to(waypoint, (N, 3)).copy()
-    d = waypoint - y
-    dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-    if dist == 0.0:
-        return np.broadcast_to(waypoint, (N, 3)).copy()
-    steps = (v_ref * T) * _STEPS[N]
-    ref = y + steps[:, None] * (d / dist)
-    ref[steps > dist] = waypoint  # never past the waypoint
-    return ref
+    """(N, 3) reference outputs ybar_{k+1..k+N|k} from ybar_{k|k} = y_k (eqs. (33)-(34)):
+    points v_ref T apart on the line from y_k towards the waypoint, never past it; the waypoint
+    itself in the hold phase."""
+    out = np.empty((N, 3))
+    _reference(np.asarray(y, dtype=float), np.asarray(waypoint, dtype=float), float(v_ref),
+               float(T), bool(hold), out)
+    return out
 
 
-class _Steps(dict):
-    """1, 2, ..., N as float arrays, built once per horizon."""
-
-    def __missing__(self, n: int) -> np.ndarray:
-        self[n] = np.arange(1.0, n + 1.0)
-        return self[n]
-
-
-_STEPS = _Steps()
+@numba.njit(cache=True)
+def _reference(y, w, v_ref, T, hold, out):
+    d0, d1, d2 = w[0] - y[0], w[1] - y[1], w[2] - y[2]
+    dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    for i in range(out.shape[0]):
+        step = (v_ref * T) * (i + 1.0)
+        if hold or dist == 0.0 or step > dist:
+            out[i, 0], out[i, 1], out[i, 2] = w[0], w[1], w[2]
+        else:
+            out[i, 0] = y[0] + step * (d0 / dist)
+            out[i, 1] = y[1] + step * (d1 / dist)
+            out[i, 2] = y[2] + step * (d2 / dist)
 
 
 def select_face(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
@@ -284,20 +284,41 @@ def select_face(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.n
       (safety first; the vehicle may then stall at the face), ``ignore`` drops the obstacle.
     * The vehicle inside the obstacle (no face holds it): no face; the constraint could not hold.
     """
+    face, code = _select_face(np.asarray(r, dtype=float), np.asarray(w, dtype=float),
+                              np.ascontiguousarray(normals, dtype=float),
+                              np.ascontiguousarray(offsets, dtype=float), float(distance),
+                              float(beta), face_rule == "max_margin", no_face_rule == "vehicle_face")
+    return face, _FACE_CODES[code]
+
+
+_FACE_CODES = (FaceReason.BEYOND_BETA, FaceReason.QUALIFIED, FaceReason.INSIDE, FaceReason.NO_FACE)
+
+
+@numba.njit(cache=True)
+def _select_face(r, w, normals, offsets, distance, beta, max_margin, vehicle_face):
+    """select_face, compiled: (face or -1, index into _FACE_CODES); ties go to the first face."""
     if distance > beta:
-        return -1, FaceReason.BEYOND_BETA
-    sr = normals @ r - offsets
-    sw = normals @ w - offsets
-    ok = (sr >= 0) & (sw >= 0)
-    if np.any(ok):
-        score = np.minimum(sr, sw) if face_rule == "max_margin" else sr
-        score = np.where(ok, score, -np.inf)
-        return int(np.argmax(score)), FaceReason.QUALIFIED
-    if not np.any(sr >= 0):
-        return -1, FaceReason.INSIDE
-    if no_face_rule == "vehicle_face":
-        return int(np.argmax(sr)), FaceReason.NO_FACE
-    return -1, FaceReason.NO_FACE
+        return -1, 0
+    best, best_score = -1, -np.inf
+    any_r, best_r, best_r_val = False, -1, -np.inf
+    for i in range(normals.shape[0]):
+        sr = normals[i, 0] * r[0] + normals[i, 1] * r[1] + normals[i, 2] * r[2] - offsets[i]
+        sw = normals[i, 0] * w[0] + normals[i, 1] * w[1] + normals[i, 2] * w[2] - offsets[i]
+        if sr >= 0:
+            any_r = True
+        if sr > best_r_val:
+            best_r, best_r_val = i, sr
+        if sr >= 0 and sw >= 0:
+            score = min(sr, sw) if max_margin else sr
+            if score > best_score:
+                best, best_score = i, score
+    if best >= 0:
+        return best, 1
+    if not any_r:
+        return -1, 2
+    if vehicle_face:
+        return best_r, 3
+    return -1, 3
 
 
 @dataclass
@@ -335,6 +356,54 @@ BackendFactory = Callable[[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, 
 # ------------------------------------------------------------------ the QP
 
 
+_NO_PLANES = np.zeros((1, 3))
+_NO_OFFSETS = np.zeros(1)
+
+
+@numba.njit(cache=True)
+def _qp_vectors(Cz, qy, z, ybar, box, u_prev, normals, offsets, has_planes, out):
+    """The QP's vectors at one step, in one pass (the per-step update of eqs. (18)-(30)).
+
+    ``Cz`` = [calA | qz] (3N, 2 nz) with qz = 2 calB^T calA, ``qy`` = 2 calB^T (3N, 3N), ``box``
+    = [rmin; rmax; umin; umax] tiled over the horizon (4, 3N). Writes ``out`` = [q; Az; lb; ub]:
+    q = qz z - qy Ybar (3N), Az = calA z (3N), and the bounds of the rows [position box (3N);
+    obstacle (N): n_i . (calB dU)_i >= c_i - n_i . (Az)_i; input box (3N); any further rows
+    (left to the caller)]. ``normals`` (N, 3) or (1, 3) for one face on every step, ``offsets``
+    (N,) or (1,); ``has_planes`` False: obstacle rows inactive.
+    """
+    m = Cz.shape[0]
+    nz = Cz.shape[1] // 2
+    N = m // 3
+    n_rows = (out.shape[0] - 2 * m) // 2
+    lb0 = 2 * m
+    ub0 = 2 * m + n_rows
+    for r in range(m):
+        a = 0.0
+        b = 0.0
+        for c in range(nz):
+            a += Cz[r, c] * z[c]
+            b += Cz[r, nz + c] * z[c]
+        for c in range(m):
+            b -= qy[r, c] * ybar[c]
+        out[r] = b
+        out[m + r] = a
+        out[lb0 + r] = box[0, r] - a
+        out[ub0 + r] = box[1, r] - a
+    one = normals.shape[0] == 1
+    for i in range(N):
+        if has_planes:
+            j = 0 if one else i
+            out[lb0 + m + i] = offsets[j] - (normals[j, 0] * out[m + 3 * i]
+                                             + normals[j, 1] * out[m + 3 * i + 1]
+                                             + normals[j, 2] * out[m + 3 * i + 2])
+        else:
+            out[lb0 + m + i] = -INF
+        out[ub0 + m + i] = INF
+    for r in range(m):
+        out[lb0 + m + N + r] = box[2, r] - u_prev[r % 3]
+        out[ub0 + m + N + r] = box[3, r] - u_prev[r % 3]
+
+
 class CondensedMPC:
     """The QP of eqs. (30), (36) for one vehicle, built once and updated in place each step.
 
@@ -362,10 +431,12 @@ class CondensedMPC:
         self.H = 2.0 * (self.calB.T @ self.calB + mpc.control_weight * np.eye(3 * N))
         self._qz = 2.0 * self.calB.T @ self.calA  # q = _qz z - _qy Ybar
         self._qy = 2.0 * self.calB.T
+        self._Cz = np.ascontiguousarray(np.hstack([self.calA, self._qz]))  # [calA | qz], packed
         self.rmin_N = np.tile(position_min, N)
         self.rmax_N = np.tile(position_max, N)
         self.umin_N = np.tile(np.asarray(thrust_min) / mass_kg + self.g, N)  # eq. (15)
         self.umax_N = np.tile(np.asarray(thrust_max) / mass_kg + self.g, N)
+        self._box = np.ascontiguousarray(np.vstack([self.rmin_N, self.rmax_N, self.umin_N, self.umax_N]))
         nv = 3 * N
         # Hard QP rows: [position box (3N); obstacle (N); input box (3N); terminal (K + 1, if on)].
         blocks_pattern = np.kron(np.tril(np.ones((N, N))), np.ones((1, 3))) > 0  # (N, 3N)
@@ -412,6 +483,8 @@ class CondensedMPC:
         self._obs_block = np.zeros((self.N, 3 * self.N))
         self._obs_normals: np.ndarray | None = None
         self._term_rows = np.zeros((self.cfg.terminal_segments + 1 if self.terminal else 0, 3 * self.N))
+        self._dyn_src: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._term_off = np.full(self.cfg.terminal_segments + 1, -INF)  # inactive terminal rows
 
     def terminal_rows(self, z: np.ndarray, v_now: np.ndarray,
                       terminal: tuple[np.ndarray, float, float, float] | None
@@ -424,7 +497,7 @@ class CondensedMPC:
         """
         K = self.cfg.terminal_segments
         if terminal is None:
-            return self._term_rows, np.full(K + 1, -INF)
+            return self._term_rows, self._term_off
         n, c, a, s_top = terminal
         N = self.N
         vB = n @ self.VB
@@ -442,6 +515,7 @@ class CondensedMPC:
         """A fresh solver state, as after construction (OSQP's adapted rho included)."""
         self.hard = self._factory(*self._hard_args)
         self.soft = None
+        self.solver_errors = 0
         self._clear_rows()
 
     def _face_rows(self, normals: np.ndarray | None) -> np.ndarray:
@@ -474,31 +548,24 @@ class CondensedMPC:
         (:meth:`terminal_rows`, only when built with ``terminal=True``), ``v_now`` the current
         velocity (m/s) they need."""
         N = self.N
-        Az = self.calA @ z
-        q = self._qz @ z - self._qy @ ybar.ravel()
         n_rows = self.A_hard.shape[0]
-        ub = np.empty(n_rows)
-        lb = np.empty(n_rows)
-        lb[:3 * N] = self.rmin_N - Az
-        ub[:3 * N] = self.rmax_N - Az
+        buf = np.empty(6 * N + 2 * n_rows)  # [q (3N); Az (3N); lb; ub], filled in one call
         if planes is None:
             rows = self._face_rows(None)
-            lb[3 * N:4 * N] = -INF
+            _qp_vectors(self._Cz, self._qy, z, ybar.reshape(-1), self._box, u_prev,
+                        _NO_PLANES, _NO_OFFSETS, False, buf)
         else:
             normals, offsets = planes
             rows = self._face_rows(normals)
-            if normals.strides[0] == 0:  # one face broadcast over the horizon (the paper)
-                lb[3 * N:4 * N] = offsets - Az.reshape(N, 3) @ normals[0]
-            else:
-                lb[3 * N:4 * N] = offsets - np.einsum("ic,ic->i", Az.reshape(N, 3), normals)
-        ub[3 * N:4 * N] = INF
-        lb[4 * N:7 * N] = (self.umin_N.reshape(N, 3) - u_prev).ravel()
-        ub[4 * N:7 * N] = (self.umax_N.reshape(N, 3) - u_prev).ravel()
+            _qp_vectors(self._Cz, self._qy, z, ybar.reshape(-1), self._box, u_prev,
+                        np.ascontiguousarray(normals), np.ascontiguousarray(offsets, dtype=float),
+                        True, buf)
+        q, Az = buf[:3 * N], buf[3 * N:6 * N]
+        lb, ub = buf[6 * N:6 * N + n_rows], buf[6 * N + n_rows:]
         if self.terminal:
-            term, lb[7 * N:] = self.terminal_rows(z, np.zeros(3) if v_now is None else v_now,
-                                                  terminal)
+            _, lb[7 * N:] = self.terminal_rows(z, np.zeros(3) if v_now is None else v_now, terminal)
             ub[7 * N:] = INF
-            rows = np.vstack([rows, term])
+            rows = self._dynamic(rows)
         res = self._guarded(self.hard, q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
         if res.x is None and alternatives:
@@ -528,8 +595,16 @@ class CondensedMPC:
         return Solution(dU, Y, status, res.status, iters, t)
 
     def _dynamic(self, obs_rows: np.ndarray) -> np.ndarray:
-        """The values of all dynamic rows: the obstacle rows, then the terminal rows if on."""
-        return np.vstack([obs_rows, self._term_rows]) if self.terminal else obs_rows
+        """The values of all dynamic rows: the obstacle rows, then the terminal rows if on (the
+        same stacked array while neither part changed, so the backend sees it unchanged)."""
+        if not self.terminal:
+            return obs_rows
+        src = self._dyn_src
+        if src is not None and src[0] is obs_rows and src[1] is self._term_rows:
+            return src[2]
+        stacked = np.vstack([obs_rows, self._term_rows])
+        self._dyn_src = (obs_rows, self._term_rows, stacked)
+        return stacked
 
     def _guarded(self, backend: QPBackend, q: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                  rows: np.ndarray) -> QPResult:
@@ -541,7 +616,7 @@ class CondensedMPC:
             self.solver_errors += 1
             backend.reset()
             return QPResult(None, QPStatus.FAILED, 0, 0.0)
-        if res.x is not None and not np.all(np.isfinite(res.x)):
+        if res.x is not None and not finite(res.x):
             return QPResult(None, QPStatus.FAILED, res.iterations, res.solve_time_s)
         return res
 
@@ -582,8 +657,8 @@ class MPCAgent:
     Build it with :meth:`from_env` (reads the env's configuration, never its state). Call
     ``predict(obs)`` with one observation (obs_dim,) or a VecEnv batch (n, obs_dim); pass
     ``episode_start`` (as SB3's ``evaluate_policy`` does) or call :meth:`reset` at new episodes.
-    After each call, ``last_plans[i]`` holds env i's :class:`Plan` and ``counters[i]`` its step
-    counts by status. ``backend_factory`` replaces the QP backend constructor (benchmarks wrap
+    After each call, ``last_plans[i]`` holds env i's :class:`Plan`, ``counters[i]`` its step
+    counts by status and ``last_row_times_s[i]`` its compute time. ``backend_factory`` replaces the QP backend constructor (benchmarks wrap
     the solver with it).
     """
 
@@ -621,9 +696,11 @@ class MPCAgent:
         self._prev_x: list[np.ndarray | None] = []
         self._prev_plan: list[np.ndarray | None] = []
         self._detour: list[np.ndarray | None] = []
+        self._face_cache: list[tuple[bytes, np.ndarray, np.ndarray] | None] = []
         self.last_plans: list[Plan | None] = []
         self.counters: list[dict[str, int]] = []
-        self.predict_times_s: list[float] = []
+        #: (n,) wall time (s) of each row of the last predict() call: its share of the batch
+        self.last_row_times_s: np.ndarray = np.zeros(0)
 
     @classmethod
     def from_env(cls, env: Any, config: str | None = None,
@@ -648,17 +725,19 @@ class MPCAgent:
         self._prev_x = [None] * n
         self._prev_plan = [None] * n
         self._detour = [None] * n
+        self._face_cache = [None] * n
         self.last_plans = [None] * n
         self.counters = [_new_counter() for _ in range(n)]
 
     def reset(self, index: int | None = None) -> None:
         """Forget the memory of env ``index`` or of all envs: x_{k-1}, the previous plan, the
-        detour point and the solver state (a fresh solver, as in a newly built agent)."""
+        detour point, the solver state and the step counters (as in a newly built agent)."""
         for i in range(len(self.qps)) if index is None else [index]:
             self._prev_x[i] = None
             self._prev_plan[i] = None
             self._detour[i] = None
             self.qps[i].reset()
+            self.counters[i] = _new_counter()
 
     def predict(self, observation: np.ndarray | dict[str, np.ndarray],
                 state: tuple[np.ndarray, ...] | None = None,
@@ -675,8 +754,8 @@ class MPCAgent:
         if obs.ndim != 2 or obs.shape[1] != dim:
             raise ValueError(f"observation must have {dim} entries (max_obstacle_faces={self.F}), "
                              f"got shape {np.shape(observation)}")
-        if not np.all(np.isfinite(obs)):
-            raise ValueError("observation holds NaN or inf")
+        if not math.isfinite(float(obs.sum())) and not np.all(np.isfinite(obs)):
+            raise ValueError("observation holds NaN or inf")  # a finite sum: all finite
         n = obs.shape[0]
         self.setup(n)
         if episode_start is not None:
@@ -687,9 +766,13 @@ class MPCAgent:
             for j in np.nonzero(starts)[0].tolist():
                 self.reset(j)
         actions = np.empty((n, 3))
+        times = np.empty(n)
         for i in range(n):
             actions[i] = self._act(i, obs[i])
-        self.predict_times_s.append(time.perf_counter() - t0)
+            t1 = time.perf_counter()
+            times[i] = t1 - t0  # row 0 carries the call's checks
+            t0 = t1
+        self.last_row_times_s = times
         return (actions[0] if single else actions), None
 
     def _act(self, i: int, o: np.ndarray) -> np.ndarray:
@@ -712,10 +795,9 @@ class MPCAgent:
         detour = None
         has_obstacle = self.cfg.obstacle_avoidance and o[ob.OBS_HAS_OBSTACLE] > 0
         if has_obstacle:
-            fa = o[ob.OBS_FACES:].reshape(self.F, 4)
-            real = np.abs(fa[:, :3]).sum(axis=1) > 0.5  # unit normals vs [0, 0, 0] padding
-            normals, offsets = fa[real, :3], fa[real, 3]
-            dist = float(np.linalg.norm(o[ob.OBS_TO_OBSTACLE]))
+            normals, offsets = self._faces(i, o)
+            to = o[ob.OBS_TO_OBSTACLE]
+            dist = math.sqrt(to[0] * to[0] + to[1] * to[1] + to[2] * to[2])
         alternatives = None
         terminal = None
         if has_obstacle and self.cfg.avoidance == "predictive":
@@ -724,11 +806,13 @@ class MPCAgent:
             if planes is not None and self.cfg.face_alternatives:
                 alternatives = self._face_alternatives(y, normals, offsets, qp.N)
         else:
-            ybar = reference(y, w, v_ref, self.T, qp.N, hold)
+            ybar = np.empty((qp.N, 3))
+            _reference(y, w, v_ref, self.T, hold, ybar)
             if has_obstacle:
-                face, reason = select_face(y, w, normals, offsets, dist,
-                                           self.cfg.perception_radius_m, self.cfg.face_rule,
-                                           self.cfg.no_face_rule)
+                face, code = _select_face(y, w, normals, offsets, dist, self.cfg.perception_radius_m,
+                                          self.cfg.face_rule == "max_margin",
+                                          self.cfg.no_face_rule == "vehicle_face")
+                reason = _FACE_CODES[code]
                 if face >= 0:
                     planes = (np.broadcast_to(normals[face], (qp.N, 3)),
                               np.full(qp.N, float(offsets[face])))
@@ -736,7 +820,7 @@ class MPCAgent:
         self._prev_plan[i] = sol.Y
         u = u_prev + sol.dU[:3]
         f = self.mass * (u - self.g)  # eq. (7) inverted
-        f = np.clip(f, self.f_min, self.f_max)  # solver tolerance only
+        f = np.minimum(np.maximum(f, self.f_min), self.f_max)  # solver tolerance only
         c = self.counters[i]
         c["steps"] += 1
         c["solver_errors"] = qp.solver_errors
@@ -745,6 +829,21 @@ class MPCAgent:
         self.last_plans[i] = Plan(sol.Y, ybar, face, reason, sol.status, sol.qp_status,
                                   sol.iterations, sol.solve_time_s, f.copy(), detour)
         return to_normalized(f, self.f_min, self.f_max, self.f_hover) if self.normalized else f
+
+    def _faces(self, i: int, o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The obstacle's real faces (unit normals (n_s, 3), offsets (n_s,)) from the padded face
+        rows of the observation; parsed once per distinct obstacle of env i."""
+        block = o[ob.OBS_FACES:]
+        key = block.tobytes()
+        cached = self._face_cache[i]
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
+        fa = block.reshape(self.F, 4)
+        real = np.abs(fa[:, :3]).sum(axis=1) > 0.5  # unit normals vs [0, 0, 0] padding
+        normals = np.ascontiguousarray(fa[real, :3])
+        offsets = np.ascontiguousarray(fa[real, 3])
+        self._face_cache[i] = (key, normals, offsets)
+        return normals, offsets
 
     def _lag_increment(self, a_now: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
         """Delta a_k of the lag model, from the realized acceleration a_k and the last input.
@@ -806,12 +905,16 @@ class MPCAgent:
             start = y if len(targets) == 1 else targets[-2]
             v_end = av.overshoot_speed(start, targets[-1], normals, offsets, cfg.governor_margin_m,
                                        v_ref, a_g)
-            ybar = av.polyline_reference(y, targets, v_ref, self.T, N, v_end, a_g)
+            if detour is None and v_end >= v_ref:  # nothing to slow for: eqs. (33)-(34) as is
+                ybar = np.empty((N, 3))
+                _reference(y, w, v_ref, self.T, hold, ybar)
+            else:
+                ybar = av.polyline_reference(y, targets, v_ref, self.T, N, v_end, a_g)
         elif detour is None:
             ybar = reference(y, w, v_ref, self.T, N, hold)
         else:  # on to w only when that leg clears the obstacle; else stop at the detour point
             ybar = av.polyline_reference(y, targets, v_ref, self.T, N)
-        speed = float(np.linalg.norm(v))
+        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         if not cfg.speed_activation:
             beta = cfg.perception_radius_m
         elif self.terminal:  # early enough for the terminal rows: their braking, plus the lag

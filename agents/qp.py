@@ -13,6 +13,7 @@ dense, made for small MPC QPs). Both warm-start from the previous solve.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from enum import StrEnum
@@ -101,6 +102,23 @@ def validate_settings(solver: str, settings: Any) -> None:
             raise ConfigError(f"mpc.{solver}.{k} must be > 0, got {v!r}")
 
 
+def finite(x: np.ndarray) -> bool:
+    """All entries finite (a finite sum implies it; the full test only when the sum is not)."""
+    return math.isfinite(float(x.sum())) or bool(np.all(np.isfinite(x)))
+
+
+def _changed(values: np.ndarray | None, backend: Any) -> bool:
+    """Whether the dynamic rows' values differ from those the backend holds. The object passed
+    last time, passed again, counts as unchanged: callers build a new array when rows change
+    (``CondensedMPC`` does) and never modify one in place after passing it."""
+    if values is None or values is getattr(backend, "_last_values", None):
+        return False
+    if np.array_equal(values, backend._current):
+        backend._last_values = values
+        return False
+    return True
+
+
 class OSQPBackend:
     name = "osqp"
 
@@ -128,8 +146,9 @@ class OSQPBackend:
                          np.full(self.m, INF), **self.settings)
 
     def solve(self, q, l, u, dynamic_values=None):
-        if dynamic_values is not None and not np.array_equal(dynamic_values, self._current):
+        if _changed(dynamic_values, self):
             self._current = dynamic_values.copy()
+            self._last_values = dynamic_values
             vals = dynamic_values[self._dyn_local, self._dyn_cols]
             self._osqp.update(q=q, l=l, u=u, Ax=vals, Ax_idx=self._dyn_idx)
         else:
@@ -139,7 +158,7 @@ class OSQPBackend:
         dt = time.perf_counter() - t0
         st = res.info.status
         x = res.x
-        ok = x is not None and np.all(np.isfinite(x))
+        ok = x is not None and finite(x)
         if st == "solved" and ok:
             status = QPStatus.OPTIMAL
         elif st in ("solved inaccurate", "maximum iterations reached") and ok:
@@ -184,10 +203,11 @@ class DAQPBackend:
     def solve(self, q, l, u, dynamic_values=None):
         lo = np.maximum(l, -INF)
         hi = np.minimum(u, INF)
-        changed = dynamic_values is not None and not np.array_equal(dynamic_values, self._current)
+        changed = _changed(dynamic_values, self)
         if changed:
             self.A[self.dynamic_rows] = dynamic_values
             self._current = dynamic_values.copy()
+            self._last_values = dynamic_values
         t0 = time.perf_counter()
         if self._model is None:
             self._setup(q, lo, hi)
@@ -197,7 +217,7 @@ class DAQPBackend:
             self._model.update(f=q, bupper=hi, blower=lo)
         x, _, flag, info = self._model.solve()
         dt = time.perf_counter() - t0
-        ok = flag >= 1 and np.all(np.isfinite(x))
+        ok = flag >= 1 and finite(x)
         if not ok:
             self._model = None  # a failed solve leaves the working set unusable: set up afresh
         status = QPStatus.OPTIMAL if ok else (QPStatus.INFEASIBLE if flag == -1 else QPStatus.FAILED)

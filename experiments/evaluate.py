@@ -5,6 +5,11 @@
     python -m experiments.evaluate --scenarios ... --agent mypkg.mymodule:make_agent   # make_agent(env)
     python -m experiments.evaluate --scenarios ... --workers 2        # local processes
     python -m experiments.evaluate --scenarios ... --ray [ADDRESS]    # Ray (local or a cluster)
+    python -m experiments.evaluate --scenarios ... --batch 1          # one single env per episode
+
+Missions fly ``--batch`` (default 16) at a time in one batched env, the agent called once per
+step on the batch (``experiments.runner.fly_batch``); the per-episode metrics equal those of
+``--batch 1``, compute times aside.
 
 Writes ``episodes.csv`` and ``summary.md`` (deterministic: byte-identical on every rerun, any
 distribution), ``outcome.md`` and figures for the paper grid, and ``timings.csv`` / ``timings.md``
@@ -21,7 +26,7 @@ from pathlib import Path
 from wpmpc_gym.config import ConfigError
 
 from .report import aggregate_markdown, summary_markdown, timing_markdown, write_csv
-from .runner import AGENT_KINDS, EvaluationError, evaluate
+from .runner import AGENT_KINDS, BATCH, EvaluationError, evaluate
 
 
 def write_outputs(episodes: list, out: Path, header: str, figures: bool = True) -> dict:
@@ -86,10 +91,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="run on Ray: no address starts a local instance; 'auto' or "
                          "ray://host:10001 joins a cluster")
+    ap.add_argument("--batch", type=int, default=BATCH,
+                    help=f"vehicles per batched env (default {BATCH}; 1: one env per episode)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if args.workers < 1:
         ap.error(f"--workers must be >= 1, got {args.workers}")
+    if args.batch < 1:
+        ap.error(f"--batch must be >= 1, got {args.batch}")
     try:
         mpc_overrides = _key_values(args.mpc)
     except ValueError as exc:
@@ -101,7 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         episodes = evaluate(args.scenarios, args.agent, args.solver, progress=not args.quiet,
                             workers=args.workers, use_ray=args.ray is not None,
-                            ray_address=args.ray or None, mpc_overrides=mpc_overrides)
+                            ray_address=args.ray or None, mpc_overrides=mpc_overrides,
+                            batch=args.batch)
     except ConfigError as exc:
         ap.error(str(exc))  # one line, exit status 2
     except EvaluationError as exc:

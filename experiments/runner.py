@@ -1,6 +1,14 @@
 """Fly agents over scenarios: one episode, or a whole scenario set serially, on local worker
 processes or on Ray, with identical results (each episode depends only on its scenario and seed).
 
+Two paths fly the same episodes: ``fly`` builds one single env per episode; ``fly_batch`` (the
+default) flies a chunk of missions at once in one batched env (``gym.make_vec``, the shared
+simulation core), each vehicle its own mission through ``reset(options={"env_options": ...})``,
+a finished vehicle's slot refilled with the chunk's next mission, and calls the agent once per
+step on the whole batch. Scenarios are batched together only when everything but their mission
+(``wpmpc_gym.env.MISSION_KEYS``) is equal: vehicle, boxes, rates, MPC settings. Per episode the
+two paths give the same metrics (tests/test_batched_eval.py), compute times aside.
+
 Agent specs: ``mpc`` (the MPC, with the scenario's ``mpc`` overrides), ``ppo:<run folder or
 model zip>`` (a trained PPO run, with its normalization and conventions) or ``module:callable``
 (called with the env, e.g. ``agents.baselines:make_velocity_agent``).
@@ -19,7 +27,9 @@ import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401  (registers the env)
-from wpmpc_gym.config import ConfigError
+from wpmpc_gym.config import ConfigError, canonical_fields
+from wpmpc_gym.env import MISSION_KEYS
+from wpmpc_gym.info import INFO_KEYS
 
 from .metrics import entry_decision, episode_metrics, first_sight
 from .scenarios import Scenario, load_scenarios
@@ -101,6 +111,19 @@ def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
                     "velocity": np.array(vel), "decisions": decisions}
 
 
+def _episode(sc: Scenario, run: dict, mission: Any, cfg: Any, counters: dict | None) -> Episode:
+    """The Episode of one flown run (``run_episode``'s dict): metrics, path, collisions."""
+    faces = [d["face"] if d else -1 for d in run["decisions"]]
+    sight = first_sight(run["path"], run["velocity"], faces, mission,
+                        np.array(cfg.thrust_min_n), np.array(cfg.thrust_max_n),
+                        cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2)
+    sight.update(entry_decision(run["infos"], run["decisions"], run["velocity"]))
+    m = episode_metrics(run["infos"], mission, cfg.physics_rate_hz, cfg.hold_radius_m,
+                        run["times"], counters, sight, run["path"])
+    inside = np.array([i["inside_obstacle_steps"] > 0 for i in run["infos"]])
+    return Episode(sc, m, run["path"], inside, mission, cfg)
+
+
 def fly(base: Path | None, sc: Scenario, factory: AgentFactory) -> Episode:
     """Build the scenario's env and agent, fly one episode, compute its metrics."""
     env = gym.make("WaypointQuad-v0", config=str(base) if base else None,
@@ -108,18 +131,135 @@ def fly(base: Path | None, sc: Scenario, factory: AgentFactory) -> Episode:
     agent = factory(env, sc)
     run = run_episode(env, agent, seed=sc.seed)
     u: Any = env.unwrapped
-    cfg = u.config
     counters = agent.counters[0] if hasattr(agent, "counters") else None
-    faces = [d["face"] if d else -1 for d in run["decisions"]]
-    sight = first_sight(run["path"], run["velocity"], faces, u.mission,
-                        np.array(cfg.thrust_min_n), np.array(cfg.thrust_max_n),
-                        cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2)
-    sight.update(entry_decision(run["infos"], run["decisions"], run["velocity"]))
-    m = episode_metrics(run["infos"], u.mission, cfg.physics_rate_hz, cfg.hold_radius_m,
-                        run["times"], counters, sight, run["path"])
-    inside = np.array([i["inside_obstacle_steps"] > 0 for i in run["infos"]])
+    ep = _episode(sc, run, u.mission, u.config, counters)
     env.close()
-    return Episode(sc, m, run["path"], inside, u.mission, cfg)
+    return ep
+
+
+def batch_key(sc: Scenario) -> str:
+    """Scenarios with the same key can fly in one batched env: equal but for their mission."""
+    env = canonical_fields(sc.env)
+    shared = sorted((k, repr(v)) for k, v in env.items() if k not in MISSION_KEYS)
+    return repr((shared, sorted((k, repr(v)) for k, v in sc.vehicle.items()),
+                 sorted((k, repr(v)) for k, v in sc.mpc.items())))
+
+
+def _mission_options(sc: Scenario) -> dict:
+    return {k: v for k, v in canonical_fields(sc.env).items() if k in MISSION_KEYS}
+
+
+def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: AgentFactory,
+              width: int = 16) -> list[tuple[int, Episode | str]]:
+    """Fly (index, scenario) items that share a ``batch_key`` in one batched env of at most
+    ``width`` vehicles; the agent is called once per step on the batch. A mission that cannot
+    start (a bad config) becomes an error string naming its scenario and seed; the others fly.
+    A failure while stepping fails the missions then in flight, and the rest go on afresh."""
+    if not items:
+        return []
+    first = items[0][1]
+    shared = {k: v for k, v in canonical_fields(first.env).items() if k not in MISSION_KEYS}
+    queue = list(items)
+    out: list[tuple[int, Episode | str]] = []
+    while queue:
+        n = min(width, len(queue))
+        try:
+            venv = gym.make_vec("WaypointQuad-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                                config=str(base) if base else None,
+                                **{**shared, **factory.env_overrides}, vehicle=first.vehicle)
+            agent = factory(venv, first)
+        except Exception:  # fly each mission alone: the failing ones are named, the rest kept
+            return out + [fly_one(base, it, factory) for it in queue]
+        done, failed = _fly_slots(venv, agent, queue, n)
+        venv.close()
+        out += done
+        # a step of the batch failed: the missions then in flight fly again, each alone, so
+        # that the failure is pinned on its own mission; the queue goes on in a fresh batch
+        out += [fly_one(base, it, factory) for it in failed]
+    return out
+
+
+def fly_one(base: Path | None, item: tuple[int, Scenario], factory: AgentFactory
+            ) -> tuple[int, Episode | str]:
+    """``fly`` for one (index, scenario); a failure becomes the error string."""
+    k, sc = item
+    try:
+        return k, fly(base, sc, factory)
+    except Exception as exc:
+        return k, f"scenario {sc.name!r} (seed {sc.seed}): {type(exc).__name__}: {exc}"
+
+
+def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
+               ) -> tuple[list[tuple[int, Episode | str]], list[tuple[int, Scenario]]]:
+    """Keep n slots busy with the queue's missions until it is empty (consumes ``queue``).
+
+    Returns (finished episodes or start errors, the missions in flight when a step raised)."""
+    cfg = venv.unwrapped.config if hasattr(venv, "unwrapped") else venv.config
+    missions = getattr(venv, "unwrapped", venv)
+    out: list[tuple[int, Episode | str]] = []
+    slot: list[tuple[int, Scenario] | None] = [None] * n
+    runs: list[dict | None] = [None] * n
+    start = np.zeros(n, dtype=bool)
+    obs = None
+
+    def fill(i: int) -> None:
+        """Start the queue's next mission that can start in slot i (or leave it idle)."""
+        nonlocal obs
+        while queue:
+            k, sc = queue.pop(0)
+            mask = np.zeros(n, dtype=bool)
+            mask[i] = True
+            seeds: list[int | None] = [None] * n
+            seeds[i] = sc.seed
+            per_env: list[dict | None] = [None] * n
+            per_env[i] = _mission_options(sc)
+            try:
+                obs_i, info0 = venv.reset(seed=seeds, options={"reset_mask": mask, "env_options": per_env})
+            except Exception as exc:
+                out.append((k, f"scenario {sc.name!r} (seed {sc.seed}): {type(exc).__name__}: {exc}"))
+                continue
+            obs = obs_i
+            slot[i] = (k, sc)
+            runs[i] = {"infos": [], "times": [], "decisions": [],
+                       "path": [info0["position"][i].copy()], "velocity": [info0["velocity"][i].copy()]}
+            start[i] = True
+            return
+        slot[i] = None
+
+    for i in range(n):
+        fill(i)
+    while any(s is not None for s in slot):
+        active = np.array([s is not None for s in slot])
+        try:
+            t0 = time.perf_counter()
+            actions, _ = agent.predict(obs, episode_start=start.copy(), deterministic=True)
+            dt = time.perf_counter() - t0
+            row_t = getattr(agent, "last_row_times_s", None)
+            plans = getattr(agent, "last_plans", None)
+            start[:] = False
+            actions = np.asarray(actions)
+            # idle slots hover in place of whatever the agent said for them (results ignored)
+            obs, _, term, trunc, info = venv.step(actions)
+        except Exception:
+            return out, [s for s in slot if s is not None]  # the caller retries them alone
+        n_active = int(active.sum())
+        for i in np.nonzero(active)[0]:
+            run = runs[i]
+            assert run is not None
+            run["times"].append(float(row_t[i]) if row_t is not None and len(row_t) == n else dt / n_active)
+            run["decisions"].append({"face": plans[i].face, "reason": plans[i].face_reason,
+                                     "status": plans[i].status} if plans else None)
+            step_info = {k: info[k][i] for k in INFO_KEYS}
+            run["infos"].append(step_info)
+            run["path"].append(np.array(info["position"][i]))
+            run["velocity"].append(np.array(info["velocity"][i]))
+            if term[i] or trunc[i]:
+                k, sc = slot[i]  # type: ignore[misc]
+                run["path"], run["velocity"] = np.array(run["path"]), np.array(run["velocity"])
+                counters = agent.counters[i] if hasattr(agent, "counters") else None
+                out.append((k, _episode(sc, run, missions.missions[i], cfg, counters)))
+                fill(i)
+    return out, []
 
 
 # ------------------------------------------------------------------ distributing episodes
@@ -128,9 +268,12 @@ _WORKER_FACTORY: dict[tuple, AgentFactory] = {}
 
 
 def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: str,
-              solver: str | None, mpc_overrides: dict | None = None) -> list[tuple[int, Episode | str]]:
-    """Worker task: fly a chunk of (index, scenario); a failure becomes an error string naming
-    the scenario and seed, so the driver keeps every episode that did finish."""
+              solver: str | None, mpc_overrides: dict | None = None,
+              batch: int = 1) -> list[tuple[int, Episode | str]]:
+    """Worker task: fly a chunk of (index, scenario), ``batch`` > 1 vehicles at a time in one
+    batched env (``fly_batch``, per group of equal ``batch_key``) or one single env per episode;
+    a failure becomes an error string naming the scenario and seed, so the driver keeps every
+    episode that did finish."""
     key = (agent_spec, solver, repr(sorted((mpc_overrides or {}).items())))
     if agent_spec.startswith("ppo:"):
         import torch
@@ -140,12 +283,11 @@ def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: 
         _WORKER_FACTORY[key] = make_agent_factory(agent_spec, solver, mpc_overrides)
     factory = _WORKER_FACTORY[key]
     out: list[tuple[int, Episode | str]] = []
-    for i, sc in items:
-        try:
-            out.append((i, fly(base, sc, factory)))
-        except Exception as exc:  # reported by the driver with the scenario that failed
-            out.append((i, f"scenario {sc.name!r} (seed {sc.seed}): {type(exc).__name__}: {exc}"))
-    return out
+    if batch > 1:
+        for group in group_items(items).values():
+            out += fly_batch(base, group, factory, batch)
+        return out
+    return [fly_one(base, it, factory) for it in items]
 
 
 class EvaluationError(RuntimeError):
@@ -156,17 +298,40 @@ class EvaluationError(RuntimeError):
         self.episodes, self.errors = episodes, errors
 
 
+def group_items(items: list[tuple[int, Scenario]]) -> dict[str, list[tuple[int, Scenario]]]:
+    """The items grouped by ``batch_key``, each group in the items' order."""
+    groups: dict[str, list[tuple[int, Scenario]]] = {}
+    for it in items:
+        groups.setdefault(batch_key(it[1]), []).append(it)
+    return groups
+
+
+#: Vehicles per batched env in an evaluation (the batched path's default).
+BATCH = 16
+
+
 def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | None = None,
              progress: bool = True, workers: int = 1, ray_address: str | None = None,
-             use_ray: bool = False, chunk_size: int = 4,
-             mpc_overrides: dict | None = None) -> list[Episode]:
+             use_ray: bool = False, chunk_size: int | None = None,
+             mpc_overrides: dict | None = None, batch: int = BATCH) -> list[Episode]:
     """Fly every scenario of a set; the episodes come back in the file's order whatever the
-    distribution (serial, ``workers`` local processes, or Ray at ``ray_address``)."""
+    distribution (serial, ``workers`` local processes, or Ray at ``ray_address``).
+
+    ``batch``: vehicles per batched env (1: one single env per episode, the per-episode path).
+    ``chunk_size``: missions per task (default: 4 per episode; batched, 4 batches' worth when
+    distributed, a whole group when serial), each task flying its chunk ``batch`` at a time."""
     base, scenarios, _ = load_scenarios(scenario_file)
     if not use_ray and workers == 1:
         make_agent_factory(agent_spec, solver, mpc_overrides)  # fail early on a bad spec
     items = list(enumerate(scenarios))
-    chunks = [items[k:k + chunk_size] for k in range(0, len(items), chunk_size)]
+    if batch <= 1:
+        cs = chunk_size or 4
+        chunks = [items[k:k + cs] for k in range(0, len(items), cs)]
+    else:
+        chunks = []
+        for group in group_items(items).values():
+            cs = chunk_size or (4 * batch if (use_ray or workers > 1) else len(group))
+            chunks += [group[k:k + cs] for k in range(0, len(group), cs)]
     bar = None
     if progress:
         from tqdm import tqdm
@@ -181,20 +346,20 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
                 bar.update(1)
 
     if use_ray:
-        _run_ray(base, chunks, (agent_spec, solver, mpc_overrides), ray_address, collect)
+        _run_ray(base, chunks, (agent_spec, solver, mpc_overrides, batch), ray_address, collect)
     elif workers > 1:
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         ctx = mp.get_context("spawn")  # no forked numba/torch/OSQP state
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futs = [pool.submit(fly_chunk, base, c, agent_spec, solver, mpc_overrides)
+            futs = [pool.submit(fly_chunk, base, c, agent_spec, solver, mpc_overrides, batch)
                     for c in chunks]
             for fut in as_completed(futs):
                 collect(fut.result())
     else:
         for c in chunks:
-            collect(fly_chunk(base, c, agent_spec, solver, mpc_overrides))
+            collect(fly_chunk(base, c, agent_spec, solver, mpc_overrides, batch))
     if bar is not None:
         bar.close()
     episodes = [r for i, r in sorted(results.items()) if isinstance(r, Episode)]

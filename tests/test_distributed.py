@@ -6,6 +6,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from experiments import netns
@@ -44,13 +45,26 @@ def test_local_ray_in_a_loopback_namespace_gives_the_serial_results(tmp_path):
     assert netns.foreign_addresses(logs) == set()  # Ray used 127.0.0.1 throughout
 
 
-def failing_agent(env):
-    """A factory that fails for one scenario (v_ref = 4 m/s), for the test below."""
-    from agents.baselines import VelocityTrackingAgent
+class _FailingAgent:
+    """Velocity tracking that raises on the mission with v_ref = 4 m/s (read from its
+    observation row): a failure inside a batch, which the runner must pin on that mission."""
 
-    if env.unwrapped.config.reference_speed_m_s == 4.0:
-        raise RuntimeError("injected failure")
-    return VelocityTrackingAgent(env)
+    def __init__(self, env):
+        from agents.baselines import VelocityTrackingAgent
+
+        self.inner = VelocityTrackingAgent(env)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        from wpmpc_gym.observation import OBS_REFERENCE_SPEED
+
+        if np.any(np.atleast_2d(obs)[:, OBS_REFERENCE_SPEED] == 4.0):
+            raise RuntimeError("injected failure")
+        return self.inner.predict(obs, state, episode_start, deterministic)
+
+
+def failing_agent(env):
+    """The factory of ``_FailingAgent``, for the test below."""
+    return _FailingAgent(env)
 
 
 @pytest.mark.slow

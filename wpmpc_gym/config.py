@@ -299,6 +299,11 @@ def _vector(value: Any, name: str, n: int) -> np.ndarray:
     return a
 
 
+def canonical_fields(d: Mapping[str, Any]) -> dict:
+    """``d`` with every alias (``waypoints``, ``reference_speed``, ...) replaced by its field name."""
+    return _canonical(d)
+
+
 def _canonical(d: Mapping[str, Any]) -> dict:
     out = {}
     for k, v in d.items():

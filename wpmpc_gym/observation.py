@@ -210,6 +210,7 @@ def rl_observation(core: Any, paper: np.ndarray, prev_action: np.ndarray) -> np.
     r, v = paper[:, OBS_POSITION], paper[:, OBS_VELOCITY]
     w, w_next = paper[:, OBS_WAYPOINT], paper[:, OBS_NEXT_WAYPOINT]
     v_ref = paper[:, OBS_REFERENCE_SPEED]
+    v_ref = np.where(v_ref > 0, v_ref, 1.0)  # rows of vehicles never reset hold zeros
     to_w = w - r
     u_w, d_w = _unit(to_w)
     out[:, RL_TO_WAYPOINT] = np.clip(to_w / 10.0, -2.0, 2.0)

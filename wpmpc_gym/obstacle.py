@@ -272,6 +272,25 @@ def to_nearest_batch(pos, normals, offsets, n_faces, out):
             out[v, c] = p[c] - pos[v, c]
 
 
+@numba.njit(cache=True)
+def segment_entry_one(p0, p1, normals, offsets, n_faces, margin):
+    """:func:`segment_entry` for one segment p0 -> p1 (3,) and one polytope (compiled):
+    t_in in [0, 1] where it meets the polytope inflated by ``margin``, else inf."""
+    t_lo, t_hi = 0.0, 1.0
+    for f in range(n_faces):
+        a = (normals[f, 0] * (p1[0] - p0[0]) + normals[f, 1] * (p1[1] - p0[1])
+             + normals[f, 2] * (p1[2] - p0[2]))
+        b = offsets[f] + margin - (normals[f, 0] * p0[0] + normals[f, 1] * p0[1] + normals[f, 2] * p0[2])
+        if a == 0.0:
+            if b < 0.0:
+                return np.inf
+        elif a < 0.0:
+            t_lo = max(t_lo, b / a)
+        else:
+            t_hi = min(t_hi, b / a)
+    return t_lo if t_lo <= t_hi else np.inf
+
+
 def segment_entry(p0: np.ndarray, p1: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
                   margin: float | np.ndarray = 0.0) -> np.ndarray:
     """Where the segments p0 -> p1 first enter the polytopes inflated by ``margin`` (batched).

@@ -50,7 +50,9 @@ class _Batch:
         self.dtype: np.dtype = np.dtype(self.config.dtype)
         self.started: np.ndarray = np.zeros(num_envs, dtype=bool)  # reset at least once
 
-    def seed(self, seed: int | Sequence[int | None] | None) -> None:
+    def seed(self, seed: int | Sequence[int | None] | None, mask: np.ndarray | None = None) -> None:
+        """Per-env generators from ``seed`` (int: seed + i; a sequence: one per env; None: fresh
+        entropy). With ``mask``, only the masked envs get a new generator."""
         seeds: Sequence[int | None]
         if isinstance(seed, (list, tuple, np.ndarray)):
             seeds = list(seed)
@@ -62,7 +64,9 @@ class _Batch:
             raise ValueError(f"seed must be an int, a sequence of {self.n} ints or None, got {seed!r}")
         if len(seeds) != self.n:
             raise ValueError(f"need {self.n} seeds, got {len(seeds)}")
-        self.rngs = [seeding.np_random(s)[0] for s in seeds]
+        for i, s in enumerate(seeds):
+            if mask is None or mask[i]:
+                self.rngs[i] = seeding.np_random(s)[0]
 
     def reset_env(self, i: int, options: dict | None) -> None:
         if options:
@@ -76,6 +80,11 @@ class _Batch:
 
     def observations(self) -> np.ndarray:
         return self.core.observations().astype(self.dtype)
+
+    def reset_infos(self) -> dict[str, np.ndarray]:
+        """The reset info of every env, batched: the single env's keys, (n, ...) arrays."""
+        return {"position": self.core.state[:, 0:3].copy(), "velocity": self.core.state[:, 3:6].copy(),
+                "waypoint_index": self.core.wp_index.copy()}
 
     def thrust(self, actions: Any) -> np.ndarray:
         if not self.started.all():
@@ -111,19 +120,36 @@ class WaypointQuadVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self._needs_reset = np.zeros(num_envs, dtype=bool)
 
-    def reset(self, *, seed: int | Sequence[int] | None = None, options: dict | None = None):
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        """Reset the envs of ``reset_mask`` (default all), gymnasium's conventions.
+
+        ``options``: mission fields (``MISSION_KEYS``) for every reset env, plus
+        ``reset_mask`` ((n,) bool) and ``env_options`` (a sequence of n mappings or None: each
+        env's own mission fields, on top of the shared ones). With a mask, only the masked envs
+        are reseeded. Returns the observations and the reset info of every env (position,
+        velocity, waypoint index), as (n, ...) arrays.
+        """
         options = dict(options or {})
         mask = np.asarray(options.pop("reset_mask", np.ones(self.num_envs, dtype=bool)))
         if mask.shape != (self.num_envs,) or mask.dtype != bool:
             raise ValueError(f"reset_mask must be a ({self.num_envs},) bool array, got "
                              f"{mask.dtype} of shape {mask.shape}")
+        per_env = options.pop("env_options", None)
+        if per_env is not None and (isinstance(per_env, (str, dict)) or len(per_env) != self.num_envs):
+            raise ValueError(f"env_options must be a sequence of {self.num_envs} mappings or None")
         if seed is not None:
-            self._b.seed(seed)
+            self._b.seed(seed, mask)
             self.action_space.seed(seed if isinstance(seed, int) else None)
         for i in np.nonzero(mask)[0]:
-            self._b.reset_env(int(i), options)
+            own = per_env[int(i)] if per_env is not None else None
+            self._b.reset_env(int(i), {**options, **(own or {})})
         self._needs_reset[mask] = False
-        return self._b.observations(), {}
+        return self._b.observations(), self._b.reset_infos()
+
+    @property
+    def missions(self) -> list[Mission | None]:
+        """The mission each env is flying (None before its first reset)."""
+        return list(self._b.core.missions)
 
     def step(self, actions):
         core = self._b.core
