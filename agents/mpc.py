@@ -43,6 +43,8 @@ from .envinfo import config_path_of, env_config_of
 from .qp import INF, QPBackend, QPResult, QPStatus, finite, make_backend, validate_settings
 
 FACE_RULES = ("max_margin", "nearest")
+#: Longest horizon accepted: 200 steps (20 s at T = 0.1 s) make a 600 x 600 QP per vehicle.
+MAX_HORIZON = 200
 #: Terminal rows: the highest terminal approach speed they cover, above max(speed, v_ref) (m/s).
 TERMINAL_SPEED_HEADROOM_M_S = 1.0
 NO_FACE_RULES = ("vehicle_face", "ignore")
@@ -110,8 +112,9 @@ class MPCConfig:
 
     def validate(self) -> None:
         h = self.horizon
-        if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer)) or h < 1:
-            raise ConfigError(f"mpc.horizon must be an int >= 1, got {h!r}")
+        if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer)) or not 1 <= h <= MAX_HORIZON:
+            raise ConfigError(f"mpc.horizon must be an int in [1, {MAX_HORIZON}], got {h!r} (the "
+                              "condensed QP holds (3N)^2 numbers per vehicle)")
         K = self.terminal_segments
         if isinstance(K, (bool, np.bool_)) or not isinstance(K, (int, np.integer)) or not 1 <= K <= 64:
             raise ConfigError(f"mpc.terminal_segments must be an int in [1, 64], got {K!r}")

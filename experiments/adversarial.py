@@ -55,7 +55,7 @@ def blind_flight(env_overrides: dict) -> np.ndarray:
     agent = MPCAgent.from_env(env, obstacle_avoidance=False, solver="daqp")
     obs, info = env.reset(seed=0)
     path = [info["position"]]
-    cfg = env.unwrapped.config
+    cfg = env.unwrapped.config  # type: ignore[attr-defined]
     for _ in range(int(round(cfg.time_limit_s / cfg.control_period_s))):
         a, _ = agent.predict(obs)
         obs, _, term, trunc, info = env.step(a)
@@ -121,7 +121,7 @@ def place_cube(rng: np.random.Generator, path: np.ndarray, w: np.ndarray, radius
 def family(first_seed: int, count: int, max_tries: int = 20) -> list[dict]:
     """Scenario items (label, env) of ``count`` admissible missions from seeds >= first_seed."""
     cfg = env_config(PAPER)
-    items = []
+    items: list[dict] = []
     seed = first_seed
     while len(items) < count and seed < first_seed + max_tries * count:
         rng = np.random.default_rng(seed)

@@ -7,12 +7,12 @@ time at which the x (traj1) / z (traj2) thrust first saturates against the overs
 the time the corner's waypoint is reached, and, statically, which face plane separates the cube
 from each straight leg. Prints and writes results/cube_placement.md.
 
-    python -m experiments.cube_placement
+    python -m experiments.cube_placement [--out results/cube_placement.md]
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import argparse
 from typing import Any
 
 import gymnasium as gym
@@ -71,7 +71,10 @@ def fly_without_obstacle(waypoints, v: float, cube_spec, corner: int, axis: int,
             "t_corner_s": t_corner}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="results/cube_placement.md", help="the Markdown report")
+    args = ap.parse_args(argv)
     base, scenarios, raw = load_scenarios("configs/scenarios/paper.yaml")
     lines = ["# Cube placement check", "",
              "Produced by `python -m experiments.cube_placement`: the MPC flown without the obstacle "
@@ -100,8 +103,9 @@ def main() -> None:
         lines.append("")
     text = "\n".join(lines)
     print(text)
-    Path("results").mkdir(exist_ok=True)
-    Path("results/cube_placement.md").write_text(text)
+    from wpmpc_gym.files import write_atomic
+
+    write_atomic(args.out, text)
 
 
 if __name__ == "__main__":

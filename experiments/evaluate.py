@@ -14,36 +14,55 @@ step on the batch (``experiments.runner.fly_batch``); the per-episode metrics eq
 Writes ``episodes.csv`` and ``summary.md`` (deterministic: byte-identical on every rerun, any
 distribution), ``outcome.md`` and figures for the paper grid, and ``timings.csv`` / ``timings.md``
 (agent compute per step: machine-dependent, not committed).
+
+Outputs are never lost: without ``--out`` a new run folder ``runs/<scenario set>-<agent>[-k]/`` is
+made; a folder that already holds results (the shipped ``results/*`` included) is refused unless
+``--overwrite``; the folder is checked (not a file, writable) before any episode flies; every
+file is written atomically; and a run with failed episodes is marked partial (the failures listed
+in ``summary.md`` and in an ``error`` column of ``episodes.csv``), exit status 1. Bad input is
+one line naming the file and field, exit status 2 (``--debug``: the traceback too).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
 
 from wpmpc_gym.config import ConfigError
+from wpmpc_gym.files import FileFormatError, check_writable_folder, write_atomic
 
 from .report import aggregate_markdown, summary_markdown, timing_markdown, write_csv
 from .runner import AGENT_KINDS, BATCH, EvaluationError, evaluate
 
+RESULT_FILES = ("episodes.csv", "summary.md", "outcome.md")
 
-def write_outputs(episodes: list, out: Path, header: str, figures: bool = True) -> dict:
-    """Write every output file of a run into ``out``; returns {kind: path}."""
+
+def write_outputs(episodes: list, out: Path, header: str, figures: bool = True,
+                  failed: list[tuple[dict, str]] | None = None) -> dict:
+    """Write every output file of a run into ``out`` (each atomically); returns {kind: path}.
+    ``failed``: (labels, error) of the episodes that failed: the run is marked partial."""
     from .outcome import outcome_markdown
 
     out.mkdir(parents=True, exist_ok=True)
     files = {"episodes": out / "episodes.csv", "summary": out / "summary.md",
              "timings": out / "timings.csv"}
-    write_csv(episodes, files["episodes"])
+    write_csv(episodes, files["episodes"], failed=failed)
     write_csv(episodes, files["timings"], timings=True)
-    (out / "timings.md").write_text(timing_markdown(episodes))
-    files["summary"].write_text(header + summary_markdown(episodes) + aggregate_markdown(episodes))
+    write_atomic(out / "timings.md", timing_markdown(episodes))
+    partial = ""
+    if failed:
+        partial = (f"**Partial result: {len(failed)} episode(s) failed** and are not in the tables "
+                   "below (their rows in `episodes.csv` hold only the error):\n\n"
+                   + "".join(f"- {err}\n" for _, err in failed) + "\n")
+    write_atomic(files["summary"], header + partial + summary_markdown(episodes)
+                 + aggregate_markdown(episodes))
     table = outcome_markdown(episodes)
     if table:
         files["outcome"] = out / "outcome.md"
-        files["outcome"].write_text(table)
+        write_atomic(files["outcome"], table)
     if figures:
         from .plots import paper_figures
 
@@ -76,16 +95,39 @@ def _repo_relative(path: str) -> str:
         return path
 
 
+def agent_slug(spec: str) -> str:
+    """A folder-name form of an agent spec: mpc, ppo-seed1, agents.baselines-make_velocity_agent."""
+    if spec.startswith("ppo:"):
+        spec = "ppo-" + Path(spec[4:]).name.replace(".zip", "")
+    return "".join(c if c.isalnum() or c in "._-" else "-" for c in spec).strip("-") or "agent"
+
+
+def default_out(scenarios: str, agent: str) -> Path:
+    """A new run folder ``runs/<scenario set>-<agent>[-k]`` that holds no results yet."""
+    base = Path("runs") / f"{Path(scenarios).stem}-{agent_slug(agent)}"
+    out, k = base, 1
+    while out.exists() and any((out / f).exists() for f in RESULT_FILES):
+        k += 1
+        out = base.with_name(f"{base.name}-{k}")
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="wpmpc-evaluate", description=__doc__.split("\n")[0])
-    ap.add_argument("--scenarios", default="configs/scenarios/paper.yaml")
-    ap.add_argument("--agent", default="mpc", help=AGENT_KINDS.replace("'", ""))
+    ap.add_argument("--scenarios", default="configs/scenarios/paper.yaml",
+                    help="scenario set: a YAML file (configs/scenarios/*.yaml)")
+    ap.add_argument("--agent", default=None,
+                    help=AGENT_KINDS.replace("'", "") + " (default: the scenario file's agent, else mpc)")
     ap.add_argument("--solver", default=None, choices=["osqp", "daqp"],
                     help="MPC QP backend override")
     ap.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
                     help="MPC override on top of the scenarios' (YAML value), e.g. "
                          "avoidance=predictive; repeatable")
-    ap.add_argument("--out", default=None, help="output folder (default results/<scenario set>)")
+    ap.add_argument("--out", default=None,
+                    help="output folder (default: a new runs/<scenario set>-<agent>/)")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="write into a folder that already holds results")
+    ap.add_argument("--debug", action="store_true", help="show tracebacks of bad input")
     ap.add_argument("--no-figures", action="store_true")
     ap.add_argument("--workers", type=int, default=1, help="local worker processes (default 1: serial)")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
@@ -99,23 +141,46 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--workers must be >= 1, got {args.workers}")
     if args.batch < 1:
         ap.error(f"--batch must be >= 1, got {args.batch}")
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if args.workers > cores:
+        print(f"wpmpc-evaluate: --workers {args.workers} capped at the {cores} usable cores",
+              file=sys.stderr)
+        args.workers = cores
     try:
         mpc_overrides = _key_values(args.mpc)
-    except ValueError as exc:
-        ap.error(str(exc))
+        from .scenarios import load_scenarios, scenario_agent
+
+        load_scenarios(args.scenarios)  # the whole file checked before any work
+        args.agent = args.agent or scenario_agent(args.scenarios) or "mpc"
+        from .runner import check_agent, make_agent_factory
+
+        check_agent(args.scenarios, make_agent_factory(args.agent, args.solver, mpc_overrides))
+        out = Path(args.out) if args.out else default_out(args.scenarios, args.agent)
+        held = [f for f in RESULT_FILES if (out / f).exists()]
+        if held and not args.overwrite:
+            raise ConfigError(f"--out {str(out)!r} already holds results ({', '.join(held)}): "
+                              "choose another folder or pass --overwrite")
+        check_writable_folder(out)
+    except (ConfigError, FileFormatError, ValueError) as exc:
+        if args.debug:
+            raise
+        ap.error(str(exc))  # one line, exit status 2
     name = Path(args.scenarios).stem
-    out = Path(args.out or f"results/{name}")
     t0 = time.perf_counter()
     failed: list[str] = []
+    fail_rows: list[tuple[dict, str]] = []
     try:
         episodes = evaluate(args.scenarios, args.agent, args.solver, progress=not args.quiet,
                             workers=args.workers, use_ray=args.ray is not None,
                             ray_address=args.ray or None, mpc_overrides=mpc_overrides,
                             batch=args.batch)
     except ConfigError as exc:
+        if args.debug:
+            raise
         ap.error(str(exc))  # one line, exit status 2
     except EvaluationError as exc:
         episodes, failed = exc.episodes, exc.errors
+        fail_rows = exc.failed
     if not episodes:
         print(f"wpmpc-evaluate: every episode failed; first: {failed[0]}", file=sys.stderr)
         return 1
@@ -127,8 +192,9 @@ def main(argv: list[str] | None = None) -> int:
               f"Produced by `python -m experiments.evaluate --scenarios {shown} --agent "
               f"{agent}`; metric definitions in `experiments/metrics.py`; agent compute times "
               "in `timings.md` (machine-dependent, not committed).\n\n")
-    files = write_outputs(episodes, out, header, figures=not args.no_figures)
-    print(aggregate_markdown(episodes))
+    files = write_outputs(episodes, out, header, figures=not args.no_figures,
+                          failed=fail_rows if failed else None)
+    print(terminal_summary(episodes))
     print(f"{len(episodes)} episodes in {time.perf_counter() - t0:.1f} s; "
           f"{timing_markdown(episodes).strip()}")
     print(f"wrote {', '.join(p.name for p in files.values())} to {out}/")
@@ -137,6 +203,22 @@ def main(argv: list[str] | None = None) -> int:
             print(f"FAILED: {f}", file=sys.stderr)
         return 1
     return 0
+
+
+def terminal_summary(episodes: list) -> str:
+    """The headline figures per group, one row each, for an 80-120 column terminal (the full
+    tables with intervals are in summary.md)."""
+    from .report import groups, success
+
+    lines = [f"{'group':<44} {'n':>5} {'success':>8} {'collided':>9} {'box exit':>9} {'speed/v':>8}"]
+    for name, eps in groups(episodes).items():
+        m = [e.metrics for e in eps]
+        k = len(m)
+        lines.append(f"{name[:44]:<44} {k:>5} {100 * sum(map(success, m)) / k:>7.1f}% "
+                     f"{100 * sum(bool(x['collision']) for x in m) / k:>8.1f}% "
+                     f"{100 * sum(x['position_box_violations'] > 0 for x in m) / k:>8.1f}% "
+                     f"{sorted(x['speed_ratio'] for x in m)[k // 2]:>8.3f}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -51,12 +51,18 @@ def foreign_addresses(ray_logs: Path) -> set[str]:
     return found - ALLOWED
 
 
-def main() -> int:
+def main(argv: list[str] | None = None) -> int:
+    args = sys.argv[1:] if argv is None else argv
+    if not args or args[0] in ("-h", "--help"):
+        print("usage: python -m experiments.netns COMMAND [ARGS...]\n\n"
+              "Run COMMAND in a new network namespace with only the loopback interface up "
+              "(unshare -rn), e.g. a local Ray instance that must not reach the network.")
+        return 0 if args else 2
     ok, why = available()
     if not ok:
         print(f"netns: {why}", file=sys.stderr)
         return 2
-    return subprocess.call(wrap(sys.argv[1:]))
+    return subprocess.call(wrap(args))
 
 
 if __name__ == "__main__":

@@ -17,15 +17,27 @@ from scipy import stats
 TIMING_KEYS = ("compute_median_ms", "compute_p95_ms", "compute_max_ms")
 
 
-def write_csv(episodes: list, path: Path, timings: bool = False) -> None:
-    """The per-episode metrics (``timings=False``) or the compute times (``timings=True``)."""
+def write_csv(episodes: list, path: Path, timings: bool = False,
+              failed: list[tuple[dict, str]] | None = None) -> None:
+    """The per-episode metrics (``timings=False``) or the compute times (``timings=True``),
+    written atomically. ``failed`` (labels, error): rows of failed episodes, in an ``error``
+    column that appears only then (a partial result)."""
+    import io
+
+    from wpmpc_gym.files import write_atomic
+
     axes = list(episodes[0].scenario.labels)
     keys = [k for k in episodes[0].metrics if (k in TIMING_KEYS) == timings]
-    with open(path, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(axes + keys)
-        for e in episodes:
-            w.writerow([e.scenario.labels[a] for a in axes] + [_fmt(e.metrics[k]) for k in keys])
+    fh = io.StringIO(newline="")
+    w = csv.writer(fh)
+    extra = ["error"] if failed and not timings else []
+    w.writerow(axes + keys + extra)
+    for e in episodes:
+        w.writerow([e.scenario.labels[a] for a in axes] + [_fmt(e.metrics[k]) for k in keys]
+                   + ([""] if extra else []))
+    for labels, err in (failed or []) if extra else []:
+        w.writerow([labels.get(a, "") for a in axes] + [""] * len(keys) + [err])
+    write_atomic(path, fh.getvalue())
 
 
 def summary_markdown(episodes: list) -> str:

@@ -81,8 +81,39 @@ def make_agent_factory(spec: str, solver: str | None = None,
             f = getattr(importlib.import_module(mod), fn)
         except (ImportError, AttributeError) as exc:
             raise ConfigError(f"agent {spec!r}: cannot import {fn!r} from {mod!r} ({exc})") from exc
-        return AgentFactory(lambda env, sc: f(env))
+        if not callable(f):
+            raise ConfigError(f"agent {spec!r}: {fn!r} in {mod!r} is not callable; an agent "
+                              "factory takes the env and returns an object with predict()")
+
+        def build(env: gym.Env, sc: Scenario) -> Any:
+            try:
+                agent = f(env)
+            except TypeError as exc:
+                raise ConfigError(f"agent {spec!r}: calling {fn}(env) failed ({exc}); an agent "
+                                  "factory takes the env and returns an object with predict()") from exc
+            if not callable(getattr(agent, "predict", None)):
+                raise ConfigError(f"agent {spec!r}: {fn}(env) returned {type(agent).__name__}, "
+                                  "which has no predict(observation, ...) method")
+            return agent
+
+        return AgentFactory(build)
     raise ConfigError(f"unknown agent {spec!r}: use {AGENT_KINDS}")
+
+
+def check_agent(scenario_file: str | Path, factory: AgentFactory) -> None:
+    """Build the agent once for the set's first scenario, so that a factory that fails or
+    returns no predict() is refused before any episode flies (ConfigError)."""
+    base, scenarios, _ = load_scenarios(scenario_file)
+    sc = scenarios[0]
+    try:
+        env = gym.make("WaypointQuad-v0", config=str(base) if base else None,
+                       **{**sc.env, **factory.env_overrides}, vehicle=sc.vehicle)
+    except ConfigError:
+        return  # the scenario itself is bad: reported per episode with its name
+    try:
+        factory(env, sc)
+    finally:
+        env.close()
 
 
 def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
@@ -167,7 +198,7 @@ def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: Age
             venv = gym.make_vec("WaypointQuad-v0", num_envs=n, vectorization_mode="vector_entry_point",
                                 config=str(base) if base else None,
                                 **{**shared, **factory.env_overrides}, vehicle=first.vehicle)
-            agent = factory(venv, first)
+            agent = factory(venv, first)  # type: ignore[arg-type]  # factories take vector envs too
         except Exception:  # fly each mission alone: the failing ones are named, the rest kept
             return out + [fly_one(base, it, factory) for it in queue]
         done, failed = _fly_slots(venv, agent, queue, n)
@@ -238,12 +269,12 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
             plans = getattr(agent, "last_plans", None)
             start[:] = False
             actions = np.asarray(actions)
-            # idle slots hover in place of whatever the agent said for them (results ignored)
+            # idle slots fly on with whatever the agent said for them (their results are ignored)
             obs, _, term, trunc, info = venv.step(actions)
         except Exception:
             return out, [s for s in slot if s is not None]  # the caller retries them alone
         n_active = int(active.sum())
-        for i in np.nonzero(active)[0]:
+        for i in np.nonzero(active)[0].tolist():
             run = runs[i]
             assert run is not None
             run["times"].append(float(row_t[i]) if row_t is not None and len(row_t) == n else dt / n_active)
@@ -291,11 +322,14 @@ def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: 
 
 
 class EvaluationError(RuntimeError):
-    """Some episodes failed; ``episodes`` holds those that finished, ``errors`` the failures."""
+    """Some episodes failed; ``episodes`` holds those that finished, ``errors`` the failures,
+    ``failed`` (scenario labels, error) for each failure."""
 
-    def __init__(self, episodes: list[Episode], errors: list[str]):
+    def __init__(self, episodes: list[Episode], errors: list[str],
+                 failed: list[tuple[dict, str]] | None = None):
         super().__init__(f"{len(errors)} episode(s) failed; first: {errors[0]}")
         self.episodes, self.errors = episodes, errors
+        self.failed = failed or [({}, e) for e in errors]
 
 
 def group_items(items: list[tuple[int, Scenario]]) -> dict[str, list[tuple[int, Scenario]]]:
@@ -365,7 +399,9 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
     episodes = [r for i, r in sorted(results.items()) if isinstance(r, Episode)]
     errors = [r for i, r in sorted(results.items()) if isinstance(r, str)]
     if errors:
-        raise EvaluationError(episodes, errors)
+        failed = [(dict(scenarios[i].labels), r) for i, r in sorted(results.items())
+                  if isinstance(r, str)]
+        raise EvaluationError(episodes, errors, failed)
     return episodes
 
 

@@ -14,9 +14,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from wpmpc_gym.config import ConfigError
+from wpmpc_gym.files import FileFormatError, load_yaml_file
 
 from . import resolve_path
 
@@ -40,9 +39,9 @@ def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]
     if not path.is_file():
         raise ConfigError(f"scenario file {str(path)!r} does not exist")
     try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"scenario file {str(path)!r} is not valid YAML: {exc}") from exc
+        data = load_yaml_file(path) or {}
+    except FileFormatError as exc:
+        raise ConfigError(f"scenario file {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"scenario file {str(path)!r} must hold a mapping")
     unknown = sorted(set(data) - {"base_config", "axes", "agent", "seeds"})
@@ -56,8 +55,15 @@ def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]
     for a in names:
         ref = data["axes"][a]
         if isinstance(ref, dict) and set(ref) == {"from"}:  # the axis of another scenario file
-            other = yaml.safe_load((path.parent / str(ref["from"])).read_text()) or {}
-            if a not in (other.get("axes") or {}):
+            src = path.parent / str(ref["from"])
+            if not src.is_file():
+                raise ConfigError(f"scenario file {str(path)!r}: axis {a!r} refers to "
+                                  f"{ref['from']!r}, which does not exist ({str(src)!r})")
+            try:
+                other = load_yaml_file(src) or {}
+            except FileFormatError as exc:
+                raise ConfigError(f"scenario file {exc}") from None
+            if not isinstance(other, dict) or a not in (other.get("axes") or {}):
                 raise ConfigError(f"scenario file {str(path)!r}: axis {a!r} refers to "
                                   f"{ref['from']!r}, which has no such axis")
             data["axes"][a] = other["axes"][a]
@@ -74,6 +80,11 @@ def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]
             if bad or "label" not in item:
                 raise ConfigError(f"scenario file {str(path)!r}, axis {axis!r}: items need a "
                                   f"'label' and only env/vehicle/mpc, got {sorted(item)}")
+            for sect in ("env", "vehicle", "mpc"):
+                if not isinstance(item.get(sect, {}), dict):
+                    raise ConfigError(f"scenario file {str(path)!r}, axis {axis!r}, item "
+                                      f"{item.get('label')!r}: {sect} must be a mapping of fields, "
+                                      f"got {item[sect]!r}")
             sc.labels[axis] = str(item["label"])
             sc.env.update(item.get("env", {}))
             sc.vehicle.update(item.get("vehicle", {}))
@@ -86,12 +97,27 @@ def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]
 
 def _seeds(spec: Any, path: Path) -> list[int]:
     """``seeds``: a list of ints or {start, count} (a held-out set is a seed range)."""
+    where = f"scenario file {str(path)!r}: seeds"
+
+    def seed_int(x: Any) -> bool:
+        return isinstance(x, int) and not isinstance(x, bool) and x >= 0
+
     if isinstance(spec, dict) and set(spec) == {"start", "count"}:
-        return list(range(int(spec["start"]), int(spec["start"]) + int(spec["count"])))
-    if isinstance(spec, list) and spec and all(isinstance(x, int) for x in spec):
-        return spec
-    raise ConfigError(f"scenario file {str(path)!r}: 'seeds' must be a list of ints or "
-                      f"{{start, count}}, got {spec!r}")
+        a, n = spec["start"], spec["count"]
+        if not seed_int(a):
+            raise ConfigError(f"{where}.start must be an int >= 0, got {a!r}")
+        if not seed_int(n) or n < 1:
+            raise ConfigError(f"{where}.count must be an int >= 1, got {n!r}")
+        return list(range(a, a + n))
+    if isinstance(spec, list) and spec:
+        bad = [x for x in spec if not seed_int(x)]
+        if bad:
+            raise ConfigError(f"{where} must be ints >= 0 (no bools), got {bad[0]!r}")
+        dup = sorted({x for x in spec if spec.count(x) > 1})
+        if dup:
+            raise ConfigError(f"{where} lists {dup} more than once: each mission would count twice")
+        return list(spec)
+    raise ConfigError(f"{where} must be a non-empty list of ints or {{start, count}}, got {spec!r}")
 
 
 def paper_trajectories(path: str | Path = "configs/scenarios/paper.yaml") -> dict[str, dict]:
@@ -99,3 +125,12 @@ def paper_trajectories(path: str | Path = "configs/scenarios/paper.yaml") -> dic
     scenario file, the one place that holds them with the grid."""
     _, _, data = load_scenarios(path)
     return {item["label"]: dict(item["env"]) for item in data["axes"]["trajectory"]}
+
+
+def scenario_agent(path: str | Path) -> str | None:
+    """The ``agent`` a scenario file names (None when it names none); checked to be a string."""
+    _, _, data = load_scenarios(path)
+    agent = data.get("agent")
+    if agent is not None and (not isinstance(agent, str) or not agent):
+        raise ConfigError(f"scenario file {str(path)!r}: agent must be an agent spec string, got {agent!r}")
+    return agent

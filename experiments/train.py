@@ -1,8 +1,12 @@
 """Train the PPO comparator in one command, from a YAML config (RL Zoo hyperparameter format).
 
-    python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0 --out results/ppo
+    python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0            # -> runs/ppo/seed0/
     python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0 1 2 --ray   # one Ray task per seed
     python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0 --budget-min 1 --out /tmp/smoke
+
+A run folder that already holds a run (the shipped ``results/ppo/seed*`` included) is never
+written into: the command refuses before any work unless ``--overwrite`` is given. Bad input
+(config fields, seeds, budgets, output folders) is one line naming the field, exit status 2.
 
 Each seed writes its own run folder ``<out>/seed<k>/``: ``ppo_model.zip`` (``PPO.load``-able),
 ``vecnormalize.pkl``, ``run.yaml`` (config, seed, env conventions, steps, wall time, machine,
@@ -34,6 +38,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from wpmpc_gym.config import ConfigError
 
 from . import resolve_path
+from .seeds import overlap
 
 ENV_ID = "WaypointQuad-v0"
 PPO_KEYS = ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
@@ -59,12 +64,45 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
     if bad or set(data) - {ENV_ID, "wpmpc"}:
         raise ConfigError(f"training config {str(p)!r}: unknown key(s) "
                           f"{bad + sorted(set(data) - {ENV_ID, 'wpmpc'})}")
+    where = f"training config {str(p)!r}"
     if zoo.get("policy", "MlpPolicy") != "MlpPolicy":
-        raise ConfigError(f"training config: policy must be MlpPolicy, got {zoo['policy']!r}")
+        raise ConfigError(f"{where}: policy must be MlpPolicy, got {zoo['policy']!r}")
     for k in ("n_envs", "n_steps", "batch_size", "n_epochs"):
-        if not isinstance(zoo.get(k, 1), int) or zoo.get(k, 1) < 1:
-            raise ConfigError(f"training config: {k} must be an int >= 1, got {zoo.get(k)!r}")
+        v = zoo.get(k, 1)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise ConfigError(f"{where}: {ENV_ID}.{k} must be an int >= 1, got {v!r}")
+    for k in ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef",
+              "max_grad_norm", "n_timesteps"):
+        if k in zoo:
+            _number(zoo[k], f"{where}: {ENV_ID}.{k}")
+    for k in ("wall_clock_budget_min", "eval_freq_steps", "checkpoint_freq_steps"):
+        if k in ours and _number(ours[k], f"{where}: wpmpc.{k}") <= 0:
+            raise ConfigError(f"{where}: wpmpc.{k} must be > 0, got {ours[k]!r}")
+    start, count = _validation_seeds(ours.get("validation_seeds", {"start": 200000, "count": 64}))
+    hit = overlap(start, count)
+    if hit:
+        raise ConfigError(f"{where}: wpmpc.validation_seeds {start}-{start + count - 1} overlap the "
+                          f"evaluation range {hit}: model selection would see test missions")
+    base = (p.parent / ours["base_config"]).resolve() if "base_config" in ours else None
+    if not isinstance(ours.get("env", {}), dict):
+        raise ConfigError(f"{where}: wpmpc.env must be a mapping of env fields")
+    try:  # the training env's section, validated like any env config (names the field)
+        from wpmpc_gym.config import env_config
+
+        env_config(base, **ours.get("env", {}))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}, section wpmpc.env: {exc}") from exc
     return zoo, ours, p
+
+
+def _number(v: Any, name: str) -> float:
+    """A real number from a YAML value (YAML 1.1 reads 1e-4 as a string: accepted here)."""
+    if isinstance(v, bool):
+        raise ConfigError(f"{name} must be a number, got {v!r}")
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number, got {v!r}") from None
 
 
 class _Trainer:
@@ -139,8 +177,10 @@ class _Trainer:
 
 def _validation_seeds(spec: Any) -> tuple[int, int]:
     if isinstance(spec, dict) and set(spec) == {"start", "count"}:
-        return int(spec["start"]), int(spec["count"])
-    raise ConfigError(f"validation_seeds must be {{start, count}}, got {spec!r}")
+        a, n = spec["start"], spec["count"]
+        if all(isinstance(x, int) and not isinstance(x, bool) for x in (a, n)) and a >= 0 and n >= 1:
+            return a, n
+    raise ConfigError(f"wpmpc.validation_seeds must be {{start: int >= 0, count: int >= 1}}, got {spec!r}")
 
 
 def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count: int) -> dict:
@@ -294,7 +334,12 @@ def train_seed(config: str, seed: int, out: str, budget_min: float | None = None
 def choose(runs: Path) -> str:
     """Pick, among ``runs/seed*/``, the run with the best validation success (ties: the lower
     seed) and write ``runs/CHOSEN``; selection sees validation missions only, never held-out ones."""
-    metas = {int(p.parent.name[4:]): yaml.safe_load(p.read_text()) for p in runs.glob("seed*/run.yaml")}
+    if not runs.is_dir():
+        raise ConfigError(f"--out {str(runs)!r} is not a folder of runs")
+    metas = {}
+    for p in runs.glob("seed*/run.yaml"):
+        meta = read_run(p)
+        metas[int(p.parent.name[4:])] = meta
     if not metas:
         raise ConfigError(f"no finished runs (seed*/run.yaml) in {str(runs)!r}")
     best = max(sorted(metas), key=lambda k: metas[k]["best_validation_success"])
@@ -307,13 +352,47 @@ def choose(runs: Path) -> str:
     return "\n".join(lines)
 
 
+RUN_FILES = ("run.yaml", "ppo_model.zip", "last_model.zip", "progress.csv")
+
+
+def check_outputs(out: Path, seeds: list[int], overwrite: bool) -> None:
+    """Refuse, before any work, run folders that hold a run (unless ``overwrite``), and output
+    places that are files or cannot be written."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {str(out)!r} is a file, not a folder")
+    for s in seeds:
+        d = out / f"seed{s}"
+        held = [f for f in RUN_FILES if (d / f).exists()]
+        if held and not overwrite:
+            raise ConfigError(f"{str(d)!r} already holds a run ({', '.join(held)}): choose another "
+                              "--out or pass --overwrite")
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    if not os.access(probe, os.W_OK):
+        raise ConfigError(f"--out {str(out)!r}: {str(probe)!r} is not writable")
+
+
+def read_run(path: Path) -> dict:
+    """A run's ``run.yaml``, checked: a mapping with the keys selection needs (names the file)."""
+    try:
+        meta = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"run file {str(path)!r} is not valid YAML: {str(exc).splitlines()[0]}") from None
+    need = ("best_validation_success", "best_at_steps", "env_steps", "wall_time_s", "validation_seeds")
+    if not isinstance(meta, dict) or any(k not in meta for k in need):
+        raise ConfigError(f"run file {str(path)!r} must be a mapping with {list(need)}")
+    return meta
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="wpmpc-train", description=__doc__.split("\n")[0])
-    ap.add_argument("--config", default="configs/ppo/ppo.yaml")
-    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
-    ap.add_argument("--out", default="results/ppo")
-    ap.add_argument("--budget-min", type=float, default=None, help="wall-clock budget per seed")
-    ap.add_argument("--steps", type=int, default=None, help="env steps per seed (upper bound)")
+    ap.add_argument("--config", default="configs/ppo/ppo.yaml", help="training config (RL Zoo format)")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (ints >= 0)")
+    ap.add_argument("--out", default="runs/ppo", help="folder of the run folders seed<k>/ (default runs/ppo)")
+    ap.add_argument("--overwrite", action="store_true", help="write into run folders that hold a run")
+    ap.add_argument("--budget-min", type=float, default=None, help="wall-clock budget per seed (> 0)")
+    ap.add_argument("--steps", type=int, default=None, help="env steps per seed (upper bound, >= 1)")
     ap.add_argument("--torch-threads", type=int, default=None, help="override the config's torch_threads")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="one Ray task per seed (no address: a local instance)")
@@ -321,10 +400,22 @@ def main(argv: list[str] | None = None) -> int:
                     help="only pick the run with the best validation success in --out (writes CHOSEN)")
     args = ap.parse_args(argv)
     if args.choose:
-        print(choose(Path(args.out)))
+        try:
+            print(choose(Path(args.out)))
+        except ConfigError as exc:
+            ap.error(str(exc))
         return 0
+    if any(s < 0 for s in args.seeds) or len(set(args.seeds)) != len(args.seeds):
+        ap.error(f"--seeds must be distinct ints >= 0, got {args.seeds}")
+    if args.budget_min is not None and not args.budget_min > 0:
+        ap.error(f"--budget-min must be > 0 minutes, got {args.budget_min}")
+    if args.steps is not None and args.steps < 1:
+        ap.error(f"--steps must be >= 1, got {args.steps}")
+    if args.torch_threads is not None and args.torch_threads < 1:
+        ap.error(f"--torch-threads must be >= 1, got {args.torch_threads}")
     try:
         load_config(args.config)
+        check_outputs(Path(args.out), args.seeds, args.overwrite)
     except ConfigError as exc:
         ap.error(str(exc))
 

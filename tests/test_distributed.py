@@ -79,4 +79,8 @@ def test_a_failing_worker_names_its_scenario_and_the_finished_episodes_are_writt
     err = capsys.readouterr().err
     assert "FAILED: scenario '4.0' (seed 0): RuntimeError: injected failure" in err
     rows = (tmp_path / "out" / "episodes.csv").read_text().splitlines()
-    assert len(rows) == 3 and rows[1].startswith("3.0") and rows[2].startswith("5.0")
+    # the run is marked partial: the finished episodes, then the failed one with its error
+    assert rows[0].endswith(",error") and len(rows) == 4
+    assert rows[1].startswith("3.0") and rows[2].startswith("5.0") and rows[1].endswith(",")
+    assert rows[3].startswith("4.0,") and rows[3].endswith("injected failure")
+    assert "Partial result: 1 episode(s) failed" in (tmp_path / "out" / "summary.md").read_text()

@@ -54,7 +54,7 @@ def test_non_real_numbers_are_refused(value):
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"obstacle": {"normals": [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]],
-                   "offsets": [10, -10, 1, 1, 1, 1]}}, "zero volume|empty or flat"),
+                   "offsets": [10, -10, 1, 1, 1, 1]}}, "thinner than|empty or flat"),
     ({"disturbance_force_n": [5, 0, 0]}, "disturbance_force_n .* exceeds the thrust authority"),
     ({"disturbance_force_n": [0, 0, -11]}, "disturbance_force_n"),
     ({"time_limit_s": 0.05}, "time_limit_s=0.05 is shorter than one control period"),

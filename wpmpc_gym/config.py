@@ -62,6 +62,11 @@ class VehicleConfig:
     attitude_error_limit_rad: float = 0.8  # saturation of the attitude error e in the PD law
     gravity_m_s2: float = 9.81
 
+    def rotor_thrust_limit_n(self) -> float:
+        """The most thrust the four rotors give, at max_rotor_speed_rpm (N): 4 kf w_max^2."""
+        w_max = self.max_rotor_speed_rpm * 2.0 * math.pi / 60.0
+        return 4.0 * self.thrust_coefficient_n_s2 * w_max * w_max
+
     def validate(self) -> None:
         _positive(self, "mass_kg", "arm_length_m", "motor_time_constant_s", "max_rotor_speed_rpm",
                   "thrust_coefficient_n_s2", "torque_coefficient_n_m_s2", "attitude_kp_1_s2",
@@ -130,6 +135,10 @@ class EnvConfig:
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
 
+    #: Plausibility bounds: beyond them the simulation means nothing (ConfigError says why).
+    MAX_REFERENCE_SPEED_M_S = 50.0  # a control step would move the reference 5 m
+    MAX_TIME_LIMIT_S = 86400.0  # a day of flight: 864,000 control steps
+
     @property
     def substeps(self) -> int:
         """Physics steps per control period (validated to be a whole number)."""
@@ -154,6 +163,13 @@ class EnvConfig:
             raise ConfigError(
                 f"control_period_s={self.control_period_s} is not a whole number of physics steps "
                 f"at physics_rate_hz={self.physics_rate_hz} (ratio {ratio})")
+        if self.reference_speed_m_s > self.MAX_REFERENCE_SPEED_M_S:
+            raise ConfigError(f"reference_speed_m_s={self.reference_speed_m_s} m/s is beyond the "
+                              f"plausible {self.MAX_REFERENCE_SPEED_M_S} m/s (the reference would "
+                              "jump more than 5 m per control step)")
+        if self.time_limit_s > self.MAX_TIME_LIMIT_S:
+            raise ConfigError(f"time_limit_s={self.time_limit_s} s is beyond the plausible "
+                              f"{self.MAX_TIME_LIMIT_S:.0f} s (one day of flight)")
         if self.time_limit_s < self.control_period_s:
             raise ConfigError(f"time_limit_s={self.time_limit_s} is shorter than one control "
                               f"period (control_period_s={self.control_period_s})")
@@ -178,6 +194,10 @@ class EnvConfig:
             raise ConfigError(f"thrust_min_n {fl.tolist()} must lie below the hover thrust "
                               f"{hover.round(4).tolist()} N on every axis (the vehicle must be "
                               "able to hover, descend and move both ways)")
+        rotors = self.vehicle.rotor_thrust_limit_n()
+        if np.any(np.abs(np.r_[fl, fh]) > rotors):
+            raise ConfigError(f"the thrust box [{fl.tolist()}, {fh.tolist()}] N asks for more than "
+                              f"the four rotors give at max_rotor_speed_rpm ({rotors:.1f} N)")
         fd = _vector(self.disturbance_force_n, "disturbance_force_n", 3)
         # The disturbance must leave the vehicle able to hover: |f_d| at most the thrust box's
         # authority per axis (horizontal: max |f|, vertical: the margin above the weight).
@@ -210,6 +230,9 @@ class EnvConfig:
             if np.any(p < lo) or np.any(p > hi):
                 raise ConfigError(f"waypoint {j} {p.tolist()} lies outside the position box "
                                   f"[{lo.tolist()}, {hi.tolist()}]")
+        from .obstacle import Polytope  # the obstacle's own checks (shape, size, numbers)
+
+        Polytope.from_spec(self.obstacle)
 
     def replace(self, **changes: Any) -> EnvConfig:
         """A copy with ``changes`` applied (aliases and nested dicts accepted), validated."""
@@ -357,20 +380,25 @@ def from_dict(d: Mapping[str, Any]) -> EnvConfig:
 
 
 def load_yaml(path: str | Path) -> dict:
-    """Read a config file and check its sections; returns the raw section dicts."""
-    import yaml
+    """Read a config file and check its sections; returns the raw section dicts.
 
+    The project's YAML rules apply (``wpmpc_gym.files``: duplicate keys refused, YAML 1.2
+    numbers such as 1e-4)."""
+    if not isinstance(path, (str, Path)):
+        raise ConfigError(f"config must be a path to a YAML file (str or Path) or None, got "
+                          f"{type(path).__name__}: {path!r}")
     path = Path(path)
     if path.is_dir():
         raise ConfigError(f"config file {str(path)!r} is a directory; give a YAML file such as "
                           "configs/paper.yaml")
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
+    from .files import FileFormatError, load_yaml_file
+
     try:
-        with open(path) as fh:
-            data = yaml.safe_load(fh) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"config file {str(path)!r} is not valid YAML: {exc}") from exc
+        data = load_yaml_file(path) or {}
+    except FileFormatError as exc:
+        raise ConfigError(f"config file {exc}") from None
     if not isinstance(data, dict):
         raise ConfigError(f"config file {str(path)!r} must hold a mapping of sections")
     unknown = sorted(set(data) - set(KNOWN_SECTIONS))

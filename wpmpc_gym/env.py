@@ -40,6 +40,9 @@ mission from the episode's generator first (``mission.sample_mission``).
    collisions are recorded, ``inside_obstacle``, and flight goes on, as in the paper's figures).
 3. Truncation: ``time_limit_s`` (40 s, 400 steps) is reached.
 
+After an episode ends, ``step`` raises ``gymnasium.error.ResetNeeded`` until ``reset`` is called
+(as before the first reset); the batched envs reset ended sub-envs themselves (autoreset).
+
 ## Arguments
 ``gym.make("WaypointQuad-v0", config=None, render_mode=None, **fields)``: every field of
 ``EnvConfig`` (``wpmpc_gym.config``), from a YAML file's ``env``/``vehicle``/``reward``
@@ -182,6 +185,7 @@ class WaypointQuadEnv(gym.Env):
         self._core = QuadBatch(self.config, 1)
         self.episode_config = self.config
         self.mission: Mission | None = None
+        self._done = False
         self._path: list[np.ndarray] = []
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -192,6 +196,7 @@ class WaypointQuadEnv(gym.Env):
             self._core = QuadBatch(cfg, 1)
         self.episode_config = cfg
         self.mission = start_episode(self._core, 0, cfg, self.np_random)
+        self._done = False
         pos = self._core.state[0, 0:3].copy()
         self._path = [pos]
         obs = self._core.observations()[0].astype(self._dtype)
@@ -201,6 +206,9 @@ class WaypointQuadEnv(gym.Env):
     def step(self, action):
         if self.mission is None:
             raise gym.error.ResetNeeded("call reset() before step()")
+        if self._done:
+            raise gym.error.ResetNeeded("the episode has ended (terminated or truncated): call "
+                                        "reset() before step()")
         core = self._core
         f = action_to_thrust(action, self.action_space, self.config.normalize_actions,
                              core.f_min, core.f_max, core.f_hover)
@@ -215,6 +223,7 @@ class WaypointQuadEnv(gym.Env):
         info["reached_flags"] = flags
         if self.render_mode is not None:
             self._path.append(info["position"].copy())
+        self._done = bool(terminated[0] or truncated[0])
         return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):

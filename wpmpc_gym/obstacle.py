@@ -17,6 +17,27 @@ import numpy as np
 
 from .config import ConfigError
 
+#: The thinnest obstacle whose collisions the 1 ms physics steps can count, and the farthest face.
+MIN_THICKNESS_M = 1e-3
+MAX_EXTENT_M = 1e6
+
+
+def _no_bools(value: Any, name: str) -> None:
+    """True/False given for a number would read as 1/0: refuse them (and strings)."""
+    if isinstance(value, (bool, np.bool_, str, bytes)):
+        raise ConfigError(f"obstacle {name} must hold numbers, got {value!r}")
+    if isinstance(value, (list, tuple)):
+        for v in value:
+            _no_bools(v, name)
+    elif isinstance(value, np.ndarray) and value.dtype == bool:
+        raise ConfigError(f"obstacle {name} must hold numbers, got booleans")
+
+
+def _thickness(normals: np.ndarray, offsets: np.ndarray, vertices: np.ndarray) -> float:
+    """The polytope's smallest width over its face normals (m): max minus min of n . v."""
+    proj = vertices @ normals.T
+    return float(np.min(proj.max(axis=0) - proj.min(axis=0)))
+
 
 class Polytope:
     """A bounded, non-empty convex polytope ``Theta r <= theta`` with unit-norm rows.
@@ -39,11 +60,16 @@ class Polytope:
                               f"{a.shape} and {b.shape}")
         if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
             raise ConfigError("obstacle: normals/offsets hold a non-finite number")
+        _no_bools(normals, "normals")
+        _no_bools(offsets, "offsets")
         norms = np.linalg.norm(a, axis=1)
         if np.any(norms < 1e-12):
             raise ConfigError(f"obstacle: face {int(np.argmin(norms))} has a zero normal")
         self.normals = a / norms[:, None]
         self.offsets = b / norms
+        if np.any(np.abs(self.offsets) > MAX_EXTENT_M):
+            raise ConfigError(f"obstacle: a face plane lies {np.abs(self.offsets).max():.3g} m from the "
+                              f"origin, beyond the plausible {MAX_EXTENT_M:.0e} m")
         if not _positive_span(self.normals):
             raise ConfigError("obstacle: the polytope is unbounded (its normals do not "
                               "positively span R^3)")
@@ -51,23 +77,33 @@ class Polytope:
         if len(self.vertices) < 4:
             raise ConfigError("obstacle: the polytope Theta r <= theta is empty or flat "
                               f"(only {len(self.vertices)} vertices)")
-        spread = np.linalg.svd(self.vertices - self.vertices.mean(axis=0), compute_uv=False)
-        if spread[-1] < 1e-6:
-            # strictly-inside collisions could never be counted in a zero-volume set
-            raise ConfigError("obstacle: the polytope has zero volume (its vertices are coplanar "
-                              f"to {spread[-1]:.1e} m): a collision could never be counted")
+        if _thickness(self.normals, self.offsets, self.vertices) < MIN_THICKNESS_M:
+            # a collision inside a sliver could never be counted between 1 ms physics steps
+            raise ConfigError(f"obstacle: the polytope is thinner than {MIN_THICKNESS_M * 1e3:.0f} mm "
+                              f"({_thickness(self.normals, self.offsets, self.vertices):.1e} m): a "
+                              "collision with it could not be counted")
         self.center = self.vertices.mean(axis=0)
 
     @classmethod
     def box(cls, box_min: Any, box_max: Any) -> Polytope:
         """The axis-aligned box box_min <= r <= box_max (metres, frame G)."""
-        lo = np.asarray(box_min, dtype=float)
-        hi = np.asarray(box_max, dtype=float)
+        _no_bools(box_min, "box_min_m")
+        _no_bools(box_max, "box_max_m")
+        try:
+            lo = np.asarray(box_min, dtype=float)
+            hi = np.asarray(box_max, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"obstacle box needs 3-vectors of numbers, got {box_min!r}, {box_max!r}") from exc
         if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(np.r_[lo, hi])):
             raise ConfigError(f"obstacle box needs finite 3-vectors, got {box_min!r}, {box_max!r}")
         if np.any(lo >= hi):
             raise ConfigError(f"obstacle box is empty: box_min_m {lo.tolist()} must be < "
                               f"box_max_m {hi.tolist()}")
+        if np.any(hi - lo < MIN_THICKNESS_M):
+            raise ConfigError(f"obstacle box is thinner than {MIN_THICKNESS_M * 1e3:.0f} mm "
+                              f"(sides {(hi - lo).tolist()} m): a collision with it could not be counted")
+        if np.any(np.abs(np.r_[lo, hi]) > MAX_EXTENT_M):
+            raise ConfigError(f"obstacle box corners beyond the plausible {MAX_EXTENT_M:.0e} m")
         # A box needs none of the general checks: build it directly (cheap at every reset).
         eye = np.eye(3)
         box = cls.__new__(cls)

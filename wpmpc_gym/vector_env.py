@@ -31,6 +31,11 @@ from .env import MISSION_KEYS, action_space, episode_config, observation_space, 
 from .mission import Mission
 
 
+#: Most vehicles in one batched env, and the memory each needs (state, mission, observations).
+MAX_NUM_ENVS = 65536
+BYTES_PER_VEHICLE = 4096
+
+
 class _Batch:
     """n episodes over one QuadBatch: per-env generators, configs and resets."""
 
@@ -40,6 +45,10 @@ class _Batch:
             raise ValueError(f"num_envs must be an int >= 1, got {num_envs!r}")
         self.n: int = int(num_envs)
         num_envs = self.n
+        if num_envs > MAX_NUM_ENVS:
+            raise ValueError(f"num_envs={num_envs} is more than {MAX_NUM_ENVS} vehicles (about "
+                             f"{num_envs * BYTES_PER_VEHICLE / 2**30:.1f} GiB of state, and a reset "
+                             "of minutes); step several batches instead")
         self.config_path: str | None = None if config is None else str(config)
         self.config: EnvConfig = env_config(config, **overrides)
         Mission.from_config(self.config)

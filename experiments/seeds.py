@@ -1,0 +1,37 @@
+"""The seed ranges this project reserves, in one table, so that none is used for two jobs.
+
+Random missions are seeds (``wpmpc_gym.mission.sample_mission`` draws from the episode's
+generator), so a held-out set is a seed range. Training and model selection must never touch an
+evaluation range: ``experiments.train`` refuses validation seeds that overlap one.
+
+| range | job | file |
+|---|---|---|
+| 100000-100099 | held-out evaluation (MPC tuning, ablation, comparison) | configs/scenarios/random_heldout.yaml |
+| 100100-100299 | held-out evaluation, untouched by tuning | configs/scenarios/random_untouched.yaml |
+| 200000-200999 | validation of learned policies (model selection) | configs/ppo/ppo.yaml |
+| 300000-303999 | adversarial family, tune range (mission seeds) | configs/scenarios/adversarial_tune.yaml |
+| 310000-317999 | adversarial family, untuned range | configs/scenarios/adversarial_test.yaml |
+| 500000-500999 | reliability sweep, distributed benchmark | configs/scenarios/sweep_1000.yaml |
+| 700000-700999 | fresh range for the braking-aware predictive mode | configs/scenarios/random_fresh_1000.yaml |
+| >= 10000000 | training envs' generators (``experiments.train.TRAIN_SEED_BASE``) | - |
+"""
+
+from __future__ import annotations
+
+#: (first, last, job) of every range that evaluation owns: training and selection stay out.
+EVALUATION_RANGES: tuple[tuple[int, int, str], ...] = (
+    (100000, 100299, "the held-out evaluation sets (random_heldout, random_untouched)"),
+    (300000, 303999, "the adversarial family's tune range"),
+    (310000, 317999, "the adversarial family's untuned range"),
+    (500000, 500999, "the reliability sweep"),
+    (700000, 700999, "the fresh evaluation range (random_fresh_1000)"),
+)
+
+
+def overlap(first: int, count: int) -> str | None:
+    """The evaluation range that seeds first..first+count-1 touch, or None."""
+    last = first + count - 1
+    for lo, hi, job in EVALUATION_RANGES:
+        if first <= hi and last >= lo:
+            return f"{lo}-{hi} ({job})"
+    return None
