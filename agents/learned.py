@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from wpmpc_gym.config import ConfigError
 
@@ -56,7 +55,15 @@ class LearnedAgent:
         meta_path = run / "run.yaml"
         meta: dict = {}
         if meta_path.is_file():
-            meta = yaml.safe_load(meta_path.read_text()) or {}
+            from wpmpc_gym.files import FileFormatError, load_yaml_file
+
+            try:
+                meta = load_yaml_file(meta_path) or {}
+            except FileFormatError as exc:
+                raise ConfigError(f"learned agent: run file {exc}") from None
+            if not isinstance(meta, dict) or not isinstance(meta.get("env") or {}, dict):
+                raise ConfigError(f"learned agent: run file {str(meta_path)!r} must be a mapping "
+                                  "with an 'env' mapping (the run's env conventions)")
         overrides = {k: v for k, v in (meta.get("env") or {}).items() if k in CONVENTION_KEYS}
         from stable_baselines3 import PPO
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import platform
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -36,7 +35,14 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--missions", type=int, default=100)
     ap.add_argument("--out", default="results/avoidance_timing.md")
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
+    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
+
+    try:
+        check_new_file(args.out, args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     lines = ["# predict() time: predictive avoidance vs the paper's rule", "",
              f"Produced by `python -m benchmarks.avoidance --missions {args.missions}` on "
              f"{platform.machine()} ({platform.processor() or 'cpu'}), {args.missions} held-out "
@@ -54,7 +60,7 @@ def main(argv: list[str] | None = None) -> None:
                          f"{t.max():.1f} | {med / base:.2f} |")
             print(lines[-1], flush=True)
     text = "\n".join(lines) + "\n"
-    Path(args.out).write_text(text)
+    write_atomic(args.out, text)
     print(text)
 
 

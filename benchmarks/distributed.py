@@ -64,7 +64,14 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--missions", type=int, default=1000, help="missions of the headline rows")
     ap.add_argument("--no-ray", action="store_true", help="skip the Ray rows")
     ap.add_argument("--out", default="results/benchmarks_distributed.md", help="the Markdown report")
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
+    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
+
+    try:
+        check_new_file(args.out, args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     if args.missions < 4:
         ap.error(f"--missions must be >= 4, got {args.missions}")
     tmp = Path(tempfile.mkdtemp(prefix="wpd"))
@@ -143,7 +150,7 @@ def main(argv: list[str] | None = None) -> None:
     elif not args.no_ray:
         lines += ["", f"Ray skipped: {why}"]
     text = "\n".join(lines) + "\n"
-    Path(args.out).write_text(text)
+    write_atomic(args.out, text)
     print(text)
 
 

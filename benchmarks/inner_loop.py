@@ -14,7 +14,6 @@ first moment) and the least-squares fit of 1 - exp(-t / tau), beside K_d / K_p.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 import numpy as np
 
@@ -53,7 +52,14 @@ def first_order_fit(fx: np.ndarray, dt: float = 1e-3) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="results/inner_loop.md", help="the Markdown report")
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
+    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
+
+    try:
+        check_new_file(args.out, args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     rows = ["# Inner loop: realized thrust after a commanded step of 1 N in x", "",
             "Produced by `python -m benchmarks.inner_loop`. From hover, f_bar steps to (1, 0, m g) N. "
             "Identified first-order lag: the mean delay (integral of 1 - f_x) and the least-squares "
@@ -71,9 +77,7 @@ def main(argv: list[str] | None = None) -> None:
                     f"{veh.attitude_kd_1_s / veh.attitude_kp_1_s2:.3f} |")
     text = "\n".join(rows) + "\n"
     print(text)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    write_atomic(args.out, text)
 
 
 if __name__ == "__main__":

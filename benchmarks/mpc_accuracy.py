@@ -87,7 +87,14 @@ def main(argv=None):
     ap.add_argument("--solver", default="osqp")
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default=None)
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
+    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
+
+    try:
+        check_new_file(args.out or f"results/mpc_accuracy_{args.solver}.md", args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     e, names = run(args.solver, args.quick)
     within = float(np.mean(e <= 1e-3))
     text = "\n".join([
@@ -102,7 +109,7 @@ def main(argv=None):
     print(text)
     out = Path(args.out or f"results/mpc_accuracy_{args.solver}.md")
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    write_atomic(out, text)
 
 
 if __name__ == "__main__":

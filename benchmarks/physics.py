@@ -230,7 +230,14 @@ def main(argv=None) -> None:
                          "'none' to skip")
     ap.add_argument("--no-peers", action="store_true", help="skip crazyflow and RotorPy")
     ap.add_argument("--out", default="results/benchmarks_physics.md", help="the Markdown report")
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
+    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
+
+    try:
+        check_new_file(args.out, args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     from wpmpc_gym import dynamics
 
     sec = 0.5 if args.quick else 3.0
@@ -323,9 +330,7 @@ def main(argv=None) -> None:
             lines.append(f"| {name} | {rates} | {sim:,.0f} |")
     text = "\n".join(lines) + "\n"
     print(text)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    write_atomic(args.out, text)
     if tmp is not None:
         tmp.cleanup()
 

@@ -163,7 +163,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--missions", type=int, default=None)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="results/reliability.md")
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
+    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
+
+    try:
+        check_new_file(args.out, args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     soak_steps = args.soak_steps or (200_000 if args.quick else 10_000_000)
     missions = args.missions or (8 if args.quick else 1000)
     cmd = "python -m benchmarks.reliability" + (" --quick" if args.quick else "")
@@ -203,8 +210,7 @@ def main(argv: list[str] | None = None) -> int:
         ok &= good
     lines += ["", f"**All checks passed: {'yes' if ok else 'NO'}**", ""]
     text = "\n".join(lines)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(text)
+    write_atomic(args.out, text)
     print(text)
     return 0 if ok else 1
 

@@ -11,7 +11,6 @@ import argparse
 import os
 import platform
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -88,7 +87,14 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--out", default="results/benchmarks.md")
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
+    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
+
+    try:
+        check_new_file(args.out, args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     sec = 0.3 if args.quick else 3.0
     T = 0.1
     rows = []
@@ -142,9 +148,7 @@ def main(argv=None) -> None:
               f"faster (median). DAQP vs OSQP: {np.median(mpc['osqp']) / np.median(mpc['daqp']):.1f}x.", ""]
     text = "\n".join(lines)
     print(text)
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(text)
+    write_atomic(args.out, text)
 
 
 if __name__ == "__main__":

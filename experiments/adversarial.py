@@ -20,7 +20,9 @@ Each mission is built from one seed, deterministically:
    inside the position box.
 
 Two seed ranges, both fixed before any tuning: ``tune`` (seeds from 300000) to tune on, and
-``test`` (seeds from 310000, at least 200 missions) never tuned on. The files list the missions
+``test`` (seeds from 310000, at least 200 missions) never tuned on. The files hold the missions
+only; fly them with any agent, e.g. ``python -m experiments.evaluate --scenarios
+configs/scenarios/adversarial_test.yaml --mpc avoidance=predictive --solver daqp``. The files list the missions
 explicitly, so the family is data: rerunning this script rewrites them byte for byte.
 """
 
@@ -149,13 +151,13 @@ def write(name: str, items: list[dict], out_dir: Path) -> Path:
               "# Written by `python -m experiments.adversarial` (its docstring says how each\n"
               "# mission is built); do not edit by hand. "
               + ("Tune on these." if name == "tune" else "Never tuned on.") + "\n")
-    data = {"base_config": "../paper.yaml", "agent": "mpc",
-            "axes": {"mission": items,
-                     "avoidance": [{"label": "predictive", "mpc": {"avoidance": "predictive",
-                                                                   "solver": "daqp"}}]}}
-    path = out_dir / f"adversarial_{name}.yaml"
-    path.write_text(header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100))
-    return path
+    # missions only: the agent and its settings come from the command line (``--agent``,
+    # ``--mpc``) or from a file that takes this axis (``mission: {from: adversarial_test.yaml}``)
+    data = {"base_config": "../paper.yaml", "agent": "mpc", "axes": {"mission": items}}
+    from wpmpc_gym.files import write_atomic
+
+    return write_atomic(out_dir / f"adversarial_{name}.yaml",
+                        header + yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100))
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -164,8 +166,16 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out-dir", default="configs/scenarios", help="where the two files go")
     ap.add_argument("--ranges", nargs="+", choices=sorted(RANGES), default=sorted(RANGES),
                     help="which ranges to build (default both)")
+    ap.add_argument("--overwrite", action="store_true", help="replace existing family files")
     args = ap.parse_args(argv)
     out = resolve_path(args.out_dir)
+    from wpmpc_gym.files import FileFormatError, check_new_file
+
+    try:
+        for name in args.ranges:
+            check_new_file(out / f"adversarial_{name}.yaml", args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     for name in args.ranges:
         first, count = RANGES[name]
         items = family(first, count)

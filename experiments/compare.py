@@ -51,6 +51,10 @@ COLUMNS = [
 ]
 
 
+#: Progress bars of the runs (off with --quiet).
+PROGRESS = {"on": True}
+
+
 def slug(label: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in label.lower()).strip("_")
 
@@ -65,7 +69,7 @@ def run_agent(label: str, spec: str, mpc: dict, scenario_file: str, out: Path,
             eps = pickle.load(fh)
         print(f"  {label} on {Path(scenario_file).stem}: {len(eps)} episodes (reused)", flush=True)
         return eps
-    eps = evaluate(scenario_file, spec, progress=False, workers=workers, mpc_overrides=mpc)
+    eps = evaluate(scenario_file, spec, progress=PROGRESS["on"], workers=workers, mpc_overrides=mpc)
     header = f"# `{Path(scenario_file).stem}`, {label}\n\nProduced by `python -m experiments.compare`.\n\n"
     write_outputs(eps, out, header, figures=False)
     with open(cache, "wb") as fh:
@@ -158,13 +162,30 @@ def chosen_seed(ppo_dir: Path) -> int | None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=1, help="local worker processes")
     ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (seed*/)")
-    ap.add_argument("--out", default="results/comparison")
+    ap.add_argument("--out", default="results/comparison",
+                    help="folder of the per-agent results; the table goes beside it (<out>.md)")
+    ap.add_argument("--overwrite", action="store_true",
+                    help="replace earlier results in --out (the shipped results/comparison included)")
     ap.add_argument("--reuse", action="store_true",
                     help="load the episodes a previous run pickled (episodes.pkl) instead of flying them")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
+    PROGRESS["on"] = not args.quiet
     out = Path(args.out)
+    from wpmpc_gym.files import FileFormatError, check_writable_folder
+
+    if args.workers < 1:
+        ap.error(f"--workers must be >= 1, got {args.workers}")
+    table_file = out.parent / "comparison.md"
+    if (any(out.rglob("episodes.csv")) or table_file.exists()) and not (args.overwrite or args.reuse):
+        ap.error(f"{str(out)!r} already holds results: pass --overwrite to replace them (or "
+                 "--reuse to rebuild the table from their episodes), or --out elsewhere")
+    try:
+        check_writable_folder(out)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     ppo_dir = Path(args.ppo)
     seeds = sorted(int(p.name[4:]) for p in ppo_dir.glob("seed*") if (p / "ppo_model.zip").is_file())
     chosen = chosen_seed(ppo_dir)
@@ -217,7 +238,9 @@ def main(argv: list[str] | None = None) -> int:
              *table([row(k, v) for k, v in adversarial.items()]), ""]
     if per_seed:
         lines += ["## PPO across training seeds", "", *seed_spread(per_seed), ""]
-    (out.parent / "comparison.md").write_text("\n".join(lines))
+    from wpmpc_gym.files import write_atomic
+
+    write_atomic(table_file, "\n".join(lines))
     print("\n".join(lines))
     return 0
 

@@ -74,7 +74,14 @@ def fly_without_obstacle(waypoints, v: float, cube_spec, corner: int, axis: int,
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="results/cube_placement.md", help="the Markdown report")
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
+    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
+
+    try:
+        check_new_file(args.out, args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
     base, scenarios, raw = load_scenarios("configs/scenarios/paper.yaml")
     lines = ["# Cube placement check", "",
              "Produced by `python -m experiments.cube_placement`: the MPC flown without the obstacle "
@@ -103,7 +110,6 @@ def main(argv: list[str] | None = None) -> None:
         lines.append("")
     text = "\n".join(lines)
     print(text)
-    from wpmpc_gym.files import write_atomic
 
     write_atomic(args.out, text)
 

@@ -72,14 +72,14 @@ def write_outputs(episodes: list, out: Path, header: str, figures: bool = True,
 
 
 def _key_values(items: list[str]) -> dict:
-    import yaml
+    from wpmpc_gym.files import loads
 
     out = {}
     for kv in items:
         if "=" not in kv:
             raise ValueError(f"--mpc takes KEY=VALUE, got {kv!r}")
         k, v = kv.split("=", 1)
-        out[k.strip()] = yaml.safe_load(v)
+        out[k.strip()] = loads(v, f"--mpc {kv!r}")
     return out
 
 

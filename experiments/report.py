@@ -76,6 +76,7 @@ AGGREGATES: list[tuple[str, Callable[[dict], float], str]] = [
     ("speed / v_ref", lambda m: m["speed_ratio"], "median"),
     ("time to the last waypoint [s]", lambda m: m["time_to_last_waypoint_s"], "median"),
     ("overshoot past a waypoint [m]", lambda m: m["overshoot_max_m"], "median"),
+    ("QP fallback steps per 1,000 missions (MPC)", lambda m: 1000.0 * m["qp_fallback_steps"], "mean"),
 ]
 
 
@@ -100,17 +101,34 @@ def aggregate_rows(episodes: list) -> list[tuple[str, str]]:
     rows = [("episodes", f"{len(m)}")]
     for name, fn, stat in AGGREGATES:
         est, lo, hi = bootstrap_ci(np.array([fn(x) for x in m]), stat)
-        unit = " %" if stat == "mean" else ""
+        rate = stat == "mean" and "per 1,000" not in name
+        unit = " %" if rate else ""
         label = name if stat == "mean" else f"{name}, median"
-        rows.append((label, f"{est:.1f}{unit} [{lo:.1f}, {hi:.1f}]" if stat == "mean"
-                     else f"{est:.3f} [{lo:.3f}, {hi:.3f}]"))
+        if "per 1,000" in name:
+            rows.append((label, "n/a" if math.isnan(est) else f"{est:.0f} [{lo:.0f}, {hi:.0f}]"))
+        else:
+            rows.append((label, f"{est:.1f}{unit} [{lo:.1f}, {hi:.1f}]" if rate
+                         else f"{est:.3f} [{lo:.3f}, {hi:.3f}]"))
     return rows
 
 
+#: An axis with more labels than this, each on one episode per combination of the other axes,
+#: enumerates instances (explicit missions, like seeds) rather than settings: not a group.
+MAX_GROUP_LABELS = 12
+
+
 def groups(episodes: list) -> dict[str, list]:
-    """Episodes grouped by the labels of the axes that vary (the seed axis excluded)."""
-    axes = [a for a in episodes[0].scenario.labels if a != "seed"
-            and len({e.scenario.labels[a] for e in episodes}) > 1]
+    """Episodes grouped by the labels of the axes that vary (the seed axis and instance axes,
+    ``MAX_GROUP_LABELS``, excluded)."""
+    varying = [a for a in episodes[0].scenario.labels if a != "seed"
+               and len({e.scenario.labels[a] for e in episodes}) > 1]
+
+    def instances(a: str) -> bool:
+        n = len({e.scenario.labels[a] for e in episodes})
+        others = {tuple(e.scenario.labels[b] for b in varying if b != a) for e in episodes}
+        return n > MAX_GROUP_LABELS and n * len(others) == len(episodes)
+
+    axes = [a for a in varying if not instances(a)]
     out: dict[str, list] = {}
     for e in episodes:
         out.setdefault(" | ".join(e.scenario.labels[a] for a in axes) or "all", []).append(e)

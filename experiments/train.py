@@ -36,6 +36,7 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 
 from wpmpc_gym.config import ConfigError
+from wpmpc_gym.files import FileFormatError, load_yaml_file
 
 from . import resolve_path
 from .seeds import overlap
@@ -56,7 +57,10 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
     p = resolve_path(path)
     if not p.is_file():
         raise ConfigError(f"training config {str(p)!r} does not exist")
-    data = yaml.safe_load(p.read_text()) or {}
+    try:
+        data = load_yaml_file(p) or {}
+    except FileFormatError as exc:
+        raise ConfigError(f"training config {exc}") from None
     if not isinstance(data, dict) or ENV_ID not in data:
         raise ConfigError(f"training config {str(p)!r} needs a {ENV_ID!r} section (RL Zoo format)")
     zoo, ours = data[ENV_ID], data.get("wpmpc", {})
@@ -147,6 +151,10 @@ class _Trainer:
                     policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
         callback = _Callback(self)
         t0 = time.perf_counter()
+        # PPO collects whole rollouts of n_steps x n_envs: the total is rounded up to them, so
+        # that the progress bar's total is what the run does
+        rollout = int(self.zoo.get("n_steps", 2048)) * n_envs
+        self.total = -(-self.total // rollout) * rollout
         model.learn(total_timesteps=self.total, callback=callback, progress_bar=sys.stderr.isatty())
         wall = time.perf_counter() - t0
         steps = int(model.num_timesteps)
@@ -376,9 +384,9 @@ def check_outputs(out: Path, seeds: list[int], overwrite: bool) -> None:
 def read_run(path: Path) -> dict:
     """A run's ``run.yaml``, checked: a mapping with the keys selection needs (names the file)."""
     try:
-        meta = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"run file {str(path)!r} is not valid YAML: {str(exc).splitlines()[0]}") from None
+        meta = load_yaml_file(path)
+    except FileFormatError as exc:
+        raise ConfigError(f"run file {exc}") from None
     need = ("best_validation_success", "best_at_steps", "env_steps", "wall_time_s", "validation_seeds")
     if not isinstance(meta, dict) or any(k not in meta for k in need):
         raise ConfigError(f"run file {str(path)!r} must be a mapping with {list(need)}")

@@ -107,3 +107,15 @@ def check_writable_folder(path: str | Path) -> Path:
         raise FileFormatError(f"output folder {str(p)!r} cannot be written: "
                               f"{exc.strerror or exc}") from None
     return p
+
+
+def check_new_file(path: str | Path, overwrite: bool, flag: str = "--overwrite") -> Path:
+    """``path`` as a report to write: refused (FileFormatError) when it exists and ``overwrite``
+    is off, so that no command replaces a committed file unless told to; its folder checked."""
+    p = Path(path)
+    if p.is_dir():
+        raise FileFormatError(f"output {str(p)!r} is a folder, not a file")
+    if p.exists() and not overwrite:
+        raise FileFormatError(f"{str(p)!r} exists: pass {flag} to replace it, or --out elsewhere")
+    check_writable_folder(p.parent if str(p.parent) else Path("."))
+    return p

@@ -30,7 +30,6 @@ from .core import QuadBatch
 from .env import MISSION_KEYS, action_space, episode_config, observation_space, start_episode
 from .mission import Mission
 
-
 #: Most vehicles in one batched env, and the memory each needs (state, mission, observations).
 MAX_NUM_ENVS = 65536
 BYTES_PER_VEHICLE = 4096

@@ -2405,6 +2405,3 @@ axes:
         box_min_m: [19.0326, 32.571, 5.3083]
         box_max_m: [20.4091, 33.9475, 6.6848]
       disturbance_force_n: [0.0, 0.0, 0.0]
-  avoidance:
-  - label: predictive
-    mpc: {avoidance: predictive, solver: daqp}

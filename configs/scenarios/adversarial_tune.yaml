@@ -1205,6 +1205,3 @@ axes:
         box_min_m: [4.3958, 31.5299, 13.8601]
         box_max_m: [5.5419, 32.676, 15.0062]
       disturbance_force_n: [0.0, 0.0, 0.0]
-  avoidance:
-  - label: predictive
-    mpc: {avoidance: predictive, solver: daqp}
