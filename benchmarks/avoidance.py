@@ -32,9 +32,10 @@ def step_times(solver: str, mode: str, missions: int) -> np.ndarray:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--missions", type=int, default=100)
-    ap.add_argument("--out", default="results/avoidance_timing.md")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--missions", type=int, default=100, help="held-out missions flown per (solver, mode)")
+    ap.add_argument("--out", default="results/avoidance_timing.md", help="the Markdown report")
     ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
     from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic

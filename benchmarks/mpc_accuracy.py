@@ -83,10 +83,11 @@ def run(solver: str, quick: bool) -> tuple[np.ndarray, list[str]]:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--solver", default="osqp")
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default=None)
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--solver", default="osqp", choices=["osqp", "daqp"], help="QP backend to check")
+    ap.add_argument("--quick", action="store_true", help="fewer steps, for CI")
+    ap.add_argument("--out", default=None, help="the Markdown report (default results/mpc_accuracy_<solver>.md)")
     ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
     from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic

@@ -157,12 +157,13 @@ def faults() -> list[tuple[str, str, bool]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="the short CI version")
-    ap.add_argument("--soak-steps", type=int, default=None)
-    ap.add_argument("--missions", type=int, default=None)
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--out", default="results/reliability.md")
+    ap.add_argument("--soak-steps", type=int, default=None, help="env steps of the soak (default 10^7; --quick 2e5)")
+    ap.add_argument("--missions", type=int, default=None, help="missions of the MPC sweep (default 1,000; --quick 8)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes of the sweep")
+    ap.add_argument("--out", default="results/reliability.md", help="the Markdown report")
     ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
     from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic

@@ -84,9 +84,10 @@ def mpc_times(solver: str, fresh_setup: bool = False, steps: int = 400) -> np.nd
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--out", default="results/benchmarks.md")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="short timings (a few seconds), for CI")
+    ap.add_argument("--out", default="results/benchmarks.md", help="the Markdown report")
     ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
     args = ap.parse_args(argv)
     from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
