@@ -113,6 +113,24 @@ class LearnedAgent:
     def reset(self) -> None:
         """Feed-forward policy: no memory."""
 
+    def _policy_actions(self, rows: np.ndarray, deterministic: bool) -> np.ndarray:
+        """SB3's ``BasePolicy.predict`` for a batch of rows, minus its per-call switch of every
+        module to eval mode (done once here; it costs more than the forward pass of a small
+        MLP): the same operations, so the same actions."""
+        import torch
+
+        policy = self.model.policy
+        if policy.training:
+            policy.set_training_mode(False)
+        obs = torch.as_tensor(rows.reshape((-1, *self.model.observation_space.shape)), device=policy.device)
+        with torch.no_grad():
+            actions = policy._predict(obs, deterministic=deterministic)
+        out = actions.cpu().numpy().reshape((-1, *self.model.action_space.shape))
+        space = self.model.action_space
+        if policy.squash_output:
+            return policy.unscale_action(out)
+        return np.clip(out, space.low, space.high)
+
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         if self.obs_mean is None or self.obs_var is None:
             return obs
@@ -136,6 +154,5 @@ class LearnedAgent:
         pad = (-n) % ROWS
         if pad:
             rows = np.vstack([rows, np.repeat(rows[-1:], pad, axis=0)])
-        action, _ = self.model.predict(rows, deterministic=deterministic)
-        action = action[:n]
+        action = self._policy_actions(rows, deterministic)[:n]
         return (action[0] if single else action), None

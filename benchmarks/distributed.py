@@ -115,8 +115,8 @@ def main(argv: list[str] | None = None) -> None:
         lab = f"learned ({run_dir.relative_to(ROOT)})"
         ppo = ("--agent", f"ppo:{run_dir}")
         run(lab, "per episode, serial", 1, cli(sc, "p1", *ppo, "--batch", "1"), "p1", n, "p1")
-        run(lab, "batched, serial", 1, cli(sc, "pb", *ppo, "--batch", "64"), "pb", n, "p1")
-        run(lab, "batched, --workers 2", 2, cli(sc, "pw", *ppo, "--batch", "64", "--workers", "2"),
+        run(lab, "batched, serial", 1, cli(sc, "pb", *ppo, "--batch", "128"), "pb", n, "p1")
+        run(lab, "batched, --workers 2", 2, cli(sc, "pw", *ppo, "--batch", "128", "--workers", "2"),
             "pw", n, "p1")
     k = max(4, n // 4)
     for name, extra in (("MPC, DAQP, paper rule", ("--solver", "daqp")),
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
              f"Produced by `python -m benchmarks.distributed --missions {n}` on this "
              f"{os.cpu_count()}-core machine: seeded random missions (seeds 500000+), the evaluation "
              "CLI timed end to end (interpreter start, imports and numba cache loads included). "
-             "Batched: 16 vehicles per batched env for the MPC, 64 for the learned agent. "
+             "Batched: 16 vehicles per batched env for the MPC, 128 for the learned agent (the defaults). "
              "Deterministic outputs byte-identical across each agent's variants: "
              + ", ".join(f"{a}: **{'yes' if v else 'NO'}**" for a, v in same.items()) + ".", "",
              "| agent | variant | processes | missions | wall [s] | per episode [ms] | vs per episode, serial |",

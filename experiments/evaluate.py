@@ -7,7 +7,7 @@
     python -m experiments.evaluate --scenarios ... --ray [ADDRESS]    # Ray (local or a cluster)
     python -m experiments.evaluate --scenarios ... --batch 1          # one single env per episode
 
-Missions fly ``--batch`` (default 16) at a time in one batched env, the agent called once per
+Missions fly ``--batch`` (default 16; 128 for a learned policy) at a time in one batched env, the agent called once per
 step on the batch (``experiments.runner.fly_batch``); the per-episode metrics equal those of
 ``--batch 1``, compute times aside.
 
@@ -35,7 +35,7 @@ from wpmpc_gym.config import ConfigError
 from wpmpc_gym.files import FileFormatError, check_writable_folder, write_atomic
 
 from .report import aggregate_markdown, summary_markdown, timing_markdown, write_csv
-from .runner import AGENT_KINDS, BATCH, EvaluationError, evaluate
+from .runner import AGENT_KINDS, BATCH, BATCH_LEARNED, EvaluationError, evaluate
 
 RESULT_FILES = ("episodes.csv", "summary.md", "outcome.md")
 
@@ -133,13 +133,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="run on Ray: no address starts a local instance; 'auto' or "
                          "ray://host:10001 joins a cluster")
-    ap.add_argument("--batch", type=int, default=BATCH,
-                    help=f"vehicles per batched env (default {BATCH}; 1: one env per episode)")
+    ap.add_argument("--batch", type=int, default=None,
+                    help=f"vehicles per batched env (default {BATCH}, {BATCH_LEARNED} for a learned "
+                         "policy; 1: one env per episode)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     if args.workers < 1:
         ap.error(f"--workers must be >= 1, got {args.workers}")
-    if args.batch < 1:
+    if args.batch is not None and args.batch < 1:
         ap.error(f"--batch must be >= 1, got {args.batch}")
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
     if args.workers > cores:

@@ -53,16 +53,29 @@ def first_sight(path: np.ndarray, velocity: np.ndarray, faces: list[int], missio
             "sight_stopping_m": approach ** 2 / (2 * a) if approach > 0 and a > 0 else 0.0}
 
 
-def entry_decision(infos: list[dict], decisions: list[dict | None], velocity: np.ndarray) -> dict:
+Infos = list[dict] | dict[str, np.ndarray]
+
+
+def columns(infos: Infos) -> dict[str, np.ndarray]:
+    """The per-step infos of an episode as columns: {key: (k, ...) array}. ``infos`` is the
+    list of per-step info dicts (the single env's) or already columns (the batched runner's)."""
+    if isinstance(infos, dict):
+        return infos
+    return {key: np.array([i[key] for i in infos]) for key in infos[0]}
+
+
+def entry_decision(infos: Infos, decisions: list[dict | None], velocity: np.ndarray) -> dict:
     """What the agent had decided for the step in which the vehicle first entered the obstacle:
     the face reason and solve status of that step (MPC only), the clearance and speed at its start.
     """
-    k = next((i for i, inf in enumerate(infos) if inf["inside_obstacle_steps"] > 0), None)
+    cols = columns(infos)
+    hits = np.nonzero(cols["inside_obstacle_steps"] > 0)[0]
+    k = int(hits[0]) if len(hits) else None
     if k is None:
         return {"entry_reason": "", "entry_status": "", "entry_clearance_m": math.nan,
                 "entry_speed_m_s": math.nan}
     d = decisions[k] or {}
-    clr = infos[k - 1]["clearance_m"] if k > 0 else math.nan
+    clr = cols["clearance_m"][k - 1] if k > 0 else math.nan
     return {"entry_reason": d.get("reason", ""), "entry_status": d.get("status", ""),
             "entry_clearance_m": float(clr), "entry_speed_m_s": float(np.linalg.norm(velocity[k]))}
 
@@ -101,41 +114,41 @@ def overshoot(pos: np.ndarray, index: np.ndarray, last: np.ndarray, waypoints: n
     return max(0.0, worst), final
 
 
-def episode_metrics(infos: list[dict], mission: Mission, physics_rate_hz: float, hold_radius_m: float,
-                    compute_times_s: list[float], counters: dict | None = None,
+def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold_radius_m: float,
+                    compute_times_s: list[float] | np.ndarray, counters: dict | None = None,
                     sight: dict | None = None, path: np.ndarray | None = None) -> dict:
-    pos = np.array([i["position"] for i in infos])
-    t = np.array([i["time_s"] for i in infos])
-    speed = np.array([i["speed"] for i in infos])
-    xt = np.array([i["cross_track_error_m"] for i in infos])
-    last = np.array([bool(i["last_waypoint_reached"]) for i in infos])
+    cols = columns(infos)
+    pos = cols["position"]
+    t = cols["time_s"]
+    speed = cols["speed"]
+    xt = cols["cross_track_error_m"]
+    last = cols["last_waypoint_reached"].astype(bool)
     k_last = int(np.argmax(last)) if last.any() else None
-    over, over_final = overshoot(pos, np.array([i["waypoint_index"] for i in infos]), last,
-                                 mission.waypoints)
+    over, over_final = overshoot(pos, cols["waypoint_index"], last, mission.waypoints)
     en_route = speed[: k_last + 1] if k_last is not None else speed
     wq = mission.waypoints[-1]
     tail = t >= t[-1] - 5.0
     held = bool(last.any() and np.all(np.linalg.norm(pos[tail] - wq, axis=1) <= hold_radius_m))
-    inside = np.array([i["inside_obstacle_steps"] for i in infos])
-    clear = np.array([i["clearance_m"] for i in infos])
+    inside = cols["inside_obstacle_steps"]
+    clear = cols["clearance_m"]
     c = counters or {}
-    ms = 1e3 * np.array(compute_times_s) if compute_times_s else np.array([math.nan])
+    ms = 1e3 * np.asarray(compute_times_s, dtype=float) if len(compute_times_s) else np.array([math.nan])
     return {
-        "steps": len(infos),
+        "steps": len(t),
         "cross_track_rms_m": float(np.sqrt(np.mean(xt ** 2))),
         "cross_track_max_m": float(xt.max()),
         "mean_speed_m_s": float(en_route.mean()),
         "speed_ratio": float(en_route.mean() / mission.reference_speed),
         "time_to_last_waypoint_s": float(t[k_last]) if k_last is not None else math.nan,
-        "waypoints_reached": int(infos[-1]["waypoints_reached"]),
+        "waypoints_reached": int(cols["waypoints_reached"][-1]),
         "n_waypoints": len(mission.waypoints),
         "held_last_waypoint": held,
         "collision": bool(inside.sum() > 0),
         "time_inside_s": float(inside.sum() / physics_rate_hz),
-        "max_penetration_m": float(max(i["penetration_m"] for i in infos)),
+        "max_penetration_m": float(np.max(cols["penetration_m"])),
         "min_clearance_m": float(clear.min()) if mission.obstacle is not None else math.nan,
-        "position_box_violations": int(sum(bool(i["out_of_bounds"]) for i in infos)),
-        "thrust_box_violations": int(sum(bool(i["action_clipped"]) for i in infos)),
+        "position_box_violations": int(np.count_nonzero(cols["out_of_bounds"])),
+        "thrust_box_violations": int(np.count_nonzero(cols["action_clipped"])),
         "qp_fallback_steps": c.get("soft_fallback", 0) + c.get("hold_fallback", 0) if c else math.nan,
         "qp_inaccurate_steps": c.get("inaccurate", math.nan) if c else math.nan,
         "no_face_steps": c.get("face_no_face", math.nan) if c else math.nan,

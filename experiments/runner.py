@@ -17,6 +17,7 @@ model zip>`` (a trained PPO run, with its normalization and conventions) or ``mo
 from __future__ import annotations
 
 import importlib
+import sys
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -31,7 +32,7 @@ from wpmpc_gym.config import ConfigError, canonical_fields
 from wpmpc_gym.env import MISSION_KEYS
 from wpmpc_gym.info import INFO_KEYS
 
-from .metrics import entry_decision, episode_metrics, first_sight
+from .metrics import columns, entry_decision, episode_metrics, first_sight
 from .scenarios import Scenario, load_scenarios
 
 AGENT_KINDS = "'mpc', 'ppo:<run folder or model.zip>' or 'module:callable'"
@@ -151,7 +152,7 @@ def _episode(sc: Scenario, run: dict, mission: Any, cfg: Any, counters: dict | N
     sight.update(entry_decision(run["infos"], run["decisions"], run["velocity"]))
     m = episode_metrics(run["infos"], mission, cfg.physics_rate_hz, cfg.hold_radius_m,
                         run["times"], counters, sight, run["path"])
-    inside = np.array([i["inside_obstacle_steps"] > 0 for i in run["infos"]])
+    inside = columns(run["infos"])["inside_obstacle_steps"] > 0
     return Episode(sc, m, run["path"], inside, mission, cfg)
 
 
@@ -224,41 +225,63 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
                ) -> tuple[list[tuple[int, Episode | str]], list[tuple[int, Scenario]]]:
     """Keep n slots busy with the queue's missions until it is empty (consumes ``queue``).
 
-    Returns (finished episodes or start errors, the missions in flight when a step raised)."""
+    Each step's info is written into per-slot column buffers (one vectorized copy per key for
+    the whole batch); an episode's columns are sliced out when it ends and its metrics computed
+    from them. Returns (finished episodes or start errors, the missions in flight when a step
+    raised)."""
     cfg = venv.unwrapped.config if hasattr(venv, "unwrapped") else venv.config
     missions = getattr(venv, "unwrapped", venv)
+    max_steps = int(round(cfg.time_limit_s / cfg.control_period_s))
     out: list[tuple[int, Episode | str]] = []
     slot: list[tuple[int, Scenario] | None] = [None] * n
-    runs: list[dict | None] = [None] * n
+    decisions: list[list[dict | None]] = [[] for _ in range(n)]
+    step = np.zeros(n, dtype=np.int64)  # steps flown in each slot's episode
     start = np.zeros(n, dtype=bool)
+    cols: dict[str, np.ndarray] = {}  # key -> (n, max_steps, ...) per-slot columns
+    times = np.zeros((n, max_steps))
+    path = np.zeros((n, max_steps + 1, 3))  # positions at the control instants, reset included
+    vel = np.zeros((n, max_steps + 1, 3))
     obs = None
 
-    def fill(i: int) -> None:
-        """Start the queue's next mission that can start in slot i (or leave it idle)."""
+    def start_slots(slots: list[int]) -> None:
+        """Start the queue's next missions in the given slots, in one reset when all start
+        (a mission that cannot start is reported and its slot tries the next one)."""
         nonlocal obs
-        while queue:
-            k, sc = queue.pop(0)
+        pending = list(slots)
+        while pending and queue:
+            take = [(i, queue.pop(0)) for i in pending[:len(queue)]]
             mask = np.zeros(n, dtype=bool)
-            mask[i] = True
             seeds: list[int | None] = [None] * n
-            seeds[i] = sc.seed
             per_env: list[dict | None] = [None] * n
-            per_env[i] = _mission_options(sc)
+            for i, (_, sc) in take:
+                mask[i] = True
+                seeds[i] = sc.seed
+                per_env[i] = _mission_options(sc)
             try:
-                obs_i, info0 = venv.reset(seed=seeds, options={"reset_mask": mask, "env_options": per_env})
-            except Exception as exc:
-                out.append((k, f"scenario {sc.name!r} (seed {sc.seed}): {type(exc).__name__}: {exc}"))
-                continue
-            obs = obs_i
-            slot[i] = (k, sc)
-            runs[i] = {"infos": [], "times": [], "decisions": [],
-                       "path": [info0["position"][i].copy()], "velocity": [info0["velocity"][i].copy()]}
-            start[i] = True
-            return
-        slot[i] = None
+                obs, info0 = venv.reset(seed=seeds, options={"reset_mask": mask, "env_options": per_env})
+            except Exception:
+                if len(take) == 1:
+                    (i, (k, sc)), = take
+                    err = sys.exc_info()[1]
+                    out.append((k, f"scenario {sc.name!r} (seed {sc.seed}): {type(err).__name__}: {err}"))
+                    continue
+                for it in reversed(take):  # find the bad one: start them one by one
+                    queue.insert(0, it[1])
+                for i in pending:
+                    start_slots([i])
+                return
+            for i, (k, sc) in take:
+                slot[i] = (k, sc)
+                decisions[i] = []
+                step[i] = 0
+                path[i, 0] = info0["position"][i]
+                vel[i, 0] = info0["velocity"][i]
+                start[i] = True
+            pending = pending[len(take):]
+        for i in pending:
+            slot[i] = None
 
-    for i in range(n):
-        fill(i)
+    start_slots(list(range(n)))
     while any(s is not None for s in slot):
         active = np.array([s is not None for s in slot])
         try:
@@ -273,23 +296,33 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
             obs, _, term, trunc, info = venv.step(actions)
         except Exception:
             return out, [s for s in slot if s is not None]  # the caller retries them alone
-        n_active = int(active.sum())
-        for i in np.nonzero(active)[0].tolist():
-            run = runs[i]
-            assert run is not None
-            run["times"].append(float(row_t[i]) if row_t is not None and len(row_t) == n else dt / n_active)
-            run["decisions"].append({"face": plans[i].face, "reason": plans[i].face_reason,
-                                     "status": plans[i].status} if plans else None)
-            step_info = {k: info[k][i] for k in INFO_KEYS}
-            run["infos"].append(step_info)
-            run["path"].append(np.array(info["position"][i]))
-            run["velocity"].append(np.array(info["velocity"][i]))
+        idx = np.nonzero(active)[0]
+        at = step[idx]
+        if not cols:
+            cols = {key: np.zeros((n, max_steps) + np.shape(info[key][0]), dtype=np.asarray(info[key]).dtype)
+                    for key in INFO_KEYS}
+        for key in INFO_KEYS:
+            cols[key][idx, at] = info[key][idx]
+        per_row = row_t is not None and len(row_t) == n
+        times[idx, at] = row_t[idx] if per_row and row_t is not None else dt / len(idx)
+        path[idx, at + 1] = info["position"][idx]
+        vel[idx, at + 1] = info["velocity"][idx]
+        step[idx] += 1
+        ended = []
+        for i in idx.tolist():
+            decisions[i].append({"face": plans[i].face, "reason": plans[i].face_reason,
+                                 "status": plans[i].status} if plans else None)
             if term[i] or trunc[i]:
                 k, sc = slot[i]  # type: ignore[misc]
-                run["path"], run["velocity"] = np.array(run["path"]), np.array(run["velocity"])
+                m = int(step[i])
+                run = {"infos": {key: cols[key][i, :m].copy() for key in INFO_KEYS},
+                       "times": times[i, :m].copy(), "decisions": decisions[i],
+                       "path": path[i, :m + 1].copy(), "velocity": vel[i, :m + 1].copy()}
                 counters = agent.counters[i] if hasattr(agent, "counters") else None
                 out.append((k, _episode(sc, run, missions.missions[i], cfg, counters)))
-                fill(i)
+                ended.append(i)
+        if ended:
+            start_slots(ended)
     return out, []
 
 
@@ -340,24 +373,32 @@ def group_items(items: list[tuple[int, Scenario]]) -> dict[str, list[tuple[int, 
     return groups
 
 
-#: Vehicles per batched env in an evaluation (the batched path's default).
+#: Vehicles per batched env in an evaluation (the batched path's defaults): the MPC's compute
+#: is per vehicle, so 16 suffice; a learned policy's forward pass amortizes over many more.
 BATCH = 16
+BATCH_LEARNED = 128
+
+
+def default_batch(agent_spec: str) -> int:
+    return BATCH_LEARNED if agent_spec.startswith("ppo:") else BATCH
 
 
 def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | None = None,
              progress: bool = True, workers: int = 1, ray_address: str | None = None,
              use_ray: bool = False, chunk_size: int | None = None,
-             mpc_overrides: dict | None = None, batch: int = BATCH) -> list[Episode]:
+             mpc_overrides: dict | None = None, batch: int | None = None) -> list[Episode]:
     """Fly every scenario of a set; the episodes come back in the file's order whatever the
     distribution (serial, ``workers`` local processes, or Ray at ``ray_address``).
 
-    ``batch``: vehicles per batched env (1: one single env per episode, the per-episode path).
+    ``batch``: vehicles per batched env (1: one single env per episode, the per-episode path;
+    None: ``default_batch``, 16 for the MPC and baselines, 128 for a learned policy).
     ``chunk_size``: missions per task (default: 4 per episode; batched, 4 batches' worth when
     distributed, a whole group when serial), each task flying its chunk ``batch`` at a time."""
     base, scenarios, _ = load_scenarios(scenario_file)
     if not use_ray and workers == 1:
         make_agent_factory(agent_spec, solver, mpc_overrides)  # fail early on a bad spec
     items = list(enumerate(scenarios))
+    batch = default_batch(agent_spec) if batch is None else batch
     if batch <= 1:
         cs = chunk_size or 4
         chunks = [items[k:k + cs] for k in range(0, len(items), cs)]
