@@ -87,6 +87,11 @@ single env seeded with seed + i bit for bit.
 ## Version History
 * v0: first release (the reward was redesigned and the normalized action centred on hover before
   any result was published with them).
+* v0, wpmpc-gym 0.3: the integrator became fourth order through motor transients (rotor speeds at
+  the RK4 stage times) and rotor commands are capped in every path; trajectories differ from 0.2
+  by millimetres (3 of 3,141 committed episode outcomes changed, ``results/physics_change/``).
+  Stepping an ended episode now raises ``ResetNeeded``. The id is kept: the task, spaces and
+  reward are unchanged.
 
 ## Example
 >>> import gymnasium as gym, wpmpc_gym
