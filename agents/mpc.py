@@ -173,6 +173,12 @@ def _finite(v: Any) -> bool:
 # ------------------------------------------------------------------ model and prediction
 
 
+def lag_decay(T: float, tau: np.ndarray) -> np.ndarray:
+    """exp(-T / tau) per axis: what is left of a first-order lag's gap after T (0 for tau = 0)."""
+    tau = np.asarray(tau, dtype=float)
+    return np.where(tau > 0, np.exp(-T / np.where(tau > 0, tau, 1.0)), 0.0)
+
+
 def design_model(T: float, lag_s: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The discrete design model (A, B, C), input u = f_bar / m + g_G (eq. (7)).
 
@@ -190,8 +196,7 @@ def design_model(T: float, lag_s: np.ndarray | None = None) -> tuple[np.ndarray,
         B = np.vstack([0.5 * T * T * I3, T * I3])
         return A, B, np.hstack([I3, Z3])
     tau = np.asarray(lag_s, dtype=float)
-    with np.errstate(divide="ignore"):
-        e = np.where(tau > 0, np.exp(-T / np.where(tau > 0, tau, 1.0)), 0.0)  # tau = 0: no lag
+    e = lag_decay(T, tau)
     g1 = tau * (1 - e)  # integral of the lag's step response deficit over T
     g2 = tau * (T - g1)
     A = np.block([[I3, T * I3, np.diag(g2)], [Z3, I3, np.diag(g1)], [Z3, Z3, np.diag(e)]])
@@ -691,8 +696,7 @@ class MPCAgent:
         #: (3,) lag time constants of the design model (s), or None (Assumption 2: f = f_bar)
         self.lag_s = lag_time_constants(env_cfg, self.cfg.lag_time_constant_s) if lag_on else None
         if self.lag_s is not None:
-            with np.errstate(divide="ignore"):
-                e = np.where(self.lag_s > 0, np.exp(-self.T / np.where(self.lag_s > 0, self.lag_s, 1.0)), 0.0)
+            e = lag_decay(self.T, self.lag_s)
             self._lag_gain = np.where(e > 0, (1 - e) / np.where(e > 0, e, 1.0), 0.0)
         self.terminal = predictive and self.cfg.obstacle_avoidance and self.cfg.terminal_braking
         self.qps: list[CondensedMPC] = []

@@ -17,7 +17,9 @@ import numpy as np
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
 from experiments import CONFIGS
+from experiments.cli import add_report_arguments, parse_report_args
 from experiments.runner import run_episode
+from wpmpc_gym.files import write_atomic
 
 
 def step_times(solver: str, mode: str, missions: int) -> np.ndarray:
@@ -35,15 +37,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--missions", type=int, default=100, help="held-out missions flown per (solver, mode)")
-    ap.add_argument("--out", default="results/avoidance_timing.md", help="the Markdown report")
-    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
-    args = ap.parse_args(argv)
-    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
-
-    try:
-        check_new_file(args.out, args.overwrite)
-    except FileFormatError as exc:
-        ap.error(str(exc))
+    add_report_arguments(ap, "results/avoidance_timing.md")
+    args = parse_report_args(ap, argv)
     lines = ["# predict() time: predictive avoidance vs the paper's rule", "",
              f"Produced by `python -m benchmarks.avoidance --missions {args.missions}` on "
              f"{platform.machine()} ({platform.processor() or 'cpu'}), {args.missions} held-out "

@@ -29,6 +29,8 @@ from pathlib import Path
 import yaml
 
 from experiments import CONFIGS, netns
+from experiments.cli import add_report_arguments, parse_report_args
+from wpmpc_gym.files import write_atomic
 
 ROOT = CONFIGS.parent
 
@@ -63,15 +65,8 @@ def main(argv: list[str] | None = None) -> None:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--missions", type=int, default=1000, help="missions of the headline rows")
     ap.add_argument("--no-ray", action="store_true", help="skip the Ray rows")
-    ap.add_argument("--out", default="results/benchmarks_distributed.md", help="the Markdown report")
-    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
-    args = ap.parse_args(argv)
-    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
-
-    try:
-        check_new_file(args.out, args.overwrite)
-    except FileFormatError as exc:
-        ap.error(str(exc))
+    add_report_arguments(ap, "results/benchmarks_distributed.md")
+    args = parse_report_args(ap, argv)
     if args.missions < 4:
         ap.error(f"--missions must be >= 4, got {args.missions}")
     tmp = Path(tempfile.mkdtemp(prefix="wpd"))

@@ -17,8 +17,10 @@ import argparse
 
 import numpy as np
 
+from experiments.cli import add_report_arguments, parse_report_args
 from wpmpc_gym import dynamics as D
 from wpmpc_gym.config import VehicleConfig
+from wpmpc_gym.files import write_atomic
 from wpmpc_gym.vehicle import hover_rotor_speed, param_vector
 
 
@@ -51,15 +53,8 @@ def first_order_fit(fx: np.ndarray, dt: float = 1e-3) -> tuple[float, float]:
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default="results/inner_loop.md", help="the Markdown report")
-    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
-    args = ap.parse_args(argv)
-    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
-
-    try:
-        check_new_file(args.out, args.overwrite)
-    except FileFormatError as exc:
-        ap.error(str(exc))
+    add_report_arguments(ap, "results/inner_loop.md")
+    args = parse_report_args(ap, argv)
     rows = ["# Inner loop: realized thrust after a commanded step of 1 N in x", "",
             "Produced by `python -m benchmarks.inner_loop`. From hover, f_bar steps to (1, 0, m g) N. "
             "Identified first-order lag: the mean delay (integral of 1 - f_x) and the least-squares "

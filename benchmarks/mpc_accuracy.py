@@ -20,7 +20,9 @@ import numpy as np
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
 from agents.qp import INF, make_backend
+from experiments.cli import add_report_arguments, parse_report_args
 from experiments.scenarios import paper_trajectories
+from wpmpc_gym.files import write_atomic
 
 
 class Recorder:
@@ -87,15 +89,8 @@ def main(argv=None):
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--solver", default="osqp", choices=["osqp", "daqp"], help="QP backend to check")
     ap.add_argument("--quick", action="store_true", help="fewer steps, for CI")
-    ap.add_argument("--out", default=None, help="the Markdown report (default results/mpc_accuracy_<solver>.md)")
-    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
-    args = ap.parse_args(argv)
-    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
-
-    try:
-        check_new_file(args.out or f"results/mpc_accuracy_{args.solver}.md", args.overwrite)
-    except FileFormatError as exc:
-        ap.error(str(exc))
+    add_report_arguments(ap, None, "the Markdown report (default results/mpc_accuracy_<solver>.md)")
+    args = parse_report_args(ap, argv, lambda a: f"results/mpc_accuracy_{a.solver}.md")
     e, names = run(args.solver, args.quick)
     within = float(np.mean(e <= 1e-3))
     text = "\n".join([
@@ -108,7 +103,7 @@ def main(argv=None):
         f"- median {np.median(e):.2e} N, p99 {np.percentile(e, 99):.2e} N, worst **{e.max():.2e} N**",
         "", *[f"- {n}" for n in names], ""])
     print(text)
-    out = Path(args.out or f"results/mpc_accuracy_{args.solver}.md")
+    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, text)
 

@@ -33,6 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments.cli import add_report_arguments, parse_report_args
+from wpmpc_gym.files import write_atomic
+
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_BASELINE = "e188fcf"  # wpmpc-gym 0.2.0 plus review mends, before the kernel work
 
@@ -229,15 +232,8 @@ def main(argv=None) -> None:
                     help=f"git commit of the env to compare against (default {DEFAULT_BASELINE}); "
                          "'none' to skip")
     ap.add_argument("--no-peers", action="store_true", help="skip crazyflow and RotorPy")
-    ap.add_argument("--out", default="results/benchmarks_physics.md", help="the Markdown report")
-    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
-    args = ap.parse_args(argv)
-    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
-
-    try:
-        check_new_file(args.out, args.overwrite)
-    except FileFormatError as exc:
-        ap.error(str(exc))
+    add_report_arguments(ap, "results/benchmarks_physics.md")
+    args = parse_report_args(ap, argv)
     from wpmpc_gym import dynamics
 
     sec = 0.5 if args.quick else 3.0

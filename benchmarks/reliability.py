@@ -34,7 +34,9 @@ import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
 from agents.qp import RaisingBackend, make_backend
 from experiments import CONFIGS
+from experiments.cli import add_report_arguments, parse_report_args
 from experiments.runner import EvaluationError, evaluate, run_episode
+from wpmpc_gym.files import write_atomic
 from wpmpc_gym.observation import OBS_POSITION, OBS_QUATERNION, OBS_VELOCITY, OBS_WAYPOINT
 from wpmpc_gym.vector_env import WaypointQuadVectorEnv
 
@@ -163,15 +165,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--soak-steps", type=int, default=None, help="env steps of the soak (default 10^7; --quick 2e5)")
     ap.add_argument("--missions", type=int, default=None, help="missions of the MPC sweep (default 1,000; --quick 8)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes of the sweep")
-    ap.add_argument("--out", default="results/reliability.md", help="the Markdown report")
-    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
-    args = ap.parse_args(argv)
-    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
-
-    try:
-        check_new_file(args.out, args.overwrite)
-    except FileFormatError as exc:
-        ap.error(str(exc))
+    add_report_arguments(ap, "results/reliability.md")
+    args = parse_report_args(ap, argv)
     soak_steps = args.soak_steps or (200_000 if args.quick else 10_000_000)
     missions = args.missions or (8 if args.quick else 1000)
     cmd = "python -m benchmarks.reliability" + (" --quick" if args.quick else "")

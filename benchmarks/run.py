@@ -16,6 +16,8 @@ import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401
+from experiments.cli import add_report_arguments, parse_report_args
+from wpmpc_gym.files import write_atomic
 
 REPEATS = 5
 
@@ -87,15 +89,8 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="short timings (a few seconds), for CI")
-    ap.add_argument("--out", default="results/benchmarks.md", help="the Markdown report")
-    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
-    args = ap.parse_args(argv)
-    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
-
-    try:
-        check_new_file(args.out, args.overwrite)
-    except FileFormatError as exc:
-        ap.error(str(exc))
+    add_report_arguments(ap, "results/benchmarks.md")
+    args = parse_report_args(ap, argv)
     sec = 0.3 if args.quick else 3.0
     T = 0.1
     rows = []

@@ -20,8 +20,10 @@ import numpy as np
 
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
+from wpmpc_gym.files import write_atomic
 from wpmpc_gym.obstacle import Polytope
 
+from .cli import add_report_arguments, parse_report_args
 from .scenarios import load_scenarios
 
 #: per trajectory: the corner waypoint index, the overshoot axis and its sign
@@ -73,15 +75,8 @@ def fly_without_obstacle(waypoints, v: float, cube_spec, corner: int, axis: int,
 
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default="results/cube_placement.md", help="the Markdown report")
-    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
-    args = ap.parse_args(argv)
-    from wpmpc_gym.files import FileFormatError, check_new_file, write_atomic
-
-    try:
-        check_new_file(args.out, args.overwrite)
-    except FileFormatError as exc:
-        ap.error(str(exc))
+    add_report_arguments(ap, "results/cube_placement.md")
+    args = parse_report_args(ap, argv)
     base, scenarios, raw = load_scenarios("configs/scenarios/paper.yaml")
     lines = ["# Cube placement check", "",
              "Produced by `python -m experiments.cube_placement`: the MPC flown without the obstacle "

@@ -211,6 +211,11 @@ def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: Age
     return out
 
 
+def failure(sc: Scenario, exc: BaseException | None) -> str:
+    """The error string of a failed episode: its scenario, seed and exception."""
+    return f"scenario {sc.name!r} (seed {sc.seed}): {type(exc).__name__}: {exc}"
+
+
 def fly_one(base: Path | None, item: tuple[int, Scenario], factory: AgentFactory
             ) -> tuple[int, Episode | str]:
     """``fly`` for one (index, scenario); a failure becomes the error string."""
@@ -218,7 +223,7 @@ def fly_one(base: Path | None, item: tuple[int, Scenario], factory: AgentFactory
     try:
         return k, fly(base, sc, factory)
     except Exception as exc:
-        return k, f"scenario {sc.name!r} (seed {sc.seed}): {type(exc).__name__}: {exc}"
+        return k, failure(sc, exc)
 
 
 def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
@@ -262,8 +267,7 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
             except Exception:
                 if len(take) == 1:
                     (i, (k, sc)), = take
-                    err = sys.exc_info()[1]
-                    out.append((k, f"scenario {sc.name!r} (seed {sc.seed}): {type(err).__name__}: {err}"))
+                    out.append((k, failure(sc, sys.exc_info()[1])))
                     continue
                 for it in reversed(take):  # find the bad one: start them one by one
                     queue.insert(0, it[1])

@@ -22,7 +22,7 @@ from . import dynamics
 from .actions import hover_thrust
 from .config import MAX_WAYPOINTS, EnvConfig
 from .mission import Mission, segment_distance, switch_step
-from .observation import fill_face_rows, fill_paper_row, obs_dim, paper_observation, rl_observation
+from .observation import fill_face_rows, fill_paper_row, obs_dim, rl_observation
 from .obstacle import nearest_into, to_nearest_batch
 from .reward import step_reward, weight_vector
 from .vehicle import hover_rotor_speed, param_vector
@@ -174,11 +174,12 @@ class QuadBatch:
 
     # ------------------------------------------------------------------ views
     def observations(self) -> np.ndarray:
-        """(n, obs_dim) observations of the config's kind (``wpmpc_gym.observation``)."""
-        paper = paper_observation(self)
+        """(n, obs_dim) observations of the config's kind (``wpmpc_gym.observation``). The paper
+        observation is the core's own buffer, not a copy: callers cast it to the spaces' dtype,
+        which copies (the envs do)."""
         if self.cfg.observation == "paper":
-            return paper
-        return rl_observation(self, paper, self.prev_action)
+            return self.obs
+        return rl_observation(self, self.obs, self.prev_action)
 
 
 @numba.njit(cache=True)

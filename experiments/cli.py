@@ -1,0 +1,34 @@
+"""What every report-writing command line shares: ``--out`` and ``--overwrite``, checked first.
+
+A report (``results/*.md``) is never replaced unless ``--overwrite`` is given, and its folder is
+checked before any work (``wpmpc_gym.files.check_new_file``); a refusal is one line, exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+
+from wpmpc_gym.files import FileFormatError, check_new_file
+
+
+def add_report_arguments(ap: argparse.ArgumentParser, default: str | None,
+                         help_out: str = "the Markdown report") -> None:
+    """``--out`` (default ``default``) and ``--overwrite``."""
+    ap.add_argument("--out", default=default, help=help_out)
+    ap.add_argument("--overwrite", action="store_true", help="replace the report if it exists")
+
+
+def parse_report_args(ap: argparse.ArgumentParser, argv: list[str] | None,
+                      default_out: Callable[[argparse.Namespace], str] | None = None
+                      ) -> argparse.Namespace:
+    """Parse ``argv``; fill ``args.out`` from ``default_out(args)`` when it depends on other
+    options; refuse an existing report without ``--overwrite`` (``ap.error``)."""
+    args = ap.parse_args(argv)
+    if args.out is None and default_out is not None:
+        args.out = default_out(args)
+    try:
+        check_new_file(args.out, args.overwrite)
+    except FileFormatError as exc:
+        ap.error(str(exc))
+    return args
