@@ -1,10 +1,14 @@
 """A trained Stable-Baselines3 policy as an agent: the model with the observation normalization
 and the env conventions it was trained with.
 
-A run folder (written by ``experiments.train``) holds ``ppo_model.zip`` (``PPO.load``-able),
-``vecnormalize.pkl`` (SB3 ``VecNormalize`` statistics) and ``run.yaml`` (the env overrides the
-policy needs, e.g. ``observation: rl``, ``normalize_actions: true``, and how it was trained).
-``LearnedAgent.load(path)`` takes the folder or the model zip inside it.
+A run folder (written by ``experiments.train``) holds ``model.zip`` (the SB3 model kept on
+validation; ``ppo_model.zip`` in runs of wpmpc-gym <= 0.3), ``vecnormalize.pkl`` (SB3
+``VecNormalize`` statistics) and ``run.yaml``: the algorithm (``algorithm: PPO`` or ``SAC``), the
+env overrides the policy needs (e.g. ``observation: rl``, ``normalize_actions: true``), the
+observation layout it was trained on (``observation_layout: rl@2``) and how it was trained.
+``LearnedAgent.load(path)`` takes the folder or the model zip inside it, and reads the algorithm
+from the run; ``for_env`` refuses an env whose conventions or observation layout differ (a run
+without ``observation_layout`` and ``observation: rl`` was trained on rl@1).
 """
 
 from __future__ import annotations
@@ -23,6 +27,28 @@ from .envinfo import env_config_of
 CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces")
 
 
+#: SB3 algorithms a run may name (``run.yaml``'s ``algorithm``, its first word).
+ALGORITHMS = ("PPO", "SAC")
+#: Model file names of a run folder, newest convention first.
+MODEL_FILES = ("model.zip", "ppo_model.zip")
+
+
+def run_algorithm(meta: dict) -> str:
+    """The SB3 algorithm a run's metadata names ("PPO (stable-baselines3)" -> "PPO"); PPO when absent."""
+    name = str(meta.get("algorithm", "PPO")).split()[0].upper()
+    if name not in ALGORITHMS:
+        raise ConfigError(f"learned agent: run algorithm {meta.get('algorithm')!r} is not one of {list(ALGORITHMS)}")
+    return name
+
+
+def run_layout(meta: dict) -> str | None:
+    """The observation layout a run was trained on: recorded, or rl@1 for older rl runs."""
+    if "observation_layout" in meta:
+        return str(meta["observation_layout"])
+    obs = (meta.get("env") or {}).get("observation")
+    return "rl@1" if obs == "rl" else None
+
+
 #: The policy is evaluated on a multiple of this many rows (``LearnedAgent.predict``).
 ROWS = 16
 
@@ -35,8 +61,10 @@ class LearnedAgent:
     """
 
     def __init__(self, model: Any, obs_mean: np.ndarray | None, obs_var: np.ndarray | None,
-                 clip_obs: float, epsilon: float, env_overrides: dict):
+                 clip_obs: float, epsilon: float, env_overrides: dict,
+                 layout: str | None = None, algorithm: str = "PPO"):
         self.model = model
+        self.layout, self.algorithm = layout, algorithm
         self.obs_mean, self.obs_var = obs_mean, obs_var
         self.clip_obs, self.epsilon = clip_obs, epsilon
         self.env_overrides = dict(env_overrides)
@@ -48,10 +76,11 @@ class LearnedAgent:
         if not p.exists():
             raise ConfigError(f"learned agent: no model at {str(p)!r} (no such run folder or file)")
         run = p if p.is_dir() else p.parent
-        model_path = p if p.is_file() else run / "ppo_model.zip"
+        model_path = p if p.is_file() else next((run / f for f in MODEL_FILES if (run / f).is_file()),
+                                                run / MODEL_FILES[0])
         if not model_path.is_file():
             raise ConfigError(f"learned agent: no model at {str(model_path)!r} (give a run folder "
-                              "holding ppo_model.zip, or the zip itself)")
+                              f"holding one of {list(MODEL_FILES)}, or the zip itself)")
         meta_path = run / "run.yaml"
         meta: dict = {}
         if meta_path.is_file():
@@ -65,12 +94,13 @@ class LearnedAgent:
                 raise ConfigError(f"learned agent: run file {str(meta_path)!r} must be a mapping "
                                   "with an 'env' mapping (the run's env conventions)")
         overrides = {k: v for k, v in (meta.get("env") or {}).items() if k in CONVENTION_KEYS}
-        from stable_baselines3 import PPO
+        algorithm = run_algorithm(meta)
+        import stable_baselines3
 
         try:
-            model = PPO.load(str(model_path), device="cpu")
+            model = getattr(stable_baselines3, algorithm).load(str(model_path), device="cpu")
         except Exception as exc:  # a truncated or foreign zip: say which file
-            raise ConfigError(f"learned agent: cannot load {str(model_path)!r} as a PPO model "
+            raise ConfigError(f"learned agent: cannot load {str(model_path)!r} as a {algorithm} model "
                               f"({type(exc).__name__}: {exc})") from exc
         mean = var = None
         clip, eps = 10.0, 1e-8
@@ -87,15 +117,21 @@ class LearnedAgent:
         elif meta.get("normalize", False):
             raise ConfigError(f"learned agent: {str(meta_path)!r} says the run normalized "
                               f"observations, but {str(norm_path)!r} is missing")
-        return cls(model, mean, var, clip, eps, overrides)
+        return cls(model, mean, var, clip, eps, overrides, run_layout(meta), algorithm)
 
     def for_env(self, env: Any) -> LearnedAgent:
         """This agent after checking that ``env``'s spaces match the model's; ConfigError if not."""
+        from wpmpc_gym.observation import layout_id
+
         cfg = env_config_of(env)
         for k, v in self.env_overrides.items():
             if getattr(cfg, k) != v:
                 raise ConfigError(f"learned agent: the policy was trained with {k}={v!r}, the "
                                   f"env has {k}={getattr(cfg, k)!r}")
+        if self.layout is not None and self.layout != layout_id(cfg.observation):
+            raise ConfigError(f"learned agent: the policy was trained on the observation layout "
+                              f"{self.layout}, the env has {layout_id(cfg.observation)} (retrain it, "
+                              "or use the wpmpc-gym version it was trained with)")
         ms, es = self.model.observation_space, getattr(env, "observation_space", None)
         if es is not None and getattr(env, "single_observation_space", None) is not None:
             es = env.single_observation_space

@@ -32,7 +32,7 @@ from experiments import CONFIGS, netns
 from experiments.cli import add_report_arguments, parse_report_args
 from wpmpc_gym.files import write_atomic
 
-ROOT = CONFIGS.parent
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def timed(cmd: list[str], env: dict) -> float:

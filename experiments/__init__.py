@@ -7,15 +7,14 @@ Everything here uses only public APIs: ``gym.make``, ``reset``/``step``/``info``
 
 from pathlib import Path
 
-#: The repository's configs/ folder (shipped configs are resolved against it, so the console
-#: scripts work from any directory of an editable install).
-CONFIGS = Path(__file__).resolve().parents[1] / "configs"
+from wpmpc_gym.files import CONFIG_DIR, shipped
+
+#: The shipped configs (``wpmpc_gym/configs``, also reachable as ``configs/`` in a checkout):
+#: commands resolve config and scenario references against it, so they work from any directory
+#: and in a regular (non-editable) install.
+CONFIGS = CONFIG_DIR
 
 
-def resolve_path(path: str | Path) -> Path:
-    """``path`` as given when it exists, else relative to the repository (``configs/...``)."""
-    p = Path(path)
-    if p.exists() or p.is_absolute():
-        return p
-    alt = CONFIGS.parent / p
-    return alt if alt.exists() else p
+def resolve_path(path: str | Path, folder: str = "") -> Path:
+    """``path`` as given when it exists, else a shipped config (``wpmpc_gym.files.shipped``)."""
+    return shipped(path, folder)

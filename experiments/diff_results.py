@@ -15,10 +15,9 @@ import csv
 import io
 import math
 import subprocess
+from pathlib import Path
 
-from . import resolve_path
-
-ROOT = resolve_path("configs").parent
+ROOT = Path(__file__).resolve().parents[1]
 OUTCOME = ("collision", "waypoints_reached", "held_last_waypoint")
 SKIP = ("compute_median_ms", "compute_p95_ms", "compute_max_ms")
 

@@ -96,9 +96,14 @@ def _repo_relative(path: str) -> str:
 
 
 def agent_slug(spec: str) -> str:
-    """A folder-name form of an agent spec: mpc, ppo-seed1, agents.baselines-make_velocity_agent."""
-    if spec.startswith("ppo:"):
-        spec = "ppo-" + Path(spec[4:]).name.replace(".zip", "")
+    """A folder-name form of an agent spec: mpc, ppo-seed1, sac-seed0,
+    agents.baselines-make_velocity_agent (a bare run folder: its parent and name, ppo-seed1)."""
+    from .runner import learned_run
+
+    run = learned_run(spec)
+    if run is not None:
+        kind = spec.split(":", 1)[0] if ":" in spec else Path(run).parent.name
+        spec = f"{kind}-" + Path(run).name.replace(".zip", "")
     return "".join(c if c.isalnum() or c in "._-" else "-" for c in spec).strip("-") or "agent"
 
 

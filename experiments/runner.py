@@ -9,9 +9,10 @@ step on the whole batch. Scenarios are batched together only when everything but
 (``wpmpc_gym.env.MISSION_KEYS``) is equal: vehicle, boxes, rates, MPC settings. Per episode the
 two paths give the same metrics (tests/test_batched_eval.py), compute times aside.
 
-Agent specs: ``mpc`` (the MPC, with the scenario's ``mpc`` overrides), ``ppo:<run folder or
-model zip>`` (a trained PPO run, with its normalization and conventions) or ``module:callable``
-(called with the env, e.g. ``agents.baselines:make_velocity_agent``).
+Agent specs: ``mpc`` (the MPC, with the scenario's ``mpc`` overrides); a trained run's folder
+(it holds ``run.yaml``, which names the algorithm: PPO or SAC), also written ``ppo:<run folder
+or model zip>`` or ``sac:<...>`` (the run's normalization and conventions come with it); or
+``module:callable`` (called with the env, e.g. ``agents.baselines:make_velocity_agent``).
 """
 
 from __future__ import annotations
@@ -35,7 +36,18 @@ from wpmpc_gym.info import INFO_KEYS
 from .metrics import columns, entry_decision, episode_metrics, first_sight
 from .scenarios import Scenario, load_scenarios
 
-AGENT_KINDS = "'mpc', 'ppo:<run folder or model.zip>' or 'module:callable'"
+AGENT_KINDS = "'mpc', a run folder (or 'ppo:'/'sac:' + run folder or model.zip) or 'module:callable'"
+LEARNED_PREFIXES = ("ppo:", "sac:")
+
+
+def learned_run(spec: str) -> str | None:
+    """The run folder or model zip of a learned-agent spec, or None for other kinds."""
+    for p in LEARNED_PREFIXES:
+        if spec.startswith(p):
+            return spec[len(p):]
+    if ":" not in spec and spec != "mpc" and (Path(spec) / "run.yaml").is_file():
+        return spec
+    return None
 
 
 @dataclass
@@ -71,10 +83,14 @@ def make_agent_factory(spec: str, solver: str | None = None,
         extra = {**(mpc_overrides or {}), **({"solver": solver} if solver else {})}
         MPCConfig.from_dict(extra)  # refuse a bad override before flying anything
         return AgentFactory(lambda env, sc: MPCAgent.from_env(env, **{**sc.mpc, **extra}))
-    if spec.startswith("ppo:"):
+    run = learned_run(spec)
+    if run is not None:
         from agents.learned import LearnedAgent
 
-        learned = LearnedAgent.load(spec[4:])
+        learned = LearnedAgent.load(run)
+        named = spec.split(":", 1)[0].upper() if ":" in spec else learned.algorithm
+        if named != learned.algorithm:
+            raise ConfigError(f"agent {spec!r}: the run is a {learned.algorithm} run, not {named}")
         return AgentFactory(lambda env, sc: learned.for_env(env), learned.env_overrides)
     if ":" in spec:
         mod, fn = spec.split(":", 1)
@@ -343,7 +359,7 @@ def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: 
     a failure becomes an error string naming the scenario and seed, so the driver keeps every
     episode that did finish."""
     key = (agent_spec, solver, repr(sorted((mpc_overrides or {}).items())))
-    if agent_spec.startswith("ppo:"):
+    if learned_run(agent_spec) is not None:
         import torch
 
         torch.set_num_threads(1)  # one small forward pass per step: threads only contend
@@ -384,7 +400,7 @@ BATCH_LEARNED = 128
 
 
 def default_batch(agent_spec: str) -> int:
-    return BATCH_LEARNED if agent_spec.startswith("ppo:") else BATCH
+    return BATCH_LEARNED if learned_run(agent_spec) is not None else BATCH
 
 
 def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | None = None,

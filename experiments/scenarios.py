@@ -35,7 +35,7 @@ class Scenario:
 
 def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]:
     """Expand a scenario file's grid. Returns (base config path, scenarios, raw file)."""
-    path = resolve_path(path)
+    path = resolve_path(path, "scenarios")
     if not path.is_file():
         raise ConfigError(f"scenario file {str(path)!r} does not exist")
     try:

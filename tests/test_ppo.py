@@ -79,7 +79,7 @@ def test_a_model_whose_spaces_do_not_match_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="observation"):
         learned(env, Scenario({}))
     env = gym.make("WaypointQuad-v0", observation="rl", normalize_actions=True, max_obstacle_faces=6)
-    with pytest.raises(ConfigError, match="max_obstacle_faces|observation space"):
+    with pytest.raises(ConfigError, match="max_obstacle_faces|observation space|observation layout"):
         learned(env, Scenario({}))
 
 

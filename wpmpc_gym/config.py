@@ -36,6 +36,9 @@ ALIASES = {
 TRAJECTORY_1_M = ((0.0, 0.0, 0.0), (8.0, 1.0, 5.0), (8.0, 5.0, 5.0), (25.0, 5.0, 5.0))
 #: Cube for trajectory 1 (the paper lost its numbers; placement rule in configs/README.md).
 CUBE_1_M = {"box_min_m": [9.7, 1.8, 4.25], "box_max_m": [11.2, 3.3, 5.75]}
+#: The paper's trajectory 2 and its cube (w(3) 0.2 m above the cube's top face).
+TRAJECTORY_2_M = ((9.0, 8.0, 16.0), (12.0, 11.0, 16.0), (12.0, 11.0, 10.5), (20.0, 11.0, 10.5))
+CUBE_2_M = {"box_min_m": [11.2, 10.25, 8.8], "box_max_m": [12.7, 11.75, 10.3]}
 
 
 #: Most waypoints one mission may hold (the simulation core's padded arrays).
@@ -86,8 +89,8 @@ class RewardConfig:
     cross_track: float = 0.2  # per metre of min(distance to the current leg, 2 m)
     clearance: float = 0.5  # at zero clearance, fading linearly to 0 at clearance_scale_m
     clearance_scale_m: float = 1.0  # clearance beyond which the clearance term is 0
-    waypoint_bonus: float = 2.0  # once per waypoint reached
-    success_bonus: float = 20.0  # once, when the last waypoint is reached
+    waypoint_bonus: float = 10.0  # once per waypoint reached
+    success_bonus: float = 100.0  # once, when the last waypoint is reached
     hold: float = 0.5  # per step at the last waypoint, fading to 0 at hold_radius_m
     collision: float = 5.0  # per control step spent inside the obstacle (fraction of it)
     penetration: float = 10.0  # per metre of maximum penetration depth in the step
@@ -122,6 +125,7 @@ class EnvConfig:
     physics_rate_hz: float = 1000.0
     control_period_s: float = 0.1  # T: one env step
     time_limit_s: float = 40.0  # truncation
+    hold_time_s: float | None = None  # truncate this long after w(q) is reached (training); None: off
     terminate_on_collision: bool = False
     normalize_actions: bool = False  # action in [-1, 1]^3, 0 = hover (wpmpc_gym.actions)
     max_obstacle_faces: int = 8  # padding of the obstacle half-spaces in the observation
@@ -147,6 +151,9 @@ class EnvConfig:
     def validate(self) -> None:
         self.vehicle.validate()
         self.reward.validate()
+        if self.hold_time_s is not None and (not is_real(self.hold_time_s) or not self.hold_time_s > 0
+                                             or not math.isfinite(self.hold_time_s)):
+            raise ConfigError(f"hold_time_s must be a finite number > 0 or null, got {self.hold_time_s!r}")
         _positive(self, "reference_speed_m_s", "detection_radius_m", "physics_rate_hz",
                   "control_period_s", "time_limit_s", "hold_radius_m")
         for flag in ("terminate_on_collision", "normalize_actions", "random_mission"):
@@ -264,7 +271,7 @@ def check_choice(v: Any, name: str, choices: tuple[str, ...]) -> None:
 
 #: sample_mission's keyword arguments: range pairs, probabilities and positive scales.
 _MISSION_RANGES = ("n_waypoints", "leg_length_m", "speed_m_s")
-_MISSION_PROBABILITIES = ("p_obstacle", "p_disturbance", "corner_fraction")
+_MISSION_PROBABILITIES = ("p_obstacle", "p_disturbance", "corner_fraction", "p_paper_like")
 _MISSION_SCALES = ("max_disturbance_n", "leg_offset_m")
 
 
@@ -387,7 +394,9 @@ def load_yaml(path: str | Path) -> dict:
     if not isinstance(path, (str, Path)):
         raise ConfigError(f"config must be a path to a YAML file (str or Path) or None, got "
                           f"{type(path).__name__}: {path!r}")
-    path = Path(path)
+    from .files import shipped
+
+    path = shipped(path)  # a path, or a shipped config by name ("paper")
     if path.is_dir():
         raise ConfigError(f"config file {str(path)!r} is a directory; give a YAML file such as "
                           "configs/paper.yaml")

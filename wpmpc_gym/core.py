@@ -48,6 +48,11 @@ class QuadBatch:
         self.state = np.zeros((n, dynamics.STATE_DIM))
         self.prev_thrust = np.zeros((n, 3))
         self.prev_action = np.zeros((n, 3))  # prev_thrust in hover-centred normalized units
+        self.prev_velocity = np.zeros((n, 3))  # v_G one control step ago (RL_VELOCITY_CHANGE)
+        self.reached_last_at = np.zeros(n, dtype=np.int64)  # step at which w(q) was reached
+        # hold_time_s as control steps (0: episodes end at the time limit only)
+        self.hold_steps = 0 if cfg.hold_time_s is None else \
+            max(1, int(round(cfg.hold_time_s / cfg.control_period_s)))
         self.waypoints = np.zeros((n, MAX_WAYPOINTS, 3))
         self.n_waypoints = np.ones(n, dtype=np.int64)
         self.wp_index = np.zeros(n, dtype=np.int64)
@@ -109,7 +114,9 @@ class QuadBatch:
         self.state[i] = dynamics.hover_state(1, mission.waypoints[0] + start_noise, self.hover_speed)[0]
         self.prev_thrust[i] = self.f_hover
         self.prev_action[i] = 0.0  # hover
+        self.prev_velocity[i] = self.state[i, 3:6]
         self.steps[i] = 0
+        self.reached_last_at[i] = 0
         self.collided[i] = False
         legs = np.linalg.norm(np.diff(mission.waypoints, axis=0), axis=1)
         self.route_after[i] = 0.0
@@ -136,6 +143,7 @@ class QuadBatch:
         """
         cmd, clipped = self._cmd, self._clipped
         _clip_to_box(thrust_cmd, self.f_min, self.f_max, cmd, clipped)
+        self.prev_velocity[:] = self.state[:, 3:6]
         dynamics.advance(self.state, cmd, self.disturbance, self.params, self.n_sub, self.dt,
                          self.normals, self.offsets, self.n_faces, self.box_lo, self.box_hi,
                          self._record)
@@ -143,7 +151,8 @@ class QuadBatch:
         _after_physics(self.state, self._record, cmd, self.waypoints, self.n_waypoints,
                        self.wp_index, self.last_reached, self.reached_count, self.radius,
                        self.ref_speed, self.route_after, self.potential, self.collided, self.steps,
-                       self.max_steps, self.normals, self.offsets, self.n_faces, self.to_obstacle,
+                       self.max_steps, self.hold_steps, self.reached_last_at, self.normals,
+                       self.offsets, self.n_faces, self.to_obstacle,
                        self.prev_thrust, self.prev_action, self.f_min, self.f_max, self.f_hover,
                        self.weights, self.cfg.hold_radius_m, self.cfg.terminate_on_collision,
                        self.n_sub, self.T, self.params, self.obs, self._reward, self._terminated,
@@ -212,11 +221,15 @@ def _normalized(f, f_lo, f_hi, f_h):
 @numba.njit(cache=True)
 def _after_physics(state, record, cmd, waypoints, n_waypoints, wp_index, last_reached,
                    reached_count, radius, ref_speed, route_after, potential, collided, steps,
-                   max_steps, normals, offsets, n_faces, to_obstacle, prev_thrust, prev_action,
+                   max_steps, hold_steps, reached_last_at, normals, offsets, n_faces, to_obstacle,
+                   prev_thrust, prev_action,
                    f_min, f_max, f_hover, weights, hold_radius, terminate_on_collision, n_sub, T,
                    params, obs, reward, terminated, truncated, newly, cross_track, clearance, speed,
                    realized, inside_steps_out, left_box_out):
     """Everything a control step does after the physics, per vehicle, in place.
+
+    ``hold_steps`` > 0 truncates an episode that many steps after w(q) was reached
+    (``EnvConfig.hold_time_s``; ``reached_last_at`` keeps the step).
 
     Updates the episode state (wp_index, last_reached, reached_count, potential, collided,
     prev_thrust, prev_action, to_obstacle, the paper observation rows obs) and writes the step's
@@ -242,6 +255,8 @@ def _after_physics(state, record, cmd, waypoints, n_waypoints, wp_index, last_re
         wp_index[v] = j
         if newly[v]:
             reached_count[v] += 1
+        if last_reached[v] and not holding0:
+            reached_last_at[v] = steps[v]
         # episode ends
         inside_steps = record[v, dynamics.REC_INSIDE_STEPS]
         inside = inside_steps > 0
@@ -249,7 +264,8 @@ def _after_physics(state, record, cmd, waypoints, n_waypoints, wp_index, last_re
         inside_steps_out[v] = int(inside_steps)
         left_box_out[v] = left_box
         terminated[v] = left_box or (terminate_on_collision and inside)
-        truncated[v] = steps[v] >= max_steps and not terminated[v]
+        hold_over = hold_steps > 0 and last_reached[v] and steps[v] - reached_last_at[v] >= hold_steps
+        truncated[v] = (steps[v] >= max_steps or hold_over) and not terminated[v]
         # nearest obstacle point
         if n_faces[v] > 0:
             nearest_into(px, py, pz, normals[v], offsets[v], n_faces[v], nearest)

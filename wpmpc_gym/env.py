@@ -18,7 +18,7 @@ action, or a wrong shape raises ``ValueError``.
 
 ## Observation Space
 ``observation="paper"`` (default): the 29 + 4F quantities the paper's MPC reads, physical units;
-``observation="rl"``: 43 + 5F features scaled to order one, derived from the same information.
+``observation="rl"``: 46 + 5F features scaled to order one, derived from the same information.
 Layouts with Min/Max per entry: ``wpmpc_gym.observation`` (F = ``max_obstacle_faces`` = 8).
 The disturbance force is never observed (Assumption 1 of the paper).
 
@@ -60,6 +60,7 @@ sections, then keyword arguments, validated at construction (``ConfigError`` nam
 | physics_rate_hz | 1000 | Hz | physics and inner-loop rate |
 | control_period_s | 0.1 | s | T, one env step |
 | time_limit_s | 40 | s | truncation |
+| hold_time_s | null | s | also truncate this long after the last waypoint is reached (training episodes); null: off |
 | terminate_on_collision | False | - | end the episode on entering the obstacle |
 | normalize_actions | False | - | [-1, 1]^3 actions, 0 = hover |
 | max_obstacle_faces | 8 | - | F, padding of the face rows |
@@ -92,6 +93,13 @@ single env seeded with seed + i bit for bit.
   by millimetres (3 of 3,141 committed episode outcomes changed, ``results/physics_change/``).
   Stepping an ended episode now raises ``ResetNeeded``. The id is kept: the task, spaces and
   reward are unchanged.
+* v0, wpmpc-gym 0.4: the RL observation gained one step of history (layout rl@2:
+  RL_VELOCITY_CHANGE, 86 entries instead of 83; policies trained on rl@1 are refused); the reward's
+  waypoint and success bonuses went from 2 and 20 to 10 and 100 (returns are not comparable with
+  0.3; ``reward.py`` says why); ``hold_time_s`` can end episodes after the last waypoint;
+  ``mission_options.p_paper_like`` mixes in the paper-like mission family (``families.py``). The
+  paper observation, the dynamics and the random family's missions of a seed are unchanged, so
+  every MPC result is too; the id is kept.
 
 ## Example
 >>> import gymnasium as gym, wpmpc_gym

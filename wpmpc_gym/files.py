@@ -50,6 +50,25 @@ _Loader.add_implicit_resolver("tag:yaml.org,2002:float", re.compile(
     r"^[-+]?([0-9]+(\.[0-9]*)?|\.[0-9]+)[eE][-+]?[0-9]+$"), list("-+0123456789."))
 
 
+#: The shipped configs (package data: present in a checkout, an editable and a regular install).
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+
+
+def shipped(path: str | Path, folder: str = "") -> Path:
+    """Resolve a config reference: an existing path as given; else a shipped one, written as
+    the repository spells it (``configs/scenarios/ci.yaml``), relative to ``configs/``
+    (``scenarios/ci.yaml``) or by name (``paper``, or ``ci`` with ``folder="scenarios"``).
+    A reference that names nothing comes back unchanged (the caller's error names it)."""
+    p = Path(path)
+    if p.exists() or p.is_absolute():
+        return p
+    parts = p.parts[1:] if p.parts and p.parts[0] == "configs" else p.parts
+    rel = Path(*parts) if parts else p
+    names = [rel, rel.with_name(rel.name + ".yaml")]
+    cands = [CONFIG_DIR / n for n in names] + ([CONFIG_DIR / folder / n for n in names] if folder else [])
+    return next((c for c in cands if c.is_file()), p)
+
+
 def loads(text: str, name: str = "<string>") -> Any:
     """Parse YAML text with the project's rules; FileFormatError names ``name`` and the line."""
     try:

@@ -98,8 +98,14 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
                    leg_length_m: tuple[float, float] = (4.0, 15.0),
                    speed_m_s: tuple[float, float] = (1.0, 5.0), p_obstacle: float = 0.9,
                    p_disturbance: float = 0.3, max_disturbance_n: float = 0.5,
-                   corner_fraction: float = 0.7, leg_offset_m: float = 1.0) -> dict:
+                   corner_fraction: float = 0.7, leg_offset_m: float = 1.0,
+                   p_paper_like: float = 0.0) -> dict:
     """Draw a random mission as config overrides (waypoints, speed, obstacle, disturbance).
+
+    With probability ``p_paper_like`` the mission comes from the paper-like family instead
+    (``wpmpc_gym.families``; it shares ``speed_m_s``, ``p_obstacle``, ``p_disturbance`` and
+    ``max_disturbance_n``). At 0, the default, no draw is spent on the choice: the missions of a
+    seed are those of version 0.3.
 
     * v_ref uniform in ``speed_m_s``.
     * Waypoints: w(1) uniform in the position box shrunk by 5 m; each next one at a random
@@ -115,6 +121,11 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
 
     The same generator state gives the same mission, so held-out sets are seeds.
     """
+    if p_paper_like > 0 and rng.random() < p_paper_like:
+        from .families import sample_paper_like
+
+        return sample_paper_like(rng, cfg, speed_m_s=speed_m_s, p_obstacle=p_obstacle,
+                                 p_disturbance=p_disturbance, max_disturbance_n=max_disturbance_n)
     box_lo, box_hi = np.array(cfg.position_min_m), np.array(cfg.position_max_m)
     margin = np.minimum(5.0, 0.25 * (box_hi - box_lo))
     lo, hi = box_lo + margin, box_hi - margin

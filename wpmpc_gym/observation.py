@@ -30,7 +30,7 @@ F = ``max_obstacle_faces`` (8 by default). Frames: ground G (z up), body B.
 | 28 | OBS_HAS_OBSTACLE | 1 when there is an obstacle | 1 | 0 | 1 |
 | 29: | OBS_FACES | F rows [Theta_i (unit), theta_i]; padding rows [0, 0, 0, 1] | 1, m | -1 / -inf | 1 / inf |
 
-## RL observation, 43 + 5 F entries (83 by default)
+## RL observation (layout rl@2), 46 + 5 F entries (86 by default)
 
 | index | name | content | scale |
 |---|---|---|---|
@@ -55,7 +55,16 @@ F = ``max_obstacle_faces`` (8 by default). Frames: ground G (z up), body B.
 | 40 | RL_CLOSING_SPEED | v_G . RL_OBSTACLE_DIR, clipped to +-3 | 1 / v_ref |
 | 41 | RL_CONTACT_SOON | exp(-time to contact / 1 s) at the current closing speed (0 moving away) | 1 |
 | 42 | RL_LEG_BLOCKED | 1 when the segment r -> w(j) meets the obstacle inflated by 0.3 m | 1 |
-| 43: | RL_FACES | F rows [Theta_i, tanh((Theta_i r - theta_i)/2 m), tanh((Theta_i w(j) - theta_i)/2 m)]; padding rows 0 | 1 |
+| 43:46 | RL_VELOCITY_CHANGE | v_G(t) - v_G(t - T), the velocity change over the last control step, clipped to +-3 (0 at reset) | 1 / 1 m/s |
+| 46: | RL_FACES | F rows [Theta_i, tanh((Theta_i r - theta_i)/2 m), tanh((Theta_i w(j) - theta_i)/2 m)]; padding rows 0 | 1 |
+
+RL_VELOCITY_CHANGE is the one step of history the MPC's velocity form has (it reads x_{k-1}):
+with the previous thrust it carries the disturbance's effect, never f_d itself.
+
+## Layout versions
+Each layout has a version (``LAYOUT_VERSIONS``); a trained policy records ``name@version``
+(``layout_id``) and refuses an env whose layout differs, also when the size is the same.
+rl@1 (wpmpc-gym <= 0.3) had no RL_VELOCITY_CHANGE (43 + 5 F entries).
 """
 
 from __future__ import annotations
@@ -68,6 +77,14 @@ import numpy as np
 from .obstacle import segment_entry
 
 OBSERVATIONS = ("paper", "rl")
+#: Version of each layout: bumped whenever an entry's meaning, order or scale changes.
+LAYOUT_VERSIONS = {"paper": 1, "rl": 2}
+
+
+def layout_id(observation: str) -> str:
+    """``name@version`` of an observation layout (what a trained policy records)."""
+    return f"{observation}@{LAYOUT_VERSIONS[observation]}"
+
 
 # ------------------------------------------------------------------ the paper observation
 OBS_POSITION = slice(0, 3)
@@ -109,7 +126,8 @@ RL_PROXIMITY = 39
 RL_CLOSING_SPEED = 40
 RL_CONTACT_SOON = 41
 RL_LEG_BLOCKED = 42
-RL_FACES = 43  # start of the F face rows of 5 entries
+RL_VELOCITY_CHANGE = slice(43, 46)
+RL_FACES = 46  # start of the F face rows of 5 entries
 
 #: Inflation of the obstacle for RL_LEG_BLOCKED, m.
 LEG_BLOCKED_MARGIN_M = 0.3
@@ -145,7 +163,8 @@ def rl_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     hi = np.ones(obs_dim(F, "rl"))
     for s, v in ((RL_TO_WAYPOINT, 2.0), (RL_WAYPOINT_DIST, 2.0), (RL_NEXT_LEG, 2.0),
                  (RL_CROSS_TRACK, 2.0), (RL_VELOCITY_ERROR, 3.0), (RL_BODY_RATES, 3.0),
-                 (RL_CLOSING_SPEED, 3.0), (RL_VELOCITY, np.inf), (RL_REFERENCE_SPEED, np.inf)):
+                 (RL_CLOSING_SPEED, 3.0), (RL_VELOCITY, np.inf), (RL_REFERENCE_SPEED, np.inf),
+                 (RL_VELOCITY_CHANGE, 3.0)):
         hi[s] = v
     lo = -hi
     for k in (RL_WAYPOINT_DIST, RL_IS_LAST, RL_LAST_REACHED, RL_TIME_LEFT, RL_HAS_OBSTACLE,
@@ -197,10 +216,11 @@ def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rl_observation(core: Any, paper: np.ndarray, prev_action: np.ndarray) -> np.ndarray:
-    """(n, 43 + 5F) RL features of a ``QuadBatch`` from its paper observation ``paper``.
+    """(n, 46 + 5F) RL features of a ``QuadBatch`` from its paper observation ``paper``.
 
     Reads from the core only what the paper observation lacks and the MPC could know as well:
-    the start of the current leg (mission data) and the step count (for the time left).
+    the start of the current leg (mission data), the step count (for the time left) and the
+    previous step's velocity (the MPC's x_{k-1}).
     ``prev_action`` (n, 3): the previous thrust in hover-centred normalized units.
     """
     n = core.n
@@ -234,6 +254,7 @@ def rl_observation(core: Any, paper: np.ndarray, prev_action: np.ndarray) -> np.
     out[:, RL_IS_LAST] = paper[:, OBS_IS_LAST]
     out[:, RL_LAST_REACHED] = paper[:, OBS_LAST_REACHED]
     out[:, RL_TIME_LEFT] = 1.0 - core.steps / core.max_steps
+    out[:, RL_VELOCITY_CHANGE] = np.clip(v - core.prev_velocity, -3.0, 3.0)
     has = paper[:, OBS_HAS_OBSTACLE] > 0
     out[:, RL_HAS_OBSTACLE] = has
     if np.any(has):

@@ -168,17 +168,16 @@ class Polytope:
         return a, b
 
     def _vertices(self) -> np.ndarray:
-        pts = []
-        for i, j, k in combinations(range(self.n_faces), 3):
-            m = self.normals[[i, j, k]]
-            if abs(np.linalg.det(m)) < 1e-10:
-                continue
-            p = np.linalg.solve(m, self.offsets[[i, j, k]])
-            if np.all(self.normals @ p <= self.offsets + 1e-9):
-                pts.append(p)
-        if not pts:
+        idx = np.array(list(combinations(range(self.n_faces), 3)))
+        m = self.normals[idx]  # (c, 3, 3): every triple of face planes
+        ok = np.abs(np.linalg.det(m)) >= 1e-10
+        if not np.any(ok):
             return np.zeros((0, 3))
-        return np.unique(np.round(np.array(pts), 9), axis=0)
+        p = np.linalg.solve(m[ok], self.offsets[idx[ok]][..., None])[..., 0]
+        p = p[np.all(p @ self.normals.T <= self.offsets + 1e-9, axis=1)]
+        if len(p) == 0:
+            return np.zeros((0, 3))
+        return np.unique(np.round(p, 9), axis=0)
 
     def __repr__(self) -> str:
         return f"Polytope(n_faces={self.n_faces}, center={np.round(self.center, 3).tolist()})"
@@ -191,17 +190,13 @@ def _positive_span(normals: np.ndarray) -> bool:
     faces are active (d = +-(n_i x n_j)), or, when all normals are parallel, a direction
     orthogonal to them (+-(n_i x e_k)). Testing those candidates is therefore exact.
     """
-    cands = []
-    for i, j in combinations(range(len(normals)), 2):
-        cands.append(np.cross(normals[i], normals[j]))
-    for i in range(len(normals)):
-        cands += [np.cross(normals[i], e) for e in np.eye(3)]
-    cands = [c for c in cands if np.linalg.norm(c) > 1e-12]
-    cands = cands + [-c for c in cands]
-    for d in cands:
-        if np.all(normals @ d <= 1e-12):
-            return False
-    return True
+    n = len(normals)
+    i, j = np.triu_indices(n, 1)
+    cands = np.vstack([np.cross(normals[i], normals[j]),
+                       np.cross(np.repeat(normals, 3, axis=0), np.tile(np.eye(3), (n, 1)))])
+    cands = cands[np.linalg.norm(cands, axis=1) > 1e-12]
+    cands = np.vstack([cands, -cands])
+    return not bool(np.any(np.all(cands @ normals.T <= 1e-12, axis=1)))
 
 
 @numba.njit(cache=True, inline="always")

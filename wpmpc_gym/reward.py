@@ -14,8 +14,8 @@ Weights are the ``reward`` section of the config (``RewardConfig``; defaults in 
 | speed [0.2] | - w min(abs(speed - v_ref) / v_ref, 1) until the last waypoint is reached | w |
 | cross_track [0.2] | - w min(distance to the current leg, 2 m) / 1 m | 2 w |
 | clearance [0.5] | - w max(0, 1 - clearance / clearance_scale_m [1 m]): shaping before contact | w |
-| waypoint_bonus [2] | + w once per waypoint reached | w |
-| success_bonus [20] | + w once, when the last waypoint is reached | w |
+| waypoint_bonus [10] | + w once per waypoint reached | w |
+| success_bonus [100] | + w once, when the last waypoint is reached | w |
 | hold [0.5] | + w max(0, 1 - abs(w(q) - r) / hold_radius_m) in the hold phase: holding is never negative | w |
 | collision [5] | - w (fraction of the step's physics steps inside the obstacle) | w |
 | penetration [10] | - w (deepest penetration in the step, m) | - |
@@ -27,7 +27,14 @@ Weights are the ``reward`` section of the config (``RewardConfig``; defaults in 
 With the defaults a completed route nets roughly its bonuses plus the hold term, hovering in place
 pays the time and speed costs for the whole episode (-0.7 per step, -280 over 40 s), and dropping
 out of the box pays its penalty plus the bound for every step left (about -740 at once).
-``tests/test_ppo.py`` checks that order (MPC flight > hovering > falling) on seeded missions.
+``tests/test_ppo.py`` checks that order (MPC flight > hovering > falling) on seeded missions,
+in raw returns and in the discounted, normalized and clipped returns a learner sees under the
+shipped training config's VecNormalize (``configs/ppo/ppo.yaml``).
+
+The bonuses were 2 and 20 up to wpmpc-gym 0.3: under VecNormalize's reward scaling (divided by
+the running std of the discounted return, clipped to +-10) a success was worth about 0.6
+normalized units, hovering near the obstacle about 2 and a collision, clipped, about 10, so a
+learner could rationally freeze next to the obstacle. The success is now the largest single term.
 """
 
 from __future__ import annotations
