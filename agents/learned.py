@@ -104,7 +104,10 @@ class LearnedAgent:
                               f"({type(exc).__name__}: {exc})") from exc
         mean = var = None
         clip, eps = 10.0, 1e-8
-        norm_path = run / "vecnormalize.pkl"
+        # model.zip / ppo_model.zip -> vecnormalize.pkl; <prefix>_model.zip -> <prefix>_vecnormalize.pkl
+        prefix = model_path.name[: -len("_model.zip")] if model_path.name.endswith("_model.zip") \
+            and model_path.name != "ppo_model.zip" else ""
+        norm_path = model_path.parent / (f"{prefix}_vecnormalize.pkl" if prefix else "vecnormalize.pkl")
         if norm_path.is_file():
             try:
                 with open(norm_path, "rb") as fh:

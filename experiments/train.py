@@ -1,23 +1,34 @@
-"""Train the PPO comparator in one command, from a YAML config (RL Zoo hyperparameter format).
+"""Train the learned comparators (PPO, SAC) in one command, from an RL Zoo hyperparameter file.
 
     python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0            # -> runs/ppo/seed0/
+    python -m experiments.train --config configs/sac/sac.yaml --seeds 0 1 2         # -> runs/sac/seed*/
     python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0 1 2 --ray   # one Ray task per seed
     python -m experiments.train --config configs/ppo/ppo.yaml --seeds 0 --budget-min 1 --out /tmp/smoke
+
+The file loads unchanged in RL Zoo (``python -m rl_zoo3.train --algo ppo --env WaypointQuad-v0
+--gym-packages wpmpc_gym -conf configs/ppo/ppo.yaml``): its ``WaypointQuad-v0`` section holds the
+algorithm's hyperparameters (``lin_<v>`` schedules included), ``normalize`` (VecNormalize's
+arguments) and the training env (``env_kwargs``); the ``wpmpc`` section, which RL Zoo ignores,
+holds what this command adds: the algorithm, a curriculum by env steps, the wall-clock budget and
+the validation missions.
 
 A run folder that already holds a run (the shipped ``results/ppo/seed*`` included) is never
 written into: the command refuses before any work unless ``--overwrite`` is given. Bad input
 (config fields, seeds, budgets, output folders) is one line naming the field, exit status 2.
 
-Each seed writes its own run folder ``<out>/seed<k>/``: ``ppo_model.zip`` (``PPO.load``-able),
-``vecnormalize.pkl``, ``run.yaml`` (config, seed, env conventions, steps, wall time, machine,
-throughput), ``progress.csv`` (validation success rate and return against env steps and wall
-minutes), ``learning_curve.png``, checkpoints and, optionally, TensorBoard logs.
+Each seed writes its own run folder ``<out>/seed<k>/``: ``model.zip`` (the policy with the best
+validation success, ``PPO.load``/``SAC.load``-able) with ``vecnormalize.pkl``; ``last_model.zip``
+with ``last_vecnormalize.pkl`` (the policy at the end); ``run.yaml`` (algorithm, config, seed, env
+conventions and observation layout, steps, wall time and its split between rollouts, updates and
+validation, machine, throughput, best and last validation); ``progress.csv`` (validation success
+against env steps and wall minutes); ``learning_curve.png``; checkpoints with their
+normalization; optionally TensorBoard logs.
 
 Training runs through the batched SB3 VecEnv (``wpmpc_gym.sb3``) with VecMonitor and
 VecNormalize. Every ``eval_freq_steps`` the policy flies the validation missions (seeds
-``validation_seeds``, disjoint from the held-out evaluation seeds) under the evaluation rules
-(no termination on collision); the model with the best validation success is kept as
-``ppo_model.zip`` (the last one as ``last_model.zip``): selection never sees held-out missions.
+``validation_seeds``, disjoint from every evaluation range, ``experiments.seeds``) under the
+evaluation rules (no termination on collision, no early end after the last waypoint): selection
+never sees held-out missions.
 """
 
 from __future__ import annotations
@@ -42,19 +53,62 @@ from . import resolve_path
 from .seeds import overlap
 
 ENV_ID = "WaypointQuad-v0"
-PPO_KEYS = ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
-            "clip_range", "ent_coef", "vf_coef", "max_grad_norm")
-ZOO_KEYS = PPO_KEYS + ("policy", "n_envs", "n_timesteps", "normalize", "normalize_kwargs",
-                       "policy_kwargs")
-WPMPC_KEYS = ("base_config", "env", "curriculum", "wall_clock_budget_min", "torch_threads",
+#: Algorithm keyword arguments each SB3 algorithm accepts from the hyperparameter section.
+ALGO_KEYS = {
+    "PPO": ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
+            "clip_range", "clip_range_vf", "ent_coef", "vf_coef", "max_grad_norm", "target_kl"),
+    "SAC": ("learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma",
+            "train_freq", "gradient_steps", "ent_coef", "target_update_interval", "target_entropy"),
+}
+#: Keys RL Zoo reads itself (not algorithm arguments).
+ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")
+WPMPC_KEYS = ("algorithm", "curriculum", "wall_clock_budget_min", "torch_threads",
               "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard")
+#: Numbers that may be written as RL Zoo's linear schedule "lin_<initial value>".
+SCHEDULE_KEYS = ("learning_rate", "clip_range")
 #: Seeds of the training envs' generators: far from the evaluation seed ranges.
 TRAIN_SEED_BASE = 10_000_000
 
 
+def linear_schedule(initial: float) -> Any:
+    """RL Zoo's ``lin_<v>``: v times the progress remaining (1 at the start, 0 at the end)."""
+    def schedule(progress_remaining: float) -> float:
+        return progress_remaining * initial
+    return schedule
+
+
+def algorithm_kwargs(zoo: dict, algorithm: str) -> dict:
+    """The SB3 keyword arguments of the hyperparameter section (schedules built, numbers cast)."""
+    kwargs: dict[str, Any] = {}
+    for k in ALGO_KEYS[algorithm]:
+        if k not in zoo:
+            continue
+        v = zoo[k]
+        if k in SCHEDULE_KEYS and isinstance(v, str) and v.startswith("lin_"):
+            v = linear_schedule(float(v[4:]))
+        elif k == "train_freq" and isinstance(v, list):
+            v = tuple(v)
+        elif isinstance(v, str) and not (k in ("ent_coef", "target_entropy") and v.startswith("auto")):
+            v = float(v)
+        kwargs[k] = v
+    return kwargs
+
+
+def normalize_kwargs(zoo: dict) -> dict | None:
+    """VecNormalize's keyword arguments from RL Zoo's ``normalize`` (bool or mapping), or None."""
+    norm = zoo.get("normalize", False)
+    if norm is False:
+        return None
+    return {} if norm is True else dict(norm)
+
+
 def load_config(path: str | Path) -> tuple[dict, dict, Path]:
-    """(zoo hyperparameters, wpmpc section, resolved path), validated."""
-    p = resolve_path(path)
+    """(hyperparameter section, wpmpc section, resolved path), validated.
+
+    The file is an RL Zoo hyperparameter file (``python -m rl_zoo3.train -conf <file>`` reads
+    it unchanged: its ``WaypointQuad-v0`` section, with the training env in ``env_kwargs``)
+    plus a ``wpmpc`` section RL Zoo ignores (algorithm, curriculum, budget, validation)."""
+    p = resolve_path(path, "ppo")
     if not p.is_file():
         raise ConfigError(f"training config {str(p)!r} does not exist")
     try:
@@ -64,38 +118,60 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
     if not isinstance(data, dict) or ENV_ID not in data:
         raise ConfigError(f"training config {str(p)!r} needs a {ENV_ID!r} section (RL Zoo format)")
     zoo, ours = data[ENV_ID], data.get("wpmpc", {})
-    bad = sorted(set(zoo) - set(ZOO_KEYS)) + sorted(set(ours) - set(WPMPC_KEYS))
-    if bad or set(data) - {ENV_ID, "wpmpc"}:
-        raise ConfigError(f"training config {str(p)!r}: unknown key(s) "
-                          f"{bad + sorted(set(data) - {ENV_ID, 'wpmpc'})}")
     where = f"training config {str(p)!r}"
+    if not isinstance(zoo, dict) or not isinstance(ours, dict):
+        raise ConfigError(f"{where}: the {ENV_ID!r} and 'wpmpc' sections must be mappings")
+    algorithm = ours.get("algorithm", "PPO")
+    if algorithm not in ALGO_KEYS:
+        raise ConfigError(f"{where}: wpmpc.algorithm must be one of {list(ALGO_KEYS)}, got {algorithm!r}")
+    bad = sorted(set(zoo) - set(ZOO_KEYS) - set(ALGO_KEYS[algorithm])) + sorted(set(ours) - set(WPMPC_KEYS))
+    if bad or set(data) - {ENV_ID, "wpmpc"}:
+        raise ConfigError(f"{where}: unknown key(s) {bad + sorted(set(data) - {ENV_ID, 'wpmpc'})} "
+                          f"(a {algorithm} section takes {sorted(ZOO_KEYS + ALGO_KEYS[algorithm])})")
     if zoo.get("policy", "MlpPolicy") != "MlpPolicy":
         raise ConfigError(f"{where}: policy must be MlpPolicy, got {zoo['policy']!r}")
-    for k in ("n_envs", "n_steps", "batch_size", "n_epochs"):
+    for k in ("n_envs", "n_steps", "batch_size", "n_epochs", "buffer_size", "learning_starts",
+              "gradient_steps"):
         v = zoo.get(k, 1)
-        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1 and not (k == "learning_starts" and v == 0):
             raise ConfigError(f"{where}: {ENV_ID}.{k} must be an int >= 1, got {v!r}")
     for k in ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef",
-              "max_grad_norm", "n_timesteps"):
+              "max_grad_norm", "n_timesteps", "target_kl", "tau"):
         if k in zoo:
-            _number(zoo[k], f"{where}: {ENV_ID}.{k}")
+            v = zoo[k]
+            if k in SCHEDULE_KEYS and isinstance(v, str) and v.startswith("lin_"):
+                v = v[4:]
+            if k == "ent_coef" and isinstance(v, str) and v.startswith("auto"):
+                continue
+            _number(v, f"{where}: {ENV_ID}.{k}")
+    if not isinstance(zoo.get("normalize", False), (bool, dict)):
+        raise ConfigError(f"{where}: {ENV_ID}.normalize must be true/false or a mapping of "
+                          f"VecNormalize arguments, got {zoo['normalize']!r}")
     for k in ("wall_clock_budget_min", "eval_freq_steps", "checkpoint_freq_steps"):
         if k in ours and _number(ours[k], f"{where}: wpmpc.{k}") <= 0:
             raise ConfigError(f"{where}: wpmpc.{k} must be > 0, got {ours[k]!r}")
-    start, count = _validation_seeds(ours.get("validation_seeds", {"start": 200000, "count": 64}))
+    start, count = _validation_seeds(ours.get("validation_seeds", {"start": 200000, "count": 256}))
     hit = overlap(start, count)
     if hit:
         raise ConfigError(f"{where}: wpmpc.validation_seeds {start}-{start + count - 1} overlap the "
                           f"evaluation range {hit}: model selection would see test missions")
-    base = (p.parent / ours["base_config"]).resolve() if "base_config" in ours else None
-    if not isinstance(ours.get("env", {}), dict):
-        raise ConfigError(f"{where}: wpmpc.env must be a mapping of env fields")
-    try:  # the training env's section, validated like any env config (names the field)
+    env_kwargs = zoo.get("env_kwargs", {})
+    if not isinstance(env_kwargs, dict):
+        raise ConfigError(f"{where}: {ENV_ID}.env_kwargs must be a mapping of env fields")
+    for n, st in enumerate(ours.get("curriculum", [])):
+        if not isinstance(st, dict) or set(st) != {"until_steps", "mission_options"}:
+            raise ConfigError(f"{where}: wpmpc.curriculum[{n}] must be {{until_steps: n, "
+                              f"mission_options: {{...}}}}, got {st!r}")
+        _number(st["until_steps"], f"{where}: wpmpc.curriculum[{n}].until_steps")
+    try:  # the training env, validated like any env config (names the field)
         from wpmpc_gym.config import env_config
 
-        env_config(base, **ours.get("env", {}))
+        base = env_kwargs.get("config")
+        cfg = env_config(base, **{k: v for k, v in env_kwargs.items() if k != "config"})
+        for st in ours.get("curriculum", []):
+            cfg.replace(mission_options=st["mission_options"])
     except ConfigError as exc:
-        raise ConfigError(f"{where}, section wpmpc.env: {exc}") from exc
+        raise ConfigError(f"{where}, section {ENV_ID}.env_kwargs or wpmpc.curriculum: {exc}") from exc
     return zoo, ours, p
 
 
@@ -116,12 +192,13 @@ class _Trainer:
                  budget_min: float | None, total_steps: int | None):
         self.zoo, self.ours, self.seed, self.out = zoo, ours, seed, out
         self.cfg_path = cfg_path
-        self.base = str((cfg_path.parent / ours["base_config"]).resolve()) \
-            if "base_config" in ours else None
+        self.algorithm = str(ours.get("algorithm", "PPO"))
+        env_kwargs = dict(zoo.get("env_kwargs", {}))
+        self.base = env_kwargs.pop("config", None)
         self.budget_s = 60.0 * (budget_min if budget_min is not None
                                 else float(ours.get("wall_clock_budget_min", 60)))
         self.total = int(total_steps if total_steps is not None else float(zoo.get("n_timesteps", 1e7)))
-        self.env_overrides = dict(ours.get("env", {}))
+        self.env_overrides = env_kwargs
 
     def make_env(self, n: int, **extra: Any):
         from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
@@ -129,47 +206,53 @@ class _Trainer:
         return WaypointQuadSB3VecEnv(n, config=self.base, **{**self.env_overrides, **extra})
 
     def run(self) -> dict:
+        import stable_baselines3
         import torch
-        from stable_baselines3 import PPO
         from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+        import wpmpc_gym
+        from wpmpc_gym.observation import layout_id
 
         torch.set_num_threads(int(self.ours.get("torch_threads", 1)))
         self.out.mkdir(parents=True, exist_ok=True)
         n_envs = int(self.zoo.get("n_envs", 64))
         venv: Any = VecMonitor(self.make_env(n_envs))
         venv.seed(TRAIN_SEED_BASE * (self.seed + 1))
-        if self.zoo.get("normalize", False):
-            venv = VecNormalize(venv, gamma=float(self.zoo.get("gamma", 0.99)),
-                                **self.zoo.get("normalize_kwargs", {}))
-        kwargs = {k: self.zoo[k] for k in PPO_KEYS if k in self.zoo}
-        for k in ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef",
-                  "max_grad_norm"):
-            if k in kwargs:
-                kwargs[k] = float(kwargs[k])
+        norm = normalize_kwargs(self.zoo)
+        if norm is not None:
+            venv = VecNormalize(venv, gamma=float(self.zoo.get("gamma", 0.99)), **norm)
+        kwargs = algorithm_kwargs(self.zoo, self.algorithm)
         tb = str(self.out / "tb") if self.ours.get("tensorboard", False) else None
-        model = PPO("MlpPolicy", venv, seed=self.seed, device="cpu", verbose=0,
-                    policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
+        algo = getattr(stable_baselines3, self.algorithm)
+        model = algo("MlpPolicy", venv, seed=self.seed, device="cpu", verbose=0,
+                     policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
         callback = _Callback(self)
         t0 = time.perf_counter()
-        # PPO collects whole rollouts of n_steps x n_envs: the total is rounded up to them, so
-        # that the progress bar's total is what the run does
-        rollout = int(self.zoo.get("n_steps", 2048)) * n_envs
-        self.total = -(-self.total // rollout) * rollout
+        if self.algorithm == "PPO":
+            # PPO collects whole rollouts of n_steps x n_envs: the total is rounded up to them,
+            # so that the progress bar's total is what the run does
+            rollout = int(self.zoo.get("n_steps", 2048)) * n_envs
+            self.total = -(-self.total // rollout) * rollout
         model.learn(total_timesteps=self.total, callback=callback, progress_bar=sys.stderr.isatty())
         wall = time.perf_counter() - t0
         steps = int(model.num_timesteps)
-        model.save(self.out / "last_model.zip")
-        if isinstance(venv, VecNormalize):
-            venv.save(str(self.out / "last_vecnormalize.pkl"))
-        callback.evaluate_and_keep(model)  # a final validation of the last policy
+        last = callback.evaluate_and_keep(model, final=True)  # the last policy, validated and saved
+        env_cfg = self.make_env(1).config
         meta = {
-            "algorithm": "PPO (stable-baselines3)", "seed": self.seed,
+            "algorithm": self.algorithm, "library": f"stable-baselines3 {stable_baselines3.__version__}",
+            "seed": self.seed,
             "config_file": os.path.relpath(self.cfg_path, Path(__file__).resolve().parents[1]),
-            "hyperparameters": self.zoo, "wpmpc": self.ours, "env": self.env_overrides,
-            "normalize": bool(self.zoo.get("normalize", False)),
+            "hyperparameters": self.zoo, "wpmpc": self.ours,
+            "env": {**self.env_overrides, **({"config": self.base} if self.base else {})},
+            "observation_layout": layout_id(env_cfg.observation),
+            "wpmpc_gym_version": wpmpc_gym.__version__,
+            "normalize": norm is not None,
             "env_steps": steps, "wall_time_s": round(wall, 1),
             "env_steps_per_s": round(steps / wall, 1),
+            "time_split_s": {k: round(v, 1) for k, v in callback.split().items()},
             "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
+            "last_validation_success": last["success"], "last_validation_collided": last["collided"],
+            "first_at_97_percent": callback.first_97,
             "validation_seeds": self.ours.get("validation_seeds"),
             "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
@@ -178,7 +261,7 @@ class _Trainer:
         }
         (self.out / "run.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
         plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png",
-                            f"PPO seed {self.seed}")
+                            f"{self.algorithm} seed {self.seed}")
         venv.close()
         return meta
 
@@ -193,11 +276,11 @@ def _validation_seeds(spec: Any) -> tuple[int, int]:
 
 def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count: int) -> dict:
     """Fly the validation missions (seed start + i in sub-env i), first episode of each, under
-    the evaluation rules; returns success rate (every waypoint, no collision), collision rate and
-    mean return."""
+    the evaluation rules (no termination on collision, no early end after the last waypoint);
+    returns success rate (every waypoint, no collision), collision rate and mean return."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    env = make_env(count, terminate_on_collision=False,
+    env = make_env(count, terminate_on_collision=False, hold_time_s=None,
                    info_keys=("waypoints_reached", "inside_obstacle", "last_waypoint_reached"))
     env.seed(start)
     obs = env.reset()
@@ -223,65 +306,94 @@ def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count
 
 
 class _Callback(BaseCallback):
-    """Wall-clock budget, curriculum, periodic validation (keeps the best), checkpoints."""
+    """Wall-clock budget, curriculum by env steps, periodic validation (keeps the best, with its
+    VecNormalize), checkpoints (with theirs), and the split of wall time between collecting
+    rollouts, updating and validating."""
 
     def __init__(self, trainer: _Trainer):
         super().__init__()
         self.tr = trainer
         self.t0 = time.perf_counter()
         self.start, self.count = _validation_seeds(trainer.ours.get("validation_seeds",
-                                                                     {"start": 200000, "count": 64}))
+                                                                     {"start": 200000, "count": 256}))
         self.eval_freq = int(float(trainer.ours.get("eval_freq_steps", 1e6)))
         self.ckpt_freq = int(float(trainer.ours.get("checkpoint_freq_steps", 5e6)))
-        self.curriculum = list(trainer.ours.get("curriculum", []))
+        self.curriculum = [(float(st["until_steps"]), dict(st["mission_options"]))
+                           for st in trainer.ours.get("curriculum", [])]
         self.stage = -1
         self.next_eval = 0
         self.next_ckpt = self.ckpt_freq
         self.best = -1.0
         self.best_steps = 0
+        self.first_97: dict | None = None
+        self.times = {"rollout": 0.0, "update": 0.0, "validation": 0.0}
+        self._mark = time.perf_counter()
         self.csv_path = trainer.out / "progress.csv"
         with open(self.csv_path, "w", newline="") as fh:
             csv.writer(fh).writerow(["env_steps", "wall_min", "success", "collided",
-                                     "all_waypoints", "return", "curriculum_stage"])
+                                     "all_waypoints", "return", "curriculum_stage", "checkpoint"])
 
-    def _progress(self) -> float:
-        return max((time.perf_counter() - self.t0) / self.tr.budget_s,
-                   self.num_timesteps / self.tr.total)
+    def split(self) -> dict:
+        return dict(self.times)
 
     def _set_stage(self) -> None:
-        frac = self._progress()
-        stage = next((k for k, st in enumerate(self.curriculum) if frac < float(st["until"])),
-                     len(self.curriculum) - 1)
+        """Stage k holds until ``until_steps`` env steps; after the last, the env's own options."""
+        stage = next((k for k, (until, _) in enumerate(self.curriculum) if self.num_timesteps < until),
+                     len(self.curriculum))
         if stage != self.stage and self.curriculum:
             self.stage = stage
-            opts = dict(self.curriculum[stage].get("mission_options", {}))
+            opts = self.curriculum[stage][1] if stage < len(self.curriculum) else \
+                dict(self.tr.env_overrides.get("mission_options", {}))
             base: Any = self.training_env
             while hasattr(base, "venv"):  # through VecNormalize and VecMonitor to the batch
                 base = base.venv
             base.set_mission_options(opts)
 
-    def evaluate_and_keep(self, model: Any) -> dict:
+    def _save(self, model: Any, prefix: str) -> None:
+        from stable_baselines3.common.vec_env import VecNormalize
+
+        name = "model.zip" if not prefix else f"{prefix}_model.zip"
+        model.save(self.tr.out / name)
+        if isinstance(self.training_env, VecNormalize):
+            vn = "vecnormalize.pkl" if not prefix else f"{prefix}_vecnormalize.pkl"
+            self.training_env.save(str(self.tr.out / vn))
+
+    def evaluate_and_keep(self, model: Any, final: bool = False) -> dict:
+        t = time.perf_counter()
         res = validate_policy(model, self.training_env, self.tr.make_env, self.start, self.count)
+        self.times["validation"] += time.perf_counter() - t
         wall = (time.perf_counter() - self.t0) / 60.0
         with open(self.csv_path, "a", newline="") as fh:
             csv.writer(fh).writerow([self.num_timesteps, f"{wall:.2f}", res["success"],
                                      res["collided"], res["all_waypoints"], f"{res['return']:.2f}",
-                                     self.stage])
-        print(f"[seed {self.tr.seed}] {self.num_timesteps:>10d} steps {wall:6.1f} min  "
+                                     self.stage, "last" if final else ""])
+        print(f"[{self.tr.algorithm} seed {self.tr.seed}] {self.num_timesteps:>10d} steps {wall:6.1f} min  "
               f"validation success {res['success']:.3f} collided {res['collided']:.3f} "
               f"return {res['return']:.1f}", flush=True)
+        if self.first_97 is None and res["success"] >= 0.97:
+            self.first_97 = {"env_steps": int(self.num_timesteps), "wall_min": round(wall, 2)}
         # keep the best validated policy (ties: the later one, trained longer)
         if res["success"] >= self.best:
             self.best, self.best_steps = res["success"], self.num_timesteps
-            model.save(self.tr.out / "ppo_model.zip")
-            from stable_baselines3.common.vec_env import VecNormalize
-
-            if isinstance(self.training_env, VecNormalize):
-                self.training_env.save(str(self.tr.out / "vecnormalize.pkl"))
+            self._save(model, "")
+        if final:
+            self._save(model, "last")
+        self._mark = time.perf_counter()  # validation is not counted as rollout or update time
         return res
 
     def _on_training_start(self) -> None:
         self._set_stage()
+        self._mark = time.perf_counter()
+
+    def _on_rollout_start(self) -> None:
+        now = time.perf_counter()
+        self.times["update"] += now - self._mark
+        self._mark = now
+
+    def _on_rollout_end(self) -> None:
+        now = time.perf_counter()
+        self.times["rollout"] += now - self._mark
+        self._mark = now
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_eval:
@@ -290,9 +402,14 @@ class _Callback(BaseCallback):
             self.evaluate_and_keep(self.model)
         if self.num_timesteps >= self.next_ckpt:
             self.next_ckpt += self.ckpt_freq
+            self._set_stage()
             ck = self.tr.out / "checkpoints"
             ck.mkdir(exist_ok=True)
-            self.model.save(ck / f"ppo_{self.num_timesteps}_steps.zip")
+            self.model.save(ck / f"{self.num_timesteps}_steps_model.zip")
+            from stable_baselines3.common.vec_env import VecNormalize
+
+            if isinstance(self.training_env, VecNormalize):
+                self.training_env.save(str(ck / f"{self.num_timesteps}_steps_vecnormalize.pkl"))
         return time.perf_counter() - self.t0 < self.tr.budget_s
 
 
@@ -354,13 +471,14 @@ def choose(runs: Path) -> str:
     lines = [f"{best}", "", "chosen by `python -m experiments.train --choose`: best validation success "
              f"(seeds {metas[best]['validation_seeds']}), ties to the lower seed", ""]
     lines += [f"seed {k}: best validation success {m['best_validation_success']:.3f} at "
-              f"{m['best_at_steps']} steps, {m['env_steps']} steps in {m['wall_time_s'] / 60:.1f} min"
+              f"{m['best_at_steps']} steps, last {m.get('last_validation_success', float('nan')):.3f}, "
+              f"{m['env_steps']} steps in {m['wall_time_s'] / 60:.1f} min"
               for k, m in sorted(metas.items())]
     (runs / "CHOSEN").write_text("\n".join(lines) + "\n")
     return "\n".join(lines)
 
 
-RUN_FILES = ("run.yaml", "ppo_model.zip", "last_model.zip", "progress.csv")
+RUN_FILES = ("run.yaml", "model.zip", "ppo_model.zip", "last_model.zip", "progress.csv")
 
 
 def check_outputs(out: Path, seeds: list[int], overwrite: bool) -> None:
@@ -397,7 +515,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="wpmpc-train", description=__doc__.split("\n")[0])
     ap.add_argument("--config", default="configs/ppo/ppo.yaml", help="training config (RL Zoo format)")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="training seeds (ints >= 0)")
-    ap.add_argument("--out", default="runs/ppo", help="folder of the run folders seed<k>/ (default runs/ppo)")
+    ap.add_argument("--out", default=None,
+                    help="folder of the run folders seed<k>/ (default runs/<algorithm>, e.g. runs/ppo)")
     ap.add_argument("--overwrite", action="store_true", help="write into run folders that hold a run")
     ap.add_argument("--budget-min", type=float, default=None, help="wall-clock budget per seed (> 0)")
     ap.add_argument("--steps", type=int, default=None, help="env steps per seed (upper bound, >= 1)")
@@ -407,6 +526,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--choose", action="store_true",
                     help="only pick the run with the best validation success in --out (writes CHOSEN)")
     args = ap.parse_args(argv)
+    if args.out is None:
+        try:
+            _, ours, _ = load_config(args.config)
+        except ConfigError as exc:
+            ap.error(str(exc))
+        args.out = f"runs/{str(ours.get('algorithm', 'PPO')).lower()}"
     if args.choose:
         try:
             print(choose(Path(args.out)))

@@ -27,47 +27,139 @@ def _return(env, policy, seed):
     return total
 
 
+def _rewards(env, policy, seed):
+    obs, _ = env.reset(seed=seed)
+    out, done = [], False
+    while not done:
+        obs, r, term, trunc, _ = env.step(policy(obs))
+        out.append(float(r))
+        done = term or trunc
+    return np.array(out)
+
+
+def _crash_policy(env):
+    """Hover plus full horizontal thrust towards the obstacle's nearest point, and the vertical
+    thrust to match: flies into the obstacle."""
+    from wpmpc_gym.observation import OBS_TO_OBSTACLE
+
+    def act(o):
+        d = np.asarray(o[OBS_TO_OBSTACLE], dtype=float)
+        u = d / max(np.linalg.norm(d), 1e-9)
+        return np.array([u[0], u[1], 9.81 + 5.0 * u[2]])
+    return act
+
+
+def _hold_policy():
+    """Freeze: hold the start position (a PD on position plus hover; it leans against a
+    disturbance instead of drifting with it)."""
+    from wpmpc_gym.observation import OBS_POSITION, OBS_VELOCITY
+
+    start = {}
+
+    def act(o):
+        p, v = np.asarray(o[OBS_POSITION], float), np.asarray(o[OBS_VELOCITY], float)
+        p0 = start.setdefault("p", p.copy())
+        return np.array([0.0, 0.0, 9.81]) + 2.0 * (p0 - p) - 2.0 * v
+    return act
+
+
+def _discounted(r, gamma):
+    return float(np.sum(r * gamma ** np.arange(len(r))))
+
+
 @pytest.mark.slow
-def test_reward_orders_flying_the_mission_above_hovering_above_leaving_the_box():
-    """On random missions: the MPC flying them > hovering in place > dropping out of the box."""
-    env = gym.make("WaypointQuad-v0", config=str(ROOT / "configs/paper.yaml"), random_mission=True)
+def test_reward_orders_flying_the_mission_above_hovering_above_crashing():
+    """MPC flight > holding the start position > crashing into the obstacle, and holding > dropping
+    out of the box, on
+    missions of the training world (the PPO config's env, with its training-only rules), in
+    raw returns and in the discounted returns after VecNormalize's scaling and clip (the
+    returns the learner sees: each reward divided by the std of the running discounted return
+    over all these episodes, clipped to the config's clip_reward)."""
+    train = yaml.safe_load((ROOT / "configs/ppo/ppo.yaml").read_text())["WaypointQuad-v0"]
+    gamma, clip = float(train["gamma"]), float(train["normalize"]["clip_reward"])
+    kw = {k: v for k, v in train["env_kwargs"].items()
+          if k not in ("config", "observation", "normalize_actions")}
+    env = gym.make("WaypointQuad-v0", config="paper", **kw)
     mpc = MPCAgent.from_env(env, solver="daqp", avoidance="predictive")
-    hover = np.array([0.0, 0.0, 9.81])
     fall = np.array([0.0, 0.0, 2.0])
-    for seed in range(300000, 300006):  # outside every training, validation and held-out range
+    runs = []
+    for seed in range(300000, 300012):  # outside every training, validation and held-out range
+        env.reset(seed=seed)
+        if env.unwrapped.mission.obstacle is None:
+            continue
         mpc.reset()
-        r_mpc = _return(env, lambda o: mpc.predict(o)[0], seed)
-        r_hover = _return(env, lambda o: hover, seed)
-        r_fall = _return(env, lambda o: fall, seed)
-        assert r_mpc > r_hover > r_fall, (seed, r_mpc, r_hover, r_fall)
+        runs.append([_rewards(env, lambda o: mpc.predict(o)[0], seed), _rewards(env, _hold_policy(), seed),
+                     _rewards(env, _crash_policy(env), seed), _rewards(env, lambda o: fall, seed)])
+    assert len(runs) >= 6
+    # VecNormalize's reward scale: the std of the discounted running return over every step
+    disc = []
+    for episodes in runs:
+        for r in episodes:
+            acc = 0.0
+            for x in r:
+                acc = gamma * acc + x
+                disc.append(acc)
+    scale = float(np.sqrt(np.var(disc) + 1e-8))
+    for k, (fly_, hov, crash, drop) in enumerate(runs):
+        raw = [r.sum() for r in (fly_, hov, crash, drop)]
+        seen = [_discounted(np.clip(r / scale, -clip, clip), gamma) for r in (fly_, hov, crash, drop)]
+        assert raw[0] > raw[1] > raw[2] and raw[1] > raw[3], (k, raw)
+        assert seen[0] > seen[1] > seen[2] and seen[1] > seen[3], (k, seen, scale)
 
 
-def _tiny_config(tmp_path: Path) -> Path:
-    cfg = yaml.safe_load((ROOT / "configs/ppo/ppo.yaml").read_text())
-    cfg["WaypointQuad-v0"].update(n_envs=8, n_steps=64, batch_size=256, n_epochs=1,
-                                  policy_kwargs={"net_arch": [16]})
-    cfg["wpmpc"].update(base_config=str(ROOT / "configs/paper.yaml"),
-                        validation_seeds={"start": 200000, "count": 2}, eval_freq_steps=10**9,
+def _tiny_config(tmp_path: Path, algo: str = "ppo") -> Path:
+    cfg = yaml.safe_load((ROOT / f"configs/{algo}/{algo}.yaml").read_text())
+    tiny = {"n_envs": 8, "policy_kwargs": {"net_arch": [16]}}
+    tiny.update({"n_steps": 64, "batch_size": 256, "n_epochs": 1} if algo == "ppo"
+                else {"learning_starts": 256, "batch_size": 64, "gradient_steps": 1})
+    cfg["WaypointQuad-v0"].update(tiny)
+    cfg["WaypointQuad-v0"]["env_kwargs"]["config"] = str(ROOT / "configs/paper.yaml")
+    cfg["wpmpc"].update(validation_seeds={"start": 200000, "count": 2}, eval_freq_steps=10**9,
                         checkpoint_freq_steps=10**9)
+    cfg["wpmpc"].pop("curriculum", None)
     p = tmp_path / "tiny.yaml"
     p.write_text(yaml.safe_dump(cfg))
     return p
 
 
 @pytest.mark.slow
-def test_train_save_reload_through_the_evaluation_and_fly(tmp_path):
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
     from experiments.train import train_seed
 
-    meta = train_seed(str(_tiny_config(tmp_path)), 0, str(tmp_path / "seed0"), total_steps=2048)
+    meta = train_seed(str(_tiny_config(tmp_path, algo)), 0, str(tmp_path / "seed0"), total_steps=2048)
     assert meta["env_steps"] >= 2048 and meta["env"]["observation"] == "rl"
+    assert meta["algorithm"] == algo.upper() and meta["observation_layout"] == "rl@2"
     run = tmp_path / "seed0"
-    for f in ("ppo_model.zip", "vecnormalize.pkl", "run.yaml", "progress.csv", "learning_curve.png"):
+    for f in ("model.zip", "vecnormalize.pkl", "last_model.zip", "last_vecnormalize.pkl", "run.yaml",
+              "progress.csv", "learning_curve.png"):
         assert (run / f).is_file(), f
-    factory = make_agent_factory(f"ppo:{run}")
-    assert factory.env_overrides == {"observation": "rl", "normalize_actions": True, "dtype": "float32"}
+    for spec in (str(run), f"{algo}:{run}", f"{algo}:{run / 'last_model.zip'}"):
+        factory = make_agent_factory(spec)  # the algorithm comes from run.yaml
+        assert factory.env_overrides == {"observation": "rl", "normalize_actions": True, "dtype": "float32"}
+    other = "sac" if algo == "ppo" else "ppo"
+    with pytest.raises(ConfigError, match=f"is a {algo.upper()} run"):
+        make_agent_factory(f"{other}:{run}")
     base, scenarios, _ = load_scenarios(ROOT / "configs/scenarios/ci.yaml")
-    ep = fly(base, scenarios[0], factory)
+    ep = fly(base, scenarios[0], make_agent_factory(str(run)))
     assert ep.metrics["steps"] > 0 and np.all(np.isfinite(ep.path))
+
+
+def test_a_policy_trained_on_another_layout_version_is_refused_even_at_the_same_size():
+    """A run records its observation layout (name@version); a same-size layout change (the
+    spaces match) must still be refused."""
+    from types import SimpleNamespace
+
+    from agents.learned import LearnedAgent
+
+    env = gym.make("WaypointQuad-v0", observation="rl", normalize_actions=True)
+    model = SimpleNamespace(observation_space=env.observation_space, action_space=env.action_space)
+    LearnedAgent(model, None, None, 10.0, 1e-8, {"observation": "rl"}, "rl@2").for_env(env)
+    with pytest.raises(ConfigError, match="observation layout rl@3"):
+        LearnedAgent(model, None, None, 10.0, 1e-8, {"observation": "rl"}, "rl@3").for_env(env)
+    from agents.learned import run_layout
+
+    assert run_layout({"env": {"observation": "rl"}}) == "rl@1"  # runs of <= 0.3 recorded none
 
 
 def test_a_model_whose_spaces_do_not_match_is_refused(tmp_path):

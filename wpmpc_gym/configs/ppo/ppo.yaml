@@ -1,39 +1,45 @@
-# PPO comparator: hyperparameters in the RL Zoo format (top-level key: the env id), plus the
-# project's own `wpmpc` section (env overrides, budget, validation seeds). Read by
-# `python -m experiments.train --config configs/ppo/ppo.yaml`.
+# PPO comparator: an RL Zoo hyperparameter file (top-level key: the env id), loaded unchanged by
+#   python -m rl_zoo3.train --algo ppo --env WaypointQuad-v0 --gym-packages wpmpc_gym -conf configs/ppo/ppo.yaml
+# and by `python -m experiments.train --config configs/ppo/ppo.yaml`, which also reads the
+# `wpmpc` section (RL Zoo ignores it).
 WaypointQuad-v0:
   policy: MlpPolicy
-  n_envs: 64
+  n_envs: 256
   n_timesteps: 30000000          # upper bound; the wall-clock budget below usually ends the run
-  n_steps: 128
+  n_steps: 64
   batch_size: 4096
-  n_epochs: 5
-  learning_rate: 3.0e-4
-  gamma: 0.99
+  n_epochs: 4
+  learning_rate: lin_3.0e-4      # linear decay to 0 over n_timesteps
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: 0.0
+  ent_coef: 0.003                # keeps the policy's std from collapsing (0.2-trained runs: 0.05)
+  target_kl: 0.05
   vf_coef: 0.5
   max_grad_norm: 0.5
-  normalize: true                # VecNormalize on observations and rewards
-  normalize_kwargs: {norm_obs: true, norm_reward: true, clip_obs: 10.0}
-  policy_kwargs: {net_arch: {pi: [128, 128], vf: [128, 128]}, log_std_init: -1.0}
-wpmpc:
-  base_config: ../paper.yaml     # vehicle and boxes of the paper
-  env:                           # training env: random missions of the paper's family
+  # VecNormalize: the reward clip is far above any step reward, so that a collision's penalty is
+  # seen at its size (the default 10 made crashing cheaper than freezing; wpmpc_gym/reward.py)
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 1000.0}
+  policy_kwargs: {net_arch: {pi: [64, 64], vf: [128, 128]}, log_std_init: -1.0}
+  env_kwargs:                    # the training env
+    config: paper                # vehicle and boxes of the paper (configs/paper.yaml)
     random_mission: true
+    mission_options: {p_paper_like: 0.5, speed_m_s: [1.0, 6.0], max_disturbance_n: 0.7}
     initial_position_noise_m: 0.2
     observation: rl
     normalize_actions: true
     dtype: float32
     terminate_on_collision: true # training only: a collision ends the episode (and is charged)
-  # curriculum: stages by fraction of the budget; each sets mission_options of sample_mission
+    hold_time_s: 3.0             # training only: end (truncated, bootstrapped) 3 s after the last waypoint
+wpmpc:
+  algorithm: PPO
+  # curriculum by env steps: the first stage flies more corners with legs close to the cube;
+  # after the last stage the env_kwargs' mission_options hold
   curriculum:
-    - {until: 0.3, mission_options: {corner_fraction: 0.5, leg_offset_m: 0.6}}
-    - {until: 1.0, mission_options: {}}
-  wall_clock_budget_min: 45
+    - {until_steps: 3000000, mission_options: {p_paper_like: 0.5, corner_fraction: 0.5, leg_offset_m: 0.6, speed_m_s: [1.0, 5.0], max_disturbance_n: 0.5}}
+  wall_clock_budget_min: 15
   torch_threads: 1
-  validation_seeds: {start: 200000, count: 64}   # disjoint from the held-out 100000-100399
+  validation_seeds: {start: 200000, count: 256}   # disjoint from every evaluation range
   eval_freq_steps: 1000000
   checkpoint_freq_steps: 5000000
   tensorboard: false
