@@ -9,11 +9,11 @@ WaypointQuad-v0:
   learning_rate: 3.0e-4
   buffer_size: 1000000
   learning_starts: 10000
-  batch_size: 512
+  batch_size: 256
   tau: 0.005
   gamma: 0.99
   train_freq: 1                  # every vector step (32 env steps) ...
-  gradient_steps: 4              # ... 4 gradient steps
+  gradient_steps: 2              # ... 2 gradient steps (update-bound: ~1,500 env steps/s here)
   ent_coef: auto
   normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
   policy_kwargs: {net_arch: [256, 256]}
@@ -30,7 +30,7 @@ WaypointQuad-v0:
 wpmpc:
   algorithm: SAC
   wall_clock_budget_min: 15
-  torch_threads: 1
+  torch_threads: 2
   validation_seeds: {start: 200000, count: 256}
   eval_freq_steps: 200000
   checkpoint_freq_steps: 2000000
