@@ -41,7 +41,8 @@ RESULT_FILES = ("episodes.csv", "summary.md", "outcome.md")
 
 
 def write_outputs(episodes: list, out: Path, header: str, figures: bool = True,
-                  failed: list[tuple[dict, str]] | None = None) -> dict:
+                  failed: list[tuple[dict, str]] | None = None, agent: str = "agent",
+                  report: bool = True) -> dict:
     """Write every output file of a run into ``out`` (each atomically); returns {kind: path}.
     ``failed``: (labels, error) of the episodes that failed: the run is marked partial."""
     from .outcome import outcome_markdown
@@ -63,6 +64,11 @@ def write_outputs(episodes: list, out: Path, header: str, figures: bool = True,
     if table:
         files["outcome"] = out / "outcome.md"
         write_atomic(files["outcome"], table)
+    if report and episodes:
+        from .html_report import write_report
+
+        title = header.splitlines()[0].lstrip("# ").replace("`", "").strip() if header.strip() else "evaluation"
+        files["report"] = write_report(out / "report.html", {agent: episodes}, title)
     if figures:
         from .plots import paper_figures
 
@@ -199,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{agent}`; metric definitions in `experiments/metrics.py`; agent compute times "
               "in `timings.md` (machine-dependent, not committed).\n\n")
     files = write_outputs(episodes, out, header, figures=not args.no_figures,
-                          failed=fail_rows if failed else None)
+                          failed=fail_rows if failed else None, agent=args.agent)
     print(terminal_summary(episodes))
     print(f"{len(episodes)} episodes in {time.perf_counter() - t0:.1f} s; "
           f"{timing_markdown(episodes).strip()}")

@@ -29,7 +29,7 @@ def test_render_leaves_the_callers_matplotlib_backend_alone() -> None:
             "env = gym.make('WaypointQuad-v0', render_mode='rgb_array'); env.reset(seed=0)\n"
             "img = env.render(); print(img.shape, matplotlib.get_backend())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split()[-1] == "svg" and "(480, 960, 3)" in out.stdout
+    assert out.stdout.split()[-1] == "svg" and "(600, 800, 3)" in out.stdout
 
 
 def test_the_env_spec_example_runs() -> None:

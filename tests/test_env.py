@@ -136,7 +136,7 @@ def test_render_rgb_array():
     img = env.render()
     assert img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8 and img.std() > 0
     with pytest.raises(ValueError, match="render_mode"):
-        wpmpc_gym.WaypointQuadEnv(render_mode="human")
+        wpmpc_gym.WaypointQuadEnv(render_mode="ansi")
 
 
 def test_reward_rewards_progress_and_punishes_effort():

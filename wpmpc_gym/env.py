@@ -114,6 +114,7 @@ single env seeded with seed + i bit for bit.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -182,7 +183,7 @@ def start_episode(core: QuadBatch, i: int, cfg: EnvConfig, rng: np.random.Genera
 class WaypointQuadEnv(gym.Env):
     """The paper's guidance task as a Gymnasium env (see the module docstring)."""
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # 10 Hz = 1 / T
 
     def __init__(self, render_mode: str | None = None, config: str | None = None, **overrides: Any):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -200,6 +201,9 @@ class WaypointQuadEnv(gym.Env):
         self.mission: Mission | None = None
         self._done = False
         self._path: list[np.ndarray] = []
+        self._renderer: Any = None  # render3d.SceneRenderer of the episode
+        self._last_info: dict = {}
+        self._window: Any = None  # human mode: the pygame window and its clock
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -212,7 +216,10 @@ class WaypointQuadEnv(gym.Env):
         self._done = False
         pos = self._core.state[0, 0:3].copy()
         self._path = [pos]
+        self._renderer, self._last_info = None, {}
         obs = self._core.observations()[0].astype(self._dtype)
+        if self.render_mode == "human":
+            self.render()
         return obs, {"position": pos.copy(), "velocity": self._core.state[0, 3:6].copy(),
                      "waypoint_index": int(self._core.wp_index[0])}
 
@@ -236,12 +243,55 @@ class WaypointQuadEnv(gym.Env):
         info["reached_flags"] = flags
         if self.render_mode is not None:
             self._path.append(info["position"].copy())
+            self._last_info = info
         self._done = bool(terminated[0] or truncated[0])
+        if self.render_mode == "human":
+            self.render()
         return obs, float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
-    def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        from .render import render_scene
+    def _frame(self) -> np.ndarray:
+        """The 3D view of the current instant (``render3d``), (H, W, 3) uint8."""
+        from .render3d import Frame, SceneRenderer
 
-        return render_scene(np.array(self._path), self.mission, self.episode_config)
+        if self.mission is None:
+            raise gym.error.ResetNeeded("call reset() before render()")
+        if self._renderer is None:
+            self._renderer = SceneRenderer(self.mission, self.episode_config)
+        core, info = self._core, self._last_info
+        return self._renderer.draw(Frame(
+            trail=np.array(self._path), quaternion=core.state[0, 6:10].copy(),
+            thrust_n=info.get("thrust_realized_n", core.f_hover),
+            time_s=float(core.steps[0] * core.T), speed_m_s=float(np.linalg.norm(core.state[0, 3:6])),
+            waypoint_index=int(core.wp_index[0]), last_reached=bool(core.last_reached[0]),
+            clearance_m=float(np.linalg.norm(core.to_obstacle[0])) if core.n_faces[0] else math.inf,
+            clipped=bool(info.get("action_clipped", False))))
+
+    def render(self):
+        """``rgb_array``: the frame; ``human``: show it in a window (pygame) at render_fps."""
+        if self.render_mode is None:
+            gym.logger.warn("render() without a render_mode: pass render_mode='rgb_array' or 'human' "
+                            "to gym.make")
+            return None
+        img = self._frame()
+        if self.render_mode == "rgb_array":
+            return img
+        import pygame  # the `render` extra
+
+        if self._window is None:
+            pygame.init()
+            pygame.display.set_caption("WaypointQuad-v0")
+            self._window = (pygame.display.set_mode((img.shape[1], img.shape[0])), pygame.time.Clock())
+        screen, clock = self._window
+        pygame.event.pump()
+        screen.blit(pygame.surfarray.make_surface(img.swapaxes(0, 1)), (0, 0))
+        pygame.display.flip()
+        clock.tick(self.metadata["render_fps"])
+        return None
+
+    def close(self):
+        if self._window is not None:
+            import pygame
+
+            pygame.display.quit()
+            pygame.quit()
+            self._window = None
