@@ -1,16 +1,25 @@
 """Learned vs MPC: every agent on the same held-out missions and paper trajectories, one table.
 
-    python -m experiments.compare --workers 2            # writes results/comparison.md and results/comparison/
+    python -m experiments.compare --workers 2 --videos 4   # writes results/comparison.md and results/comparison/
 
 Agents: the MPC with the paper's rule at beta = 0.5 and 1.0 m and with the predictive avoidance
-mode (OSQP, the design card's solver), PPO (the seed chosen on validation missions, from
-``results/ppo/CHOSEN``; every trained seed for the spread), and the obstacle-blind velocity
-tracker. Missions: the held-out random sets ``random_heldout`` (seeds 100000-100099) and
-``random_untouched`` (100100-100299), 300 missions, never used for training or selection; the
-paper's trajectories (``paper_trajectories``); and the adversarial overshoot family's untuned
-range (``adversarial_test``, 200 missions, ``experiments.adversarial``). Each figure has a 95 % bootstrap interval over
-missions; the PPO spread across training seeds uses rliable's stratified bootstrap (missions as
-tasks, seeds as runs).
+mode (OSQP, the design card's solver); the learned agents of ``results/ppo`` and
+``results/sac`` (each: the seed chosen on validation missions, from ``CHOSEN``, and, for PPO,
+the same seed's last policy; every trained seed for the spread across seeds); and the
+obstacle-blind velocity tracker. Missions, none used for training, selection or tuning: the
+held-out random sets ``random_heldout`` (seeds 100000-100099) and ``random_untouched``
+(100100-100299); the fresh random range ``random_fresh_300`` (800000-800299); the held-out
+paper-like missions ``paper_like_heldout`` (810000-810299, the learned agents' training
+family); the paper's trajectories (``paper_trajectories``, 12 cells); and the adversarial
+overshoot family's untuned range (``adversarial_test``, 200 missions). Each figure has a 95 %
+bootstrap interval over missions. The spread across training seeds is rliable's interquartile
+mean (IQM) and mean with 95 % stratified-bootstrap intervals, with seeds as runs and blocks of
+10 consecutive missions as tasks (the score of a task: its success rate; IQM over single 0/1
+outcomes would mean nothing).
+
+``--videos K`` also writes, under ``<out>/videos/``, side-by-side videos of the K held-out
+missions where the agents' outcomes differ most, and a failure gallery per agent; every run
+writes ``<out>/report.html`` (the 300 held-out missions, every agent, explorable in a browser).
 """
 
 from __future__ import annotations
@@ -27,8 +36,16 @@ from .report import bootstrap_ci, success
 from .runner import Episode, evaluate
 
 HELDOUT = ("configs/scenarios/random_heldout.yaml", "configs/scenarios/random_untouched.yaml")
+FRESH = "configs/scenarios/random_fresh_300.yaml"
+PAPER_LIKE = "configs/scenarios/paper_like_heldout.yaml"
 PAPER = "configs/scenarios/paper_trajectories.yaml"
 ADVERSARIAL = "configs/scenarios/adversarial_test.yaml"  # the untuned range (experiments.adversarial)
+#: (key, files) of the mission sets, in the table's order.
+SETS: list[tuple[str, tuple[str, ...]]] = [("heldout", HELDOUT), ("fresh", (FRESH,)),
+                                           ("paper_like", (PAPER_LIKE,)), ("paper", (PAPER,)),
+                                           ("adversarial", (ADVERSARIAL,))]
+#: Missions per rliable task (consecutive seeds of a set).
+TASK_BLOCK = 10
 
 #: (label, agent spec, MPC overrides)
 MPC_AGENTS: list[tuple[str, str, dict]] = [
@@ -93,26 +110,81 @@ def table(rows: list[str]) -> list[str]:
     return [head, "|---|---|" + "---|" * len(COLUMNS), *rows]
 
 
-def seed_spread(per_seed: dict[int, list[Episode]]) -> list[str]:
-    """Success across PPO training seeds: per seed, and rliable's aggregate interval."""
-    lines = ["| seed | success on the 300 held-out missions |", "|---|---|"]
-    scores = []
-    for s, eps in sorted(per_seed.items()):
-        v = np.array([success(e.metrics) for e in eps], dtype=float)
-        scores.append(v)
-        lines.append(f"| {s} | {100 * v.mean():.1f} % |")
+def seed_spread(algorithm: str, per_seed: dict[int, dict[str, list[Episode]]]) -> list[str]:
+    """Success across training seeds of one algorithm: per seed and set, and rliable's IQM and
+    mean over seeds (runs) x blocks of TASK_BLOCK missions (tasks), with 95 % intervals."""
+    sets = [k for k in ("heldout", "fresh", "paper_like") if all(k in v for v in per_seed.values())]
+    lines = [f"| {algorithm} seed | " + " | ".join(f"success on {k} [%]" for k in sets)
+             + " | collided on heldout + fresh [%] |", "|---|" + "---|" * (len(sets) + 1)]
+    for s_, runs in sorted(per_seed.items()):
+        both = runs["heldout"] + runs["fresh"]
+        lines.append(f"| {s_} | " + " | ".join(f"{100 * np.mean([success(e.metrics) for e in runs[k]]):.1f}"
+                                              for k in sets)
+                     + f" | {100 * np.mean([bool(e.metrics['collision']) for e in both]):.1f} |")
     try:
         from rliable import library as rly
         from rliable import metrics as rmetrics
-
-        mat = np.vstack(scores)  # (runs, tasks)
-        pt, ci = rly.get_interval_estimates(
-            {"ppo": mat}, lambda x: np.array([rmetrics.aggregate_mean(x)]), reps=2000)
-        lines.append(f"| all seeds (rliable stratified bootstrap, 95 %) | {100 * pt['ppo'][0]:.1f} % "
-                     f"[{100 * ci['ppo'][0, 0]:.1f}, {100 * ci['ppo'][1, 0]:.1f}] |")
     except ImportError as exc:
-        lines.append(f'| all seeds | rliable unavailable ({exc}; pip install -e ".[rl]") |')
+        return lines + ["", f'rliable unavailable ({exc}; pip install -e ".[rl]")']
+    lines += ["", f"| {algorithm}, all seeds (rliable, 95 % stratified bootstrap) | IQM success [%] "
+              "| mean success [%] |", "|---|---|---|"]
+    for k in sets:
+        mat = []
+        for _, runs in sorted(per_seed.items()):
+            v = np.array([success(e.metrics) for e in runs[k]], dtype=float)
+            n = len(v) // TASK_BLOCK * TASK_BLOCK
+            mat.append(v[:n].reshape(-1, TASK_BLOCK).mean(axis=1))
+        scores = {algorithm: np.vstack(mat)}  # (runs, tasks)
+        pt, ci = rly.get_interval_estimates(
+            scores, lambda x: np.array([rmetrics.aggregate_iqm(x), rmetrics.aggregate_mean(x)]), reps=2000)
+        p, c = pt[algorithm], ci[algorithm]
+        lines.append(f"| {k} ({len(per_seed)} seeds x {scores[algorithm].shape[1]} tasks) | "
+                     f"{100 * p[0]:.1f} [{100 * c[0, 0]:.1f}, {100 * c[1, 0]:.1f}] | "
+                     f"{100 * p[1]:.1f} [{100 * c[0, 1]:.1f}, {100 * c[1, 1]:.1f}] |")
     return lines
+
+
+def most_different(runs: dict[str, list[Episode]], k: int) -> list[int]:
+    """Indices of the k missions where the agents' outcomes differ most: most distinct outcomes,
+    then the largest spread of success among agents, then the order of the set."""
+    from .html_report import outcome
+
+    n = min(len(v) for v in runs.values())
+    def score(i: int) -> tuple[int, float, int]:
+        outs = [outcome(v[i].metrics) for v in runs.values()]
+        succ = np.array([o == "success" for o in outs], dtype=float)
+        return (len(set(outs)), float(min(succ.mean(), 1 - succ.mean())), -i)
+    return sorted(range(n), key=score, reverse=True)[:k]
+
+
+def write_videos(runs: dict[str, list[Episode]], specs: dict[str, tuple[str, dict]], k: int,
+                 out: Path) -> list[Path]:
+    """Side-by-side videos of the k missions that differ most, and a failure gallery per agent."""
+    from .runner import make_agent_factory
+    from .scenarios import load_scenarios
+    from .videos import failure_gallery, record, side_by_side, write_video
+
+    written = []
+    bases = {sf: load_scenarios(sf)[0] for sf in HELDOUT}
+    set_of = []  # the scenario file of each held-out episode, in order
+    for sf in HELDOUT:
+        set_of += [sf] * len(load_scenarios(sf)[1])
+    for i in most_different(runs, k):
+        sc = next(iter(runs.values()))[i].scenario
+        panels = {}
+        for label, (spec, mpc) in specs.items():
+            factory = make_agent_factory(spec, mpc_overrides=mpc or None)
+            scm = sc if not mpc else type(sc)(sc.labels, sc.seed, sc.env, sc.vehicle, {**sc.mpc, **mpc})
+            frames, ep = record(bases[set_of[i]], scm, factory)
+            from .html_report import outcome
+
+            panels[f"{label}: {outcome(ep.metrics)}"] = frames
+        written.append(write_video(side_by_side(panels), out / "videos" / f"mission_seed{sc.seed}.mp4"))
+    for label, eps in runs.items():
+        g = failure_gallery(eps, out / "videos" / f"failures_{slug(label)}.png", label)
+        if g is not None:
+            written.append(g)
+    return written
 
 
 def paper_figure(runs: dict[str, list[Episode]], path: Path) -> None:
@@ -155,21 +227,29 @@ def paper_figure(runs: dict[str, list[Episode]], path: Path) -> None:
     fig.savefig(path)
 
 
-def chosen_seed(ppo_dir: Path) -> int | None:
-    f = ppo_dir / "CHOSEN"
+def chosen_seed(runs_dir: Path) -> int | None:
+    f = runs_dir / "CHOSEN"
     return int(f.read_text().split()[0]) if f.is_file() else None
+
+
+def trained_seeds(runs_dir: Path) -> list[int]:
+    return sorted(int(p.name[4:]) for p in runs_dir.glob("seed*") if (p / "run.yaml").is_file()
+                  and any((p / f).is_file() for f in ("model.zip", "ppo_model.zip")))
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--workers", type=int, default=1, help="local worker processes")
     ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (seed*/)")
+    ap.add_argument("--sac", default="results/sac", help="folder of the SAC runs (seed*/)")
     ap.add_argument("--out", default="results/comparison",
                     help="folder of the per-agent results; the table goes beside it (<out>.md)")
     ap.add_argument("--overwrite", action="store_true",
                     help="replace earlier results in --out (the shipped results/comparison included)")
     ap.add_argument("--reuse", action="store_true",
                     help="load the episodes a previous run pickled (episodes.pkl) instead of flying them")
+    ap.add_argument("--videos", type=int, default=0, metavar="K",
+                    help="side-by-side videos of the K held-out missions that differ most, and failure galleries")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     PROGRESS["on"] = not args.quiet
@@ -178,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.workers < 1:
         ap.error(f"--workers must be >= 1, got {args.workers}")
+    if args.videos < 0:
+        ap.error(f"--videos must be >= 0, got {args.videos}")
     table_file = out.parent / "comparison.md"
     if (any(out.rglob("episodes.csv")) or table_file.exists()) and not (args.overwrite or args.reuse):
         ap.error(f"{str(out)!r} already holds results: pass --overwrite to replace them (or "
@@ -186,58 +268,80 @@ def main(argv: list[str] | None = None) -> int:
         check_writable_folder(out)
     except FileFormatError as exc:
         ap.error(str(exc))
-    ppo_dir = Path(args.ppo)
-    seeds = sorted(int(p.name[4:]) for p in ppo_dir.glob("seed*") if (p / "ppo_model.zip").is_file())
-    chosen = chosen_seed(ppo_dir)
     agents = [*MPC_AGENTS]
-    if chosen is not None:
-        agents.append((f"PPO (seed {chosen}, chosen on validation)", f"ppo:{ppo_dir / f'seed{chosen}'}", {}))
+    learned: dict[str, tuple[Path, list[int], int | None]] = {}
+    for algo, folder in (("PPO", Path(args.ppo)), ("SAC", Path(args.sac))):
+        seeds, chosen = trained_seeds(folder), chosen_seed(folder)
+        learned[algo] = (folder, seeds, chosen)
+        if chosen is not None:
+            agents.append((f"{algo} (seed {chosen}, chosen on validation)", str(folder / f"seed{chosen}"), {}))
+            if algo == "PPO":
+                last = folder / f"seed{chosen}" / "last_model.zip"
+                agents.append((f"PPO (seed {chosen}, last policy)", f"ppo:{last}", {}))
     agents.append(VELOCITY)
-    held: dict[str, list[Episode]] = {}
-    paper: dict[str, list[Episode]] = {}
-    adversarial: dict[str, list[Episode]] = {}
+    results: dict[str, dict[str, list[Episode]]] = {key: {} for key, _ in SETS}
     for label, spec, mpc in agents:
-        held[label] = []
-        for sf in HELDOUT:
-            held[label] += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem,
-                                     args.workers, args.reuse)
-        paper[label] = run_agent(label, spec, mpc, PAPER, out / slug(label) / "paper_trajectories",
-                                 args.workers, args.reuse)
-        adversarial[label] = run_agent(label, spec, mpc, ADVERSARIAL,
-                                       out / slug(label) / "adversarial_test", args.workers,
-                                       args.reuse)
-    per_seed = {}
-    for s in seeds:
-        if s == chosen:
-            per_seed[s] = held[next(k for k in held if k.startswith("PPO"))]
-            continue
-        per_seed[s] = []
-        for sf in HELDOUT:
-            per_seed[s] += run_agent(f"PPO seed {s}", f"ppo:{ppo_dir / f'seed{s}'}", {}, sf,
-                                     out / f"ppo_seed{s}" / Path(sf).stem, args.workers, args.reuse)
-    paper_figure({k: v for k, v in paper.items() if not k.startswith("velocity")},
+        for key, files in SETS:
+            eps: list[Episode] = []
+            for sf in files:
+                eps += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers, args.reuse)
+            results[key][label] = eps
+    spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
+    for algo, (folder, seeds, chosen) in learned.items():
+        for s_ in seeds:
+            shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen else None
+            runs: dict[str, list[Episode]] = {}
+            for key in ("heldout", "fresh", "paper_like"):
+                if shown is not None:
+                    runs[key] = results[key][shown]
+                    continue
+                runs[key] = []
+                for sf in dict(SETS)[key]:
+                    runs[key] += run_agent(f"{algo} seed {s_}", str(folder / f"seed{s_}"), {}, sf,
+                                           out / f"{algo.lower()}_seed{s_}" / Path(sf).stem, args.workers, args.reuse)
+            spread.setdefault(algo, {})[s_] = runs
+    paper_figure({k: v for k, v in results["paper"].items() if not k.startswith("velocity") and "last" not in k},
                  out / "paper_trajectories.png")
+    from .html_report import write_report
+
+    write_report(out / "report.html", results["heldout"], "Learned vs MPC: the 300 held-out missions")
+    n_adv = len(next(iter(results["adversarial"].values())))
     lines = ["# Learned vs MPC: the comparison", "",
              "Produced by `python -m experiments.compare` (see its docstring). Each cell: estimate "
              "[95 % bootstrap interval over missions]; rates are means, the rest medians. Success: "
              "every waypoint reached and no collision. Compute per step is wall time on the machine "
-             "that ran it (2-core x86_64 here; +-30 % between runs), the only machine-dependent column.",
+             "that ran it (2-core x86_64 here; +-30 % between runs), the only machine-dependent column. "
+             "Explore every held-out mission and agent in `comparison/report.html`.",
              "", "## Held-out random missions (seeds 100000-100299, 300 missions)", "",
-             *table([row(k, v) for k, v in held.items()]), "",
+             *table([row(k, v) for k, v in results["heldout"].items()]), "",
+             "## A fresh random range (seeds 800000-800299, 300 missions, fixed before the 0.4 agents "
+             "were trained)", "",
+             *table([row(k, v) for k, v in results["fresh"].items()]), "",
+             "## Held-out paper-like missions (seeds 810000-810299, 300 missions; the learned agents' "
+             "training family)", "",
+             *table([row(k, v) for k, v in results["paper_like"].items()]), "",
              "## The paper's trajectories (v̄ = 3, 4, 5 m/s; no disturbance and f_d = (0.5, 0, 0) N; "
              "paper gains; 12 cells)", "",
-             *table([row(k, v) for k, v in paper.items()]), "",
+             *table([row(k, v) for k, v in results["paper"].items()]), "",
              "Per-cell results: `results/comparison/<agent>/paper_trajectories/summary.md`; paths "
              "without disturbance: `results/comparison/paper_trajectories.png`.", "",
-             f"## The adversarial overshoot family, untuned range ({len(next(iter(adversarial.values())))} "
-             "missions)", "",
+             f"## The adversarial overshoot family, untuned range ({n_adv} missions)", "",
              "Cubes on the overshoot bulge of a corner or past the final waypoint, where the "
              "obstacle-blind flight enters them, every straight leg clear by >= 0.3 m "
              "(`python -m experiments.adversarial`, `configs/scenarios/adversarial_test.yaml`; never "
              "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
-             *table([row(k, v) for k, v in adversarial.items()]), ""]
-    if per_seed:
-        lines += ["## PPO across training seeds", "", *seed_spread(per_seed), ""]
+             *table([row(k, v) for k, v in results["adversarial"].items()]), ""]
+    for algo, per_seed in spread.items():
+        if per_seed:
+            lines += [f"## {algo} across training seeds", "", *seed_spread(algo, per_seed), ""]
+    if args.videos:
+        specs = {label: (spec, mpc) for label, spec, mpc in agents
+                 if label in ("MPC, predictive avoidance", "MPC, paper rule, beta = 0.5 m") or "chosen" in label}
+        written = write_videos({k: results["heldout"][k] for k in specs}, specs, args.videos, out)
+        lines += ["## Videos and failure galleries", "",
+                  f"`python -m experiments.compare --videos {args.videos}`: side by side, the held-out missions "
+                  "where the agents' outcomes differ most; per agent, a grid of its failed held-out missions.", "",
+                  *[f"- [`{p.relative_to(out.parent)}`]({p.relative_to(out.parent)})" for p in written], ""]
     from wpmpc_gym.files import write_atomic
 
     write_atomic(table_file, "\n".join(lines))

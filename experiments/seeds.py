@@ -13,6 +13,8 @@ evaluation range: ``experiments.train`` refuses validation seeds that overlap on
 | 310000-317999 | adversarial family, untuned range | configs/scenarios/adversarial_test.yaml |
 | 500000-500999 | reliability sweep, distributed benchmark | configs/scenarios/sweep_1000.yaml |
 | 700000-700999 | fresh range for the braking-aware predictive mode | configs/scenarios/random_fresh_1000.yaml |
+| 800000-800299 | fresh range for the 0.4 learned agents (random family) | configs/scenarios/random_fresh_300.yaml |
+| 810000-810299 | held-out paper-like missions (learned agents' training family) | configs/scenarios/paper_like_heldout.yaml |
 | >= 10000000 | training envs' generators (``experiments.train.TRAIN_SEED_BASE``) | - |
 """
 
@@ -25,6 +27,8 @@ EVALUATION_RANGES: tuple[tuple[int, int, str], ...] = (
     (310000, 317999, "the adversarial family's untuned range"),
     (500000, 500999, "the reliability sweep"),
     (700000, 700999, "the fresh evaluation range (random_fresh_1000)"),
+    (800000, 800299, "the learned agents' fresh range (random_fresh_300)"),
+    (810000, 810299, "the held-out paper-like missions (paper_like_heldout)"),
 )
 
 
