@@ -14,7 +14,7 @@ evaluation range: ``experiments.train`` refuses validation seeds that overlap on
 | 500000-500999 | reliability sweep, distributed benchmark | configs/scenarios/sweep_1000.yaml |
 | 700000-700999 | fresh range for the braking-aware predictive mode | configs/scenarios/random_fresh_1000.yaml |
 | 800000-800299 | fresh range for the 0.4 learned agents (random family) | configs/scenarios/random_fresh_300.yaml |
-| 810000-810299 | held-out paper-like missions (learned agents' training family) | configs/scenarios/paper_like_heldout.yaml |
+| 810000-810299 | held-out paper-like missions (the training family) | configs/scenarios/paper_like_heldout.yaml |
 | >= 10000000 | training envs' generators (``experiments.train.TRAIN_SEED_BASE``) | - |
 """
 
