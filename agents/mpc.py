@@ -736,6 +736,15 @@ class MPCAgent:
         self.last_plans = [None] * n
         self.counters = [_new_counter() for _ in range(n)]
 
+    def diagnostics(self, i: int = 0) -> dict[str, int]:
+        """Env i's named per-episode counts (``agents.protocol``), from ``counters[i]``: steps
+        solved by a fallback (softened or hold), steps the solver stopped early, steps with no
+        face selected, steps on an alternative plan."""
+        c = self.counters[i]
+        return {"qp_fallback_steps": c.get("soft_fallback", 0) + c.get("hold_fallback", 0),
+                "qp_inaccurate_steps": c.get("inaccurate", 0), "no_face_steps": c.get("face_no_face", 0),
+                "alternative_steps": c.get("alternative", 0)}
+
     def reset(self, index: int | None = None) -> None:
         """Forget the memory of env ``index`` or of all envs: x_{k-1}, the previous plan, the
         detour point, the solver state and the step counters (as in a newly built agent)."""

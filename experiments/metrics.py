@@ -1,7 +1,8 @@
 """Per-episode metrics, defined once and used for every agent (MPC, PPO, anything with predict()).
 
 Inputs are only public data: the env's per-step ``info`` dicts, the mission, the env config,
-the agent's per-step compute times and, when the agent has them, its ``counters`` (MPC).
+the agent's per-step compute times and, when the agent reports them, its named diagnostics
+(``agents.protocol.diagnostics``; the MPC's QP and face counts), merged as they are.
 
 | metric | definition |
 |---|---|
@@ -114,6 +115,11 @@ def overshoot(pos: np.ndarray, index: np.ndarray, last: np.ndarray, waypoints: n
     return max(0.0, worst), final
 
 
+#: Diagnostics columns every episode has (NaN for agents that do not report them), so that the
+#: CSV columns of an evaluation do not depend on its agent: the MPC's (MPCAgent.diagnostics).
+DIAGNOSTIC_COLUMNS = ("qp_fallback_steps", "qp_inaccurate_steps", "no_face_steps", "alternative_steps")
+
+
 def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold_radius_m: float,
                     compute_times_s: list[float] | np.ndarray, counters: dict | None = None,
                     sight: dict | None = None, path: np.ndarray | None = None) -> dict:
@@ -131,7 +137,6 @@ def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold
     held = bool(last.any() and np.all(np.linalg.norm(pos[tail] - wq, axis=1) <= hold_radius_m))
     inside = cols["inside_obstacle_steps"]
     clear = cols["clearance_m"]
-    c = counters or {}
     ms = 1e3 * np.asarray(compute_times_s, dtype=float) if len(compute_times_s) else np.array([math.nan])
     return {
         "steps": len(t),
@@ -149,10 +154,8 @@ def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold
         "min_clearance_m": float(clear.min()) if mission.obstacle is not None else math.nan,
         "position_box_violations": int(np.count_nonzero(cols["out_of_bounds"])),
         "thrust_box_violations": int(np.count_nonzero(cols["action_clipped"])),
-        "qp_fallback_steps": c.get("soft_fallback", 0) + c.get("hold_fallback", 0) if c else math.nan,
-        "qp_inaccurate_steps": c.get("inaccurate", math.nan) if c else math.nan,
-        "no_face_steps": c.get("face_no_face", math.nan) if c else math.nan,
-        "alternative_steps": c.get("alternative", math.nan) if c else math.nan,
+        # the MPC's diagnostics (agents.protocol): NaN for agents that keep none
+        **{k: math.nan for k in DIAGNOSTIC_COLUMNS},
         "compute_median_ms": float(np.median(ms)),
         "compute_p95_ms": float(np.percentile(ms, 95)),
         "compute_max_ms": float(ms.max()),
@@ -162,4 +165,5 @@ def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold
         "final_overshoot_m": over_final,
         "route_crosses_obstacle": route_crosses(mission),
         **(sight or {}),
+        **(counters or {}),  # the agent's named diagnostics, merged as they are
     }

@@ -9,7 +9,9 @@ step on the whole batch. Scenarios are batched together only when everything but
 (``wpmpc_gym.env.MISSION_KEYS``) is equal: vehicle, boxes, rates, MPC settings. Per episode the
 two paths give the same metrics (tests/test_batched_eval.py), compute times aside.
 
-Agent specs: ``mpc`` (the MPC, with the scenario's ``mpc`` overrides); a trained run's folder
+Agent specs: ``mpc`` (the MPC, with the scenario's ``mpc`` overrides); ``velocity`` (the
+obstacle-blind baseline) or any name a package registers under the entry-point group
+``wpmpc_gym.agents``; a trained run's folder
 (it holds ``run.yaml``, which names the algorithm: PPO or SAC), also written ``ppo:<run folder
 or model zip>`` or ``sac:<...>`` (the run's normalization and conventions come with it); or
 ``module:callable`` (called with the env, e.g. ``agents.baselines:make_velocity_agent``).
@@ -29,6 +31,8 @@ import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401  (registers the env)
+from agents.protocol import diagnostics
+from agents.protocol import reset as reset_agent
 from wpmpc_gym.config import ConfigError, canonical_fields
 from wpmpc_gym.env import MISSION_KEYS
 from wpmpc_gym.info import INFO_KEYS
@@ -36,8 +40,23 @@ from wpmpc_gym.info import INFO_KEYS
 from .metrics import columns, entry_decision, episode_metrics, first_sight
 from .scenarios import Scenario, load_scenarios
 
-AGENT_KINDS = "'mpc', a run folder (or 'ppo:'/'sac:' + run folder or model.zip) or 'module:callable'"
+AGENT_KINDS = ("'mpc', 'velocity', a run folder (or 'ppo:'/'sac:' + run folder or model.zip), an agent "
+               "name registered under the entry-point group 'wpmpc_gym.agents', or 'module:callable'")
 LEARNED_PREFIXES = ("ppo:", "sac:")
+#: Agents by name: the built-ins besides ``mpc``; packages outside this repository add theirs
+#: under the entry-point group ENTRY_POINT_GROUP (``name = "module:callable"``, the callable
+#: taking the env and returning an agent, ``agents.protocol.Agent``).
+NAMED_AGENTS = {"velocity": "agents.baselines:make_velocity_agent"}
+ENTRY_POINT_GROUP = "wpmpc_gym.agents"
+
+
+def named_agent(name: str) -> str | None:
+    """The ``module:callable`` an agent name stands for (built-in or entry point), or None."""
+    if name in NAMED_AGENTS:
+        return NAMED_AGENTS[name]
+    from importlib.metadata import entry_points
+
+    return next((ep.value for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name), None)
 
 
 def learned_run(spec: str) -> str | None:
@@ -92,6 +111,8 @@ def make_agent_factory(spec: str, solver: str | None = None,
         if named != learned.algorithm:
             raise ConfigError(f"agent {spec!r}: the run is a {learned.algorithm} run, not {named}")
         return AgentFactory(lambda env, sc: learned.for_env(env), learned.env_overrides)
+    if ":" not in spec:
+        spec = named_agent(spec) or spec
     if ":" in spec:
         mod, fn = spec.split(":", 1)
         try:
@@ -137,8 +158,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
     """One episode: infos, predict() times, positions and velocities at the control instants and,
     for agents that expose a plan (the MPC's ``last_plans``), its face decision per step."""
     obs, info0 = env.reset(seed=seed)
-    if hasattr(agent, "reset"):
-        agent.reset()
+    reset_agent(agent)
     infos, times, decisions = [], [], []
     path, vel = [info0["position"].copy()], [info0["velocity"].copy()]
     start = True
@@ -179,7 +199,7 @@ def fly(base: Path | None, sc: Scenario, factory: AgentFactory) -> Episode:
     agent = factory(env, sc)
     run = run_episode(env, agent, seed=sc.seed)
     u: Any = env.unwrapped
-    counters = agent.counters[0] if hasattr(agent, "counters") else None
+    counters = diagnostics(agent, 0)
     ep = _episode(sc, run, u.mission, u.config, counters)
     env.close()
     return ep
@@ -338,7 +358,7 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
                 run = {"infos": {key: cols[key][i, :m].copy() for key in INFO_KEYS},
                        "times": times[i, :m].copy(), "decisions": decisions[i],
                        "path": path[i, :m + 1].copy(), "velocity": vel[i, :m + 1].copy()}
-                counters = agent.counters[i] if hasattr(agent, "counters") else None
+                counters = diagnostics(agent, i)
                 out.append((k, _episode(sc, run, missions.missions[i], cfg, counters)))
                 ended.append(i)
         if ended:

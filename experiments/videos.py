@@ -27,6 +27,8 @@ import gymnasium as gym
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from agents.protocol import diagnostics
+
 from .runner import AgentFactory, Episode, _episode, make_agent_factory, run_episode
 from .scenarios import Scenario, load_scenarios
 
@@ -55,7 +57,7 @@ def record(base: Path | None, sc: Scenario, factory: AgentFactory) -> tuple[list
     rec = _Recording(env)
     run = run_episode(rec, agent, seed=sc.seed)
     u: Any = env.unwrapped
-    counters = agent.counters[0] if hasattr(agent, "counters") else None
+    counters = diagnostics(agent, 0)
     ep = _episode(sc, run, u.mission, u.config, counters)
     env.close()
     return frames, ep

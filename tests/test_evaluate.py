@@ -134,3 +134,50 @@ def test_seed_ranges_make_held_out_sets(tmp_path):
     p.write_text("seeds: {start: 1}\naxes: {a: [{label: x}]}\n")
     with pytest.raises(ConfigError, match="seeds"):
         load_scenarios(p)
+
+
+AGENT_MODULE = '''
+import numpy as np
+
+class Hover:
+    """A test-defined agent: hover thrust, whatever the observation (agents.protocol.Agent)."""
+    def __init__(self, env):
+        self.resets = 0
+    def reset(self):
+        self.resets += 1
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        a = np.tile([0.0, 0.0, 9.81], (obs.shape[0], 1)) if obs.ndim == 2 else np.array([0.0, 0.0, 9.81])
+        return a, None
+    def diagnostics(self, i=0):
+        return {"hover_agent_resets": self.resets}
+
+def make(env):
+    return Hover(env)
+'''
+
+
+def test_an_agent_defined_outside_the_package_flies_through_the_cli_by_module_and_by_entry_point(
+        tmp_path, monkeypatch):
+    from importlib.metadata import EntryPoint
+
+    import experiments.runner as runner
+    from agents.protocol import Agent
+
+    (tmp_path / "outside_agents.py").write_text(AGENT_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import outside_agents
+
+    assert isinstance(outside_agents.Hover(None), Agent)  # the Protocol, checked at runtime
+    ci = str(ROOT / "configs/scenarios/ci.yaml")
+    assert main(["--scenarios", ci, "--agent", "outside_agents:make", "--out", str(tmp_path / "a"),
+                 "--no-figures", "--quiet"]) == 0
+    ep = EntryPoint(name="hover-test", value="outside_agents:make", group=runner.ENTRY_POINT_GROUP)
+    monkeypatch.setattr("importlib.metadata.entry_points",
+                        lambda group=None: [ep] if group == runner.ENTRY_POINT_GROUP else [])
+    assert runner.named_agent("hover-test") == "outside_agents:make"
+    assert main(["--scenarios", ci, "--agent", "hover-test", "--out", str(tmp_path / "b"),
+                 "--no-figures", "--quiet"]) == 0
+    for d in ("a", "b"):
+        text = (tmp_path / d / "episodes.csv").read_text()
+        assert "hover_agent_resets" in text.splitlines()[0]  # the agent's diagnostics, merged as named

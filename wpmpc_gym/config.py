@@ -141,6 +141,7 @@ class EnvConfig:
 
     #: Plausibility bounds: beyond them the simulation means nothing (ConfigError says why).
     MAX_REFERENCE_SPEED_M_S = 50.0  # a control step would move the reference 5 m
+    MIN_REFERENCE_SPEED_M_S = 1e-3  # slower, the route in control steps at v_ref overflows
     MAX_TIME_LIMIT_S = 86400.0  # a day of flight: 864,000 control steps
 
     @property
@@ -170,6 +171,10 @@ class EnvConfig:
             raise ConfigError(
                 f"control_period_s={self.control_period_s} is not a whole number of physics steps "
                 f"at physics_rate_hz={self.physics_rate_hz} (ratio {ratio})")
+        if self.reference_speed_m_s < self.MIN_REFERENCE_SPEED_M_S:
+            raise ConfigError(f"reference_speed_m_s={self.reference_speed_m_s} m/s is below the "
+                              f"plausible {self.MIN_REFERENCE_SPEED_M_S} m/s (the reward's potential, "
+                              "the route in control steps at v_ref, would overflow)")
         if self.reference_speed_m_s > self.MAX_REFERENCE_SPEED_M_S:
             raise ConfigError(f"reference_speed_m_s={self.reference_speed_m_s} m/s is beyond the "
                               f"plausible {self.MAX_REFERENCE_SPEED_M_S} m/s (the reference would "

@@ -1,0 +1,37 @@
+"""What every agent is: SB3's ``predict()`` plus ``reset()``, and optional diagnostics.
+
+The evaluation (``experiments.runner``) flies any object with this shape; nothing in it knows an
+agent's kind. An agent may also expose ``diagnostics(i)``: named per-episode counters of env i
+(ints or floats, e.g. the MPC's QP fallback steps), which the metrics merge as they are.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class Agent(Protocol):
+    """SB3's ``PolicyPredictor`` plus ``reset()`` (called at the start of every episode)."""
+
+    def predict(self, observation: np.ndarray | dict[str, np.ndarray],
+                state: tuple[np.ndarray, ...] | None = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]: ...
+
+    def reset(self) -> None: ...
+
+
+def diagnostics(agent: Any, i: int = 0) -> dict | None:
+    """The agent's named per-episode counters of env i, or None when it keeps none."""
+    f = getattr(agent, "diagnostics", None)
+    return dict(f(i)) if callable(f) else None
+
+
+def reset(agent: Any) -> None:
+    """``agent.reset()`` when it has one (a plain SB3 model has not: it has no memory)."""
+    f = getattr(agent, "reset", None)
+    if callable(f):
+        f()
