@@ -99,3 +99,39 @@ def test_human_mode_opens_a_window_under_a_virtual_display():
                          env=env, timeout=120)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split()[0] == "x11" and "(800, 600)" in out.stdout
+
+
+def test_the_render_benchmark_runs_quick(tmp_path):
+    from benchmarks.render import main
+
+    assert main(["--quick", "--out", str(tmp_path / "b.md")]) == 0
+    text = (tmp_path / "b.md").read_text()
+    assert "render3d" in text and "RecordVideo" in text
+
+
+@pytest.mark.slow
+def test_side_by_side_video_and_failure_gallery(tmp_path):
+    from experiments.runner import evaluate, make_agent_factory
+    from experiments.scenarios import load_scenarios
+    from experiments.videos import failure_gallery, record, side_by_side, write_video
+
+    base, scenarios, _ = load_scenarios("configs/scenarios/ci.yaml")
+    sc = scenarios[0]
+    a, ep = record(base, sc, make_agent_factory("mpc", "daqp"))
+    b, _ = record(base, sc, make_agent_factory("velocity"))
+    frames = side_by_side({"mpc": a, "velocity": b})
+    assert len(frames) == max(len(a), len(b)) == ep.metrics["steps"] + 1
+    assert frames[0].shape == (480, 1280, 3)
+    assert write_video(frames[:20], tmp_path / "v.mp4").stat().st_size > 1000
+    assert write_video(frames[:20], tmp_path / "v.gif").stat().st_size > 1000
+    eps = evaluate("configs/scenarios/ci.yaml", "mpc", "daqp", progress=False)
+    from experiments.html_report import outcome
+
+    g = failure_gallery(eps, tmp_path / "g.png", "mpc")
+    failed = [e for e in eps if outcome(e.metrics) != "success"]
+    assert (g is not None) == bool(failed)
+    if g is not None:
+        from PIL import Image
+
+        w, h = Image.open(g).size
+        assert w == 400 * min(4, len(failed)) and h == 24 + 300 * -(-len(failed) // 4)
