@@ -1,116 +1,5 @@
-"""WaypointQuad-v0: waypoint guidance of a 6-DOF quadrotor around a polytopic obstacle.
+"""``WaypointQuad-v0``, the single env; its specification is the class docstring (``help(env.unwrapped)``)."""
 
-## Description
-The task of Bezerra, Santos and Prado, *Waypoint-Based Guidance for Multirotor Aerial Vehicles
-Using a Model Predictive Controller*: fly through the waypoints w(1..q) at the reference speed
-v_ref, hold at the last one, stay inside the position box and out of the convex obstacle
-{r : Theta r <= theta}. The agent is the guidance law: every T = 0.1 s it commands the thrust
-vector f_bar in the ground frame; an inner saturated-PD attitude loop, the motors and the rigid
-body run at 1 kHz underneath (``dynamics.py``, ``attitude.py``). Frames: ground G (z up),
-body B. Units: SI.
-
-## Action Space
-``Box(thrust_min_n, thrust_max_n, (3,), dtype)``: f_bar in frame G, newtons (Table 1:
-(-1, -1, 2) to (1, 1, 20) N). With ``normalize_actions=True``: ``Box(-1, 1, (3,), dtype)``, mapped
-piecewise linearly with 0 at the hover thrust (0, 0, m g) (``wpmpc_gym.actions``). A finite action
-outside the box is clipped (``info["action_clipped"]``); NaN, inf, a complex, bool or string
-action, or a wrong shape raises ``ValueError``.
-
-## Observation Space
-``observation="paper"`` (default): the 29 + 4F quantities the paper's MPC reads, physical units;
-``observation="rl"``: 46 + 5F features scaled to order one, derived from the same information.
-Layouts with Min/Max per entry: ``wpmpc_gym.observation`` (F = ``max_obstacle_faces`` = 8).
-The disturbance force is never observed (Assumption 1 of the paper).
-
-## Rewards
-Potential-based progress along the remaining route, a time cost until the route is done, bounded
-speed, cross-track and clearance terms, waypoint and success bonuses, a non-negative hold term,
-collision and box-exit penalties, and a termination charge that makes ending early never pay.
-The term table with weights and bounds: ``wpmpc_gym.reward``.
-
-## Starting State
-At rest and level at w(1) plus uniform noise of +-``initial_position_noise_m`` per axis (0 by
-default), rotors at hover speed, previous thrust (0, 0, m g). Eq. (35) is applied at k = 0, so a
-start inside the ball of w(1) makes w(2) current at once. ``random_mission=True`` draws the
-mission from the episode's generator first (``mission.sample_mission``).
-
-## Episode End
-1. Termination: the vehicle leaves the position box at any physics step (``out_of_bounds``).
-2. Termination: with ``terminate_on_collision=True``, the vehicle enters the obstacle (by default
-   collisions are recorded, ``inside_obstacle``, and flight goes on, as in the paper's figures).
-3. Truncation: ``time_limit_s`` (40 s, 400 steps) is reached.
-
-After an episode ends, ``step`` raises ``gymnasium.error.ResetNeeded`` until ``reset`` is called
-(as before the first reset); the batched envs reset ended sub-envs themselves (autoreset).
-
-## Arguments
-``gym.make("WaypointQuad-v0", config=None, render_mode=None, **fields)``: every field of
-``EnvConfig`` (``wpmpc_gym.config``), from a YAML file's ``env``/``vehicle``/``reward``
-sections, then keyword arguments, validated at construction (``ConfigError`` names the field):
-
-| field | default | unit | meaning |
-|---|---|---|---|
-| waypoints_m (alias waypoints) | the paper's trajectory 1 | m | (q, 3) waypoints, q <= 16 |
-| reference_speed_m_s (reference_speed) | 3.0 | m/s | v_ref of eq. (33) |
-| detection_radius_m (detection_radius) | 0.5 | m | lambda of eq. (35) |
-| obstacle | the trajectory-1 cube | m | ``{box_min_m, box_max_m}``, ``{normals, offsets}`` or None |
-| disturbance_force_n (disturbance_force) | (0, 0, 0) | N | constant f_d in G, within the thrust authority |
-| position_min_m / position_max_m | (-5,)*3 / (50,)*3 | m | position box, eq. (3) |
-| thrust_min_n / thrust_max_n | (-1, -1, 2) / (1, 1, 20) | N | thrust box, eq. (5), must contain hover |
-| physics_rate_hz | 1000 | Hz | physics and inner-loop rate |
-| control_period_s | 0.1 | s | T, one env step |
-| time_limit_s | 40 | s | truncation |
-| hold_time_s | null | s | also truncate this long after the last waypoint is reached (training episodes); null: off |
-| terminate_on_collision | False | - | end the episode on entering the obstacle |
-| normalize_actions | False | - | [-1, 1]^3 actions, 0 = hover |
-| max_obstacle_faces | 8 | - | F, padding of the face rows |
-| observation | "paper" | - | "paper" or "rl" |
-| dtype | "float32" | - | dtype of both spaces ("float64" for the paper evaluation) |
-| initial_position_noise_m | 0 | m | uniform start noise per axis |
-| random_mission | False | - | a seeded random mission at every reset |
-| mission_options | {} | - | keyword arguments of ``mission.sample_mission`` (the mission distribution) |
-| hold_radius_m | 1.0 | m | radius of the hold term and the "held" metric |
-| vehicle.* | the paper's quadrotor | SI | ``VehicleConfig`` |
-| reward.* | see ``wpmpc_gym.reward`` | - | ``RewardConfig`` |
-
-``reset(options=...)`` takes a mapping of the same fields for that episode only; fields that
-change the spaces are refused there.
-
-## Information
-Per-step ``info`` keys with units: ``wpmpc_gym.info``.
-
-## Vectorized environment
-``gym.make_vec("WaypointQuad-v0", num_envs=n, vectorization_mode="vector_entry_point")`` steps
-all vehicles together in compiled code (``vector_env.py``); ``wpmpc_gym.sb3.WaypointQuadSB3VecEnv``
-is the same core as a Stable-Baselines3 ``VecEnv``. Sub-env i seeded with seed + i reproduces the
-single env seeded with seed + i bit for bit.
-
-## Version History
-* v0: first release (the reward was redesigned and the normalized action centred on hover before
-  any result was published with them).
-* v0, wpmpc-gym 0.3: the integrator became fourth order through motor transients (rotor speeds at
-  the RK4 stage times) and rotor commands are capped in every path; trajectories differ from 0.2
-  by millimetres (3 of 3,141 committed episode outcomes changed, ``results/physics_change/``).
-  Stepping an ended episode now raises ``ResetNeeded``. The id is kept: the task, spaces and
-  reward are unchanged.
-* v0, wpmpc-gym 0.4: the RL observation gained one step of history (layout rl@2:
-  RL_VELOCITY_CHANGE, 86 entries instead of 83; policies trained on rl@1 are refused); the reward's
-  waypoint and success bonuses went from 2 and 20 to 10 and 100 (returns are not comparable with
-  0.3; ``reward.py`` says why); ``hold_time_s`` can end episodes after the last waypoint;
-  ``mission_options.p_paper_like`` mixes in the paper-like mission family (``families.py``). The
-  paper observation, the dynamics and the random family's missions of a seed are unchanged, so
-  every MPC result is too; the id is kept.
-
-## Example
->>> import gymnasium as gym, wpmpc_gym
->>> env = gym.make("WaypointQuad-v0", obstacle=None, waypoints=[[0, 0, 0], [5, 0, 2]])
->>> obs, info = env.reset(seed=0)
->>> obs.shape, obs.dtype
-((61,), dtype('float32'))
->>> obs, reward, terminated, truncated, info = env.step([0.5, 0.0, 10.5])
->>> bool(terminated), bool(truncated), round(float(info["time_s"]), 1)
-(False, False, 0.1)
-"""
 
 from __future__ import annotations
 
@@ -181,7 +70,124 @@ def start_episode(core: QuadBatch, i: int, cfg: EnvConfig, rng: np.random.Genera
 
 
 class WaypointQuadEnv(gym.Env):
-    """The paper's guidance task as a Gymnasium env (see the module docstring)."""
+    """WaypointQuad-v0: waypoint guidance of a 6-DOF quadrotor around a polytopic obstacle.
+
+    ## Description
+    The task of Bezerra, Santos and Prado, *Waypoint-Based Guidance for Multirotor Aerial Vehicles
+    Using a Model Predictive Controller*: fly through the waypoints w(1..q) at the reference speed
+    v_ref, hold at the last one, stay inside the position box and out of the convex obstacle
+    {r : Theta r <= theta}. The agent is the guidance law: every T = 0.1 s it commands the thrust
+    vector f_bar in the ground frame; an inner saturated-PD attitude loop, the motors and the rigid
+    body run at 1 kHz underneath (``dynamics.py``, ``attitude.py``). Frames: ground G (z up),
+    body B. Units: SI.
+
+    ## Action Space
+    ``Box(thrust_min_n, thrust_max_n, (3,), dtype)``: f_bar in frame G, newtons (Table 1:
+    (-1, -1, 2) to (1, 1, 20) N). With ``normalize_actions=True``: ``Box(-1, 1, (3,), dtype)``, mapped
+    piecewise linearly with 0 at the hover thrust (0, 0, m g) (``wpmpc_gym.actions``). A finite action
+    outside the box is clipped (``info["action_clipped"]``); NaN, inf, a complex, bool or string
+    action, or a wrong shape raises ``ValueError``.
+
+    ## Observation Space
+    ``observation="paper"`` (default): the 29 + 4F quantities the paper's MPC reads, physical units;
+    ``observation="rl"``: 46 + 5F features scaled to order one, derived from the same information.
+    Layouts with Min/Max per entry: ``wpmpc_gym.observation`` (F = ``max_obstacle_faces`` = 8).
+    The disturbance force is never observed (Assumption 1 of the paper).
+
+    ## Rewards
+    Potential-based progress along the remaining route, a time cost until the route is done, bounded
+    speed, cross-track and clearance terms, waypoint and success bonuses, a non-negative hold term,
+    collision and box-exit penalties, and a termination charge that makes ending early never pay.
+    The term table with weights and bounds: ``wpmpc_gym.reward``.
+
+    ## Starting State
+    At rest and level at w(1) plus uniform noise of +-``initial_position_noise_m`` per axis (0 by
+    default), rotors at hover speed, previous thrust (0, 0, m g). Eq. (35) is applied at k = 0, so a
+    start inside the ball of w(1) makes w(2) current at once. ``random_mission=True`` draws the
+    mission from the episode's generator first (``mission.sample_mission``).
+
+    ## Episode End
+    1. Termination: the vehicle leaves the position box at any physics step (``out_of_bounds``).
+    2. Termination: with ``terminate_on_collision=True``, the vehicle enters the obstacle (by default
+       collisions are recorded, ``inside_obstacle``, and flight goes on, as in the paper's figures).
+    3. Truncation: ``time_limit_s`` (40 s, 400 steps) is reached, or, with ``hold_time_s`` set
+       (training), that long after the last waypoint was reached.
+
+    ``env.spec.max_episode_steps`` is None on purpose: the env truncates itself at
+    ``time_limit_s``, which a config or ``reset(options=...)`` may change; a ``TimeLimit`` wrapper
+    with a fixed step count would end episodes at another length.
+
+    After an episode ends, ``step`` raises ``gymnasium.error.ResetNeeded`` until ``reset`` is called
+    (as before the first reset); the batched envs reset ended sub-envs themselves (autoreset).
+
+    ## Arguments
+    ``gym.make("WaypointQuad-v0", config=None, render_mode=None, **fields)``: every field of
+    ``EnvConfig`` (``wpmpc_gym.config``), from a YAML file's ``env``/``vehicle``/``reward``
+    sections, then keyword arguments, validated at construction (``ConfigError`` names the field):
+
+    | field | default | unit | meaning |
+    |---|---|---|---|
+    | waypoints_m (alias waypoints) | the paper's trajectory 1 | m | (q, 3) waypoints, q <= 16 |
+    | reference_speed_m_s (reference_speed) | 3.0 | m/s | v_ref of eq. (33) |
+    | detection_radius_m (detection_radius) | 0.5 | m | lambda of eq. (35) |
+    | obstacle | the trajectory-1 cube | m | ``{box_min_m, box_max_m}``, ``{normals, offsets}`` or None |
+    | disturbance_force_n (disturbance_force) | (0, 0, 0) | N | constant f_d in G, within the thrust authority |
+    | position_min_m / position_max_m | (-5,)*3 / (50,)*3 | m | position box, eq. (3) |
+    | thrust_min_n / thrust_max_n | (-1, -1, 2) / (1, 1, 20) | N | thrust box, eq. (5), must contain hover |
+    | physics_rate_hz | 1000 | Hz | physics and inner-loop rate |
+    | control_period_s | 0.1 | s | T, one env step |
+    | time_limit_s | 40 | s | truncation |
+    | hold_time_s | null | s | also truncate this long after the last waypoint is reached (training episodes); null: off |
+    | terminate_on_collision | False | - | end the episode on entering the obstacle |
+    | normalize_actions | False | - | [-1, 1]^3 actions, 0 = hover |
+    | max_obstacle_faces | 8 | - | F, padding of the face rows |
+    | observation | "paper" | - | "paper" or "rl" |
+    | dtype | "float32" | - | dtype of both spaces ("float64" for the paper evaluation) |
+    | initial_position_noise_m | 0 | m | uniform start noise per axis |
+    | random_mission | False | - | a seeded random mission at every reset |
+    | mission_options | {} | - | keyword arguments of ``mission.sample_mission`` (the mission distribution) |
+    | hold_radius_m | 1.0 | m | radius of the hold term and the "held" metric |
+    | vehicle.* | the paper's quadrotor | SI | ``VehicleConfig`` |
+    | reward.* | see ``wpmpc_gym.reward`` | - | ``RewardConfig`` |
+
+    ``reset(options=...)`` takes a mapping of the same fields for that episode only; fields that
+    change the spaces are refused there.
+
+    ## Information
+    Per-step ``info`` keys with units: ``wpmpc_gym.info``.
+
+    ## Vectorized environment
+    ``gym.make_vec("WaypointQuad-v0", num_envs=n, vectorization_mode="vector_entry_point")`` steps
+    all vehicles together in compiled code (``vector_env.py``); ``wpmpc_gym.sb3.WaypointQuadSB3VecEnv``
+    is the same core as a Stable-Baselines3 ``VecEnv``. Sub-env i seeded with seed + i reproduces the
+    single env seeded with seed + i bit for bit.
+
+    ## Version History
+    * v0: first release (the reward was redesigned and the normalized action centred on hover before
+      any result was published with them).
+    * v0, wpmpc-gym 0.3: the integrator became fourth order through motor transients (rotor speeds at
+      the RK4 stage times) and rotor commands are capped in every path; trajectories differ from 0.2
+      by millimetres (3 of 3,141 committed episode outcomes changed, ``results/physics_change/``).
+      Stepping an ended episode now raises ``ResetNeeded``. The id is kept: the task, spaces and
+      reward are unchanged.
+    * v0, wpmpc-gym 0.4: the RL observation gained one step of history (layout rl@2:
+      RL_VELOCITY_CHANGE, 86 entries instead of 83; policies trained on rl@1 are refused); the reward's
+      waypoint and success bonuses went from 2 and 20 to 10 and 100 (returns are not comparable with
+      0.3; ``reward.py`` says why); ``hold_time_s`` can end episodes after the last waypoint;
+      ``mission_options.p_paper_like`` mixes in the paper-like mission family (``families.py``). The
+      paper observation, the dynamics and the random family's missions of a seed are unchanged, so
+      every MPC result is too; the id is kept.
+
+    ## Example
+    >>> import gymnasium as gym, wpmpc_gym
+    >>> env = gym.make("WaypointQuad-v0", obstacle=None, waypoints=[[0, 0, 0], [5, 0, 2]])
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, obs.dtype
+    ((61,), dtype('float32'))
+    >>> obs, reward, terminated, truncated, info = env.step([0.5, 0.0, 10.5])
+    >>> bool(terminated), bool(truncated), round(float(info["time_s"]), 1)
+    (False, False, 0.1)
+    """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # 10 Hz = 1 / T
 
