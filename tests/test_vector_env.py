@@ -117,3 +117,15 @@ def test_mpc_runs_on_the_sb3_vecenv_with_evaluate_policy():
     agent = MPCAgent.from_env(vec, solver="daqp")
     rewards, lengths = evaluate_policy(agent, vec, n_eval_episodes=3, return_episode_rewards=True)
     assert len(rewards) == 3 and all(l == 40 for l in lengths) and np.all(np.isfinite(rewards))
+
+
+def test_sb3_set_attr_refuses_a_subset_of_sub_envs_instead_of_setting_all():
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    v = WaypointQuadSB3VecEnv(3)
+    v.set_attr("tag", 1)
+    v.set_attr("tag", 2, indices=[0, 1, 2])
+    assert v.get_attr("tag", indices=[1, 2]) == [2, 2]
+    with pytest.raises(NotImplementedError, match="share"):
+        v.set_attr("tag", 3, indices=[1])
+    assert v.get_attr("tag") == [2, 2, 2]

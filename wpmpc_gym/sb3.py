@@ -86,9 +86,15 @@ class WaypointQuadSB3VecEnv(VecEnv):
         pass
 
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        """The attribute of the batch, once per index asked (every sub-env shares the batch's)."""
         return [getattr(self, attr_name) for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices=None) -> None:
+        """Set an attribute of the batch: the sub-envs share one core, so a value for only some
+        of them cannot be kept; asking for a strict subset raises instead of setting all."""
+        if indices is not None and sorted(set(self._get_indices(indices))) != list(range(self.num_envs)):
+            raise NotImplementedError(f"set_attr({attr_name!r}) on sub-envs {list(self._get_indices(indices))}: "
+                                      "the batched env's sub-envs share their attributes; set all of them")
         setattr(self, attr_name, value)
 
     def env_method(self, method_name: str, *args, indices=None, **kwargs) -> list[Any]:
