@@ -27,13 +27,17 @@ def _return(env, policy, seed):
     return total
 
 
-def _rewards(env, policy, seed):
+def _rewards(env, policy, seed, collided=None):
+    """The episode's rewards; ``collided`` (a list) gets whether it entered the obstacle."""
     obs, _ = env.reset(seed=seed)
-    out, done = [], False
+    out, done, hit = [], False, False
     while not done:
-        obs, r, term, trunc, _ = env.step(policy(obs))
+        obs, r, term, trunc, info = env.step(policy(obs))
         out.append(float(r))
+        hit |= bool(info["inside_obstacle"])
         done = term or trunc
+    if collided is not None:
+        collided.append(hit)
     return np.array(out)
 
 
@@ -83,14 +87,18 @@ def test_reward_orders_flying_the_mission_above_hovering_above_crashing():
     mpc = MPCAgent.from_env(env, solver="daqp", avoidance="predictive")
     fall = np.array([0.0, 0.0, 2.0])
     runs = []
-    for seed in range(300000, 300012):  # outside every training, validation and held-out range
+    for seed in range(300000, 300016):  # outside every training, validation and held-out range
         env.reset(seed=seed)
         if env.unwrapped.mission.obstacle is None:
             continue
         mpc.reset()
+        hit: list[bool] = []
+        crash = _rewards(env, _crash_policy(env), seed, hit)
+        if not hit[0]:
+            continue  # the crash policy missed this obstacle: no crash to compare
         runs.append([_rewards(env, lambda o: mpc.predict(o)[0], seed), _rewards(env, _hold_policy(), seed),
-                     _rewards(env, _crash_policy(env), seed), _rewards(env, lambda o: fall, seed)])
-    assert len(runs) >= 6
+                     crash, _rewards(env, lambda o: fall, seed)])
+    assert len(runs) >= 5
     # VecNormalize's reward scale: the std of the discounted running return over every step
     disc = []
     for episodes in runs:

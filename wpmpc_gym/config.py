@@ -85,7 +85,7 @@ class RewardConfig:
 
     progress: float = 0.5  # per control step of route gained at v_ref (potential difference)
     time: float = 0.5  # per control step until the last waypoint is reached
-    speed: float = 0.2  # per unit of min(|speed - v_ref| / v_ref, 1) until the last waypoint
+    speed: float = 1.0  # per unit of min(|speed - v_ref| / v_ref, 3) until the last waypoint (> time: reward.py)
     cross_track: float = 0.2  # per metre of min(distance to the current leg, 2 m)
     clearance: float = 0.5  # at zero clearance, fading linearly to 0 at clearance_scale_m
     clearance_scale_m: float = 1.0  # clearance beyond which the clearance term is 0
@@ -94,7 +94,7 @@ class RewardConfig:
     hold: float = 0.5  # per step at the last waypoint, fading to 0 at hold_radius_m
     collision: float = 5.0  # per control step spent inside the obstacle (fraction of it)
     penetration: float = 10.0  # per metre of maximum penetration depth in the step
-    collision_entry: float = 100.0  # once, at the first entry into the obstacle
+    collision_entry: float = 500.0  # once, at the first entry into the obstacle (reward.py: why 500)
     out_of_bounds: float = 100.0  # once, when the vehicle leaves the position box
     effort: float = 0.02  # per squared change of the hover-centred normalized thrust
 

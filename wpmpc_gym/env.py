@@ -172,8 +172,10 @@ class WaypointQuadEnv(gym.Env):
       reward are unchanged.
     * v0, wpmpc-gym 0.4: the RL observation gained one step of history (layout rl@2:
       RL_VELOCITY_CHANGE, 86 entries instead of 83; policies trained on rl@1 are refused); the reward's
-      waypoint and success bonuses went from 2 and 20 to 10 and 100 (returns are not comparable with
-      0.3; ``reward.py`` says why); ``hold_time_s`` can end episodes after the last waypoint;
+      waypoint and success bonuses went from 2 and 20 to 10 and 100, and the speed term from
+      0.2 min(e, 1) to 1.0 min(e, 3) (e = abs(speed - v_ref) / v_ref; above the time weight, so that
+      flying faster than v_ref no longer pays), the collision penalty from 100 to 500 (a late crash
+      must cost more than hovering); returns are not comparable with 0.3, ``reward.py`` says why; ``hold_time_s`` can end episodes after the last waypoint;
       ``mission_options.p_paper_like`` mixes in the paper-like mission family (``families.py``). The
       paper observation, the dynamics and the random family's missions of a seed are unchanged, so
       every MPC result is too; the id is kept.

@@ -11,7 +11,7 @@ Weights are the ``reward`` section of the config (``RewardConfig``; defaults in 
 |---|---|---|
 | progress [0.5] | + w (Φ(s') - Φ(s)), potential-based (Ng, Harada, Russell 1999): sums to w (Φ_end - Φ_0) | abs <= w speed / v_ref |
 | time [0.5] | - w until the last waypoint is reached: flying at v_ref nets 0, hovering costs w | w |
-| speed [0.2] | - w min(abs(speed - v_ref) / v_ref, 1) until the last waypoint is reached | w |
+| speed [1.0] | - w min(abs(speed - v_ref) / v_ref, 3) until the last waypoint is reached | 3 w |
 | cross_track [0.2] | - w min(distance to the current leg, 2 m) / 1 m | 2 w |
 | clearance [0.5] | - w max(0, 1 - clearance / clearance_scale_m [1 m]): shaping before contact | w |
 | waypoint_bonus [10] | + w once per waypoint reached | w |
@@ -19,14 +19,26 @@ Weights are the ``reward`` section of the config (``RewardConfig``; defaults in 
 | hold [0.5] | + w max(0, 1 - abs(w(q) - r) / hold_radius_m) in the hold phase: holding is never negative | w |
 | collision [5] | - w (fraction of the step's physics steps inside the obstacle) | w |
 | penetration [10] | - w (deepest penetration in the step, m) | - |
-| collision_entry [100] | - w once, at the first step inside the obstacle in the episode | w |
+| collision_entry [500] | - w once, at the first step inside the obstacle in the episode | w |
 | out_of_bounds [100] | - w once, on leaving the position box | w |
-| termination | on any termination before the time limit (box exit, or a collision with terminate_on_collision): - (steps left) x (time + speed + 2 cross_track + clearance), the most the per-step costs could have charged | - |
+| termination | on any termination before the time limit (box exit, or a collision with terminate_on_collision): - (steps left) x (time + 3 speed + 2 cross_track + clearance), the most the per-step costs could have charged | - |
 | effort [0.02] | - w sum of squared changes of the hover-centred normalized thrust | 12 w |
 
 With the defaults a completed route nets roughly its bonuses plus the hold term, hovering in place
-pays the time and speed costs for the whole episode (-0.7 per step, -280 over 40 s), and dropping
-out of the box pays its penalty plus the bound for every step left (about -740 at once).
+pays the time and speed costs for the whole episode (-1.5 per step, -600 over 40 s), and dropping
+out of the box pays its penalty plus the bound for every step left (about -1,800 at once).
+
+Why the speed weight exceeds the time weight: per metre of route at speed sigma v_ref, the
+en-route costs are (time + speed |sigma - 1|) / sigma, which falls with sigma above 1 when
+speed < time. With 0.5 and 0.2 (wpmpc-gym <= 0.3) the cheapest flight was as fast as the
+thrust box allows: a PPO policy trained on that reward flew at 1.65 v_ref and overshot corners
+into the obstacle (4 of 100 held-out missions). With speed > time the cost per metre is least at
+v_ref exactly, the reference the MPC tracks; the cap (3) keeps the term bounded.
+
+Why a collision costs 500 at once (100 up to 0.3): a crash must cost more than hovering for the
+whole episode (1.5 x 400 = 600) even when it comes late, after a flight whose progress term paid
+its time cost: with 100, flying along the route at v_ref for 35 s and then hitting the obstacle
+cost about 100 + 50 x 4.4 = 320, less than hovering.
 ``tests/test_ppo.py`` checks that order (MPC flight > hovering > falling) on seeded missions,
 in raw returns and in the discounted, normalized and clipped returns a learner sees under the
 shipped training config's VecNormalize (``configs/ppo/ppo.yaml``).
@@ -56,6 +68,10 @@ assert tuple(f.name for f in fields(RewardConfig)) == (
     "success_bonus", "hold", "collision", "penetration", "collision_entry", "out_of_bounds", "effort")
 
 
+#: Cap of the relative speed error in the speed term.
+SPEED_ERROR_CAP = 3.0
+
+
 def weight_vector(weights: RewardConfig) -> np.ndarray:
     """The (14,) float64 weight vector of ``step_reward``, in RewardConfig's field order."""
     return np.array(astuple(weights), dtype=float)
@@ -63,7 +79,7 @@ def weight_vector(weights: RewardConfig) -> np.ndarray:
 
 def per_step_cost_bound(w: Any) -> float:
     """The most the bounded per-step costs (time, speed, cross-track, clearance) can charge."""
-    return float(w.time + w.speed + 2.0 * w.cross_track + w.clearance)
+    return float(w.time + SPEED_ERROR_CAP * w.speed + 2.0 * w.cross_track + w.clearance)
 
 
 @numba.njit(cache=True)
@@ -76,10 +92,10 @@ def step_reward(w, potential_gain, en_route, speed_error, leg_error_m, clearance
     ``clearance_m`` inf without obstacle; ``terminated`` ends the episode before the time limit;
     ``action_change_sq`` = sum of squared changes of the normalized thrust.
     """
-    bound = w[W_TIME] + w[W_SPEED] + 2.0 * w[W_CROSS_TRACK] + w[W_CLEARANCE]  # per_step_cost_bound
+    bound = w[W_TIME] + SPEED_ERROR_CAP * w[W_SPEED] + 2.0 * w[W_CROSS_TRACK] + w[W_CLEARANCE]  # per_step_cost_bound
     r = w[W_PROGRESS] * potential_gain
     if en_route:
-        r -= w[W_TIME] + w[W_SPEED] * min(speed_error, 1.0)
+        r -= w[W_TIME] + w[W_SPEED] * min(speed_error, SPEED_ERROR_CAP)
     r -= w[W_CROSS_TRACK] * min(leg_error_m, 2.0)
     r -= w[W_CLEARANCE] * max(0.0, 1.0 - clearance_m / w[W_CLEARANCE_SCALE])
     if newly_reached:

@@ -29,7 +29,7 @@ WaypointQuad-v0:
     hold_time_s: 3.0
 wpmpc:
   algorithm: SAC
-  wall_clock_budget_min: 15
+  wall_clock_budget_min: 10          # SAC is update-bound (~1,500 env steps/s here): ~0.9 M steps
   torch_threads: 2
   validation_seeds: {start: 200000, count: 256}
   eval_freq_steps: 200000
