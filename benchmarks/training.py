@@ -1,0 +1,56 @@
+"""Training throughput: env steps per wall second of one training run, and where the time goes.
+
+    python -m benchmarks.training                   # PPO, 2 minutes; writes results/benchmarks_training.md
+    python -m benchmarks.training --config configs/sac/sac.yaml --minutes 1 --out /tmp/sac.md
+
+Runs ``experiments.train`` with a shipped config (its seed 99 into a temporary folder, never a
+shipped run) for ``--minutes`` and reports what the run measured: env steps per second and the
+split of the wall time between collecting rollouts (the batched env and the policy's forward
+passes), updating the networks, and validating. Run it on an otherwise idle machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import tempfile
+
+from experiments.cli import add_report_arguments, parse_report_args
+from wpmpc_gym.files import write_atomic
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--config", default="configs/ppo/ppo.yaml", help="training config")
+    ap.add_argument("--minutes", type=float, default=2.0, help="wall-clock budget of the run (> 0)")
+    add_report_arguments(ap, "results/benchmarks_training.md")
+    args = parse_report_args(ap, argv)
+    if not args.minutes > 0:
+        ap.error(f"--minutes must be > 0, got {args.minutes}")
+    from experiments.train import train_seed
+
+    with tempfile.TemporaryDirectory() as d:
+        meta = train_seed(args.config, 99, os.path.join(d, "seed99"), budget_min=args.minutes)
+    split = meta["time_split_s"]
+    wall = float(meta["wall_time_s"])
+    rows = [(k, v, 100.0 * v / wall) for k, v in split.items()]
+    hp = meta["hyperparameters"]
+    lines = ["# Training throughput", "",
+             f"`python -m benchmarks.training --config {args.config} --minutes {args.minutes:g}` on "
+             f"{platform.machine()}, {os.cpu_count()} cores, torch {meta['machine']['torch']} with "
+             f"{meta['machine']['torch_threads']} thread(s); {meta['algorithm']}, {hp.get('n_envs')} batched envs.", "",
+             f"**{meta['env_steps_per_s']:,.0f} env steps per wall second** ({meta['env_steps']:,} steps in "
+             f"{wall:.0f} s, validation included).", "",
+             "| part | wall [s] | share [%] |", "|---|---|---|",
+             *[f"| {k} | {v:.1f} | {p:.0f} |" for k, v, p in rows],
+             f"| other (callbacks, logging, start) | {wall - sum(split.values()):.1f} | "
+             f"{100 * (wall - sum(split.values())) / wall:.0f} |", ""]
+    text = "\n".join(lines)
+    print(text)
+    write_atomic(args.out, text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
