@@ -215,6 +215,7 @@ class DAQPBackend:
             self._model.update(f=q, A=self.A, bupper=hi, blower=lo)
         else:
             self._model.update(f=q, bupper=hi, blower=lo)
+        assert self._model is not None  # built by _setup above
         x, _, flag, info = self._model.solve()
         dt = time.perf_counter() - t0
         ok = flag >= 1 and finite(x)

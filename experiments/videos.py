@@ -46,12 +46,12 @@ def record(base: Path | None, sc: Scenario, factory: AgentFactory) -> tuple[list
     class _Recording(gym.Wrapper):
         def reset(self, **kw):
             out = self.env.reset(**kw)
-            frames.append(self.env.render())
+            frames.append(np.asarray(self.env.render()))
             return out
 
         def step(self, action):
             out = self.env.step(action)
-            frames.append(self.env.render())
+            frames.append(np.asarray(self.env.render()))
             return out
 
     rec = _Recording(env)

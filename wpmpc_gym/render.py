@@ -12,7 +12,7 @@ def obstacle_outline(vertices: np.ndarray, axes: tuple[int, int]) -> np.ndarray:
         return np.array(pts)
 
     def half(points):
-        h = []
+        h: list[tuple] = []
         for p in points:
             while len(h) >= 2 and _cross2(h[-2], h[-1], p) <= 0:
                 h.pop()
