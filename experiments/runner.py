@@ -248,8 +248,15 @@ def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: Age
 
 
 def failure(sc: Scenario, exc: BaseException | None) -> str:
-    """The error string of a failed episode: its scenario, seed and exception."""
-    return f"scenario {sc.name!r} (seed {sc.seed}): {type(exc).__name__}: {exc}"
+    """The error string of a failed episode: its scenario, seed, exception and where it was
+    raised (the innermost frame of its traceback, which survives the trip back from a worker)."""
+    import traceback
+
+    where = ""
+    if exc is not None and exc.__traceback__ is not None:
+        f = traceback.extract_tb(exc.__traceback__)[-1]
+        where = f" [raised at {Path(f.filename).name}:{f.lineno} in {f.name}]"
+    return f"scenario {sc.name!r} (seed {sc.seed}): {type(exc).__name__}: {exc}{where}"
 
 
 def fly_one(base: Path | None, item: tuple[int, Scenario], factory: AgentFactory

@@ -85,3 +85,15 @@ def test_a_mission_that_cannot_start_is_named_and_the_rest_of_its_batch_flies(tm
     assert [e.scenario.name for e in err.value.episodes] == ["ok", "ok2"]
     assert len(err.value.errors) == 1 and "scenario 'inside' (seed 0)" in err.value.errors[0]
     assert "inside the obstacle" in err.value.errors[0]
+
+
+def test_a_failure_names_where_it_was_raised():
+    from experiments.runner import failure
+    from experiments.scenarios import Scenario
+
+    try:
+        raise ValueError("boom")
+    except ValueError as exc:
+        msg = failure(Scenario({"a": "x"}, seed=3), exc)
+    assert msg.startswith("scenario 'x' (seed 3): ValueError: boom [raised at test_batched_eval.py:")
+    assert msg.endswith("in test_a_failure_names_where_it_was_raised]")
