@@ -76,21 +76,48 @@ def slug(label: str) -> str:
     return "".join(c if c.isalnum() else "_" for c in label.lower()).strip("_")
 
 
+def fingerprint(spec: str, mpc: dict, scenario_file: str) -> str:
+    """What produced a set of episodes: the package version, the agent spec and overrides, the
+    scenario file's bytes and, for a learned agent, its model's bytes (sha256)."""
+    import hashlib
+
+    import wpmpc_gym
+
+    from . import resolve_path
+    from .runner import learned_run
+
+    h = hashlib.sha256()
+    h.update(repr((wpmpc_gym.__version__, spec, sorted(mpc.items()))).encode())
+    h.update(resolve_path(scenario_file, "scenarios").read_bytes())
+    run = learned_run(spec)
+    if run is not None:
+        p = Path(run)
+        for f in ([p] if p.is_file() else [p / "model.zip", p / "vecnormalize.pkl", p / "run.yaml"]):
+            if f.is_file():
+                h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def run_agent(label: str, spec: str, mpc: dict, scenario_file: str, out: Path,
               workers: int, reuse: bool = False) -> list[Episode]:
     """Fly one agent over a scenario set (or, with ``reuse``, load the episodes a previous run of
-    this script pickled in ``out``), and write its outputs."""
+    this script pickled in ``out``, if its fingerprint says they came from the same package
+    version, agent, overrides, scenario file and model), and write its outputs."""
     cache = out / "episodes.pkl"  # full-precision episodes, so that a rerun can reuse them
+    fp = fingerprint(spec, mpc, scenario_file)
     if reuse and cache.is_file():
         with open(cache, "rb") as fh:
-            eps = pickle.load(fh)
-        print(f"  {label} on {Path(scenario_file).stem}: {len(eps)} episodes (reused)", flush=True)
-        return eps
+            data = pickle.load(fh)
+        if isinstance(data, dict) and data.get("fingerprint") == fp:
+            print(f"  {label} on {Path(scenario_file).stem}: {len(data['episodes'])} episodes (reused)", flush=True)
+            return data["episodes"]
+        print(f"  {label} on {Path(scenario_file).stem}: cached episodes are stale (another version, "
+              "agent, scenario file or model): flying them again", flush=True)
     eps = evaluate(scenario_file, spec, progress=PROGRESS["on"], workers=workers, mpc_overrides=mpc)
     header = f"# `{Path(scenario_file).stem}`, {label}\n\nProduced by `python -m experiments.compare`.\n\n"
-    write_outputs(eps, out, header, figures=False)
+    write_outputs(eps, out, header, figures=False, agent=label, report=False)
     with open(cache, "wb") as fh:
-        pickle.dump(eps, fh)
+        pickle.dump({"fingerprint": fp, "episodes": eps}, fh)
     print(f"  {label} on {Path(scenario_file).stem}: {len(eps)} episodes", flush=True)
     return eps
 

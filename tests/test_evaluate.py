@@ -181,3 +181,20 @@ def test_an_agent_defined_outside_the_package_flies_through_the_cli_by_module_an
     for d in ("a", "b"):
         text = (tmp_path / d / "episodes.csv").read_text()
         assert "hover_agent_resets" in text.splitlines()[0]  # the agent's diagnostics, merged as named
+
+
+def test_compare_reuses_cached_episodes_only_when_their_fingerprint_matches(tmp_path, capsys):
+    import pickle
+
+    from experiments import compare
+
+    compare.PROGRESS["on"] = False
+    ci = str(ROOT / "configs/scenarios/ci.yaml")
+    first = compare.run_agent("v", "velocity", {}, ci, tmp_path, 1)
+    again = compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
+    assert "(reused)" in capsys.readouterr().out and len(again) == len(first)
+    data = pickle.loads((tmp_path / "episodes.pkl").read_bytes())
+    data["fingerprint"] = "something else produced these"
+    (tmp_path / "episodes.pkl").write_bytes(pickle.dumps(data))
+    compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
+    assert "stale" in capsys.readouterr().out
