@@ -29,6 +29,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+import yaml
 
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
@@ -36,7 +37,7 @@ from agents.qp import RaisingBackend, make_backend
 from experiments import CONFIGS
 from experiments.cli import add_report_arguments, parse_report_args
 from experiments.runner import EvaluationError, evaluate, run_episode
-from wpmpc_gym.files import write_atomic
+from wpmpc_gym.files import load_yaml_file, write_atomic
 from wpmpc_gym.observation import OBS_POSITION, OBS_QUATERNION, OBS_VELOCITY, OBS_WAYPOINT
 from wpmpc_gym.vector_env import WaypointQuadVectorEnv
 
@@ -98,9 +99,10 @@ def sweep(missions: int, workers: int) -> list[dict]:
     """The MPC over seeded missions: per (solver, mode), episodes, exceptions and step counts."""
     tmp = Path(tempfile.mkdtemp(prefix="wpr"))
     sc = tmp / "sweep.yaml"
-    sc.write_text((CONFIGS / "scenarios/sweep_1000.yaml").read_text()
-                  .replace("../paper.yaml", str(CONFIGS / "paper.yaml"))
-                  .replace("count: 1000", f"count: {missions}"))
+    spec = load_yaml_file(CONFIGS / "scenarios/sweep_1000.yaml")  # edited as data, not as text
+    spec["base_config"] = str(CONFIGS / "paper.yaml")
+    spec["seeds"]["count"] = missions
+    sc.write_text(yaml.safe_dump(spec, sort_keys=False))
     out = []
     for solver in ("osqp", "daqp"):
         for mode in ("paper", "predictive"):
