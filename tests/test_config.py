@@ -81,3 +81,16 @@ def test_every_shipped_config_loads(path):
     env = gym.make("WaypointQuad-v0", config=str(path))
     env.reset(seed=0)
     assert env.unwrapped.config == cfg
+
+
+def test_the_mission_option_checks_cover_exactly_sample_missions_keywords():
+    """config.py validates mission_options by kind (ranges, probabilities, scales); the lists
+    must be sample_mission's keyword arguments, no more, no fewer."""
+    import inspect
+
+    from wpmpc_gym import config
+    from wpmpc_gym.mission import sample_mission
+
+    known = set(config._MISSION_RANGES + config._MISSION_PROBABILITIES + config._MISSION_SCALES)
+    params = set(inspect.signature(sample_mission).parameters) - {"rng", "cfg"}
+    assert known == params
