@@ -143,6 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--filter", default="", help="axis=label,... picking one scenario (default: the first)")
     ap.add_argument("--seed", type=int, default=None, help="the scenario's seed (sets with seed ranges)")
     ap.add_argument("--agent", action="append", required=True, help="agent spec, repeatable (one panel each)")
+    ap.add_argument("--mpc", action="append", default=[], metavar="KEY=VALUE",
+                    help="MPC override for the mpc agents (YAML value), e.g. avoidance=predictive; repeatable")
     ap.add_argument("--out", required=True, help="the .mp4 or .gif to write")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing file")
     args = ap.parse_args(argv)
@@ -156,12 +158,15 @@ def main(argv: list[str] | None = None) -> int:
         pick = [s for s in scenarios if _matches(s, filt) and (args.seed is None or s.seed == args.seed)]
         if not pick:
             raise ConfigError(f"no scenario of {args.scenarios!r} matches {args.filter!r} (seed {args.seed})")
+        from .evaluate import _key_values
+        from .html_report import outcome
+
+        mpc = _key_values(args.mpc)
         panels = {}
         for spec in args.agent:
-            frames, ep = record(base, pick[0], make_agent_factory(spec))
-            from .html_report import outcome
-
-            panels[f"{spec}: {outcome(ep.metrics)}"] = frames
+            frames, ep = record(base, pick[0], make_agent_factory(spec, mpc_overrides=mpc or None))
+            shown = spec + "".join(f" {k}={v}" for k, v in mpc.items()) if spec == "mpc" else spec
+            panels[f"{shown}: {outcome(ep.metrics)}"] = frames
     except (ConfigError, FileFormatError, ValueError) as exc:
         ap.error(str(exc))
     path = write_video(side_by_side(panels), args.out)
