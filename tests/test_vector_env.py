@@ -129,3 +129,21 @@ def test_sb3_set_attr_refuses_a_subset_of_sub_envs_instead_of_setting_all():
     with pytest.raises(NotImplementedError, match="share"):
         v.set_attr("tag", 3, indices=[1])
     assert v.get_attr("tag") == [2, 2, 2]
+
+
+def test_the_three_envs_give_the_same_reset_info_keys_and_values():
+    import gymnasium as gym
+
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+    from wpmpc_gym.vector_env import WaypointQuadVectorEnv
+
+    kw = dict(random_mission=True, initial_position_noise_m=0.2)
+    single = [gym.make("WaypointQuad-v0", **kw).reset(seed=40 + i)[1] for i in range(2)]
+    _, vec = WaypointQuadVectorEnv(2, **kw).reset(seed=40)
+    sb3 = WaypointQuadSB3VecEnv(2, **kw)
+    sb3.seed(40)
+    sb3.reset()
+    for i in range(2):
+        assert set(single[i]) == set(vec) == set(sb3.reset_infos[i])
+        for k in single[i]:
+            assert np.array_equal(single[i][k], vec[k][i]) and np.array_equal(single[i][k], sb3.reset_infos[i][k])

@@ -45,7 +45,9 @@ class WaypointQuadSB3VecEnv(VecEnv):
                 self._b.rngs[i] = seeding.np_random(self._seeds[i])[0]
             self._b.reset_env(i, self._options[i] or None)
         self._seeds = [None] * self.num_envs
-        self._reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        batched = self._b.reset_infos()  # the single env's reset info keys, per sub-env
+        self.reset_infos = [{k: v[i] for k, v in batched.items()}
+                            for i in range(self.num_envs)]
         return self._b.observations()
 
     def seed(self, seed: int | None = None):
