@@ -176,3 +176,14 @@ def test_help_of_every_entry_point_runs_nothing():
                            text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
         assert r.returncode == 0 and "usage" in r.stdout.lower(), (mod, r.stderr[-500:])
     assert tree() == before  # nothing written
+
+
+def test_atomic_writes_get_the_usual_file_permissions(tmp_path):
+    from wpmpc_gym.files import write_atomic
+
+    umask = os.umask(0o022)
+    try:
+        p = write_atomic(tmp_path / "r.md", "x")
+    finally:
+        os.umask(umask)
+    assert p.stat().st_mode & 0o777 == 0o644

@@ -104,6 +104,9 @@ def write_atomic(path: str | Path, data: str | bytes | Callable[[Path], None]) -
             Path(tmp).write_bytes(data)
         else:
             Path(tmp).write_text(data)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600: give the file the usual permissions
         os.replace(tmp, p)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -1,77 +1,102 @@
-algorithm: PPO (stable-baselines3)
+algorithm: PPO
+library: stable-baselines3 2.9.2
 seed: 0
 config_file: configs/ppo/ppo.yaml
 hyperparameters:
   policy: MlpPolicy
-  n_envs: 64
+  n_envs: 256
   n_timesteps: 30000000
-  n_steps: 128
+  n_steps: 64
   batch_size: 4096
-  n_epochs: 5
-  learning_rate: 0.0003
-  gamma: 0.99
+  n_epochs: 4
+  learning_rate: lin_3.0e-4
+  gamma: 0.995
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: 0.0
+  ent_coef: 0.003
+  target_kl: 0.05
   vf_coef: 0.5
   max_grad_norm: 0.5
-  normalize: true
-  normalize_kwargs:
+  normalize:
     norm_obs: true
     norm_reward: true
     clip_obs: 10.0
+    clip_reward: 1000.0
   policy_kwargs:
     net_arch:
       pi:
-      - 128
-      - 128
+      - 64
+      - 64
       vf:
       - 128
       - 128
     log_std_init: -1.0
-wpmpc:
-  base_config: ../paper.yaml
-  env:
+  env_kwargs:
+    config: paper
     random_mission: true
+    mission_options: &id001
+      p_paper_like: 0.5
+      speed_m_s:
+      - 1.0
+      - 6.0
+      max_disturbance_n: 0.7
     initial_position_noise_m: 0.2
     observation: rl
     normalize_actions: true
     dtype: float32
     terminate_on_collision: true
+    hold_time_s: 3.0
+wpmpc:
+  algorithm: PPO
   curriculum:
-  - until: 0.3
+  - until_steps: 3000000
     mission_options:
+      p_paper_like: 0.5
       corner_fraction: 0.5
       leg_offset_m: 0.6
-  - until: 1.0
-    mission_options: {}
-  wall_clock_budget_min: 45
+      speed_m_s:
+      - 1.0
+      - 5.0
+      max_disturbance_n: 0.5
+  wall_clock_budget_min: 15
   torch_threads: 1
-  validation_seeds: &id001
+  validation_seeds: &id002
     start: 200000
-    count: 64
+    count: 256
   eval_freq_steps: 1000000
   checkpoint_freq_steps: 5000000
   tensorboard: false
 env:
   random_mission: true
+  mission_options: *id001
   initial_position_noise_m: 0.2
   observation: rl
   normalize_actions: true
   dtype: float32
   terminate_on_collision: true
+  hold_time_s: 3.0
+  config: paper
+observation_layout: rl@2
+wpmpc_gym_version: 0.3.0
 normalize: true
-env_steps: 26666048
-wall_time_s: 2700.0
-env_steps_per_s: 9876.3
-best_validation_success: 0.96875
-best_at_steps: 9000000
-validation_seeds: *id001
+env_steps: 26935808
+wall_time_s: 900.0
+env_steps_per_s: 29928.7
+time_split_s:
+  rollout: 479.4
+  update: 370.7
+  validation: 38.5
+best_validation_success: 0.94921875
+best_at_steps: 20000000
+last_validation_success: 0.921875
+last_validation_collided: 0.0390625
+first_at_97_percent: null
+validation_seeds: *id002
 train_seed_base: 10000000
 machine:
-  platform: Linux-6.18.44-fc-v1607-x86_64-with-glibc2.36
+  platform: Linux-6.18.44-fc-v2771-x86_64-with-glibc2.36
   processor: x86_64
   cpus: 2
   python: 3.11.7
   torch: 2.13.0+cpu
-  torch_threads: 1
+  torch_threads: 2
