@@ -245,7 +245,7 @@ class _Trainer:
             "hyperparameters": self.zoo, "wpmpc": self.ours,
             "env": {**self.env_overrides, **({"config": self.base} if self.base else {})},
             "observation_layout": layout_id(env_cfg.observation),
-            "wpmpc_gym_version": wpmpc_gym.__version__,
+            "wpmpc_gym_version": wpmpc_gym.__version__, "commit": _commit(),
             "normalize": norm is not None,
             "env_steps": steps, "wall_time_s": round(wall, 1),
             "env_steps_per_s": round(steps / wall, 1),
@@ -264,6 +264,18 @@ class _Trainer:
                             f"{self.algorithm} seed {self.seed}")
         venv.close()
         return meta
+
+
+def _commit() -> str | None:
+    """The git commit of the code that trained (None outside a checkout)."""
+    import subprocess
+
+    try:
+        r = subprocess.run(["git", "-C", str(Path(__file__).resolve().parent), "rev-parse", "HEAD"],
+                           capture_output=True, text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return r.stdout.strip() if r.returncode == 0 else None
 
 
 def _validation_seeds(spec: Any) -> tuple[int, int]:
