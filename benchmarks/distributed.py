@@ -57,7 +57,7 @@ def chosen_run() -> Path | None:
     if not f.is_file():
         return None
     run = ROOT / "results/ppo" / f"seed{f.read_text().split()[0]}"
-    return run if (run / "ppo_model.zip").is_file() else None
+    return run if (run / "model.zip").is_file() else None
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -54,9 +54,7 @@ def test_batched_equals_single_env_for_the_predictive_mode(tmp_path):
 
 @pytest.mark.slow
 def test_batched_equals_single_env_for_a_learned_policy(tmp_path):
-    run = ROOT / "results/ppo/seed1"
-    if not (run / "ppo_model.zip").is_file():
-        pytest.skip("no shipped PPO run")
+    run = ROOT / "results/ppo/seed1"  # a shipped run: its absence is a failure, not a skip
     sf = _mixed(tmp_path)
     spec = f"ppo:{run}"
     _assert_same(evaluate(sf, spec, progress=False, batch=1), evaluate(sf, spec, progress=False, batch=16))

@@ -171,9 +171,8 @@ def test_a_policy_trained_on_another_layout_version_is_refused_even_at_the_same_
 
 
 def test_a_model_whose_spaces_do_not_match_is_refused(tmp_path):
-    run = next((p for p in sorted(SHIPPED.glob("seed*")) if (p / "ppo_model.zip").is_file()), None)
-    if run is None:
-        pytest.skip("no shipped PPO run in results/ppo")
+    run = next((p for p in sorted(SHIPPED.glob("seed*")) if (p / "model.zip").is_file()), None)
+    assert run is not None, "results/ppo ships no run"
     learned = make_agent_factory(f"ppo:{run}")
     env = gym.make("WaypointQuad-v0")  # the paper observation, physical actions
     with pytest.raises(ConfigError, match="observation"):
@@ -194,8 +193,7 @@ def test_a_truncated_model_gives_a_clear_error(tmp_path):
 @pytest.mark.slow
 def test_the_shipped_model_completes_the_first_leg_of_paper_trajectory_1():
     chosen = SHIPPED / "CHOSEN"
-    if not chosen.is_file():
-        pytest.skip("no chosen PPO run shipped yet")
+    assert chosen.is_file(), "results/ppo ships no CHOSEN"
     run = SHIPPED / f"seed{int(chosen.read_text().split()[0])}"
     factory = make_agent_factory(f"ppo:{run}")
     base, scenarios, _ = load_scenarios(ROOT / "configs/scenarios/paper_trajectories.yaml")
