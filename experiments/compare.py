@@ -163,7 +163,8 @@ def seed_spread(algorithm: str, per_seed: dict[int, dict[str, list[Episode]]]) -
             mat.append(v[:n].reshape(-1, TASK_BLOCK).mean(axis=1))
         scores = {algorithm: np.vstack(mat)}  # (runs, tasks)
         pt, ci = rly.get_interval_estimates(
-            scores, lambda x: np.array([rmetrics.aggregate_iqm(x), rmetrics.aggregate_mean(x)]), reps=2000)
+            scores, lambda x: np.array([rmetrics.aggregate_iqm(x), rmetrics.aggregate_mean(x)]), reps=2000,
+            random_state=np.random.RandomState(0))  # a fixed resampling: the table is reproducible
         p, c = pt[algorithm], ci[algorithm]
         lines.append(f"| {k} ({len(per_seed)} seeds x {scores[algorithm].shape[1]} tasks) | "
                      f"{100 * p[0]:.1f} [{100 * c[0, 0]:.1f}, {100 * c[1, 0]:.1f}] | "

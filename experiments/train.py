@@ -236,6 +236,7 @@ class _Trainer:
         model.learn(total_timesteps=self.total, callback=callback, progress_bar=sys.stderr.isatty())
         wall = time.perf_counter() - t0
         steps = int(model.num_timesteps)
+        split = callback.split()  # of the training wall time (the final validation comes after it)
         last = callback.evaluate_and_keep(model, final=True)  # the last policy, validated and saved
         env_cfg = self.make_env(1).config
         meta = {
@@ -249,7 +250,7 @@ class _Trainer:
             "normalize": norm is not None,
             "env_steps": steps, "wall_time_s": round(wall, 1),
             "env_steps_per_s": round(steps / wall, 1),
-            "time_split_s": {k: round(v, 1) for k, v in callback.split().items()},
+            "time_split_s": {k: round(v, 1) for k, v in split.items()},
             "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
             "last_validation_success": last["success"], "last_validation_collided": last["collided"],
             "first_at_97_percent": callback.first_97,

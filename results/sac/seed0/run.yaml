@@ -1,0 +1,85 @@
+algorithm: SAC
+library: stable-baselines3 2.9.2
+seed: 0
+config_file: configs/sac/sac.yaml
+hyperparameters:
+  policy: MlpPolicy
+  n_envs: 32
+  n_timesteps: 10000000
+  learning_rate: 0.0003
+  buffer_size: 1000000
+  learning_starts: 10000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.99
+  train_freq: 1
+  gradient_steps: 2
+  ent_coef: auto
+  normalize:
+    norm_obs: true
+    norm_reward: false
+    clip_obs: 10.0
+  policy_kwargs:
+    net_arch:
+    - 256
+    - 256
+    use_sde: false
+  env_kwargs:
+    config: paper
+    random_mission: true
+    mission_options: &id001
+      p_paper_like: 0.5
+      speed_m_s:
+      - 1.0
+      - 6.0
+      max_disturbance_n: 0.7
+    initial_position_noise_m: 0.2
+    observation: rl
+    normalize_actions: true
+    dtype: float32
+    terminate_on_collision: true
+    hold_time_s: 3.0
+wpmpc:
+  algorithm: SAC
+  wall_clock_budget_min: 10
+  torch_threads: 2
+  validation_seeds: &id002
+    start: 200000
+    count: 256
+  eval_freq_steps: 200000
+  checkpoint_freq_steps: 2000000
+  tensorboard: false
+env:
+  random_mission: true
+  mission_options: *id001
+  initial_position_noise_m: 0.2
+  observation: rl
+  normalize_actions: true
+  dtype: float32
+  terminate_on_collision: true
+  hold_time_s: 3.0
+  config: paper
+observation_layout: rl@2
+wpmpc_gym_version: 0.3.0
+normalize: true
+env_steps: 843968
+wall_time_s: 600.0
+env_steps_per_s: 1406.6
+time_split_s:
+  rollout: 45.9
+  update: 546.3
+  validation: 8.7
+best_validation_success: 0.0078125
+best_at_steps: 800000
+last_validation_success: 0.0
+last_validation_collided: 0.0
+first_at_97_percent: null
+validation_seeds: *id002
+train_seed_base: 10000000
+machine:
+  platform: Linux-6.18.44-fc-v2771-x86_64-with-glibc2.36
+  processor: x86_64
+  cpus: 2
+  python: 3.11.7
+  torch: 2.13.0+cpu
+  torch_threads: 2
