@@ -82,5 +82,7 @@ def test_a_failing_worker_names_its_scenario_and_the_finished_episodes_are_writt
     # the run is marked partial: the finished episodes, then the failed one with its error
     assert rows[0].endswith(",error") and len(rows) == 4
     assert rows[1].startswith("3.0") and rows[2].startswith("5.0") and rows[1].endswith(",")
-    assert rows[3].startswith("4.0,") and rows[3].endswith("injected failure")
+    # the error names where it was raised, across the worker boundary
+    assert rows[3].startswith("4.0,") and "injected failure [raised at test_distributed.py:" in rows[3]
+    assert rows[3].endswith(" in predict]")
     assert "Partial result: 1 episode(s) failed" in (tmp_path / "out" / "summary.md").read_text()
