@@ -162,6 +162,7 @@ def seed_spread(algorithm: str, per_seed: dict[int, dict[str, list[Episode]]]) -
             n = len(v) // TASK_BLOCK * TASK_BLOCK
             mat.append(v[:n].reshape(-1, TASK_BLOCK).mean(axis=1))
         scores = {algorithm: np.vstack(mat)}  # (runs, tasks)
+        np.random.seed(0)  # rliable's bootstrap (arch) also draws from numpy's global generator
         pt, ci = rly.get_interval_estimates(
             scores, lambda x: np.array([rmetrics.aggregate_iqm(x), rmetrics.aggregate_mean(x)]), reps=2000,
             random_state=np.random.RandomState(0))  # a fixed resampling: the table is reproducible

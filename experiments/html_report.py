@@ -2,8 +2,8 @@
 
     write_report(out / "report.html", {"MPC": episodes, "PPO": other_episodes}, title)
 
-The page needs no network: plotly.js is inlined (``plotly.offline.get_plotlyjs``), the data is
-one JSON block. It holds:
+The page needs no network: plotly.js's 3D bundle (``experiments/vendor/plotly-gl3d.min.js``,
+1.75 MB) is inlined, the data is one JSON block. It holds:
 
 * the summary table (``report.AGGREGATES`` per agent);
 * the per-mission table, one row per mission (scenario and seed), with each agent's outcome and
@@ -115,6 +115,8 @@ def report_data(agents: dict[str, list]) -> dict:
             "missions": list(missions.values())}
 
 
+#: plotly.js, its 3D partial bundle (vendored: experiments/vendor/README.md).
+PLOTLY_JS = Path(__file__).with_name("vendor") / "plotly-gl3d.min.js"
 #: The page template (HTML, CSS and the script): __TITLE__, __PLOTLY__ and __DATA__ are filled in.
 PAGE = Path(__file__).with_name("report_page.html")
 
@@ -122,10 +124,8 @@ PAGE = Path(__file__).with_name("report_page.html")
 
 def write_report(path: str | Path, agents: dict[str, list], title: str) -> Path:
     """Write the page for ``agents`` ({label: episodes}) to ``path`` (atomically)."""
-    from plotly.offline import get_plotlyjs
-
     data = json.dumps(report_data(agents), separators=(",", ":"), allow_nan=False)
     data = data.replace("</", "<\\/")  # no "</script>" inside the JSON block
     page = (PAGE.read_text().replace("__TITLE__", html.escape(title)).replace("__DATA__", data)
-            .replace("__PLOTLY__", get_plotlyjs()))
+            .replace("__PLOTLY__", PLOTLY_JS.read_text()))
     return write_atomic(path, page)
