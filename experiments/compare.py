@@ -189,6 +189,7 @@ def most_different(runs: dict[str, list[Episode]], k: int) -> list[int]:
 def write_videos(runs: dict[str, list[Episode]], specs: dict[str, tuple[str, dict]], k: int,
                  out: Path) -> list[Path]:
     """Side-by-side videos of the k missions that differ most, and a failure gallery per agent."""
+    from .html_report import outcome
     from .runner import make_agent_factory
     from .scenarios import load_scenarios
     from .videos import failure_gallery, record, side_by_side, write_video
@@ -205,8 +206,6 @@ def write_videos(runs: dict[str, list[Episode]], specs: dict[str, tuple[str, dic
             factory = make_agent_factory(spec, mpc_overrides=mpc or None)
             scm = sc if not mpc else type(sc)(sc.labels, sc.seed, sc.env, sc.vehicle, {**sc.mpc, **mpc})
             frames, ep = record(bases[set_of[i]], scm, factory)
-            from .html_report import outcome
-
             panels[f"{label}: {outcome(ep.metrics)}"] = frames
         written.append(write_video(side_by_side(panels), out / "videos" / f"mission_seed{sc.seed}.mp4"))
     for label, eps in runs.items():

@@ -192,12 +192,14 @@ def _episode(sc: Scenario, run: dict, mission: Any, cfg: Any, counters: dict | N
     return Episode(sc, m, run["path"], inside, mission, cfg)
 
 
-def fly(base: Path | None, sc: Scenario, factory: AgentFactory) -> Episode:
-    """Build the scenario's env and agent, fly one episode, compute its metrics."""
-    env = gym.make("WaypointQuad-v0", config=str(base) if base else None,
+def fly(base: Path | None, sc: Scenario, factory: AgentFactory, render_mode: str | None = None,
+        wrap: Callable[[gym.Env], gym.Env] | None = None) -> Episode:
+    """Build the scenario's env and agent, fly one episode, compute its metrics. ``wrap``
+    (e.g. a recorder, with ``render_mode``) wraps the env the episode is flown through."""
+    env = gym.make("WaypointQuad-v0", render_mode=render_mode, config=str(base) if base else None,
                    **{**sc.env, **factory.env_overrides}, vehicle=sc.vehicle)
     agent = factory(env, sc)
-    run = run_episode(env, agent, seed=sc.seed)
+    run = run_episode(wrap(env) if wrap else env, agent, seed=sc.seed)
     u: Any = env.unwrapped
     counters = diagnostics(agent, 0)
     ep = _episode(sc, run, u.mission, u.config, counters)

@@ -21,15 +21,12 @@ import argparse
 import math
 import sys
 from pathlib import Path
-from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from agents.protocol import diagnostics
-
-from .runner import AgentFactory, Episode, _episode, make_agent_factory, run_episode
+from .runner import AgentFactory, Episode, fly, make_agent_factory
 from .scenarios import Scenario, load_scenarios
 
 #: Size of one panel in the side-by-side videos and galleries, pixels (W, H).
@@ -38,9 +35,6 @@ PANEL = (640, 480)
 
 def record(base: Path | None, sc: Scenario, factory: AgentFactory) -> tuple[list[np.ndarray], Episode]:
     """Fly one mission with rendering on: (frames at every control instant, the Episode)."""
-    env = gym.make("WaypointQuad-v0", render_mode="rgb_array", config=str(base) if base else None,
-                   **{**sc.env, **factory.env_overrides}, vehicle=sc.vehicle)
-    agent = factory(env, sc)
     frames: list[np.ndarray] = []
 
     class _Recording(gym.Wrapper):
@@ -54,12 +48,7 @@ def record(base: Path | None, sc: Scenario, factory: AgentFactory) -> tuple[list
             frames.append(np.asarray(self.env.render()))
             return out
 
-    rec = _Recording(env)
-    run = run_episode(rec, agent, seed=sc.seed)
-    u: Any = env.unwrapped
-    counters = diagnostics(agent, 0)
-    ep = _episode(sc, run, u.mission, u.config, counters)
-    env.close()
+    ep = fly(base, sc, factory, render_mode="rgb_array", wrap=_Recording)
     return frames, ep
 
 
