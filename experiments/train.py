@@ -189,8 +189,12 @@ class _Trainer:
     """One seed's run: envs, model, callbacks, outputs."""
 
     def __init__(self, zoo: dict, ours: dict, cfg_path: Path, seed: int, out: Path,
-                 budget_min: float | None, total_steps: int | None):
+                 budget_min: float | None, total_steps: int | None,
+                 on_validation: Any = None):
         self.zoo, self.ours, self.seed, self.out = zoo, ours, seed, out
+        #: called as on_validation(env_steps, result) after each periodic validation (the tuner's
+        #: pruning hook; it may raise to stop the run)
+        self.on_validation = on_validation
         self.cfg_path = cfg_path
         self.algorithm = str(ours.get("algorithm", "PPO"))
         env_kwargs = dict(zoo.get("env_kwargs", {}))
@@ -392,6 +396,8 @@ class _Callback(BaseCallback):
         if final:
             self._save(model, "last")
         self._mark = time.perf_counter()  # validation is not counted as rollout or update time
+        if not final and self.tr.on_validation is not None:
+            self.tr.on_validation(int(self.num_timesteps), res)
         return res
 
     def _on_training_start(self) -> None:
