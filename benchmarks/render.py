@@ -56,14 +56,14 @@ def _mplot3d(env) -> np.ndarray:
     from matplotlib.figure import Figure
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from wpmpc_gym.render3d import face_polygons, rotation
+    from wpmpc_gym.render3d import rotation
 
     u = env.unwrapped
     fig = Figure(figsize=(8, 6), dpi=100)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot(projection="3d")
     ob = u.mission.obstacle
-    faces, _ = face_polygons(ob.normals, ob.offsets, ob.vertices)
+    faces, _ = ob.face_polygons()
     ax.add_collection3d(Poly3DCollection(faces, facecolor="tab:red", alpha=0.8))
     w = u.mission.waypoints
     ax.plot(w[:, 0], w[:, 1], w[:, 2], "k--")

@@ -38,7 +38,7 @@ import yaml
 import wpmpc_gym  # noqa: F401
 from wpmpc_gym.config import env_config
 from wpmpc_gym.mission import sample_mission
-from wpmpc_gym.obstacle import Polytope, segment_entry
+from wpmpc_gym.obstacle import Polytope
 
 from . import resolve_path
 
@@ -106,9 +106,7 @@ def place_cube(rng: np.random.Generator, path: np.ndarray, w: np.ndarray, radius
         cube = Polytope.box(lo, hi)
         if not np.any(cube.contains(path)):
             continue  # the natural flight must hit it
-        nb = np.broadcast_to(cube.normals, (q - 1, 6, 3))
-        ob = np.broadcast_to(cube.offsets, (q - 1, 6))
-        if np.any(np.isfinite(segment_entry(w[:-1], w[1:], nb, ob, LEG_CLEARANCE_M))):
+        if np.any(np.isfinite(cube.segment_entry(w[:-1], w[1:], LEG_CLEARANCE_M))):
             continue  # a straight leg passes within 0.3 m
         sa = w[:-1] @ cube.normals.T - cube.offsets
         sb = w[1:] @ cube.normals.T - cube.offsets

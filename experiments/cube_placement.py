@@ -33,8 +33,9 @@ CORNERS = {"traj1": (1, 0, +1.0), "traj2": (2, 2, -1.0)}
 def separating_faces(poly: Polytope, waypoints: np.ndarray) -> list[int | None]:
     """For each leg, a face whose exterior half-space holds both of its ends (None if none)."""
     out = []
+    normals, offsets = poly.planes
     for a, b in zip(waypoints[:-1], waypoints[1:]):
-        ok = np.nonzero((poly.normals @ a >= poly.offsets) & (poly.normals @ b >= poly.offsets))[0]
+        ok = np.nonzero((normals @ a >= offsets) & (normals @ b >= offsets))[0]
         out.append(int(ok[0]) if len(ok) else None)
     return out
 

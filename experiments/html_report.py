@@ -65,9 +65,7 @@ def _obstacle_mesh(obstacle: Any) -> dict | None:
     """Triangles (plotly mesh3d's x, y, z, i, j, k) of the obstacle's faces, fanned from each face's first vertex."""
     if obstacle is None:
         return None
-    from wpmpc_gym.render3d import face_polygons
-
-    faces, _ = face_polygons(obstacle.normals, obstacle.offsets, obstacle.vertices)
+    faces, _ = obstacle.face_polygons()
     pts: list[list[float]] = []
     tri: list[tuple[int, int, int]] = []
     for f in faces:

@@ -32,7 +32,6 @@ import math
 import numpy as np
 
 from wpmpc_gym.mission import Mission
-from wpmpc_gym.obstacle import segment_entry
 
 
 def first_sight(path: np.ndarray, velocity: np.ndarray, faces: list[int], mission: Mission,
@@ -86,11 +85,7 @@ def route_crosses(mission: Mission) -> bool:
     if mission.obstacle is None or len(mission.waypoints) < 2:
         return False
     w = mission.waypoints
-    k = len(w) - 1
-    o = mission.obstacle
-    t = segment_entry(w[:-1], w[1:], np.broadcast_to(o.normals, (k,) + o.normals.shape),
-                      np.broadcast_to(o.offsets, (k,) + o.offsets.shape), -1e-9)
-    return bool(np.any(np.isfinite(t)))
+    return bool(np.any(np.isfinite(mission.obstacle.segment_entry(w[:-1], w[1:], -1e-9))))
 
 
 def overshoot(pos: np.ndarray, index: np.ndarray, last: np.ndarray, waypoints: np.ndarray

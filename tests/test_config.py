@@ -91,6 +91,8 @@ def test_the_mission_option_checks_cover_exactly_sample_missions_keywords():
     from wpmpc_gym import config
     from wpmpc_gym.mission import sample_mission
 
-    known = set(config._MISSION_RANGES + config._MISSION_PROBABILITIES + config._MISSION_SCALES)
+    known = set(config._MISSION_RANGES + config._MISSION_PROBABILITIES + config._MISSION_SCALES
+                + config._MISSION_NAMES)
     params = set(inspect.signature(sample_mission).parameters) - {"rng", "cfg"}
     assert known == params
+    assert set(config.mission_option_keys()) == params  # the accepted keys come from the signature

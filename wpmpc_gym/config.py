@@ -11,6 +11,7 @@ or keys raise :class:`ConfigError` naming them.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import numbers
 from collections.abc import Mapping
@@ -242,9 +243,20 @@ class EnvConfig:
             if np.any(p < lo) or np.any(p > hi):
                 raise ConfigError(f"waypoint {j} {p.tolist()} lies outside the position box "
                                   f"[{lo.tolist()}, {hi.tolist()}]")
-        from .obstacle import Polytope  # the obstacle's own checks (shape, size, numbers)
+        from .obstacle import parse_obstacle  # the obstacle's own checks (shape, size, numbers)
 
-        Polytope.from_spec(self.obstacle)
+        # parsed once, here; missions read it (obstacle_shape) instead of parsing it again
+        object.__setattr__(self, "_obstacle_shape", parse_obstacle(self.obstacle))
+
+    @property
+    def obstacle_shape(self) -> Any:
+        """The parsed obstacle (a ``wpmpc_gym.obstacle.Polytope`` of any kind) or None."""
+        try:
+            return self.__dict__["_obstacle_shape"]
+        except KeyError:  # a config built without validation
+            from .obstacle import parse_obstacle
+
+            return parse_obstacle(self.obstacle)
 
     def replace(self, **changes: Any) -> EnvConfig:
         """A copy with ``changes`` applied (aliases and nested dicts accepted), validated."""
@@ -278,12 +290,25 @@ def check_choice(v: Any, name: str, choices: tuple[str, ...]) -> None:
 _MISSION_RANGES = ("n_waypoints", "leg_length_m", "speed_m_s")
 _MISSION_PROBABILITIES = ("p_obstacle", "p_disturbance", "corner_fraction", "p_paper_like")
 _MISSION_SCALES = ("max_disturbance_n", "leg_offset_m")
+_MISSION_NAMES = ("obstacle_kind",)
+
+
+@functools.lru_cache(maxsize=1)
+def mission_option_keys() -> tuple[str, ...]:
+    """The keys of ``mission_options``: the keyword arguments of ``mission.sample_mission`` (one
+    source; each is checked by its class above, and a test keeps the classes complete)."""
+    import inspect
+
+    from .mission import sample_mission
+
+    return tuple(p.name for p in inspect.signature(sample_mission).parameters.values()
+                 if p.kind is inspect.Parameter.KEYWORD_ONLY)
 
 
 def _check_mission_options(opts: Any) -> None:
     if not isinstance(opts, Mapping):
         raise ConfigError(f"mission_options must be a mapping, got {opts!r}")
-    known = _MISSION_RANGES + _MISSION_PROBABILITIES + _MISSION_SCALES
+    known = mission_option_keys()
     for k, v in opts.items():
         if k not in known:
             raise ConfigError(f"unknown mission_options key {k!r}; known: {sorted(known)}")
@@ -296,8 +321,18 @@ def _check_mission_options(opts: Any) -> None:
         elif k in _MISSION_PROBABILITIES:
             if not is_real(v) or not 0 <= v <= 1:
                 raise ConfigError(f"mission_options.{k} must be a probability in [0, 1], got {v!r}")
-        elif not is_real(v) or not math.isfinite(v) or v <= 0:
-            raise ConfigError(f"mission_options.{k} must be a finite number > 0, got {v!r}")
+        elif k in _MISSION_SCALES:
+            if not is_real(v) or not math.isfinite(v) or v <= 0:
+                raise ConfigError(f"mission_options.{k} must be a finite number > 0, got {v!r}")
+        elif k == "obstacle_kind":
+            from .obstacle import obstacle_kind
+
+            if not callable(getattr(obstacle_kind(v), "sample", None)):
+                raise ConfigError(f"mission_options.obstacle_kind {v!r} has no sample(rng, centre_m, "
+                                  "half_m): the generator cannot draw it")
+        else:
+            raise ConfigError(f"mission_options.{k}: no check is defined for it (a new keyword of "
+                              "sample_mission needs its class in config.py)")
     if opts.get("n_waypoints", (2, 5))[1] > MAX_WAYPOINTS:
         raise ConfigError(f"mission_options.n_waypoints exceeds {MAX_WAYPOINTS}")
 

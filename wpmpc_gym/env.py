@@ -130,7 +130,7 @@ class WaypointQuadEnv(gym.Env):
     | waypoints_m (alias waypoints) | the paper's trajectory 1 | m | (q, 3) waypoints, q <= 16 |
     | reference_speed_m_s (reference_speed) | 3.0 | m/s | v_ref of eq. (33) |
     | detection_radius_m (detection_radius) | 0.5 | m | lambda of eq. (35) |
-    | obstacle | the trajectory-1 cube | m | ``{box_min_m, box_max_m}``, ``{normals, offsets}`` or None |
+    | obstacle | the trajectory-1 cube | m | ``{box_min_m, box_max_m}``, ``{normals, offsets}``, ``{kind: ..., ...}`` (``wpmpc_gym.obstacle``), a ``Polytope`` or None |
     | disturbance_force_n (disturbance_force) | (0, 0, 0) | N | constant f_d in G, within the thrust authority |
     | position_min_m / position_max_m | (-5,)*3 / (50,)*3 | m | position box, eq. (3) |
     | thrust_min_n / thrust_max_n | (-1, -1, 2) / (1, 1, 20) | N | thrust box, eq. (5), must contain hover |

@@ -12,6 +12,7 @@ import numpy as np
 
 from .config import ConfigError, EnvConfig
 from .obstacle import Polytope
+from .obstacle import obstacle_kind as _obstacle_kind
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,7 @@ class Mission:
     @classmethod
     def from_config(cls, cfg: EnvConfig) -> Mission:
         """Build the mission of a validated config, checking the waypoints against the obstacle."""
-        obstacle = Polytope.from_spec(cfg.obstacle)
+        obstacle = cfg.obstacle_shape
         w = np.array(cfg.waypoints_m, dtype=float).reshape(-1, 3)
         if obstacle is not None:
             obstacle.padded(cfg.max_obstacle_faces)  # raises when it has too many faces
@@ -99,7 +100,7 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
                    speed_m_s: tuple[float, float] = (1.0, 5.0), p_obstacle: float = 0.9,
                    p_disturbance: float = 0.3, max_disturbance_n: float = 0.5,
                    corner_fraction: float = 0.7, leg_offset_m: float = 1.0,
-                   p_paper_like: float = 0.0) -> dict:
+                   p_paper_like: float = 0.0, obstacle_kind: str = "box") -> dict:
     """Draw a random mission as config overrides (waypoints, speed, obstacle, disturbance).
 
     With probability ``p_paper_like`` the mission comes from the paper-like family instead
@@ -117,6 +118,8 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
       incoming leg, like the paper's cubes) with probability ``corner_fraction``, else across a
       leg near its midpoint with a normal offset of scale ``leg_offset_m`` per axis (smaller: on
       the route more often). Redrawn until every waypoint is at least lambda + 0.5 m away.
+      ``obstacle_kind`` names the shape (``wpmpc_gym.obstacle``): its ``sample(rng, centre, half)``
+      gives the instance (a box draws nothing more).
     * Disturbance (probability ``p_disturbance``): a horizontal f_d with |f_d| <= max_disturbance_n.
 
     The same generator state gives the same mission, so held-out sets are seeds.
@@ -151,6 +154,10 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
     q = len(route)
     out: dict = {"waypoints_m": route.tolist(), "reference_speed_m_s": v_ref}
     out["obstacle"] = None
+    sample_shape = getattr(_obstacle_kind(obstacle_kind), "sample", None)
+    if not callable(sample_shape):
+        raise ConfigError(f"sample_mission: obstacle kind {obstacle_kind!r} has no sample(rng, "
+                          "centre_m, half_m)")
     if rng.random() < p_obstacle:
         margin = cfg.detection_radius_m + 0.5
         for _ in range(100):
@@ -162,11 +169,10 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
             else:
                 j = int(rng.integers(0, q - 1))
                 centre = 0.5 * (route[j] + route[j + 1]) + rng.normal(scale=leg_offset_m, size=3)
-            poly = Polytope.box(centre - half, centre + half)
-            if all(poly.distance(p) >= margin for p in route) and np.all(centre - half > lo - 5.0) \
-                    and np.all(centre + half < hi + 5.0):
-                out["obstacle"] = {"box_min_m": (centre - half).tolist(),
-                                   "box_max_m": (centre + half).tolist()}
+            poly = sample_shape(rng, centre, half)
+            if all(poly.distance(p) >= margin for p in route) \
+                    and np.all(poly.vertices.min(0) > lo - 5.0) and np.all(poly.vertices.max(0) < hi + 5.0):
+                out["obstacle"] = poly.to_config()
                 break
     f = np.zeros(3)
     if rng.random() < p_disturbance:

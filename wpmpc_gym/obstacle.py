@@ -1,4 +1,25 @@
-"""The convex polytopic obstacle {r : Theta r <= theta} of eq. (4), in the ground frame G (metres).
+"""The obstacle: a convex polytope {r : Theta r <= theta} (eq. (4)) in the ground frame G (metres).
+
+**One type.** Every obstacle is a :class:`Polytope`: the paper's face-selection rule (Section 3.3)
+and the compiled physics read its planes, so any convex shape enters as its planes. A shape with
+its own parameters is a subclass that builds its planes in ``__init__`` and names its config form:
+
+* ``kind`` (class attribute): the name in a config's ``obstacle: {kind: ..., ...}``;
+* ``from_config(spec)`` / ``to_config()``: the config mapping and back (``to_config`` rebuilds an
+  equal obstacle, so a mission can be written down and re-read);
+* optionally ``sample(rng, centre_m, half_m)``: a random instance for the mission generator
+  (``mission_options.obstacle_kind``).
+
+Shipped kinds: ``box`` (axis-aligned; keys ``box_min_m``, ``box_max_m``), ``polytope`` (``normals``,
+``offsets``) and ``hull`` (the convex hull of ``vertices_m``). For the first two ``kind`` may be
+omitted (the keys name them). A kind outside the package is registered with
+:func:`register_obstacle`, found under the entry-point group ``wpmpc_gym.obstacles``, or named as
+``"module:Class"`` in the config (so worker processes import it too).
+
+What every consumer needs is a method here: :meth:`Polytope.signed_distance` (and its compiled
+kernel :func:`signed_distance_xyz`, the physics' collision test), :meth:`nearest_point` (compiled
+:func:`nearest_into`), :meth:`segment_entry`, :meth:`separating_face`, :meth:`padded` (the planes as
+the observation carries them) and :meth:`face_polygons` / ``vertices`` for drawing.
 
 Faces are stored with unit normals, so ``Theta_i r - theta_i`` is the signed distance of r to
 the plane of face i (positive on its exterior side). A point is *inside* the obstacle when all
@@ -9,8 +30,10 @@ boundary, ``-max_i(Theta_i r - theta_i)`` (exact for a convex polytope).
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Mapping
 from itertools import combinations
-from typing import Any
+from typing import Any, ClassVar
 
 import numba
 import numpy as np
@@ -20,6 +43,8 @@ from .config import ConfigError
 #: The thinnest obstacle whose collisions the 1 ms physics steps can count, and the farthest face.
 MIN_THICKNESS_M = 1e-3
 MAX_EXTENT_M = 1e6
+#: Entry-point group under which packages outside this repository register obstacle kinds.
+ENTRY_POINT_GROUP = "wpmpc_gym.obstacles"
 
 
 def _no_bools(value: Any, name: str) -> None:
@@ -39,15 +64,35 @@ def _thickness(normals: np.ndarray, offsets: np.ndarray, vertices: np.ndarray) -
     return float(np.min(proj.max(axis=0) - proj.min(axis=0)))
 
 
+def _vector(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
+    """A finite float array of ``shape`` from a config value (names the key when it is not)."""
+    _no_bools(value, name)
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"obstacle {name} must hold numbers, got {value!r}") from exc
+    if a.shape != shape or not np.all(np.isfinite(a)):
+        raise ConfigError(f"obstacle {name} must be finite numbers of shape {shape}, got {value!r}")
+    return a
+
+
 class Polytope:
-    """A bounded, non-empty convex polytope ``Theta r <= theta`` with unit-norm rows.
+    """A bounded, non-empty convex polytope ``Theta r <= theta`` with unit-norm rows (module docstring).
 
     Args:
         normals: (n_s, 3) matrix Theta (any non-zero row norms; normalized here).
-        offsets: (n_s,) vector theta.
+        offsets: (n_s,) vector theta, m.
+    Attributes: ``normals`` (n_s, 3), ``offsets`` (n_s,), ``vertices`` (k, 3) m, ``center`` (3,) m
+    (mean of the vertices).
     Raises:
-        ConfigError: non-finite numbers, wrong shapes, a zero row, an empty or unbounded set.
+        ConfigError: non-finite numbers, wrong shapes, a zero row, an empty, flat, unbounded or
+        thinner-than-1-mm set.
     """
+
+    #: The config name of the shape; subclasses set their own.
+    kind: ClassVar[str] = "polytope"
+    #: The keys of the config form (besides ``kind``).
+    config_keys: ClassVar[tuple[str, ...]] = ("normals", "offsets")
 
     def __init__(self, normals: Any, offsets: Any):
         try:
@@ -86,60 +131,70 @@ class Polytope:
 
     @classmethod
     def box(cls, box_min: Any, box_max: Any) -> Polytope:
-        """The axis-aligned box box_min <= r <= box_max (metres, frame G)."""
-        _no_bools(box_min, "box_min_m")
-        _no_bools(box_max, "box_max_m")
-        try:
-            lo = np.asarray(box_min, dtype=float)
-            hi = np.asarray(box_max, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"obstacle box needs 3-vectors of numbers, got {box_min!r}, {box_max!r}") from exc
-        if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(np.r_[lo, hi])):
-            raise ConfigError(f"obstacle box needs finite 3-vectors, got {box_min!r}, {box_max!r}")
-        if np.any(lo >= hi):
-            raise ConfigError(f"obstacle box is empty: box_min_m {lo.tolist()} must be < "
-                              f"box_max_m {hi.tolist()}")
-        if np.any(hi - lo < MIN_THICKNESS_M):
-            raise ConfigError(f"obstacle box is thinner than {MIN_THICKNESS_M * 1e3:.0f} mm "
-                              f"(sides {(hi - lo).tolist()} m): a collision with it could not be counted")
-        if np.any(np.abs(np.r_[lo, hi]) > MAX_EXTENT_M):
-            raise ConfigError(f"obstacle box corners beyond the plausible {MAX_EXTENT_M:.0e} m")
-        # A box needs none of the general checks: build it directly (cheap at every reset).
-        eye = np.eye(3)
-        box = cls.__new__(cls)
-        box.normals = np.vstack([eye, -eye])
-        box.offsets = np.r_[hi, -lo]
-        corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
-                            for c in (lo[2], hi[2])])
-        box.vertices = corners
-        box.center = 0.5 * (lo + hi)
-        return box
+        """The axis-aligned box box_min <= r <= box_max (metres, frame G): a :class:`Box`."""
+        return Box(box_min, box_max)
 
     @classmethod
     def from_spec(cls, spec: Any) -> Polytope | None:
-        """Parse the config's ``obstacle`` value.
+        """The config's ``obstacle`` value parsed (:func:`parse_obstacle`)."""
+        return parse_obstacle(spec)
 
-        Accepted: None (no obstacle); ``{"box_min_m": [...], "box_max_m": [...]}``;
-        ``{"normals": Theta, "offsets": theta}``; a pair ``(Theta, theta)``; a Polytope.
-        """
-        if spec is None or isinstance(spec, Polytope):
-            return spec
-        if isinstance(spec, dict):
-            keys = set(spec)
-            if keys == {"box_min_m", "box_max_m"}:
-                return cls.box(spec["box_min_m"], spec["box_max_m"])
-            if keys == {"normals", "offsets"}:
-                return cls(spec["normals"], spec["offsets"])
-            raise ConfigError(f"obstacle: expected keys {{box_min_m, box_max_m}} or "
-                              f"{{normals, offsets}}, got {sorted(keys)}")
-        if isinstance(spec, (tuple, list)) and len(spec) == 2:
-            return cls(spec[0], spec[1])
-        raise ConfigError(f"obstacle: cannot read {spec!r}; give None, a box dict, a "
-                          "normals/offsets dict or a pair (Theta, theta)")
+    @classmethod
+    def from_config(cls, spec: Mapping[str, Any]) -> Polytope:
+        """The obstacle of a config mapping holding exactly ``config_keys`` (``kind`` removed)."""
+        return cls(spec["normals"], spec["offsets"])
+
+    def to_config(self) -> dict[str, Any]:
+        """The config mapping that rebuilds this obstacle (plain lists: YAML/JSON-able)."""
+        return {"normals": self.normals.tolist(), "offsets": self.offsets.tolist()}
 
     @property
     def n_faces(self) -> int:
         return self.normals.shape[0]
+
+    @property
+    def planes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(Theta (n_s, 3) unit normals, theta (n_s,) m): what the compiled kernels read."""
+        return self.normals, self.offsets
+
+    def segment_entry(self, p0: np.ndarray, p1: np.ndarray, margin_m: float = 0.0) -> np.ndarray:
+        """For segments p0 -> p1 ((k, 3) m): where each first enters this polytope inflated by
+        ``margin_m``, as t_in in [0, 1], else inf ((k,) array); see :func:`segment_entry`."""
+        p0 = np.atleast_2d(np.asarray(p0, dtype=float))
+        p1 = np.atleast_2d(np.asarray(p1, dtype=float))
+        k = p0.shape[0]
+        return segment_entry(p0, p1, np.broadcast_to(self.normals, (k,) + self.normals.shape),
+                             np.broadcast_to(self.offsets, (k,) + self.offsets.shape), margin_m)
+
+    def separating_face(self, r: np.ndarray) -> int:
+        """The face whose plane separates r (3,) from the polytope by most: argmax of the signed
+        face distances (its plane is a supporting plane of the polytope with r on the far side
+        when r is outside)."""
+        return int(np.argmax(self.normals @ np.asarray(r, dtype=float) - self.offsets))
+
+    def face_polygons(self) -> tuple[list[np.ndarray], np.ndarray]:
+        """For drawing: each face's vertices (k, 3), ordered around the face, and its outward unit
+        normal (faces with fewer than 3 vertices, i.e. redundant planes, are skipped)."""
+        faces, kept = [], []
+        for n, b in zip(self.normals, self.offsets):
+            on = self.vertices[np.abs(self.vertices @ n - b) < 1e-6]
+            if len(on) < 3:
+                continue
+            c = on.mean(axis=0)
+            u = on[0] - c
+            u /= np.linalg.norm(u)
+            v = np.cross(n, u)
+            ang = np.arctan2((on - c) @ v, (on - c) @ u)
+            faces.append(on[np.argsort(ang)])
+            kept.append(n)
+        return faces, np.array(kept).reshape(-1, 3)
+
+    def __eq__(self, other: object) -> bool:
+        return (isinstance(other, Polytope) and self.normals.shape == other.normals.shape
+                and bool(np.array_equal(self.normals, other.normals))
+                and bool(np.array_equal(self.offsets, other.offsets)))
+
+    __hash__ = None  # type: ignore[assignment]  # mutable arrays: not hashable
 
     def signed_distance(self, r: np.ndarray) -> np.ndarray:
         """max_i(Theta_i r - theta_i) for r of shape (..., 3): < 0 inside, = -penetration depth."""
@@ -180,7 +235,181 @@ class Polytope:
         return np.unique(np.round(p, 9), axis=0)
 
     def __repr__(self) -> str:
-        return f"Polytope(n_faces={self.n_faces}, center={np.round(self.center, 3).tolist()})"
+        return f"{type(self).__name__}(n_faces={self.n_faces}, center={np.round(self.center, 3).tolist()})"
+
+
+class Box(Polytope):
+    """The axis-aligned box ``box_min_m <= r <= box_max_m`` (m, frame G): the paper's cubes."""
+
+    kind: ClassVar[str] = "box"
+    config_keys: ClassVar[tuple[str, ...]] = ("box_min_m", "box_max_m")
+
+    def __init__(self, box_min_m: Any, box_max_m: Any):
+        _no_bools(box_min_m, "box_min_m")
+        _no_bools(box_max_m, "box_max_m")
+        try:
+            lo = np.asarray(box_min_m, dtype=float)
+            hi = np.asarray(box_max_m, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"obstacle box needs 3-vectors of numbers, got {box_min_m!r}, {box_max_m!r}") from exc
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(np.r_[lo, hi])):
+            raise ConfigError(f"obstacle box needs finite 3-vectors, got {box_min_m!r}, {box_max_m!r}")
+        if np.any(lo >= hi):
+            raise ConfigError(f"obstacle box is empty: box_min_m {lo.tolist()} must be < "
+                              f"box_max_m {hi.tolist()}")
+        if np.any(hi - lo < MIN_THICKNESS_M):
+            raise ConfigError(f"obstacle box is thinner than {MIN_THICKNESS_M * 1e3:.0f} mm "
+                              f"(sides {(hi - lo).tolist()} m): a collision with it could not be counted")
+        if np.any(np.abs(np.r_[lo, hi]) > MAX_EXTENT_M):
+            raise ConfigError(f"obstacle box corners beyond the plausible {MAX_EXTENT_M:.0e} m")
+        # a box needs none of the general checks: built directly (cheap at every reset)
+        eye = np.eye(3)
+        self.normals = np.vstack([eye, -eye])
+        self.offsets = np.r_[hi, -lo]
+        self.vertices = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
+                                  for c in (lo[2], hi[2])])
+        self.center = 0.5 * (lo + hi)
+
+    @classmethod
+    def from_config(cls, spec: Mapping[str, Any]) -> Polytope:
+        return cls(spec["box_min_m"], spec["box_max_m"])
+
+    def to_config(self) -> dict[str, Any]:
+        return {"box_min_m": (-self.offsets[3:]).tolist(), "box_max_m": self.offsets[:3].tolist()}
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator, centre_m: np.ndarray, half_m: np.ndarray) -> Polytope:
+        """The box centre +- half (draws nothing: the random family's missions of a seed stay
+        those of version 0.3)."""
+        return Box(centre_m - half_m, centre_m + half_m)
+
+
+class Hull(Polytope):
+    """The convex hull of points ``vertices_m`` ((k, 3), k >= 4, not coplanar; interior points allowed).
+
+    Its planes are those through three of the points with every point on one side (exact for
+    small k: O(k^4); meant for hand-written obstacles of tens of vertices).
+    """
+
+    kind: ClassVar[str] = "hull"
+    config_keys: ClassVar[tuple[str, ...]] = ("vertices_m",)
+
+    def __init__(self, vertices_m: Any):
+        _no_bools(vertices_m, "vertices_m")
+        try:
+            p = np.asarray(vertices_m, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"obstacle vertices_m must be a list of [x, y, z], got {vertices_m!r}") from exc
+        if p.ndim != 2 or p.shape[1] != 3 or len(p) < 4 or not np.all(np.isfinite(p)):
+            raise ConfigError(f"obstacle vertices_m must be >= 4 finite [x, y, z] points, got {vertices_m!r}")
+        if len(p) > 64:
+            raise ConfigError(f"obstacle vertices_m has {len(p)} points; at most 64 (give planes instead)")
+        scale = max(float(np.ptp(p, axis=0).max()), 1e-12)
+        normals: list[np.ndarray] = []
+        offsets: list[float] = []
+        for i, j, k in combinations(range(len(p)), 3):
+            n = np.cross(p[j] - p[i], p[k] - p[i])
+            if np.linalg.norm(n) < 1e-9 * scale ** 2:
+                continue
+            n /= np.linalg.norm(n)
+            s = p @ n - n @ p[i]
+            tol = 1e-9 * scale
+            if np.all(s <= tol):
+                cand = (n, float(n @ p[i]))
+            elif np.all(s >= -tol):
+                cand = (-n, float(-n @ p[i]))
+            else:
+                continue
+            if not any(np.allclose(cand[0], m, atol=1e-9) and abs(cand[1] - o) < tol
+                       for m, o in zip(normals, offsets)):
+                normals.append(cand[0])
+                offsets.append(cand[1])
+        if len(normals) < 4:
+            raise ConfigError("obstacle vertices_m are coplanar: their hull is flat")
+        super().__init__(np.array(normals), np.array(offsets))
+        self.points = p
+
+    @classmethod
+    def from_config(cls, spec: Mapping[str, Any]) -> Polytope:
+        return cls(spec["vertices_m"])
+
+    def to_config(self) -> dict[str, Any]:
+        return {"kind": self.kind, "vertices_m": self.points.tolist()}
+
+
+#: Obstacle kinds by config name (:func:`register_obstacle` adds to it).
+OBSTACLE_KINDS: dict[str, type[Polytope]] = {"polytope": Polytope, "box": Box, "hull": Hull}
+
+
+def register_obstacle(cls: type[Polytope]) -> type[Polytope]:
+    """Register a Polytope subclass under its ``kind`` (usable as a class decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, Polytope)):
+        raise TypeError(f"an obstacle kind must be a subclass of Polytope, got {cls!r}")
+    OBSTACLE_KINDS[cls.kind] = cls
+    return cls
+
+
+def obstacle_kind(name: Any) -> type[Polytope]:
+    """The class of an obstacle kind: a registered name, an entry point of
+    ``wpmpc_gym.obstacles``, or ``"module:Class"``."""
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"obstacle kind must be a non-empty string, got {name!r}")
+    if name in OBSTACLE_KINDS:
+        return OBSTACLE_KINDS[name]
+    cls: Any = None
+    if ":" in name:
+        mod, _, attr = name.partition(":")
+        try:
+            cls = getattr(importlib.import_module(mod), attr)
+        except (ImportError, AttributeError) as exc:
+            raise ConfigError(f"obstacle kind {name!r}: cannot import it ({exc})") from None
+    else:
+        from importlib.metadata import entry_points
+
+        for ep in entry_points(group=ENTRY_POINT_GROUP):
+            if ep.name == name:
+                cls = ep.load()
+                break
+        if cls is None:
+            raise ConfigError(f"unknown obstacle kind {name!r}; known: {sorted(OBSTACLE_KINDS)} "
+                              f"(or 'module:Class', or an entry point of {ENTRY_POINT_GROUP!r})")
+    if not (isinstance(cls, type) and issubclass(cls, Polytope)):
+        raise ConfigError(f"obstacle kind {name!r} is {cls!r}, not a subclass of "
+                          "wpmpc_gym.obstacle.Polytope")
+    return cls
+
+
+def parse_obstacle(spec: Any) -> Polytope | None:
+    """The config's ``obstacle`` value as an obstacle (or None: no obstacle).
+
+    Accepted: None; a Polytope (any kind); a mapping ``{kind: <name>, <its keys>}``; a mapping
+    whose keys are exactly those of ``box`` or ``polytope`` (kind implied); a pair
+    ``(Theta, theta)``. Raises ConfigError naming what is wrong.
+    """
+    if spec is None or isinstance(spec, Polytope):
+        return spec
+    if isinstance(spec, Mapping):
+        keys = set(spec) - {"kind"}
+        if "kind" in spec:
+            cls = obstacle_kind(spec["kind"])
+        else:
+            cls = next((c for c in (Box, Polytope) if keys == set(c.config_keys)), None)  # type: ignore[assignment]
+            if cls is None:
+                raise ConfigError(f"obstacle: expected keys {{box_min_m, box_max_m}}, {{normals, "
+                                  f"offsets}} or {{kind: ..., ...}} (kinds: {sorted(OBSTACLE_KINDS)}), "
+                                  f"got {sorted(keys)}")
+        if keys != set(cls.config_keys):
+            raise ConfigError(f"obstacle of kind {cls.kind!r} takes the keys {list(cls.config_keys)}, "
+                              f"got {sorted(keys)}")
+        ob = cls.from_config({k: spec[k] for k in keys})
+        if not isinstance(ob, Polytope):
+            raise ConfigError(f"obstacle kind {cls.kind!r}: from_config returned {type(ob).__name__}, "
+                              "not a Polytope")
+        return ob
+    if isinstance(spec, (tuple, list)) and len(spec) == 2:
+        return Polytope(spec[0], spec[1])
+    raise ConfigError(f"obstacle: cannot read {spec!r}; give None, a box dict, a "
+                      "normals/offsets dict, {kind: ..., ...} or a pair (Theta, theta)")
 
 
 def _positive_span(normals: np.ndarray) -> bool:

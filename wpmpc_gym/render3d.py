@@ -61,24 +61,6 @@ def rotation(q: np.ndarray) -> np.ndarray:
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
-def face_polygons(normals: np.ndarray, offsets: np.ndarray,
-                  vertices: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-    """Each face's vertices (k, 3), ordered around the face, and its outward unit normal."""
-    faces, kept = [], []
-    for n, b in zip(normals, offsets):
-        on = vertices[np.abs(vertices @ n - b) < 1e-6]
-        if len(on) < 3:
-            continue
-        c = on.mean(axis=0)
-        u = on[0] - c
-        u /= np.linalg.norm(u)
-        v = np.cross(n, u)
-        ang = np.arctan2((on - c) @ v, (on - c) @ u)
-        faces.append(on[np.argsort(ang)])
-        kept.append(n)
-    return faces, np.array(kept).reshape(-1, 3)
-
-
 class SceneRenderer:
     """Draws frames of one mission (module docstring).
 
@@ -97,7 +79,7 @@ class SceneRenderer:
         if mission.obstacle is not None:
             ob = mission.obstacle
             pts.append(ob.vertices)
-            self.faces, self.face_normals = face_polygons(ob.normals, ob.offsets, ob.vertices)
+            self.faces, self.face_normals = ob.face_polygons()
             self.obstacle_centre = ob.vertices.mean(axis=0)
         allp = np.vstack(pts)
         lo, hi = allp.min(0) - 1.0, allp.max(0) + 1.0
