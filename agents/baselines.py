@@ -54,5 +54,5 @@ class VelocityTrackingAgent:
 
 
 def make_velocity_agent(env: Any) -> VelocityTrackingAgent:
-    """Factory for ``python -m agents.evaluate --agent agents.baselines:make_velocity_agent``."""
+    """Factory for ``python -m experiments.evaluate --agent agents.baselines:make_velocity_agent``."""
     return VelocityTrackingAgent(env)

@@ -745,6 +745,12 @@ class MPCAgent:
                 "qp_inaccurate_steps": c.get("inaccurate", 0), "no_face_steps": c.get("face_no_face", 0),
                 "alternative_steps": c.get("alternative", 0)}
 
+    def decision(self, i: int = 0) -> dict | None:
+        """Env i's decision at the last ``predict()`` (``agents.protocol``): the face of the
+        plan (-1: none), why, and the solve status; None before the first call."""
+        p = self.last_plans[i] if i < len(self.last_plans) else None
+        return None if p is None else {"face": p.face, "reason": p.face_reason, "status": p.status}
+
     def reset(self, index: int | None = None) -> None:
         """Forget the memory of env ``index`` or of all envs: x_{k-1}, the previous plan, the
         detour point, the solver state and the step counters (as in a newly built agent)."""

@@ -1,8 +1,16 @@
 """What every agent is: SB3's ``predict()`` plus ``reset()``, and optional diagnostics.
 
 The evaluation (``experiments.runner``) flies any object with this shape; nothing in it knows an
-agent's kind. An agent may also expose ``diagnostics(i)``: named per-episode counters of env i
-(ints or floats, e.g. the MPC's QP fallback steps), which the metrics merge as they are.
+agent's kind. An agent may also expose
+
+* ``diagnostics(i)``: named per-episode counters of env i (ints or floats, e.g. the MPC's QP
+  fallback steps), which the metrics merge as they are;
+* ``decision(i)``: what it decided at its last ``predict()`` for env i, as a mapping with the keys
+  ``face`` (int, the obstacle face its plan was constrained by, -1 for none), ``reason`` and
+  ``status`` (strings), or None; the metrics read the face at first sight of the obstacle and the
+  reason and status at a collision's entry step;
+* ``last_row_times_s``: an (n,) array of the compute seconds each env's row took in the last
+  batched ``predict()`` (otherwise the runner splits the call's time evenly over the rows).
 """
 
 from __future__ import annotations
@@ -28,6 +36,12 @@ def diagnostics(agent: Any, i: int = 0) -> dict | None:
     """The agent's named per-episode counters of env i, or None when it keeps none."""
     f = getattr(agent, "diagnostics", None)
     return dict(f(i)) if callable(f) else None
+
+
+def decision(agent: Any, i: int = 0) -> dict | None:
+    """The agent's decision of its last ``predict()`` for env i, or None when it reports none."""
+    f = getattr(agent, "decision", None)
+    return f(i) if callable(f) else None
 
 
 def reset(agent: Any) -> None:

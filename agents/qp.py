@@ -7,7 +7,7 @@ rows of ``A`` listed in ``dynamic_rows`` (the MPC's obstacle rows): a value chan
 keeps the sparsity pattern, so OSQP updates them in place (``update(Ax=..., Ax_idx=...)``) and
 refactorizes only then. Infinite bounds are allowed.
 
-Backends: ``OSQPBackend`` (ADMM, the design card's solver) and ``DAQPBackend`` (dual active set,
+Backends: ``OSQPBackend`` (ADMM, the solver the project started with) and ``DAQPBackend`` (dual active set,
 dense, made for small MPC QPs). Both warm-start from the previous solve.
 """
 

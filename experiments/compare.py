@@ -3,7 +3,7 @@
     python -m experiments.compare --workers 2 --videos 4   # writes results/comparison.md and results/comparison/
 
 Agents: the MPC with the paper's rule at beta = 0.5 and 1.0 m and with the predictive avoidance
-mode (OSQP, the design card's solver); the learned agents of ``results/ppo`` and
+mode (OSQP, the solver the project started with); the learned agents of ``results/ppo`` and
 ``results/sac`` (each: the seed chosen on validation missions, from ``CHOSEN``, and, for PPO,
 the same seed's last policy; every trained seed for the spread across seeds); and the
 obstacle-blind velocity tracker. Missions, none used for training, selection or tuning: the
@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .evaluate import write_outputs
-from .report import bootstrap_ci, success
+from .report import AGGREGATES, bootstrap_ci, success
 from .runner import Episode, evaluate
 
 HELDOUT = ("configs/scenarios/random_heldout.yaml", "configs/scenarios/random_untouched.yaml")
@@ -56,16 +56,11 @@ MPC_AGENTS: list[tuple[str, str, dict]] = [
 VELOCITY: tuple[str, str, dict] = ("velocity tracking (obstacle-blind)",
                                    "agents.baselines:make_velocity_agent", {})
 
-COLUMNS = [
-    ("success", lambda m: 100.0 * success(m), "mean", "%"),
-    ("collided", lambda m: 100.0 * bool(m["collision"]), "mean", "%"),
-    ("left the box", lambda m: 100.0 * (m["position_box_violations"] > 0), "mean", "%"),
-    ("cross-track RMS", lambda m: m["cross_track_rms_m"], "median", "m"),
-    ("speed / v_ref", lambda m: m["speed_ratio"], "median", ""),
-    ("time to last wp", lambda m: m["time_to_last_waypoint_s"], "median", "s"),
-    ("overshoot", lambda m: m["overshoot_max_m"], "median", "m"),
-    ("compute / step", lambda m: m["compute_median_ms"], "median", "ms"),
-]
+#: The comparison's columns: rows of the aggregate table (report.AGGREGATES), then compute time.
+COMPARED = ("success", "collided", "left the box", "cross-track RMS", "speed / v_ref",
+            "time to last wp", "overshoot")
+COLUMNS = [(a.short, a.fn, a.stat, a.unit) for s in COMPARED for a in AGGREGATES if a.short == s] + [
+    ("compute / step", lambda m: m["compute_median_ms"], "median", "ms")]
 
 
 #: Progress bars of the runs (off with --quiet).

@@ -87,7 +87,7 @@ def report_data(agents: dict[str, list]) -> dict:
 
     names = list(agents)
     summary = []
-    for title, fn, stat in AGGREGATES:
+    for title, fn, stat, *_ in AGGREGATES:
         rate = stat == "mean" and "per 1,000" not in title
         row: dict[str, Any] = {"name": title if stat == "mean" else f"{title}, median", "values": [],
                "digits": 1 if stat == "mean" else 3, "unit": " %" if rate else ""}

@@ -8,7 +8,7 @@ import csv
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import stats
@@ -65,18 +65,35 @@ def success(m: dict) -> bool:
     return m["waypoints_reached"] == m["n_waypoints"] and not m["collision"]
 
 
-#: (name, per-episode value, statistic) of the aggregate table; rates in %, others medians.
-AGGREGATES: list[tuple[str, Callable[[dict], float], str]] = [
-    ("success (every waypoint, no collision)", lambda m: 100.0 * success(m), "mean"),
-    ("all waypoints reached", lambda m: 100.0 * (m["waypoints_reached"] == m["n_waypoints"]), "mean"),
-    ("collided", lambda m: 100.0 * bool(m["collision"]), "mean"),
-    ("left the position box", lambda m: 100.0 * (m["position_box_violations"] > 0), "mean"),
-    ("held the last waypoint", lambda m: 100.0 * bool(m["held_last_waypoint"]), "mean"),
-    ("cross-track RMS [m]", lambda m: m["cross_track_rms_m"], "median"),
-    ("speed / v_ref", lambda m: m["speed_ratio"], "median"),
-    ("time to the last waypoint [s]", lambda m: m["time_to_last_waypoint_s"], "median"),
-    ("overshoot past a waypoint [m]", lambda m: m["overshoot_max_m"], "median"),
-    ("QP fallback steps per 1,000 missions (MPC)", lambda m: 1000.0 * m["qp_fallback_steps"], "mean"),
+class Aggregate(NamedTuple):
+    """One row of the aggregate table: its name, the per-episode value, the statistic over
+    episodes ("mean" for rates in %, "median" otherwise), and the short name and unit the
+    comparison's columns use."""
+
+    name: str
+    fn: Callable[[dict], float]
+    stat: str
+    short: str
+    unit: str
+
+
+#: The aggregate table (summary.md, report.html; the comparison's columns are a subset).
+AGGREGATES: list[Aggregate] = [
+    Aggregate("success (every waypoint, no collision)", lambda m: 100.0 * success(m), "mean", "success", "%"),
+    Aggregate("all waypoints reached", lambda m: 100.0 * (m["waypoints_reached"] == m["n_waypoints"]), "mean",
+              "all waypoints", "%"),
+    Aggregate("collided", lambda m: 100.0 * bool(m["collision"]), "mean", "collided", "%"),
+    Aggregate("left the position box", lambda m: 100.0 * (m["position_box_violations"] > 0), "mean",
+              "left the box", "%"),
+    Aggregate("held the last waypoint", lambda m: 100.0 * bool(m["held_last_waypoint"]), "mean",
+              "held last wp", "%"),
+    Aggregate("cross-track RMS [m]", lambda m: m["cross_track_rms_m"], "median", "cross-track RMS", "m"),
+    Aggregate("speed / v_ref", lambda m: m["speed_ratio"], "median", "speed / v_ref", ""),
+    Aggregate("time to the last waypoint [s]", lambda m: m["time_to_last_waypoint_s"], "median",
+              "time to last wp", "s"),
+    Aggregate("overshoot past a waypoint [m]", lambda m: m["overshoot_max_m"], "median", "overshoot", "m"),
+    Aggregate("QP fallback steps per 1,000 missions (MPC)", lambda m: 1000.0 * m["qp_fallback_steps"], "mean",
+              "QP fallbacks / 1,000", ""),
 ]
 
 
@@ -99,7 +116,7 @@ def bootstrap_ci(values: np.ndarray, statistic: str, seed: int = 0) -> tuple[flo
 def aggregate_rows(episodes: list) -> list[tuple[str, str]]:
     m = [e.metrics for e in episodes]
     rows = [("episodes", f"{len(m)}")]
-    for name, fn, stat in AGGREGATES:
+    for name, fn, stat, *_ in AGGREGATES:
         est, lo, hi = bootstrap_ci(np.array([fn(x) for x in m]), stat)
         rate = stat == "mean" and "per 1,000" not in name
         unit = " %" if rate else ""

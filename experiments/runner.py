@@ -31,7 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401  (registers the env)
-from agents.protocol import diagnostics
+from agents.protocol import decision, diagnostics
 from agents.protocol import reset as reset_agent
 from wpmpc_gym.config import ConfigError, canonical_fields
 from wpmpc_gym.env import MISSION_KEYS
@@ -156,7 +156,7 @@ def check_agent(scenario_file: str | Path, factory: AgentFactory) -> None:
 
 def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
     """One episode: infos, predict() times, positions and velocities at the control instants and,
-    for agents that expose a plan (the MPC's ``last_plans``), its face decision per step."""
+    for agents that report one (``agents.protocol.decision``), their decision per step."""
     obs, info0 = env.reset(seed=seed)
     reset_agent(agent)
     infos, times, decisions = [], [], []
@@ -166,9 +166,7 @@ def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
         t0 = time.perf_counter()
         action, _ = agent.predict(obs, episode_start=np.array([start]), deterministic=True)
         times.append(time.perf_counter() - t0)
-        plans = getattr(agent, "last_plans", None)
-        decisions.append({"face": plans[0].face, "reason": plans[0].face_reason,
-                          "status": plans[0].status} if plans else None)
+        decisions.append(decision(agent, 0))
         start = False
         obs, _, term, trunc, info = env.step(action)
         infos.append(info)
@@ -338,7 +336,6 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
             actions, _ = agent.predict(obs, episode_start=start.copy(), deterministic=True)
             dt = time.perf_counter() - t0
             row_t = getattr(agent, "last_row_times_s", None)
-            plans = getattr(agent, "last_plans", None)
             start[:] = False
             actions = np.asarray(actions)
             # idle slots fly on with whatever the agent said for them (their results are ignored)
@@ -359,8 +356,7 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
         step[idx] += 1
         ended = []
         for i in idx.tolist():
-            decisions[i].append({"face": plans[i].face, "reason": plans[i].face_reason,
-                                 "status": plans[i].status} if plans else None)
+            decisions[i].append(decision(agent, int(i)))
             if term[i] or trunc[i]:
                 k, sc = slot[i]  # type: ignore[misc]
                 m = int(step[i])

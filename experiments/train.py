@@ -294,7 +294,9 @@ def _validation_seeds(spec: Any) -> tuple[int, int]:
 def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count: int) -> dict:
     """Fly the validation missions (seed start + i in sub-env i), first episode of each, under
     the evaluation rules (no termination on collision, no early end after the last waypoint);
-    returns success rate (every waypoint, no collision), collision rate and mean return."""
+    returns success rate (the evaluation's test, ``report.success``), collision rate and mean
+    return. Its own loop rather than the evaluation runner's: it runs on the training
+    VecNormalize as it is at that moment, and reports the return the runner does not compute."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     env = make_env(count, terminate_on_collision=False, hold_time_s=None,
@@ -317,7 +319,10 @@ def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count
             reached[i] = infos[i]["waypoints_reached"]
         done |= d
     env.close()
-    success = (reached >= n_wp) & ~collided
+    from .report import success as mission_success  # the evaluation's success test, per mission
+
+    success = np.array([mission_success({"waypoints_reached": int(r), "n_waypoints": int(q),
+                                         "collision": bool(c)}) for r, q, c in zip(reached, n_wp, collided)])
     return {"success": float(success.mean()), "collided": float(collided.mean()),
             "all_waypoints": float((reached >= n_wp).mean()), "return": float(ret.mean())}
 

@@ -7,7 +7,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import wpmpc_gym  # noqa: F401
-from wpmpc_gym import observation as core
+from wpmpc_gym import observation as layout
 from wpmpc_gym.config import TRAJECTORY_1_M, ConfigError
 from wpmpc_gym.mission import switch_waypoints
 
@@ -22,8 +22,8 @@ def test_make_without_import_and_with_kwargs():
     env = gym.make("wpmpc_gym:WaypointQuad-v0", waypoints=[[0, 0, 0], [8, 1, 5]],
                    reference_speed=4.0, obstacle=None, disturbance_force=[0, 0, 0])
     obs, _ = env.reset(seed=0)
-    assert obs[core.OBS_REFERENCE_SPEED] == 4.0 and obs[core.OBS_HAS_OBSTACLE] == 0
-    assert np.allclose(obs[core.OBS_WAYPOINT], [8, 1, 5])  # start inside the ball of w(1)
+    assert obs[layout.OBS_REFERENCE_SPEED] == 4.0 and obs[layout.OBS_HAS_OBSTACLE] == 0
+    assert np.allclose(obs[layout.OBS_WAYPOINT], [8, 1, 5])  # start inside the ball of w(1)
 
 
 def _rollout(seed, **kw):
@@ -96,15 +96,15 @@ def test_normalized_actions_map_onto_the_thrust_box():
 def test_observation_layout():
     env = gym.make("WaypointQuad-v0")
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (core.obs_dim(8),) == env.observation_space.shape
-    assert np.allclose(obs[core.OBS_WAYPOINT], TRAJECTORY_1_M[1])
-    assert np.allclose(obs[core.OBS_NEXT_WAYPOINT], TRAJECTORY_1_M[2])
-    assert np.allclose(obs[core.OBS_PREV_THRUST], [0, 0, 9.81])
-    faces = obs[core.OBS_FACES:].reshape(8, 4)
+    assert obs.shape == (layout.obs_dim(8),) == env.observation_space.shape
+    assert np.allclose(obs[layout.OBS_WAYPOINT], TRAJECTORY_1_M[1])
+    assert np.allclose(obs[layout.OBS_NEXT_WAYPOINT], TRAJECTORY_1_M[2])
+    assert np.allclose(obs[layout.OBS_PREV_THRUST], [0, 0, 9.81])
+    faces = obs[layout.OBS_FACES:].reshape(8, 4)
     assert np.allclose(faces[:6, 3], [11.2, 3.3, 5.75, -9.7, -1.8, -4.25])
     assert np.allclose(faces[6:], [0, 0, 0, 1])
     m = env.unwrapped.mission
-    assert np.allclose(obs[0:3] + obs[core.OBS_TO_OBSTACLE], m.obstacle.nearest_point(obs[0:3]))
+    assert np.allclose(obs[0:3] + obs[layout.OBS_TO_OBSTACLE], m.obstacle.nearest_point(obs[0:3]))
 
 
 def test_collision_info_and_termination_option():
@@ -160,8 +160,8 @@ def test_general_polytope_obstacle():
     offsets = np.array([-4.0, 1.0, -4.0, 9.0])  # x >= 4, y >= -1, z >= 4, x + y + z <= 9
     env = gym.make("WaypointQuad-v0", waypoints=[[0, 0, 4.4], [10, 0, 4.4]], obstacle=(theta_m, offsets))
     obs, _ = env.reset(seed=0)
-    assert obs[core.OBS_HAS_OBSTACLE] == 1
-    faces = obs[core.OBS_FACES:].reshape(8, 4)
+    assert obs[layout.OBS_HAS_OBSTACLE] == 1
+    faces = obs[layout.OBS_FACES:].reshape(8, 4)
     assert np.allclose(np.linalg.norm(faces[:4, :3], axis=1), 1) and np.allclose(faces[4:], [0, 0, 0, 1])
     inside = 0
     for _ in range(60):
@@ -211,6 +211,6 @@ def test_rl_observation_derives_from_what_the_mpc_sees_and_never_the_disturbance
     from wpmpc_gym.observation import paper_observation
 
     p = paper_observation(a.unwrapped._core)[0]
-    assert np.allclose(oa[RL_TO_WAYPOINT], np.clip((p[core.OBS_WAYPOINT] - p[0:3]) / 10, -2, 2))
+    assert np.allclose(oa[RL_TO_WAYPOINT], np.clip((p[layout.OBS_WAYPOINT] - p[0:3]) / 10, -2, 2))
     assert np.allclose(oa[RL_VELOCITY], p[3:6] / 5)
     assert a.observation_space.contains(oa) and a.observation_space.dtype == np.float32

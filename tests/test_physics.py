@@ -29,7 +29,7 @@ def _advance(state, cmd, n_sub, obstacle=None, dist=(0, 0, 0)):
 
 def test_hover_speed_balances_weight():
     w = hover_rotor_speed(V)
-    assert w * 60 / (2 * math.pi) == pytest.approx(2673, abs=1)  # DESIGN.md: about 2673 rpm
+    assert w * 60 / (2 * math.pi) == pytest.approx(2673, abs=1)  # hover: sqrt(m g / (4 kf)), about 2673 rpm
     s = D.hover_state(1, np.zeros(3), w)
     D.advance_open_loop(s, np.full((1, 4), w), np.zeros((1, 3)), P, 2000, DT)
     assert np.abs(s[0, 0:6]).max() < 1e-9  # 2 s of hover: no drift

@@ -160,7 +160,9 @@ class EnvConfig:
                   "control_period_s", "time_limit_s", "hold_radius_m")
         for flag in ("terminate_on_collision", "normalize_actions", "random_mission"):
             check_bool(getattr(self, flag), flag)
-        check_choice(self.observation, "observation", ("paper", "rl"))
+        from .observation import LAYOUT_VERSIONS
+
+        check_choice(self.observation, "observation", tuple(LAYOUT_VERSIONS))
         _check_mission_options(self.mission_options)
         check_choice(self.dtype, "dtype", ("float32", "float64"))
         noise = self.initial_position_noise_m

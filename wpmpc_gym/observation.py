@@ -76,7 +76,6 @@ import numpy as np
 
 from .obstacle import segment_entry
 
-OBSERVATIONS = ("paper", "rl")
 #: Version of each layout: bumped whenever an entry's meaning, order or scale changes.
 LAYOUT_VERSIONS = {"paper": 1, "rl": 2}
 
