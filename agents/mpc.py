@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from enum import StrEnum
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -327,6 +327,20 @@ def _select_face(r, w, normals, offsets, distance, beta, max_margin, vehicle_fac
     if vehicle_face:
         return best_r, 3
     return -1, 3
+
+
+class Guidance(NamedTuple):
+    """What one step hands the QP besides the state: the reference ybar (N, 3), the face of the
+    plan (-1: none) and why, the obstacle planes ((N, 3) normals, (N,) offsets) or None, the
+    predictive mode's detour point, terminal rows and per-face alternative plans (or None)."""
+
+    ybar: np.ndarray
+    face: int
+    reason: FaceReason
+    planes: tuple[np.ndarray, np.ndarray] | None
+    detour: np.ndarray | None = None
+    terminal: Any = None
+    alternatives: Any = None
 
 
 @dataclass
@@ -812,33 +826,9 @@ class MPCAgent:
         hold = bool(o[ob.OBS_LAST_REACHED])
         v_ref = float(o[ob.OBS_REFERENCE_SPEED])
         qp = self.qps[i]
-        face, reason = -1, FaceReason.OFF
-        planes = None
-        detour = None
-        has_obstacle = self.cfg.obstacle_avoidance and o[ob.OBS_HAS_OBSTACLE] > 0
-        if has_obstacle:
-            normals, offsets = self._faces(i, o)
-            to = o[ob.OBS_TO_OBSTACLE]
-            dist = math.sqrt(to[0] * to[0] + to[1] * to[1] + to[2] * to[2])
-        alternatives = None
-        terminal = None
-        if has_obstacle and self.cfg.avoidance == "predictive":
-            ybar, face, reason, planes, detour, terminal = self._predictive(
-                i, y, o[ob.OBS_VELOCITY], w, hold, v_ref, normals, offsets, dist, qp.N)
-            if planes is not None and self.cfg.face_alternatives:
-                alternatives = self._face_alternatives(y, normals, offsets, qp.N)
-        else:
-            ybar = np.empty((qp.N, 3))
-            _reference(y, w, v_ref, self.T, hold, ybar)
-            if has_obstacle:
-                face, code = _select_face(y, w, normals, offsets, dist, self.cfg.perception_radius_m,
-                                          self.cfg.face_rule == "max_margin",
-                                          self.cfg.no_face_rule == "vehicle_face")
-                reason = _FACE_CODES[code]
-                if face >= 0:
-                    planes = (np.broadcast_to(normals[face], (qp.N, 3)),
-                              np.full(qp.N, float(offsets[face])))
-        sol = qp.solve(z, u_prev, ybar, planes, alternatives, terminal, o[ob.OBS_VELOCITY])
+        g = self._guidance(i, o, y, w, hold, v_ref, qp.N)
+        ybar, face, reason = g.ybar, g.face, g.reason
+        sol = qp.solve(z, u_prev, ybar, g.planes, g.alternatives, g.terminal, o[ob.OBS_VELOCITY])
         self._prev_plan[i] = sol.Y
         u = u_prev + sol.dU[:3]
         f = self.mass * (u - self.g)  # eq. (7) inverted
@@ -849,8 +839,33 @@ class MPCAgent:
         c[sol.status.value] += 1
         c["face_" + reason.value] += 1
         self.last_plans[i] = Plan(sol.Y, ybar, face, reason, sol.status, sol.qp_status,
-                                  sol.iterations, sol.solve_time_s, f.copy(), detour)
+                                  sol.iterations, sol.solve_time_s, f.copy(), g.detour)
         return to_normalized(f, self.f_min, self.f_max, self.f_hover) if self.normalized else f
+
+    def _guidance(self, i: int, o: np.ndarray, y: np.ndarray, w: np.ndarray, hold: bool,
+                  v_ref: float, N: int) -> Guidance:
+        """The reference and obstacle rows of this step: eqs. (33)-(34) and the paper's face
+        rule (Section 3.3), or the predictive mode's planes (``_predictive``)."""
+        has_obstacle = self.cfg.obstacle_avoidance and o[ob.OBS_HAS_OBSTACLE] > 0
+        if has_obstacle:
+            normals, offsets = self._faces(i, o)
+            to = o[ob.OBS_TO_OBSTACLE]
+            dist = math.sqrt(to[0] * to[0] + to[1] * to[1] + to[2] * to[2])
+        if has_obstacle and self.cfg.avoidance == "predictive":
+            g = self._predictive(i, y, o[ob.OBS_VELOCITY], w, hold, v_ref, normals, offsets, dist, N)
+            if g.planes is not None and self.cfg.face_alternatives:
+                g = g._replace(alternatives=self._face_alternatives(y, normals, offsets, N))
+            return g
+        ybar = np.empty((N, 3))
+        _reference(y, w, v_ref, self.T, hold, ybar)
+        if not has_obstacle:
+            return Guidance(ybar, -1, FaceReason.OFF, None)
+        face, code = _select_face(y, w, normals, offsets, dist, self.cfg.perception_radius_m,
+                                  self.cfg.face_rule == "max_margin",
+                                  self.cfg.no_face_rule == "vehicle_face")
+        planes = (np.broadcast_to(normals[face], (N, 3)), np.full(N, float(offsets[face]))) \
+            if face >= 0 else None
+        return Guidance(ybar, face, _FACE_CODES[code], planes)
 
     def _faces(self, i: int, o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The obstacle's real faces (unit normals (n_s, 3), offsets (n_s,)) from the padded face
@@ -879,7 +894,8 @@ class MPCAgent:
         return -self._lag_gain * (a_now - u_prev)
 
     def _predictive(self, i: int, y: np.ndarray, v: np.ndarray, w: np.ndarray, hold: bool,
-                    v_ref: float, normals: np.ndarray, offsets: np.ndarray, dist: float, N: int):
+                    v_ref: float, normals: np.ndarray, offsets: np.ndarray, dist: float, N: int
+                    ) -> Guidance:
         """Reference, obstacle rows and terminal condition of the predictive mode.
 
         Returns (ybar, face, reason, planes or None, detour point or None, terminal or None).
@@ -948,7 +964,7 @@ class MPCAgent:
             beta = av.activation_distance(speed, cfg.activation_base_m, self.braking,
                                           cfg.reaction_time_s)
         if dist > beta:
-            return ybar, -1, FaceReason.BEYOND_BETA, None, detour, None
+            return Guidance(ybar, -1, FaceReason.BEYOND_BETA, None, detour)
         face = int(np.argmax(normals @ y - offsets))
         prev = self._prev_plan[i]
         if cfg.per_step_planes:
@@ -966,7 +982,7 @@ class MPCAgent:
             a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
             s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
             terminal = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
-        return ybar, face, FaceReason.PLANES, (n_i, c_i), detour, terminal
+        return Guidance(ybar, face, FaceReason.PLANES, (n_i, c_i), detour, terminal)
 
     def _face_alternatives(self, y: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
                            N: int) -> list[tuple[np.ndarray, np.ndarray]]:

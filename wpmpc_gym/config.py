@@ -151,8 +151,20 @@ class EnvConfig:
         return int(round(self.control_period_s * self.physics_rate_hz))
 
     def validate(self) -> None:
+        """Check every field (ConfigError names the first bad one); parse the obstacle once."""
         self.vehicle.validate()
         self.reward.validate()
+        self._check_flags_and_choices()
+        self._check_rates_and_limits()
+        lo, hi = self._check_boxes()
+        self._check_waypoints(lo, hi)
+        from .obstacle import parse_obstacle  # the obstacle's own checks (shape, size, numbers)
+
+        # parsed once, here; missions read it (obstacle_shape) instead of parsing it again
+        object.__setattr__(self, "_obstacle_shape", parse_obstacle(self.obstacle))
+
+    def _check_flags_and_choices(self) -> None:
+        """Positive quantities, flags, the observation layout, dtype and the mission options."""
         if self.hold_time_s is not None and (not is_real(self.hold_time_s) or not self.hold_time_s > 0
                                              or not math.isfinite(self.hold_time_s)):
             raise ConfigError(f"hold_time_s must be a finite number > 0 or null, got {self.hold_time_s!r}")
@@ -165,6 +177,9 @@ class EnvConfig:
         check_choice(self.observation, "observation", tuple(LAYOUT_VERSIONS))
         _check_mission_options(self.mission_options)
         check_choice(self.dtype, "dtype", ("float32", "float64"))
+
+    def _check_rates_and_limits(self) -> None:
+        """Rates, the control period, the plausible speed and time limits, the start noise."""
         noise = self.initial_position_noise_m
         if not is_real(noise) or noise < 0 or not math.isfinite(noise):
             raise ConfigError(f"initial_position_noise_m must be finite and >= 0, "
@@ -190,6 +205,10 @@ class EnvConfig:
                               f"period (control_period_s={self.control_period_s})")
         if not _is_int(self.max_obstacle_faces) or self.max_obstacle_faces < 4:
             raise ConfigError(f"max_obstacle_faces must be an int >= 4, got {self.max_obstacle_faces!r}")
+
+    def _check_boxes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The position and thrust boxes and the disturbance against them; returns the position box."""
+        noise = self.initial_position_noise_m
         lo = _vector(self.position_min_m, "position_min_m", 3)
         hi = _vector(self.position_max_m, "position_max_m", 3)
         if np.any(lo >= hi):
@@ -225,6 +244,11 @@ class EnvConfig:
         if np.any(noise > half_span):
             raise ConfigError(f"initial_position_noise_m={noise} m exceeds half the position "
                               f"box ({half_span.min():.3g} m): starts would leave the box")
+        return lo, hi
+
+    def _check_waypoints(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Waypoints: numbers, shape, count, inside the position box (with the start noise)."""
+        noise = self.initial_position_noise_m
         _no_strings(self.waypoints_m, "waypoints_m")
         try:
             w = np.asarray(self.waypoints_m, dtype=float) if len(self.waypoints_m) else np.zeros((0, 3))
@@ -245,10 +269,6 @@ class EnvConfig:
             if np.any(p < lo) or np.any(p > hi):
                 raise ConfigError(f"waypoint {j} {p.tolist()} lies outside the position box "
                                   f"[{lo.tolist()}, {hi.tolist()}]")
-        from .obstacle import parse_obstacle  # the obstacle's own checks (shape, size, numbers)
-
-        # parsed once, here; missions read it (obstacle_shape) instead of parsing it again
-        object.__setattr__(self, "_obstacle_shape", parse_obstacle(self.obstacle))
 
     @property
     def obstacle_shape(self) -> Any:

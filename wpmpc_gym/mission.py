@@ -133,6 +133,22 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
     margin = np.minimum(5.0, 0.25 * (box_hi - box_lo))
     lo, hi = box_lo + margin, box_hi - margin
     v_ref = float(rng.uniform(*speed_m_s))
+    route = _sample_route(rng, cfg, lo, hi, v_ref, n_waypoints, leg_length_m)
+    out: dict = {"waypoints_m": route.tolist(), "reference_speed_m_s": v_ref}
+    out["obstacle"] = _sample_obstacle(rng, cfg, route, lo, hi, p_obstacle, corner_fraction,
+                                       leg_offset_m, obstacle_kind)
+    f = np.zeros(3)
+    if rng.random() < p_disturbance:
+        ang = rng.uniform(0, 2 * np.pi)
+        f[:2] = rng.uniform(0, max_disturbance_n) * np.array([np.cos(ang), np.sin(ang)])
+    out["disturbance_force_n"] = f.tolist()
+    return out
+
+
+def _sample_route(rng: np.random.Generator, cfg: EnvConfig, lo: np.ndarray, hi: np.ndarray,
+                  v_ref: float, n_waypoints: tuple[int, int], leg_length_m: tuple[float, float]
+                  ) -> np.ndarray:
+    """The waypoints (q, 3) of :func:`sample_mission`, inside the shrunk box [lo, hi]."""
     # Keep the route flyable before the time limit: length <= 0.7 v_ref (time limit - 10 s).
     budget = 0.7 * v_ref * max(cfg.time_limit_s - 10.0, 0.5 * cfg.time_limit_s)
     q = int(rng.integers(n_waypoints[0], n_waypoints[1] + 1))
@@ -149,34 +165,33 @@ def sample_mission(rng: np.random.Generator, cfg: EnvConfig, *, n_waypoints: tup
             budget -= length
     if len(w) < 2:
         raise ConfigError(f"sample_mission: no leg of {leg_length_m} m fits in the position box "
-                          f"[{box_lo.tolist()}, {box_hi.tolist()}]")
-    route = np.array(w)
-    q = len(route)
-    out: dict = {"waypoints_m": route.tolist(), "reference_speed_m_s": v_ref}
-    out["obstacle"] = None
-    sample_shape = getattr(_obstacle_kind(obstacle_kind), "sample", None)
+                          f"[{cfg.position_min_m}, {cfg.position_max_m}]")
+    return np.array(w)
+
+
+def _sample_obstacle(rng: np.random.Generator, cfg: EnvConfig, route: np.ndarray, lo: np.ndarray,
+                     hi: np.ndarray, p_obstacle: float, corner_fraction: float, leg_offset_m: float,
+                     kind: str) -> dict | None:
+    """The obstacle config of :func:`sample_mission` (None: no obstacle this time)."""
+    sample_shape = getattr(_obstacle_kind(kind), "sample", None)
     if not callable(sample_shape):
-        raise ConfigError(f"sample_mission: obstacle kind {obstacle_kind!r} has no sample(rng, "
+        raise ConfigError(f"sample_mission: obstacle kind {kind!r} has no sample(rng, "
                           "centre_m, half_m)")
-    if rng.random() < p_obstacle:
-        margin = cfg.detection_radius_m + 0.5
-        for _ in range(100):
-            half = rng.uniform(0.25, 1.0, size=3)
-            if q >= 3 and rng.random() < corner_fraction:
-                j = int(rng.integers(1, q - 1))
-                inc = (route[j] - route[j - 1]) / np.linalg.norm(route[j] - route[j - 1])
-                centre = route[j] + inc * rng.uniform(1.0, 3.0) + rng.normal(scale=0.5, size=3)
-            else:
-                j = int(rng.integers(0, q - 1))
-                centre = 0.5 * (route[j] + route[j + 1]) + rng.normal(scale=leg_offset_m, size=3)
-            poly = sample_shape(rng, centre, half)
-            if all(poly.distance(p) >= margin for p in route) \
-                    and np.all(poly.vertices.min(0) > lo - 5.0) and np.all(poly.vertices.max(0) < hi + 5.0):
-                out["obstacle"] = poly.to_config()
-                break
-    f = np.zeros(3)
-    if rng.random() < p_disturbance:
-        ang = rng.uniform(0, 2 * np.pi)
-        f[:2] = rng.uniform(0, max_disturbance_n) * np.array([np.cos(ang), np.sin(ang)])
-    out["disturbance_force_n"] = f.tolist()
-    return out
+    if rng.random() >= p_obstacle:
+        return None
+    q = len(route)
+    margin = cfg.detection_radius_m + 0.5
+    for _ in range(100):
+        half = rng.uniform(0.25, 1.0, size=3)
+        if q >= 3 and rng.random() < corner_fraction:
+            j = int(rng.integers(1, q - 1))
+            inc = (route[j] - route[j - 1]) / np.linalg.norm(route[j] - route[j - 1])
+            centre = route[j] + inc * rng.uniform(1.0, 3.0) + rng.normal(scale=0.5, size=3)
+        else:
+            j = int(rng.integers(0, q - 1))
+            centre = 0.5 * (route[j] + route[j + 1]) + rng.normal(scale=leg_offset_m, size=3)
+        poly = sample_shape(rng, centre, half)
+        if all(poly.distance(p) >= margin for p in route) \
+                and np.all(poly.vertices.min(0) > lo - 5.0) and np.all(poly.vertices.max(0) < hi + 5.0):
+            return poly.to_config()
+    return None
