@@ -95,15 +95,18 @@ def soak(model: str, steps: int, n: int = 256, seed: int = 0) -> dict:
     return counts
 
 
-def sweep(missions: int, workers: int) -> list[dict]:
-    """The MPC over seeded missions: per (solver, mode), episodes, exceptions and step counts."""
+def sweep(missions: int, workers: int) -> tuple[list[dict], list[dict]]:
+    """The MPC over seeded missions. Returns per (solver, mode) the missions, exceptions and wall
+    time, and per (solver, mode, disturbance) the episodes and step counts (a mission that raised
+    has no episode, so its disturbance is unknown: exceptions are counted per solver and mode).
+    A non-finite action makes the env raise, so it would be counted as an exception."""
     tmp = Path(tempfile.mkdtemp(prefix="wpr"))
     sc = tmp / "sweep.yaml"
     spec = load_yaml_file(CONFIGS / "scenarios/sweep_1000.yaml")  # edited as data, not as text
     spec["base_config"] = str(CONFIGS / "paper.yaml")
     spec["seeds"]["count"] = missions
     sc.write_text(yaml.safe_dump(spec, sort_keys=False))
-    out = []
+    out, runs = [], []
     for solver in ("osqp", "daqp"):
         for mode in ("paper", "predictive"):
             t0 = time.perf_counter()
@@ -113,23 +116,22 @@ def sweep(missions: int, workers: int) -> list[dict]:
                                mpc_overrides={"avoidance": mode})
             except EvaluationError as exc:
                 eps, errors = exc.episodes, exc.errors
+            runs.append({"solver": solver, "mode": mode, "missions": missions, "episodes": len(eps),
+                         "exceptions": len(errors), "wall_s": round(time.perf_counter() - t0, 1),
+                         **({"first_error": errors[0]} if errors else {})})
             for disturbed in (False, True):
                 sel = [e for e in eps if bool(np.any(e.mission.disturbance != 0)) == disturbed]
                 m = [e.metrics for e in sel]
                 out.append({
                     "solver": solver, "mode": mode, "disturbance": "yes" if disturbed else "no",
-                    "episodes": len(sel), "exceptions": len(errors) if disturbed else 0,
-                    "non_finite_actions": 0,  # the env raises on one; it would be an exception
+                    "episodes": len(sel),
                     "steps": sum(x["steps"] for x in m),
                     "soft_or_hold_fallback_steps": int(sum(x["qp_fallback_steps"] for x in m)),
                     "inaccurate_steps": int(sum(x["qp_inaccurate_steps"] for x in m)),
                     "alternative_steps": int(sum(x["alternative_steps"] for x in m)),
                     "collided": sum(bool(x["collision"]) for x in m),
-                    "left_box": sum(x["position_box_violations"] > 0 for x in m),
-                    "wall_s": round(time.perf_counter() - t0, 1)})
-            if errors:
-                out[-1]["first_error"] = errors[0]
-    return out
+                    "left_box": sum(x["position_box_violations"] > 0 for x in m)})
+    return runs, out
 
 
 def faults() -> list[tuple[str, str, bool]]:
@@ -193,15 +195,22 @@ def main(argv: list[str] | None = None) -> int:
     ok &= causes
     lines += ["", f"Every termination cause exercised: {'yes' if causes else 'NO'}; non-finite values: "
               f"{total['non_finite']}; quaternions off unit norm: {total['quaternion_off']}.", ""]
-    rows = sweep(missions, args.workers)
-    keys = [k for k in rows[0] if k != "first_error"]
+    runs, rows = sweep(missions, args.workers)
+    keys = [k for k in runs[0] if k != "first_error"]
     lines += [f"## MPC sweep: {missions} seeded missions (seeds 500000+) per solver and mode", "",
+              "An exception (a non-finite action included: the env raises on one) leaves its mission "
+              "without an episode; they are counted per solver and mode.", "",
               "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    for r in rows:
+    for r in runs:
         lines.append("| " + " | ".join(str(r[k]) for k in keys) + " |")
         ok &= r["exceptions"] == 0
+    for r in runs:
         if "first_error" in r:
-            lines.append(f"\nfirst exception: {r['first_error']}\n")
+            lines.append(f"\nfirst exception ({r['solver']}, {r['mode']}): {r['first_error']}\n")
+    keys = list(rows[0])
+    lines += ["", "Episodes by disturbance:", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    for r in rows:
+        lines.append("| " + " | ".join(str(r[k]) for k in keys) + " |")
     lines += ["", "## Forced faults", "", "| fault | what happened | as documented |", "|---|---|---|"]
     for name, what, good in faults():
         lines.append(f"| {name} | {what} | {'yes' if good else '**no**'} |")

@@ -1,8 +1,10 @@
 """The experiment stage: scenario sets, the episode runner (serial, local processes or Ray),
 metrics, reports, the paper's outcome table and figures, and PPO training.
 
-Everything here uses only public APIs: ``gym.make``, ``reset``/``step``/``info`` and an agent's
-``predict()``.
+Everything here uses the env's and the agents' public interfaces: ``gym.make``/``make_vec``,
+``reset``/``step``/``info``, the unwrapped env's documented ``mission`` and ``config`` attributes
+(what was flown), and an agent's ``predict()``/``reset()`` with the optional methods of
+``agents.protocol`` (``diagnostics``, ``decision``); no private attribute.
 """
 
 from pathlib import Path

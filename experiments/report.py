@@ -89,7 +89,7 @@ AGGREGATES: list[Aggregate] = [
               "held last wp", "%"),
     Aggregate("cross-track RMS [m]", lambda m: m["cross_track_rms_m"], "median", "cross-track RMS", "m"),
     Aggregate("speed / v_ref", lambda m: m["speed_ratio"], "median", "speed / v_ref", ""),
-    Aggregate("time to the last waypoint [s]", lambda m: m["time_to_last_waypoint_s"], "median",
+    Aggregate("time to the last waypoint [s] (of the missions reaching it)", lambda m: m["time_to_last_waypoint_s"], "median",
               "time to last wp", "s"),
     Aggregate("overshoot past a waypoint [m]", lambda m: m["overshoot_max_m"], "median", "overshoot", "m"),
     Aggregate("QP fallback steps per 1,000 missions (MPC)", lambda m: 1000.0 * m["qp_fallback_steps"], "mean",
