@@ -147,3 +147,27 @@ def test_the_three_envs_give_the_same_reset_info_keys_and_values():
         assert set(single[i]) == set(vec) == set(sb3.reset_infos[i])
         for k in single[i]:
             assert np.array_equal(single[i][k], vec[k][i]) and np.array_equal(single[i][k], sb3.reset_infos[i][k])
+
+
+def test_the_three_envs_follow_one_reset_options_rule():
+    """Mission fields are per-episode options in all three envs (same missions, same
+    observations); anything else is refused by all three with the same message."""
+    route = {"waypoints": [[1, 1, 1], [6, 2, 3]], "obstacle": None, "reference_speed": 2.0}
+    single = gym.make("WaypointQuad-v0")
+    o1, _ = single.reset(seed=7, options=route)
+    vec = WaypointQuadVectorEnv(2)
+    o2, _ = vec.reset(seed=7, options=route)
+    sb3 = WaypointQuadSB3VecEnv(2)
+    sb3.seed(7)
+    sb3.set_options(route)
+    o3 = sb3.reset()
+    assert np.array_equal(o1, o2[0]) and np.array_equal(o1, o3[0])
+    assert np.allclose(single.unwrapped.mission.waypoints, vec.missions[1].waypoints)
+    messages = []
+    for reset in (lambda: single.reset(options={"time_limit_s": 5.0}),
+                  lambda: vec.reset(options={"time_limit_s": 5.0}),
+                  lambda: (sb3.set_options({"time_limit_s": 5.0}), sb3.reset())):
+        with pytest.raises(ConfigError, match="can only change the mission") as err:
+            reset()
+        messages.append(str(err.value))
+    assert len(set(messages)) == 1

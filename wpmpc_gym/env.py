@@ -16,10 +16,11 @@ from .core import QuadBatch
 from .mission import Mission, sample_mission
 from .observation import obs_dim, paper_bounds, rl_bounds
 
-#: Keys that change the spaces: allowed in gym.make, refused in reset(options=...).
+#: Keys that change the spaces (gym.make only; like every non-mission key, refused in reset options).
 SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust_max_n",
               "observation", "dtype")
-#: Keys that only change the mission (no need to rebuild the simulation core).
+#: Keys that only change the mission: the only ones ``reset(options=...)`` takes, in the single
+#: and the batched envs alike (the rest is the simulation, fixed at construction).
 MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle",
                 "disturbance_force_n", "random_mission", "initial_position_noise_m",
                 "mission_options")
@@ -50,6 +51,11 @@ def episode_config(cfg: EnvConfig, rng: np.random.Generator, options: Any) -> En
         if bad:
             raise ConfigError(f"reset(options=...) cannot change {bad}: they change the spaces; "
                               "pass them to gym.make")
+        bad = sorted(set(opts) - set(MISSION_KEYS))
+        if bad:
+            raise ConfigError(f"reset(options=...) can only change the mission {list(MISSION_KEYS)}; "
+                              f"got {bad} (the simulation is fixed at construction: pass them to "
+                              "gym.make)")
         cfg = cfg.replace(**opts)
     if cfg.random_mission:
         cfg = cfg.replace(**sample_mission(rng, cfg, **cfg.mission_options))
@@ -104,7 +110,9 @@ class WaypointQuadEnv(gym.Env):
     At rest and level at w(1) plus uniform noise of +-``initial_position_noise_m`` per axis (0 by
     default), rotors at hover speed, previous thrust (0, 0, m g). Eq. (35) is applied at k = 0, so a
     start inside the ball of w(1) makes w(2) current at once. ``random_mission=True`` draws the
-    mission from the episode's generator first (``mission.sample_mission``).
+    mission from the episode's generator first (``mission.sample_mission``). ``reset(options=...)``
+    takes the mission fields (``MISSION_KEYS``) for one episode; any other field is refused
+    (ConfigError: pass it to ``gym.make``), as in the batched envs.
 
     ## Episode End
     1. Termination: the vehicle leaves the position box at any physics step (``out_of_bounds``).
@@ -216,9 +224,6 @@ class WaypointQuadEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         cfg = episode_config(self.config, self.np_random, options)
-        if any(getattr(cfg, k) != getattr(self._core.cfg, k)
-               for k in cfg.__dataclass_fields__ if k not in MISSION_KEYS):
-            self._core = QuadBatch(cfg, 1)
         self.episode_config = cfg
         self.mission = start_episode(self._core, 0, cfg, self.np_random)
         self._done = False

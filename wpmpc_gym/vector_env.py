@@ -25,9 +25,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .actions import action_to_thrust
-from .config import ConfigError, EnvConfig, _canonical, env_config
+from .config import EnvConfig, env_config
 from .core import QuadBatch
-from .env import MISSION_KEYS, action_space, episode_config, observation_space, start_episode
+from .env import action_space, episode_config, observation_space, start_episode
 from .mission import Mission
 
 #: Most vehicles in one batched env, and the memory each needs (state, mission, observations).
@@ -77,12 +77,7 @@ class _Batch:
                 self.rngs[i] = seeding.np_random(s)[0]
 
     def reset_env(self, i: int, options: dict | None) -> None:
-        if options:
-            bad = sorted(set(_canonical(options)) - set(MISSION_KEYS))
-            if bad:
-                raise ConfigError(f"vector env reset(options=...) can only change the mission "
-                                  f"{list(MISSION_KEYS)}; got {bad} (they are shared by all "
-                                  "vehicles: pass them at construction)")
+        # episode_config refuses non-mission options: the same rule as the single env's
         start_episode(self.core, i, episode_config(self.config, self.rngs[i], options), self.rngs[i])
         self.started[i] = True
 
