@@ -96,6 +96,7 @@ def attitude_torque_xyz(qw, qx, qy, qz, wx, wy, wz, dw, dx, dy, dz, p):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def attitude_torque(q, w, qd, p):
-    """Array form of :func:`attitude_torque_xyz`: q, qd (4,) quaternions, w (3,) body rates."""
-    return attitude_torque_xyz(q[0], q[1], q[2], q[3], w[0], w[1], w[2], qd[0], qd[1], qd[2], qd[3], p)
+def attitude_torque(q, omega_b, qd, p):
+    """Array form of :func:`attitude_torque_xyz`: q, qd (4,) quaternions, omega_b (3,) body rates (rad/s, B)."""
+    return attitude_torque_xyz(q[0], q[1], q[2], q[3], omega_b[0], omega_b[1], omega_b[2],
+                               qd[0], qd[1], qd[2], qd[3], p)

@@ -77,38 +77,38 @@ def weight_vector(weights: RewardConfig) -> np.ndarray:
     return np.array(astuple(weights), dtype=float)
 
 
-def per_step_cost_bound(w: Any) -> float:
+def per_step_cost_bound(wt: Any) -> float:
     """The most the bounded per-step costs (time, speed, cross-track, clearance) can charge."""
-    return float(w.time + SPEED_ERROR_CAP * w.speed + 2.0 * w.cross_track + w.clearance)
+    return float(wt.time + SPEED_ERROR_CAP * wt.speed + 2.0 * wt.cross_track + wt.clearance)
 
 
 @numba.njit(cache=True)
-def step_reward(w, potential_gain, en_route, speed_error, leg_error_m, clearance_m, newly_reached,
+def step_reward(wt, potential_gain, en_route, speed_error, leg_error_m, clearance_m, newly_reached,
                 completed, holding, hold_distance_m, hold_radius_m, inside_fraction, penetration_m,
                 first_entry, left_box, terminated, steps_left, action_change_sq):
     """The reward of one vehicle for one control step (terms: module docstring).
 
-    ``w``: ``weight_vector``. Flags are booleans; ``speed_error`` = abs(speed - v_ref) / v_ref;
+    ``wt``: the weights, ``weight_vector``. Flags are booleans; ``speed_error`` = abs(speed - v_ref) / v_ref;
     ``clearance_m`` inf without obstacle; ``terminated`` ends the episode before the time limit;
     ``action_change_sq`` = sum of squared changes of the normalized thrust.
     """
-    bound = w[W_TIME] + SPEED_ERROR_CAP * w[W_SPEED] + 2.0 * w[W_CROSS_TRACK] + w[W_CLEARANCE]  # per_step_cost_bound
-    r = w[W_PROGRESS] * potential_gain
+    bound = wt[W_TIME] + SPEED_ERROR_CAP * wt[W_SPEED] + 2.0 * wt[W_CROSS_TRACK] + wt[W_CLEARANCE]  # per_step_cost_bound
+    r = wt[W_PROGRESS] * potential_gain
     if en_route:
-        r -= w[W_TIME] + w[W_SPEED] * min(speed_error, SPEED_ERROR_CAP)
-    r -= w[W_CROSS_TRACK] * min(leg_error_m, 2.0)
-    r -= w[W_CLEARANCE] * max(0.0, 1.0 - clearance_m / w[W_CLEARANCE_SCALE])
+        r -= wt[W_TIME] + wt[W_SPEED] * min(speed_error, SPEED_ERROR_CAP)
+    r -= wt[W_CROSS_TRACK] * min(leg_error_m, 2.0)
+    r -= wt[W_CLEARANCE] * max(0.0, 1.0 - clearance_m / wt[W_CLEARANCE_SCALE])
     if newly_reached:
-        r += w[W_WAYPOINT_BONUS]
+        r += wt[W_WAYPOINT_BONUS]
     if completed:
-        r += w[W_SUCCESS_BONUS]
+        r += wt[W_SUCCESS_BONUS]
     if holding:
-        r += w[W_HOLD] * max(0.0, 1.0 - hold_distance_m / hold_radius_m)
-    r -= w[W_COLLISION] * inside_fraction + w[W_PENETRATION] * penetration_m
+        r += wt[W_HOLD] * max(0.0, 1.0 - hold_distance_m / hold_radius_m)
+    r -= wt[W_COLLISION] * inside_fraction + wt[W_PENETRATION] * penetration_m
     if first_entry:
-        r -= w[W_COLLISION_ENTRY]
+        r -= wt[W_COLLISION_ENTRY]
     if left_box:
-        r -= w[W_OUT_OF_BOUNDS]
+        r -= wt[W_OUT_OF_BOUNDS]
     if terminated:
         r -= bound * steps_left
-    return r - w[W_EFFORT] * action_change_sq
+    return r - wt[W_EFFORT] * action_change_sq
