@@ -20,6 +20,7 @@ or model zip>`` or ``sac:<...>`` (the run's normalization and conventions come w
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -289,6 +290,8 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
     times = np.zeros((n, max_steps))
     path = np.zeros((n, max_steps + 1, 3))  # positions at the control instants, reset included
     vel = np.zeros((n, max_steps + 1, 3))
+    decide = getattr(agent, "decision", None)  # agents.protocol: optional, looked up once
+    decide = decide if callable(decide) else None
     obs = None
 
     def start_slots(slots: list[int]) -> None:
@@ -356,7 +359,7 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
         step[idx] += 1
         ended = []
         for i in idx.tolist():
-            decisions[i].append(decision(agent, int(i)))
+            decisions[i].append(decide(int(i)) if decide is not None else None)
             if term[i] or trunc[i]:
                 k, sc = slot[i]  # type: ignore[misc]
                 m = int(step[i])
@@ -378,11 +381,16 @@ _WORKER_FACTORY: dict[tuple, AgentFactory] = {}
 
 def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: str,
               solver: str | None, mpc_overrides: dict | None = None,
-              batch: int = 1) -> list[tuple[int, Episode | str]]:
+              batch: int = 1, physics_threads: int | None = None) -> list[tuple[int, Episode | str]]:
     """Worker task: fly a chunk of (index, scenario), ``batch`` > 1 vehicles at a time in one
     batched env (``fly_batch``, per group of equal ``batch_key``) or one single env per episode;
     a failure becomes an error string naming the scenario and seed, so the driver keeps every
-    episode that did finish."""
+    episode that did finish. ``physics_threads``: numba threads of the batched physics in this
+    process (worker processes share the cores: 1 each, so they do not oversubscribe them)."""
+    if physics_threads is not None:
+        import numba
+
+        numba.set_num_threads(max(1, min(int(physics_threads), getattr(numba.config, "NUMBA_NUM_THREADS", 1))))
     key = (agent_spec, solver, repr(sorted((mpc_overrides or {}).items())))
     if learned_run(agent_spec) is not None:
         import torch
@@ -473,7 +481,8 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
 
         ctx = mp.get_context("spawn")  # no forked numba/torch/OSQP state
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futs = [pool.submit(fly_chunk, base, c, agent_spec, solver, mpc_overrides, batch)
+            threads = max(1, (os.cpu_count() or 1) // workers)
+            futs = [pool.submit(fly_chunk, base, c, agent_spec, solver, mpc_overrides, batch, threads)
                     for c in chunks]
             for fut in as_completed(futs):
                 collect(fut.result())
@@ -515,7 +524,7 @@ def _run_ray(base: Path | None, chunks: list, agent: tuple, address: str | None,
     started = init_ray(address)
     try:
         task = ray.remote(fly_chunk)
-        pending = [task.remote(base, c, *agent) for c in chunks]
+        pending = [task.remote(base, c, *agent, 1) for c in chunks]  # one CPU per task: one thread
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             collect(ray.get(done[0]))

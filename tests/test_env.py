@@ -214,3 +214,28 @@ def test_rl_observation_derives_from_what_the_mpc_sees_and_never_the_disturbance
     assert np.allclose(oa[RL_TO_WAYPOINT], np.clip((p[layout.OBS_WAYPOINT] - p[0:3]) / 10, -2, 2))
     assert np.allclose(oa[RL_VELOCITY], p[3:6] / 5)
     assert a.observation_space.contains(oa) and a.observation_space.dtype == np.float32
+
+
+def test_the_compiled_rl_observation_equals_its_numpy_statement():
+    """observation._rl_rows (one compiled pass) against tests/reference_observation.py (numpy),
+    on 64 vehicles of both mission families flown 120 steps under random thrust: float64 within
+    rounding of the summation order, and bit-identical once cast to the float32 the policies see."""
+    from reference_observation import rl_observation_reference
+
+    from wpmpc_gym.observation import rl_observation
+    from wpmpc_gym.vector_env import WaypointQuadVectorEnv
+
+    venv = WaypointQuadVectorEnv(64, config="paper", random_mission=True, observation="rl",
+                                 mission_options={"p_paper_like": 0.5}, initial_position_noise_m=0.2)
+    venv.reset(seed=3)
+    core = venv._b.core
+    rng = np.random.default_rng(3)
+    blocked = 0
+    for _ in range(120):
+        venv.step(rng.uniform(-3, 3, (64, 3)) + [0.0, 0.0, 9.81])
+        new = rl_observation(core, core.obs, core.prev_action)
+        ref = rl_observation_reference(core, core.obs, core.prev_action)
+        np.testing.assert_allclose(new, ref, rtol=0, atol=1e-13)
+        assert np.array_equal(new.astype(np.float32), ref.astype(np.float32))
+        blocked += int(new[:, layout.RL_LEG_BLOCKED].sum())
+    assert blocked > 0  # the obstacle features were exercised, not only zeros

@@ -69,12 +69,11 @@ rl@1 (wpmpc-gym <= 0.3) had no RL_VELOCITY_CHANGE (43 + 5 F entries).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numba
 import numpy as np
-
-from .obstacle import segment_entry
 
 #: Version of each layout: bumped whenever an entry's meaning, order or scale changes.
 LAYOUT_VERSIONS = {"paper": 1, "rl": 2}
@@ -207,13 +206,6 @@ def paper_observation(core: Any) -> np.ndarray:
     return core.obs.copy()
 
 
-def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Row-wise unit vectors (0 for zero rows) and norms."""
-    norm = np.linalg.norm(v, axis=1)
-    unit = np.divide(v, norm[:, None], out=np.zeros_like(v), where=norm[:, None] > 1e-9)
-    return unit, norm
-
-
 def rl_observation(core: Any, paper: np.ndarray, prev_action: np.ndarray) -> np.ndarray:
     """(n, 46 + 5F) RL features of a ``QuadBatch`` from its paper observation ``paper``.
 
@@ -221,59 +213,98 @@ def rl_observation(core: Any, paper: np.ndarray, prev_action: np.ndarray) -> np.
     the start of the current leg (mission data), the step count (for the time left) and the
     previous step's velocity (the MPC's x_{k-1}).
     ``prev_action`` (n, 3): the previous thrust in hover-centred normalized units.
+    One compiled pass per vehicle (``_rl_rows``); the plain-numpy statement of the same features
+    is ``tests/reference_observation.py``, which a test holds it to.
     """
-    n = core.n
-    rows = np.arange(n)
-    F = core.cfg.max_obstacle_faces
-    out = np.zeros((n, obs_dim(F, "rl")))
-    r, v = paper[:, OBS_POSITION], paper[:, OBS_VELOCITY]
-    w, w_next = paper[:, OBS_WAYPOINT], paper[:, OBS_NEXT_WAYPOINT]
-    v_ref = paper[:, OBS_REFERENCE_SPEED]
-    v_ref = np.where(v_ref > 0, v_ref, 1.0)  # rows of vehicles never reset hold zeros
-    to_w = w - r
-    u_w, d_w = _unit(to_w)
-    out[:, RL_TO_WAYPOINT] = np.clip(to_w / 10.0, -2.0, 2.0)
-    out[:, RL_WAYPOINT_DIR] = u_w
-    out[:, RL_WAYPOINT_DIST] = np.minimum(d_w, 20.0) / 10.0
-    out[:, RL_NEXT_LEG] = np.clip((w_next - w) / 10.0, -2.0, 2.0)
-    w_prev = core.waypoints[rows, np.maximum(core.wp_index - 1, 0)]
-    leg, leg_len = _unit(w - w_prev)
-    leg = np.where(leg_len[:, None] > 1e-9, leg, u_w)  # before the first switch: towards w(1)
-    along = np.einsum("ij,ij->i", r - w_prev, leg)
-    out[:, RL_LEG_DIR] = leg
-    out[:, RL_CROSS_TRACK] = np.clip((r - w_prev - along[:, None] * leg) / 2.0, -2.0, 2.0)
-    out[:, RL_VELOCITY] = v / 5.0
-    out[:, RL_VELOCITY_ERROR] = np.clip((v_ref[:, None] * u_w - v) / v_ref[:, None], -3.0, 3.0)
-    out[:, RL_REFERENCE_SPEED] = v_ref / 5.0
-    qw, qx, qy, qz = (paper[:, OBS_QUATERNION][:, i] for i in range(4))
-    out[:, RL_BODY_Z] = np.stack([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx),
-                                  1 - 2 * (qx * qx + qy * qy)], axis=1)
-    out[:, RL_BODY_RATES] = np.clip(paper[:, OBS_BODY_RATES] / 5.0, -3.0, 3.0)
-    out[:, RL_PREV_ACTION] = prev_action
-    out[:, RL_IS_LAST] = paper[:, OBS_IS_LAST]
-    out[:, RL_LAST_REACHED] = paper[:, OBS_LAST_REACHED]
-    out[:, RL_TIME_LEFT] = 1.0 - core.steps / core.max_steps
-    out[:, RL_VELOCITY_CHANGE] = np.clip(v - core.prev_velocity, -3.0, 3.0)
-    has = paper[:, OBS_HAS_OBSTACLE] > 0
-    out[:, RL_HAS_OBSTACLE] = has
-    if np.any(has):
-        u_o, clearance = _unit(paper[:, OBS_TO_OBSTACLE])
-        closing = np.einsum("ij,ij->i", v, u_o)
-        with np.errstate(divide="ignore"):
-            ttc = np.where(closing > 1e-6, clearance / np.maximum(closing, 1e-6), np.inf)
-        faces = paper[:, OBS_FACES:].reshape(n, F, 4)
-        normals, offsets = faces[:, :, :3], faces[:, :, 3]
-        real = np.abs(normals).sum(axis=2) > 0.5
-        t_in = segment_entry(r, w, normals, offsets, LEG_BLOCKED_MARGIN_M)
-        rl_faces = out[:, RL_FACES:].reshape(n, F, 5)
-        rl_faces[:, :, :3] = normals
-        rl_faces[:, :, 3] = np.tanh((np.einsum("nfc,nc->nf", normals, r) - offsets) / 2.0) * real
-        rl_faces[:, :, 4] = np.tanh((np.einsum("nfc,nc->nf", normals, w) - offsets) / 2.0) * real
-        hm = has[:, None]
-        out[:, RL_OBSTACLE_DIR] = u_o * hm
-        out[:, RL_PROXIMITY] = np.exp(-clearance) * has
-        out[:, RL_CLOSING_SPEED] = np.clip(closing / v_ref, -3.0, 3.0) * has
-        out[:, RL_CONTACT_SOON] = np.exp(-ttc) * has
-        out[:, RL_LEG_BLOCKED] = np.isfinite(t_in) & has
-        rl_faces *= hm[:, :, None]
+    out = np.zeros((core.n, obs_dim(core.cfg.max_obstacle_faces, "rl")))
+    _rl_rows(paper, core.waypoints, core.wp_index, core.steps, core.max_steps, core.prev_velocity,
+             prev_action, core.cfg.max_obstacle_faces, out)
     return out
+
+
+@numba.njit(cache=True, inline="always")
+def _clip(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+@numba.njit(cache=True)
+def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_action, F, out):
+    """The RL features (layout above) of every vehicle, written into ``out`` (zeros on entry)."""
+    u_w = np.empty(3)
+    leg = np.empty(3)
+    u_o = np.empty(3)
+    for v in range(paper.shape[0]):
+        p, o = paper[v], out[v]
+        v_ref = p[OBS_REFERENCE_SPEED] if p[OBS_REFERENCE_SPEED] > 0 else 1.0  # never-reset rows hold 0
+        j = wp_index[v]
+        jp = max(j - 1, 0)
+        d_w = math.sqrt((p[_WAYPOINT0] - p[0]) ** 2 + (p[_WAYPOINT0 + 1] - p[1]) ** 2
+                        + (p[_WAYPOINT0 + 2] - p[2]) ** 2)
+        leg_len = math.sqrt((p[_WAYPOINT0] - waypoints[v, jp, 0]) ** 2
+                            + (p[_WAYPOINT0 + 1] - waypoints[v, jp, 1]) ** 2
+                            + (p[_WAYPOINT0 + 2] - waypoints[v, jp, 2]) ** 2)
+        for c in range(3):
+            to_w = p[_WAYPOINT0 + c] - p[c]
+            u_w[c] = to_w / d_w if d_w > 1e-9 else 0.0
+            o[c] = _clip(to_w / 10.0, -2.0, 2.0)  # RL_TO_WAYPOINT
+            o[3 + c] = u_w[c]  # RL_WAYPOINT_DIR
+            o[7 + c] = _clip((p[_NEXT_WAYPOINT0 + c] - p[_WAYPOINT0 + c]) / 10.0, -2.0, 2.0)  # RL_NEXT_LEG
+        o[6] = min(d_w, 20.0) / 10.0  # RL_WAYPOINT_DIST
+        along = 0.0
+        for c in range(3):
+            lc = (p[_WAYPOINT0 + c] - waypoints[v, jp, c]) / leg_len if leg_len > 1e-9 else 0.0
+            leg[c] = lc if leg_len > 1e-9 else u_w[c]  # before the first switch: towards w(1)
+        for c in range(3):
+            along += (p[c] - waypoints[v, jp, c]) * leg[c]
+        for c in range(3):
+            o[10 + c] = leg[c]  # RL_LEG_DIR
+            o[13 + c] = _clip((p[c] - waypoints[v, jp, c] - along * leg[c]) / 2.0, -2.0, 2.0)
+            vel = p[3 + c]
+            o[16 + c] = vel / 5.0  # RL_VELOCITY
+            o[19 + c] = _clip((v_ref * u_w[c] - vel) / v_ref, -3.0, 3.0)  # RL_VELOCITY_ERROR
+            o[26 + c] = _clip(p[10 + c] / 5.0, -3.0, 3.0)  # RL_BODY_RATES (OBS_BODY_RATES)
+            o[29 + c] = prev_action[v, c]  # RL_PREV_ACTION
+            o[43 + c] = _clip(vel - prev_velocity[v, c], -3.0, 3.0)  # RL_VELOCITY_CHANGE
+        o[22] = v_ref / 5.0  # RL_REFERENCE_SPEED
+        qw, qx, qy, qz = p[6], p[7], p[8], p[9]  # OBS_QUATERNION
+        o[23] = 2 * (qx * qz + qw * qy)  # RL_BODY_Z: the body z axis in G
+        o[24] = 2 * (qy * qz - qw * qx)
+        o[25] = 1 - 2 * (qx * qx + qy * qy)
+        o[32] = p[OBS_IS_LAST]
+        o[33] = p[OBS_LAST_REACHED]
+        o[34] = 1.0 - steps[v] / max_steps  # RL_TIME_LEFT
+        if not p[OBS_HAS_OBSTACLE] > 0:
+            continue  # the obstacle features stay 0
+        o[35] = 1.0  # RL_HAS_OBSTACLE
+        clearance = math.sqrt(p[_TO_OBSTACLE0] ** 2 + p[_TO_OBSTACLE0 + 1] ** 2 + p[_TO_OBSTACLE0 + 2] ** 2)
+        closing = 0.0
+        for c in range(3):
+            u_o[c] = p[_TO_OBSTACLE0 + c] / clearance if clearance > 1e-9 else 0.0
+            closing += p[3 + c] * u_o[c]
+            o[36 + c] = u_o[c]  # RL_OBSTACLE_DIR
+        ttc = clearance / max(closing, 1e-6) if closing > 1e-6 else np.inf
+        o[39] = math.exp(-clearance)  # RL_PROXIMITY
+        o[40] = _clip(closing / v_ref, -3.0, 3.0)  # RL_CLOSING_SPEED
+        o[41] = math.exp(-ttc)  # RL_CONTACT_SOON
+        # RL_LEG_BLOCKED: the segment r -> w meets the obstacle inflated by LEG_BLOCKED_MARGIN_M
+        t_lo, t_hi, parallel_out = 0.0, 1.0, False
+        for f in range(F):
+            b0 = OBS_FACES + 4 * f
+            n0, n1, n2, off = p[b0], p[b0 + 1], p[b0 + 2], p[b0 + 3]
+            a = (n0 * (p[_WAYPOINT0] - p[0]) + n1 * (p[_WAYPOINT0 + 1] - p[1])
+                 + n2 * (p[_WAYPOINT0 + 2] - p[2]))
+            b = off + LEG_BLOCKED_MARGIN_M - (n0 * p[0] + n1 * p[1] + n2 * p[2])
+            if a == 0.0:
+                parallel_out = parallel_out or b < 0.0
+            elif a < 0.0:
+                t_lo = max(t_lo, b / a)
+            else:
+                t_hi = min(t_hi, b / a)
+            real = abs(n0) + abs(n1) + abs(n2) > 0.5  # unit normals vs the [0, 0, 0 | 1] padding
+            r5 = RL_FACES + 5 * f
+            o[r5], o[r5 + 1], o[r5 + 2] = n0, n1, n2
+            if real:
+                o[r5 + 3] = math.tanh((n0 * p[0] + n1 * p[1] + n2 * p[2] - off) / 2.0)
+                o[r5 + 4] = math.tanh((n0 * p[_WAYPOINT0] + n1 * p[_WAYPOINT0 + 1]
+                                       + n2 * p[_WAYPOINT0 + 2] - off) / 2.0)
+        o[42] = 1.0 if (t_lo <= t_hi and not parallel_out) else 0.0
