@@ -35,7 +35,7 @@ from itertools import combinations
 import numba
 import numpy as np
 
-from wpmpc_gym.obstacle import Polytope, nearest_into, segment_entry, segment_entry_one
+from wpmpc_gym.obstacle import Polytope, nearest_into, segment_entry_one
 
 
 def activation_distance(speed_m_s: float, base_m: float, braking_m_s2: float,
@@ -150,24 +150,49 @@ def detour_point(r: np.ndarray, w: np.ndarray, normals: np.ndarray, offsets: np.
     if margin_m <= 0 or not np.isfinite(_entry(r, w, normals, offsets, margin_m)):
         return None, True
     cand = detour_candidates(normals, offsets, margin_m)
-    k = len(cand)
-    nb = np.broadcast_to(normals, (k,) + normals.shape)
-    ob = np.broadcast_to(offsets, (k,) + offsets.shape)
     m1 = 0.5 * min(margin_m, clearance_m)
-    first = ~np.isfinite(segment_entry(np.broadcast_to(r, (k, 3)), cand, nb, ob, m1))
-    if not np.any(first):
+    prev = np.zeros(3) if previous is None else np.ascontiguousarray(previous, dtype=float)
+    j, both = _detour_choice(np.ascontiguousarray(r, dtype=float), np.ascontiguousarray(w, dtype=float),
+                             cand, normals, offsets, m1, 0.5 * margin_m, prev, previous is not None)
+    if j < 0:
         return None, True
-    second = ~np.isfinite(segment_entry(cand, np.broadcast_to(w, (k, 3)), nb, ob, 0.5 * margin_m))
-    both = bool(np.any(first & second))
-    ok = first & second if both else first
-    cost = np.linalg.norm(cand - r, axis=1) + np.linalg.norm(w - cand, axis=1)
-    cost = np.where(ok, cost, np.inf)
-    best = int(np.argmin(cost))
-    if previous is not None:
-        match = np.nonzero(np.all(np.abs(cand - previous) < 1e-9, axis=1) & ok)[0]
-        if len(match) and cost[match[0]] <= 1.1 * cost[best]:
-            return cand[match[0]], both
-    return cand[best], both
+    return cand[j], bool(both)
+
+
+@numba.njit(cache=True)
+def _detour_choice(r, w, cand, normals, offsets, m1, m2, previous, has_previous):
+    """:func:`detour_point`'s choice among the candidates (compiled): (index or -1, both legs
+    clear). Leg r -> p must clear the obstacle inflated by m1; p -> w by m2 (preferred)."""
+    k, nf = cand.shape[0], offsets.shape[0]
+    first = np.empty(k, dtype=np.bool_)
+    second = np.empty(k, dtype=np.bool_)
+    any_first, both = False, False
+    for j in range(k):
+        first[j] = not np.isfinite(segment_entry_one(r, cand[j], normals, offsets, nf, m1))
+        second[j] = not np.isfinite(segment_entry_one(cand[j], w, normals, offsets, nf, m2))
+        any_first = any_first or first[j]
+        both = both or (first[j] and second[j])
+    if not any_first:
+        return -1, True
+    cost = np.empty(k)
+    best = -1
+    for j in range(k):
+        ok = (first[j] and second[j]) if both else first[j]
+        a0, a1, a2 = cand[j, 0] - r[0], cand[j, 1] - r[1], cand[j, 2] - r[2]
+        b0, b1, b2 = w[0] - cand[j, 0], w[1] - cand[j, 1], w[2] - cand[j, 2]
+        c = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2) + math.sqrt(b0 * b0 + b1 * b1 + b2 * b2)
+        cost[j] = c if ok else np.inf
+        if best < 0 or cost[j] < cost[best]:
+            best = j
+    if has_previous:  # keep last step's point while it stays valid and within 10 % of the best
+        for j in range(k):
+            ok = (first[j] and second[j]) if both else first[j]
+            if ok and abs(cand[j, 0] - previous[0]) < 1e-9 and abs(cand[j, 1] - previous[1]) < 1e-9 \
+                    and abs(cand[j, 2] - previous[2]) < 1e-9:
+                if cost[j] <= 1.1 * cost[best]:
+                    return j, both
+                break
+    return best, both
 
 
 @numba.njit(cache=True)
@@ -196,19 +221,27 @@ def overshoot_speed(start: np.ndarray, end: np.ndarray, normals: np.ndarray, off
     reference governor's end speed, sqrt(2 a (D - 0.1 m)) with D the distance from ``end`` along
     the approach direction to the inflated obstacle; ``v_ref`` when that ray misses it within
     the stopping distance from v_ref (the geometry demands no slow-down)."""
-    d = end - start
-    n = float(np.linalg.norm(d))
+    return float(_overshoot_speed(np.ascontiguousarray(start, dtype=float),
+                                  np.ascontiguousarray(end, dtype=float), normals, offsets,
+                                  float(margin_m), float(v_ref), float(braking_m_s2)))
+
+
+@numba.njit(cache=True)
+def _overshoot_speed(start, end, normals, offsets, margin_m, v_ref, braking_m_s2):
+    d0, d1, d2 = end[0] - start[0], end[1] - start[1], end[2] - start[2]
+    n = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
     if n < 1e-9 or braking_m_s2 <= 0:
         return v_ref
     reach = v_ref * v_ref / (2.0 * braking_m_s2) + margin_m + 0.1
-    if _distance(end, normals, offsets) > reach + 2.0 * margin_m:
+    if _distance_into(end, normals, offsets) > reach + 2.0 * margin_m:
         return v_ref  # beyond the ray's reach (face inflation moves a corner by <= sqrt(3) margin)
-    far = end + d / n * reach
-    t = _entry(end, far, normals, offsets, margin_m)
+    far = np.empty(3)
+    far[0], far[1], far[2] = end[0] + d0 / n * reach, end[1] + d1 / n * reach, end[2] + d2 / n * reach
+    t = segment_entry_one(end, far, normals, offsets, offsets.shape[0], margin_m)
     if not np.isfinite(t):
         return v_ref
     room = t * reach - 0.1
-    return min(v_ref, float(np.sqrt(2.0 * braking_m_s2 * max(room, 0.0))))
+    return min(v_ref, math.sqrt(2.0 * braking_m_s2 * max(room, 0.0)))
 
 
 def polyline_reference(y: np.ndarray, targets: list[np.ndarray], v_ref: float, T: float,
