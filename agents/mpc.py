@@ -812,16 +812,16 @@ class MPCAgent:
         return (actions[0] if single else actions), None
 
     def _act(self, i: int, o: np.ndarray) -> np.ndarray:
-        u_prev = o[ob.OBS_PREV_THRUST] / self.mass + self.g  # eq. (7)
-        x = o[0:6]  # [r; r'] of eq. (6): OBS_POSITION then OBS_VELOCITY
         y = o[ob.OBS_POSITION]
         prev = self._prev_x[i]
-        dx = np.zeros(6) if prev is None else x - prev  # at rest before the first step
-        self._prev_x[i] = x.copy()
-        if self.lag_s is not None:
-            dx = np.concatenate([dx, self._lag_increment(realized_acceleration(o, self.mass, self.g),
-                                                         u_prev)])
-        z = np.concatenate([dx, y])
+        lag = self.lag_s is not None
+        u_prev = np.empty(3)
+        z = np.empty(12 if lag else 9)
+        # u_{k-1} by eq. (7) and z = [x_k - x_{k-1}; Delta a_k (lag model); y_k] (eq. (6), at rest
+        # before the first step), in one compiled pass: _velocity_form_state
+        _velocity_form_state(o, _ZERO6 if prev is None else prev, prev is not None, self.mass, self.g,
+                             self._lag_gain if lag else _ZERO3, lag, u_prev, z)
+        self._prev_x[i] = o[0:6].copy()  # [r; r'] of eq. (6): OBS_POSITION then OBS_VELOCITY
         w = o[ob.OBS_WAYPOINT]
         hold = bool(o[ob.OBS_LAST_REACHED])
         v_ref = float(o[ob.OBS_REFERENCE_SPEED])
@@ -1015,6 +1015,33 @@ def lag_time_constants(env_cfg: EnvConfig, horizontal_s: float | None = None) ->
     v = env_cfg.vehicle
     tau_h = horizontal_s if horizontal_s is not None else v.attitude_kd_1_s / v.attitude_kp_1_s2
     return np.array([tau_h, tau_h, 0.0])
+
+
+_ZERO3, _ZERO6 = np.zeros(3), np.zeros(6)
+_PREV_THRUST0 = ob.OBS_PREV_THRUST.start
+
+
+@numba.njit(cache=True)
+def _velocity_form_state(o, prev_x, has_prev, mass, g, lag_gain, lag, u_prev, z):
+    """u_{k-1} = f_{k-1} / m + g_G (eq. (7)) into ``u_prev`` (3,), and the velocity-form state
+    z = [x_k - x_{k-1} (6); Delta a_k (3, with the lag model: ``MPCAgent._lag_increment`` of
+    ``realized_acceleration``); y_k (3)] into ``z``: the same arithmetic as their numpy forms."""
+    t0 = _PREV_THRUST0
+    for c in range(3):
+        u_prev[c] = o[t0 + c] / mass + g[c]
+    for c in range(6):
+        z[c] = o[c] - prev_x[c] if has_prev else 0.0
+    k = 6
+    if lag:
+        qw, qx, qy, qz = o[6], o[7], o[8], o[9]  # OBS_QUATERNION
+        b = (2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy))
+        fn = math.sqrt(o[t0] * o[t0] + o[t0 + 1] * o[t0 + 1] + o[t0 + 2] * o[t0 + 2])
+        for c in range(3):
+            a_now = b[c] * fn / mass + g[c]
+            z[6 + c] = -lag_gain[c] * (a_now - u_prev[c])
+        k = 9
+    for c in range(3):
+        z[k + c] = o[c]
 
 
 def realized_acceleration(o: np.ndarray, mass_kg: float, g: np.ndarray) -> np.ndarray:
