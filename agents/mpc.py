@@ -530,7 +530,7 @@ class CondensedMPC:
         alpha = (knots[:-1] + knots[1:]) / (2.0 * a)
         beta = knots[:-1] * knots[1:] / (2.0 * a)
         self._term_rows = np.vstack([yB[None, :] + alpha[:, None] * vB[None, :], vB[None, :]])
-        lb = np.r_[c - beta - y_free - alpha * v_free, -s_top - v_free]
+        lb = np.concatenate((c - beta - y_free - alpha * v_free, (-s_top - v_free,)))
         return self._term_rows, lb
 
     def reset(self) -> None:
@@ -558,13 +558,15 @@ class CondensedMPC:
 
     def solve(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
               planes: tuple[np.ndarray, np.ndarray] | None,
-              alternatives: list[tuple[np.ndarray, np.ndarray]] | None = None,
+              alternatives: list[tuple[np.ndarray, np.ndarray]]
+              | Callable[[], list[tuple[np.ndarray, np.ndarray]]] | None = None,
               terminal: tuple[np.ndarray, float, float, float] | None = None,
               v_now: np.ndarray | None = None) -> Solution:
         """Solve at state z (nz,) with u_{k-1} (3,), reference (N, 3) and obstacle planes
         ((N, 3) unit normals, (N,) offsets: n_i . y_{k+i} >= c_i) or None.
 
-        ``alternatives``: other plane sets tried, only when the hard QP with ``planes`` is
+        ``alternatives`` (a list, or a function building it, called only when needed): other
+        plane sets tried, only when the hard QP with ``planes`` is
         infeasible; the feasible one with the lowest cost is used (status ``alternative``)
         before the softened fallback. ``terminal``: (n, c, a, s_top) of the terminal rows
         (:meth:`terminal_rows`, only when built with ``terminal=True``), ``v_now`` the current
@@ -590,9 +592,10 @@ class CondensedMPC:
             rows = self._dynamic(rows)
         res = self._guarded(self.hard, q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
-        if res.x is None and alternatives:
+        alts = (alternatives() if callable(alternatives) else alternatives) if res.x is None else None
+        if alts:
             best = None
-            for alt in alternatives:
+            for alt in alts:
                 lb_a = lb.copy()
                 lb_a[3 * N:4 * N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
                 r_a = self._guarded(self.hard, q, lb_a, ub, self._dynamic(self._face_rows(alt[0])))
@@ -602,7 +605,7 @@ class CondensedMPC:
                     if best is None or cost < best[0]:
                         best = (cost, r_a.x, lb_a, alt)
             if best is not None:
-                if best[3] is not alternatives[-1]:  # leave the solver warm on the chosen rows
+                if best[3] is not alts[-1]:  # leave the solver warm on the chosen rows
                     self._guarded(self.hard, q, best[2], ub, self._dynamic(self._face_rows(best[3][0])))
                 Y = (Az + self.calB @ best[1]).reshape(N, 3)
                 return Solution(best[1], Y, SolveStatus.ALTERNATIVE, res.status, iters, t)
@@ -854,7 +857,8 @@ class MPCAgent:
         if has_obstacle and self.cfg.avoidance == "predictive":
             g = self._predictive(i, y, o[ob.OBS_VELOCITY], w, hold, v_ref, normals, offsets, dist, N)
             if g.planes is not None and self.cfg.face_alternatives:
-                g = g._replace(alternatives=self._face_alternatives(y, normals, offsets, N))
+                # built only if the planned rows turn out infeasible (rarely: most steps solve)
+                g = g._replace(alternatives=lambda: self._face_alternatives(y, normals, offsets, N))
             return g
         ybar = np.empty((N, 3))
         _reference(y, w, v_ref, self.T, hold, ybar)
