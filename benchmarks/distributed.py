@@ -12,8 +12,9 @@ timed apart.
 
 Rows: the MPC (DAQP, predictive mode) per episode and batched, serial, ``--workers 2`` and Ray;
 the learned agent (the chosen PPO run) per episode and batched, serial and ``--workers 2``; and
-the ratio batched / per-episode for the MPC's other settings (paper rule, OSQP) on a quarter of
-the missions.
+the ratio batched / per-episode for the MPC's other settings (paper rule, OSQP) and for the
+obstacle-blind velocity tracker (whose own compute is negligible: what batching buys the env and
+the runner) on a quarter of the missions.
 """
 
 from __future__ import annotations
@@ -114,7 +115,8 @@ def main(argv: list[str] | None = None) -> None:
         run(lab, "batched, --workers 2", 2, cli(sc, "pw", *ppo, "--batch", "128", "--workers", "2"),
             "pw", n, "p1")
     k = max(4, n // 4)
-    for name, extra in (("MPC, DAQP, paper rule", ("--solver", "daqp")),
+    for name, extra in (("velocity tracking (no optimisation: the env and runner alone)", ("--agent", "velocity")),
+                        ("MPC, DAQP, paper rule", ("--solver", "daqp")),
                         ("MPC, OSQP, paper rule", ("--solver", "osqp")),
                         ("MPC, OSQP, predictive mode", ("--solver", "osqp", "--mpc", "avoidance=predictive"))):
         slug = "".join(c for c in name if c.isalnum())
