@@ -839,8 +839,8 @@ class MPCAgent:
         c = self.counters[i]
         c["steps"] += 1
         c["solver_errors"] = qp.solver_errors
-        c[sol.status.value] += 1
-        c["face_" + reason.value] += 1
+        c[_STATUS_KEY[sol.status]] += 1
+        c[_FACE_KEY[reason]] += 1
         self.last_plans[i] = Plan(sol.Y, ybar, face, reason, sol.status, sol.qp_status,
                                   sol.iterations, sol.solve_time_s, f.copy(), g.detour)
         return to_normalized(f, self.f_min, self.f_max, self.f_hover) if self.normalized else f
@@ -1001,6 +1001,7 @@ class MPCAgent:
 
 
 def _new_counter() -> dict[str, int]:
+    """Env i's step counters: one per solve status and face reason, steps, solver errors."""
     keys = ([s.value for s in SolveStatus] + ["steps", "solver_errors"]
             + ["face_" + r.value for r in FaceReason])
     return {k: 0 for k in keys}
@@ -1059,3 +1060,8 @@ def realized_acceleration(o: np.ndarray, mass_kg: float, g: np.ndarray) -> np.nd
     b3 = np.array([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)])
     f = o[ob.OBS_PREV_THRUST]
     return b3 * math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) / mass_kg + g
+
+
+#: Counter keys of each status and face reason (looked up per step).
+_STATUS_KEY = {s: s.value for s in SolveStatus}
+_FACE_KEY = {r: "face_" + r.value for r in FaceReason}
