@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from enum import StrEnum
 from typing import Any, NamedTuple
 
@@ -36,7 +36,7 @@ import numpy as np
 
 from wpmpc_gym import observation as ob
 from wpmpc_gym.actions import hover_thrust, to_normalized
-from wpmpc_gym.config import ConfigError, EnvConfig, check_bool, check_choice, is_real, load_yaml
+from wpmpc_gym.config import ConfigError, EnvConfig, build_section, check_bool, check_choice, is_real, load_yaml
 
 from . import avoidance as av
 from .envinfo import config_path_of, env_config_of
@@ -150,10 +150,6 @@ class MPCConfig:
     def from_dict(cls, d: Any) -> MPCConfig:
         if not isinstance(d, dict):
             raise ConfigError(f"the mpc section must be a mapping, got {d!r}")
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(d) - names)
-        if unknown:
-            raise ConfigError(f"unknown key(s) {unknown} in section 'mpc'; known: {sorted(names)}")
         base = cls()
         d = dict(d)
         for k in ("osqp", "daqp"):
@@ -161,7 +157,7 @@ class MPCConfig:
                 if not isinstance(d[k], dict):
                     raise ConfigError(f"mpc.{k} must be a mapping of solver settings, got {d[k]!r}")
                 d[k] = {**getattr(base, k), **d[k]}
-        cfg = cls(**d)
+        cfg = build_section(cls, d, "mpc")  # unknown keys refused as in every other section
         cfg.validate()
         return cfg
 

@@ -410,7 +410,9 @@ def _as_dict(cfg: Any) -> dict:
     return {f.name: getattr(cfg, f.name) for f in fields(cfg)}
 
 
-def _build(cls: type, d: Mapping[str, Any], section: str) -> Any:
+def build_section(cls: type, d: Mapping[str, Any], section: str) -> Any:
+    """``cls(**d)`` for a config dataclass, refusing keys it does not have (ConfigError naming
+    the section); YAML lists become tuples (hashable, immutable), except the obstacle's."""
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(d) - names)
     if unknown:
@@ -440,10 +442,10 @@ def from_dict(d: Mapping[str, Any]) -> EnvConfig:
             raise ConfigError(f"{name} must be a mapping of {cls.__name__} fields "
                               f"{sorted(f.name for f in fields(cls))}, got {sect!r}{hint}")
     if not isinstance(veh, VehicleConfig):
-        veh = _build(VehicleConfig, {**_as_dict(VehicleConfig()), **dict(veh)}, "vehicle")
+        veh = build_section(VehicleConfig, {**_as_dict(VehicleConfig()), **dict(veh)}, "vehicle")
     if not isinstance(rew, RewardConfig):
-        rew = _build(RewardConfig, {**_as_dict(RewardConfig()), **dict(rew)}, "reward")
-    cfg = _build(EnvConfig, {**d, "vehicle": veh, "reward": rew}, "env")
+        rew = build_section(RewardConfig, {**_as_dict(RewardConfig()), **dict(rew)}, "reward")
+    cfg = build_section(EnvConfig, {**d, "vehicle": veh, "reward": rew}, "env")
     cfg.validate()
     return cfg
 
