@@ -232,20 +232,42 @@ def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: Age
     out: list[tuple[int, Episode | str]] = []
     while queue:
         n = min(width, len(queue))
-        try:
-            venv = gym.make_vec("WaypointQuad-v0", num_envs=n, vectorization_mode="vector_entry_point",
-                                config=str(base) if base else None,
-                                **{**shared, **factory.env_overrides}, vehicle=first.vehicle)
-            agent = factory(venv, first)  # type: ignore[arg-type]  # factories take vector envs too
-        except Exception:  # fly each mission alone: the failing ones are named, the rest kept
-            return out + [fly_one(base, it, factory) for it in queue]
+        # the batched env and its agent are kept for the next chunk of the same kind in this
+        # process (a worker's or a Ray task's): every slot starts by a reset of its env and of the
+        # agent's memory, as when a slot is refilled within a chunk, so results do not change
+        key = (str(base), repr(sorted(shared.items())), repr(first.vehicle), repr(sorted(first.mpc.items())),
+               id(factory), n)
+        cached = _BATCH_CACHE.get(key)
+        if cached is None:
+            _drop_batch_cache()
+            try:
+                venv = gym.make_vec("WaypointQuad-v0", num_envs=n, vectorization_mode="vector_entry_point",
+                                    config=str(base) if base else None,
+                                    **{**shared, **factory.env_overrides}, vehicle=first.vehicle)
+                agent = factory(venv, first)  # type: ignore[arg-type]  # factories take vector envs too
+            except Exception:  # fly each mission alone: the failing ones are named, the rest kept
+                return out + [fly_one(base, it, factory) for it in queue]
+            _BATCH_CACHE[key] = (venv, agent)
+        else:
+            venv, agent = cached
         done, failed = _fly_slots(venv, agent, queue, n)
-        venv.close()
+        if failed:
+            _drop_batch_cache()  # a step raised: the env is mid-episode; build afresh
         out += done
         # a step of the batch failed: the missions then in flight fly again, each alone, so
         # that the failure is pinned on its own mission; the queue goes on in a fresh batch
         out += [fly_one(base, it, factory) for it in failed]
     return out
+
+
+#: This process's batched env and agent of the last chunk flown (``fly_batch``).
+_BATCH_CACHE: dict[tuple, tuple[Any, Any]] = {}
+
+
+def _drop_batch_cache() -> None:
+    for venv, _ in _BATCH_CACHE.values():
+        venv.close()
+    _BATCH_CACHE.clear()
 
 
 def failure(sc: Scenario, exc: BaseException | None) -> str:
