@@ -53,6 +53,45 @@ def run_layout(meta: dict) -> str | None:
 ROWS = 16
 
 
+class _NoOptimizer:
+    """Stands in for the policy's optimizer when a model is loaded for evaluation only: SB3
+    builds one and restores its state; neither is used to act."""
+
+    def __init__(self, params: Any, lr: float = 0.0, **kwargs: Any):
+        self.param_groups: list = []
+
+    def load_state_dict(self, state: Any, *args: Any, **kwargs: Any) -> None:
+        pass
+
+    def state_dict(self) -> dict:
+        return {}
+
+    def zero_grad(self, set_to_none: bool = True) -> None:
+        pass
+
+
+def _no_optimizer(model_path: Path) -> dict:
+    """``custom_objects`` for ``load``: the saved policy kwargs with the optimizer replaced."""
+    import json
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(model_path) as z:
+            data = json.loads(z.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return {}  # load() reports the file's problem itself
+    kwargs = data.get("policy_kwargs")
+    if not isinstance(kwargs, dict):
+        return {}
+    from stable_baselines3.common.save_util import json_to_data
+
+    try:
+        restored = json_to_data(json.dumps({"policy_kwargs": kwargs}))["policy_kwargs"]
+    except Exception:  # an entry SB3 cannot restore: load() as it is
+        return {}
+    return {"policy_kwargs": {**restored, "optimizer_class": _NoOptimizer}}
+
+
 class LearnedAgent:
     """SB3 ``predict()`` with the run's observation normalization applied first.
 
@@ -98,7 +137,10 @@ class LearnedAgent:
         import stable_baselines3
 
         try:
-            model = getattr(stable_baselines3, algorithm).load(str(model_path), device="cpu")
+            # no optimizer: an evaluated policy is never trained, and building torch's first
+            # optimizer imports torch._dynamo (about 1.4 s of every process's start-up)
+            model = getattr(stable_baselines3, algorithm).load(
+                str(model_path), device="cpu", custom_objects=_no_optimizer(model_path))
         except Exception as exc:  # a truncated or foreign zip: say which file
             raise ConfigError(f"learned agent: cannot load {str(model_path)!r} as a {algorithm} model "
                               f"({type(exc).__name__}: {exc})") from exc

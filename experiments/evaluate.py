@@ -164,9 +164,9 @@ def main(argv: list[str] | None = None) -> int:
 
         load_scenarios(args.scenarios)  # the whole file checked before any work
         args.agent = args.agent or scenario_agent(args.scenarios) or "mpc"
-        from .runner import check_agent, make_agent_factory
+        from .runner import cached_agent_factory, check_agent
 
-        check_agent(args.scenarios, make_agent_factory(args.agent, args.solver, mpc_overrides))
+        check_agent(args.scenarios, cached_agent_factory(args.agent, args.solver, mpc_overrides))
         out = Path(args.out) if args.out else default_out(args.scenarios, args.agent)
         held = [f for f in RESULT_FILES if (out / f).exists()]
         if held and not args.overwrite:

@@ -11,7 +11,6 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy import stats
 
 #: Metrics that depend on the machine (wall time): written to timings.csv only.
 TIMING_KEYS = ("compute_median_ms", "compute_p95_ms", "compute_max_ms")
@@ -108,6 +107,8 @@ def bootstrap_ci(values: np.ndarray, statistic: str, seed: int = 0) -> tuple[flo
     est = float(fn(v))
     if len(v) < 2 or np.all(v == v[0]):
         return est, est, est
+    from scipy import stats  # here: importing scipy.stats costs most of a second at start-up
+
     res = stats.bootstrap((v,), fn, n_resamples=2000, confidence_level=0.95, method="percentile",
                           rng=np.random.default_rng(seed))
     return est, float(res.confidence_interval.low), float(res.confidence_interval.high)

@@ -139,6 +139,16 @@ def make_agent_factory(spec: str, solver: str | None = None,
     raise ConfigError(f"unknown agent {spec!r}: use {AGENT_KINDS}")
 
 
+def cached_agent_factory(spec: str, solver: str | None = None,
+                         mpc_overrides: dict | None = None) -> AgentFactory:
+    """``make_agent_factory``, built once per process for the same arguments (a learned model is
+    loaded once: by the CLI's check, then reused by the episodes it flies)."""
+    key = (spec, solver, repr(sorted((mpc_overrides or {}).items())))
+    if key not in _WORKER_FACTORY:
+        _WORKER_FACTORY[key] = make_agent_factory(spec, solver, mpc_overrides)
+    return _WORKER_FACTORY[key]
+
+
 def check_agent(scenario_file: str | Path, factory: AgentFactory) -> None:
     """Build the agent once for the set's first scenario, so that a factory that fails or
     returns no predict() is refused before any episode flies (ConfigError)."""
@@ -413,14 +423,11 @@ def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: 
         import numba
 
         numba.set_num_threads(max(1, min(int(physics_threads), getattr(numba.config, "NUMBA_NUM_THREADS", 1))))
-    key = (agent_spec, solver, repr(sorted((mpc_overrides or {}).items())))
     if learned_run(agent_spec) is not None:
         import torch
 
         torch.set_num_threads(1)  # one small forward pass per step: threads only contend
-    if key not in _WORKER_FACTORY:  # load a learned model once per worker process
-        _WORKER_FACTORY[key] = make_agent_factory(agent_spec, solver, mpc_overrides)
-    factory = _WORKER_FACTORY[key]
+    factory = cached_agent_factory(agent_spec, solver, mpc_overrides)
     out: list[tuple[int, Episode | str]] = []
     if batch > 1:
         for group in group_items(items).values():
@@ -471,7 +478,7 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
     distributed, a whole group when serial), each task flying its chunk ``batch`` at a time."""
     base, scenarios, _ = load_scenarios(scenario_file)
     if not use_ray and workers == 1:
-        make_agent_factory(agent_spec, solver, mpc_overrides)  # fail early on a bad spec
+        cached_agent_factory(agent_spec, solver, mpc_overrides)  # fail early on a bad spec
     items = list(enumerate(scenarios))
     batch = default_batch(agent_spec) if batch is None else batch
     if batch <= 1:
@@ -531,11 +538,15 @@ def init_ray(address: str | None) -> bool:
         raise ConfigError('--ray needs Ray: pip install -e ".[ray]"') from exc
     if ray.is_initialized():
         return False
-    runtime_env = {"env_vars": {"PYTHONPATH": str(Path(__file__).resolve().parents[1])}}
+    root = str(Path(__file__).resolve().parents[1])
     if address:
-        ray.init(address=address, runtime_env=runtime_env, log_to_driver=False)
+        ray.init(address=address, runtime_env={"env_vars": {"PYTHONPATH": root}}, log_to_driver=False)
     else:
-        ray.init(runtime_env=runtime_env, log_to_driver=False, include_dashboard=False)
+        # a local instance's workers inherit this process's environment: the repository on their
+        # path without a runtime environment (which Ray sets up per job, on the critical path)
+        paths = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+        os.environ["PYTHONPATH"] = os.pathsep.join([root, *[p for p in paths if p != root]])
+        ray.init(log_to_driver=False, include_dashboard=False)
     return True
 
 

@@ -153,6 +153,30 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def resummarize(out: str, config: str = "configs/ppo/ppo.yaml") -> None:
+    """Rewrite ``summary.md``, ``trials.csv`` and ``best.yaml`` from an existing ``study.db``
+    (the command line and study wall time are read back from the old summary)."""
+    import re
+
+    import optuna
+
+    zoo, _, path = load_config(config)
+    folder = Path(out)
+    study = optuna.load_study(study_name="ppo", storage=f"sqlite:///{folder / 'study.db'}")
+    old = (folder / "summary.md").read_text()
+    cmd = re.search(r"`python -m experiments.tune (.*?)`", old)
+    wall = re.search(r"in ([0-9.]+) min on", old)
+    ap = argparse.ArgumentParser()
+    for a in ("--config", "--out"):
+        ap.add_argument(a)
+    for a in ("--trials", "--steps"):
+        ap.add_argument(a, type=int)
+    ap.add_argument("--budget-min", type=float)
+    ap.add_argument("--sampler-seed", type=int, default=0)
+    args = ap.parse_args(cmd.group(1).split() if cmd else [])
+    write_outputs(study, zoo, folder, args, 60.0 * float(wall.group(1)) if wall else 0.0, path)
+
+
 def write_outputs(study: Any, zoo: dict, out: Path, args: argparse.Namespace, wall_s: float,
                   path: Path) -> None:
     """trials.csv, summary.md and best.yaml from the study."""
@@ -181,18 +205,29 @@ def write_outputs(study: Any, zoo: dict, out: Path, args: argparse.Namespace, wa
              f"Trials: {len(trials)} ({len(done)} complete, "
              f"{sum(t.state == optuna.trial.TrialState.PRUNED for t in trials)} pruned) in "
              f"{wall_s / 60:.1f} min on {platform.machine()} with {os.cpu_count()} CPUs.", "",
-             "| rank | trial | state | validation success | " + " | ".join(names) + " | wall s |",
-             "|---:|---:|---|---:|" + "---:|" * len(names) + "---:|"]
-    def key(t: Any) -> float:
-        if t.value is not None:
-            return float(t.value)
-        return -1.0
+             "Complete trials first (by their final validation success), then pruned ones (by the last "
+             "validation before the pruning, at the step given). Wall time is per trial, on a "
+             "machine shared with other work: compare it between trials only roughly.", "",
+             "| rank | trial | state | validation success | " + " | ".join(names) + " | wall s | env steps/s |",
+             "|---:|---:|---|---:|" + "---:|" * len(names) + "---:|---:|"]
+
+    def key(t: Any) -> tuple[int, float]:
+        complete = t.state == optuna.trial.TrialState.COMPLETE
+        last = t.intermediate_values[max(t.intermediate_values)] if t.intermediate_values else -1.0
+        return (1 if complete else 0, float(t.value) if complete else float(last))
+
     for rank, t in enumerate(sorted(trials, key=key, reverse=True), 1):
-        v = f"{t.value:.3f}" if t.value is not None else "pruned"
+        if t.state == optuna.trial.TrialState.COMPLETE:
+            v = f"{t.value:.3f}"
+        elif t.intermediate_values:
+            step = max(t.intermediate_values)
+            v = f"{t.intermediate_values[step]:.3f} at {step / 1e6:.1f} M steps"
+        else:
+            v = "-"
         ps = [f"{t.params[k]:.3g}" if isinstance(t.params.get(k), float) else str(t.params.get(k, ""))
               for k in names]
         lines.append(f"| {rank} | {t.number} | {t.state.name.lower()} | {v} | " + " | ".join(ps)
-                     + f" | {t.user_attrs.get('wall_s', '')} |")
+                     + f" | {t.user_attrs.get('wall_s', '')} | {t.user_attrs.get('env_steps_per_s', '')} |")
     if done:
         best = study.best_trial
         lines += ["", f"Best: trial {best.number}, validation success {best.value:.3f} "
