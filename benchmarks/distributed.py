@@ -140,10 +140,15 @@ def main(argv: list[str] | None = None) -> None:
         t_ray = next(t for a, v, _, t, _ in rows if v.startswith("batched, --ray"))
         t_ser = next(t for a, v, _, t, _ in rows if a == label and v == "batched, serial")
         over = (t_ray - t_start) * 2 / n - t_ser / n
+        t_w = next(t for a, v, _, t, _ in rows if a == label and v == "batched, --workers 2")
         lines += ["", f"Ray start-up (`ray.init` + `ray.shutdown` in the namespace, alone): {t_start:.1f} s. "
                   "Ray's overhead per episode beyond the serial batched work, "
                   f"((T_ray - T_start-up) x 2 workers - T_serial) / {n}: {1e3 * over:.1f} ms, "
-                  f"{100 * over / (t_ser / n):.1f} % of the serial time per episode."]
+                  f"{100 * over / (t_ser / n):.1f} % of the serial time per episode (this counts the "
+                  "interpreter start, imports and output writing of one run twice, and the start-up "
+                  "of the two worker processes, which local workers pay too). Ray against local "
+                  f"workers, the same two processes: (T_ray - T_start-up - T_workers) / T_workers = "
+                  f"{100 * (t_ray - t_start - t_w) / t_w:.1f} %."]
     elif not args.no_ray:
         lines += ["", f"Ray skipped: {why}"]
     text = "\n".join(lines) + "\n"
