@@ -1,0 +1,27 @@
+"""The hyperparameter search (experiments.tune): a two-trial study of a few thousand steps."""
+
+import pytest
+import yaml
+
+
+@pytest.mark.slow
+def test_a_short_study_writes_its_outputs_and_starts_from_the_files_values(tmp_path):
+    optuna = pytest.importorskip("optuna")
+    from experiments.train import load_config
+    from experiments.tune import file_values, main
+
+    out = tmp_path / "study"
+    assert main(["--trials", "2", "--steps", "20000", "--budget-min", "5", "--out", str(out)]) == 0
+    for f in ("study.db", "trials.csv", "summary.md", "best.yaml"):
+        assert (out / f).is_file(), f
+    study = optuna.load_study(study_name="ppo", storage=f"sqlite:///{out / 'study.db'}")
+    trials = study.get_trials()
+    assert len(trials) == 2
+    zoo, _, _ = load_config("configs/ppo/ppo.yaml")
+    assert trials[0].params == pytest.approx(file_values(zoo))  # trial 0: the shipped values
+    assert trials[1].params != trials[0].params
+    best = yaml.safe_load((out / "best.yaml").read_text())
+    assert best["WaypointQuad-v0"]["n_epochs"] == study.best_trial.params["n_epochs"]
+    load_config(out / "best.yaml")  # the written file is a valid training config
+    with pytest.raises(SystemExit):  # an existing study is not replaced without --overwrite
+        main(["--trials", "1", "--steps", "1000", "--out", str(out)])
