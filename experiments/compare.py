@@ -100,16 +100,18 @@ def run_agent(label: str, spec: str, mpc: dict, scenario_file: str, out: Path,
     version, agent, overrides, scenario file and model), and write its outputs."""
     cache = out / "episodes.pkl"  # full-precision episodes, so that a rerun can reuse them
     fp = fingerprint(spec, mpc, scenario_file)
+    header = f"# `{Path(scenario_file).stem}`, {label}\n\nProduced by `python -m experiments.compare`.\n\n"
     if reuse and cache.is_file():
         with open(cache, "rb") as fh:
             data = pickle.load(fh)
         if isinstance(data, dict) and data.get("fingerprint") == fp:
             print(f"  {label} on {Path(scenario_file).stem}: {len(data['episodes'])} episodes (reused)", flush=True)
+            # the files are rendered again from the episodes (the report's code may have changed)
+            write_outputs(data["episodes"], out, header, figures=False, agent=label, report=False)
             return data["episodes"]
         print(f"  {label} on {Path(scenario_file).stem}: cached episodes are stale (another version, "
               "agent, scenario file or model): flying them again", flush=True)
     eps = evaluate(scenario_file, spec, progress=PROGRESS["on"], workers=workers, mpc_overrides=mpc)
-    header = f"# `{Path(scenario_file).stem}`, {label}\n\nProduced by `python -m experiments.compare`.\n\n"
     write_outputs(eps, out, header, figures=False, agent=label, report=False)
     with open(cache, "wb") as fh:
         pickle.dump({"fingerprint": fp, "episodes": eps}, fh)
