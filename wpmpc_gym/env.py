@@ -187,6 +187,11 @@ class WaypointQuadEnv(gym.Env):
       ``mission_options.p_paper_like`` mixes in the paper-like mission family (``families.py``). The
       paper observation, the dynamics and the random family's missions of a seed are unchanged, so
       every MPC result is too; the id is kept.
+    * v0, wpmpc-gym 0.4.1: ``reset(options=...)`` takes the mission fields only, as the batched envs
+      always did (the single env used to rebuild its simulation for any other field: pass those to
+      ``gym.make``); obstacles have kinds (``{kind: ..., ...}``, ``wpmpc_gym.obstacle``; the box and
+      polytope forms read as before); the RL observation is computed in compiled code, bit-identical
+      in float32 to 0.4's. Observations, rewards, dynamics and every committed episode are unchanged.
 
     ## Example
     >>> import gymnasium as gym, wpmpc_gym
