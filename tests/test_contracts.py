@@ -52,4 +52,11 @@ def test_info_keys_are_the_documented_table() -> None:
     env.reset(seed=0)
     *_, info = env.step(np.array([0.0, 0.0, 9.81]))
     assert set(info) == set(INFO_KEYS) | set(SINGLE_ENV_KEYS)
-    assert wpmpc_gym.__version__
+
+
+def test_the_package_version_is_the_one_pyproject_declares() -> None:
+    import tomllib
+    from pathlib import Path
+
+    meta = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert wpmpc_gym.__version__ == meta["project"]["version"]
