@@ -882,17 +882,6 @@ class MPCAgent:
         self._face_cache[i] = (key, normals, offsets)
         return normals, offsets
 
-    def _lag_increment(self, a_now: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
-        """Delta a_k of the lag model, from the realized acceleration a_k and the last input.
-
-        The model gives a_k = e a_{k-1} + (1 - e) u_{k-1}, so its increment is a function of
-        the gap between the realized and the commanded acceleration:
-        Delta a_k = -((1 - e) / e) (a_k - u_{k-1}). Differencing two estimates of a instead
-        would read the inner loop's second-order start (slower than the model's first order)
-        as a gap that is not there, and predict no braking where the gap will close.
-        """
-        return -self._lag_gain * (a_now - u_prev)
-
     def _predictive(self, i: int, y: np.ndarray, v: np.ndarray, w: np.ndarray, hold: bool,
                     v_ref: float, normals: np.ndarray, offsets: np.ndarray, dist: float, N: int
                     ) -> Guidance:
@@ -1025,8 +1014,14 @@ _PREV_THRUST0 = ob.OBS_PREV_THRUST.start
 @numba.njit(cache=True)
 def _velocity_form_state(o, prev_x, has_prev, mass, g, lag_gain, lag, u_prev, z):
     """u_{k-1} = f_{k-1} / m + g_G (eq. (7)) into ``u_prev`` (3,), and the velocity-form state
-    z = [x_k - x_{k-1} (6); Delta a_k (3, with the lag model: ``MPCAgent._lag_increment`` of
-    ``realized_acceleration``); y_k (3)] into ``z``: the same arithmetic as their numpy forms."""
+    z = [x_k - x_{k-1} (6); Delta a_k (3, with the lag model); y_k (3)] into ``z``.
+
+    The lag model gives a_k = e a_{k-1} + (1 - e) u_{k-1}, so its increment is a function of the
+    gap between the realized acceleration (:func:`realized_acceleration`) and the commanded one:
+    Delta a_k = -((1 - e) / e) (a_k - u_{k-1}) (``lag_gain`` = (1 - e) / e). Differencing two
+    estimates of a instead would read the inner loop's second-order start (slower than the
+    model's first order) as a gap that is not there, and predict no braking where it will close.
+    """
     t0 = _PREV_THRUST0
     for c in range(3):
         u_prev[c] = o[t0 + c] / mass + g[c]
@@ -1034,15 +1029,23 @@ def _velocity_form_state(o, prev_x, has_prev, mass, g, lag_gain, lag, u_prev, z)
         z[c] = o[c] - prev_x[c] if has_prev else 0.0
     k = 6
     if lag:
-        qw, qx, qy, qz = o[6], o[7], o[8], o[9]  # OBS_QUATERNION
-        b = (2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy))
-        fn = math.sqrt(o[t0] * o[t0] + o[t0 + 1] * o[t0 + 1] + o[t0 + 2] * o[t0 + 2])
+        a_now = np.empty(3)
+        _realized_acceleration(o, mass, g, a_now)
         for c in range(3):
-            a_now = b[c] * fn / mass + g[c]
-            z[6 + c] = -lag_gain[c] * (a_now - u_prev[c])
+            z[6 + c] = -lag_gain[c] * (a_now[c] - u_prev[c])
         k = 9
     for c in range(3):
         z[k + c] = o[c]
+
+
+@numba.njit(cache=True)
+def _realized_acceleration(o, mass, g, out):
+    t0 = _PREV_THRUST0
+    qw, qx, qy, qz = o[6], o[7], o[8], o[9]  # OBS_QUATERNION
+    b = (2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy))
+    fn = math.sqrt(o[t0] * o[t0] + o[t0 + 1] * o[t0 + 1] + o[t0 + 2] * o[t0 + 2])
+    for c in range(3):
+        out[c] = b[c] * fn / mass + g[c]
 
 
 def realized_acceleration(o: np.ndarray, mass_kg: float, g: np.ndarray) -> np.ndarray:
@@ -1050,12 +1053,13 @@ def realized_acceleration(o: np.ndarray, mass_kg: float, g: np.ndarray) -> np.nd
 
     Direction: the body z axis R(q) e_z of the observed attitude; magnitude: the previous
     command's (the rotors follow it within the 10 ms motor lag); plus g_G. The disturbance is
-    not in it (the velocity form's increments carry it, as in the paper).
+    not in it (the velocity form's increments carry it, as in the paper). Compiled; the MPC's
+    velocity-form state uses the same kernel.
     """
-    qw, qx, qy, qz = o[ob.OBS_QUATERNION]
-    b3 = np.array([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)])
-    f = o[ob.OBS_PREV_THRUST]
-    return b3 * math.sqrt(f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) / mass_kg + g
+    out = np.empty(3)
+    _realized_acceleration(np.ascontiguousarray(o, dtype=float), float(mass_kg),
+                           np.ascontiguousarray(g, dtype=float), out)
+    return out
 
 
 #: Counter keys of each status and face reason (looked up per step).

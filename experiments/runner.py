@@ -245,9 +245,10 @@ def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: Age
         # the batched env and its agent are kept for the next chunk of the same kind in this
         # process (a worker's or a Ray task's): every slot starts by a reset of its env and of the
         # agent's memory, as when a slot is refilled within a chunk, so results do not change
-        key = (str(base), repr(sorted(shared.items())), repr(first.vehicle), repr(sorted(first.mpc.items())),
-               id(factory), n)
+        key = (str(base), repr(sorted(shared.items())), repr(first.vehicle), repr(sorted(first.mpc.items())), n)
         cached = _BATCH_CACHE.get(key)
+        if cached is not None and cached[2] is not factory:  # the same factory object, not its id:
+            cached = None  # an id can be reused once the old factory is gone
         if cached is None:
             _drop_batch_cache()
             try:
@@ -257,9 +258,9 @@ def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: Age
                 agent = factory(venv, first)  # type: ignore[arg-type]  # factories take vector envs too
             except Exception:  # fly each mission alone: the failing ones are named, the rest kept
                 return out + [fly_one(base, it, factory) for it in queue]
-            _BATCH_CACHE[key] = (venv, agent)
+            _BATCH_CACHE[key] = (venv, agent, factory)
         else:
-            venv, agent = cached
+            venv, agent, _ = cached
         done, failed = _fly_slots(venv, agent, queue, n)
         if failed:
             _drop_batch_cache()  # a step raised: the env is mid-episode; build afresh
@@ -270,12 +271,12 @@ def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: Age
     return out
 
 
-#: This process's batched env and agent of the last chunk flown (``fly_batch``).
-_BATCH_CACHE: dict[tuple, tuple[Any, Any]] = {}
+#: This process's batched env, agent and agent factory of the last chunk flown (``fly_batch``).
+_BATCH_CACHE: dict[tuple, tuple[Any, Any, AgentFactory]] = {}
 
 
 def _drop_batch_cache() -> None:
-    for venv, _ in _BATCH_CACHE.values():
+    for venv, _, _ in _BATCH_CACHE.values():
         venv.close()
     _BATCH_CACHE.clear()
 

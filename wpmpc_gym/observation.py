@@ -75,6 +75,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from .obstacle import segment_entry_one
+
 #: Version of each layout: bumped whenever an entry's meaning, order or scale changes.
 LAYOUT_VERSIONS = {"paper": 1, "rl": 2}
 
@@ -287,19 +289,13 @@ def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_a
         o[40] = _clip(closing / v_ref, -3.0, 3.0)  # RL_CLOSING_SPEED
         o[41] = math.exp(-ttc)  # RL_CONTACT_SOON
         # RL_LEG_BLOCKED: the segment r -> w meets the obstacle inflated by LEG_BLOCKED_MARGIN_M
-        t_lo, t_hi, parallel_out = 0.0, 1.0, False
+        # (padding rows [0, 0, 0 | 1] never bind)
+        faces = p[OBS_FACES:OBS_FACES + 4 * F].reshape(F, 4)
+        t_in = segment_entry_one(p[0:3], p[_WAYPOINT0:_WAYPOINT0 + 3], faces[:, :3], faces[:, 3], F,
+                                 LEG_BLOCKED_MARGIN_M)
         for f in range(F):
             b0 = OBS_FACES + 4 * f
             n0, n1, n2, off = p[b0], p[b0 + 1], p[b0 + 2], p[b0 + 3]
-            a = (n0 * (p[_WAYPOINT0] - p[0]) + n1 * (p[_WAYPOINT0 + 1] - p[1])
-                 + n2 * (p[_WAYPOINT0 + 2] - p[2]))
-            b = off + LEG_BLOCKED_MARGIN_M - (n0 * p[0] + n1 * p[1] + n2 * p[2])
-            if a == 0.0:
-                parallel_out = parallel_out or b < 0.0
-            elif a < 0.0:
-                t_lo = max(t_lo, b / a)
-            else:
-                t_hi = min(t_hi, b / a)
             real = abs(n0) + abs(n1) + abs(n2) > 0.5  # unit normals vs the [0, 0, 0 | 1] padding
             r5 = RL_FACES + 5 * f
             o[r5], o[r5 + 1], o[r5 + 2] = n0, n1, n2
@@ -307,4 +303,4 @@ def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_a
                 o[r5 + 3] = math.tanh((n0 * p[0] + n1 * p[1] + n2 * p[2] - off) / 2.0)
                 o[r5 + 4] = math.tanh((n0 * p[_WAYPOINT0] + n1 * p[_WAYPOINT0 + 1]
                                        + n2 * p[_WAYPOINT0 + 2] - off) / 2.0)
-        o[42] = 1.0 if (t_lo <= t_hi and not parallel_out) else 0.0
+        o[42] = 1.0 if np.isfinite(t_in) else 0.0
