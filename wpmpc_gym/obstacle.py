@@ -18,7 +18,7 @@ omitted (the keys name them). A kind outside the package is registered with
 
 What every consumer needs is a method here: :meth:`Polytope.signed_distance` (and its compiled
 kernel :func:`signed_distance_xyz`, the physics' collision test), :meth:`nearest_point` (compiled
-:func:`nearest_into`), :meth:`segment_entry`, :meth:`separating_face`, :meth:`padded` (the planes as
+:func:`nearest_into`), :meth:`segment_entry`, :meth:`padded` (the planes as
 the observation carries them) and :meth:`face_polygons` / ``vertices`` for drawing.
 
 Faces are stored with unit normals, so ``Theta_i r - theta_i`` is the signed distance of r to
@@ -62,18 +62,6 @@ def _thickness(normals: np.ndarray, offsets: np.ndarray, vertices: np.ndarray) -
     """The polytope's smallest width over its face normals (m): max minus min of n . v."""
     proj = vertices @ normals.T
     return float(np.min(proj.max(axis=0) - proj.min(axis=0)))
-
-
-def _vector(value: Any, name: str, shape: tuple[int, ...]) -> np.ndarray:
-    """A finite float array of ``shape`` from a config value (names the key when it is not)."""
-    _no_bools(value, name)
-    try:
-        a = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"obstacle {name} must hold numbers, got {value!r}") from exc
-    if a.shape != shape or not np.all(np.isfinite(a)):
-        raise ConfigError(f"obstacle {name} must be finite numbers of shape {shape}, got {value!r}")
-    return a
 
 
 class Polytope:
@@ -165,12 +153,6 @@ class Polytope:
         k = p0.shape[0]
         return segment_entry(p0, p1, np.broadcast_to(self.normals, (k,) + self.normals.shape),
                              np.broadcast_to(self.offsets, (k,) + self.offsets.shape), margin_m)
-
-    def separating_face(self, r: np.ndarray) -> int:
-        """The face whose plane separates r (3,) from the polytope by most: argmax of the signed
-        face distances (its plane is a supporting plane of the polytope with r on the far side
-        when r is outside)."""
-        return int(np.argmax(self.normals @ np.asarray(r, dtype=float) - self.offsets))
 
     def face_polygons(self) -> tuple[list[np.ndarray], np.ndarray]:
         """For drawing: each face's vertices (k, 3), ordered around the face, and its outward unit
