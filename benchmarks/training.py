@@ -24,20 +24,26 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--config", default="configs/ppo/ppo.yaml", help="training config")
     ap.add_argument("--minutes", type=float, default=2.0, help="wall-clock budget of the run (> 0)")
+    ap.add_argument("--torch-threads", type=int, default=None,
+                    help="override the config's torch_threads (>= 1)")
     add_report_arguments(ap, "results/benchmarks_training.md")
     args = parse_report_args(ap, argv)
     if not args.minutes > 0:
         ap.error(f"--minutes must be > 0, got {args.minutes}")
+    if args.torch_threads is not None and args.torch_threads < 1:
+        ap.error(f"--torch-threads must be >= 1, got {args.torch_threads}")
     from experiments.train import train_seed
 
     with tempfile.TemporaryDirectory() as d:
-        meta = train_seed(args.config, 99, os.path.join(d, "seed99"), budget_min=args.minutes)
+        meta = train_seed(args.config, 99, os.path.join(d, "seed99"), budget_min=args.minutes,
+                           torch_threads=args.torch_threads)
     split = meta["time_split_s"]
     wall = float(meta["wall_time_s"])
     rows = [(k, v, 100.0 * v / wall) for k, v in split.items()]
     hp = meta["hyperparameters"]
     lines = ["# Training throughput", "",
-             f"`python -m benchmarks.training --config {args.config} --minutes {args.minutes:g}` on "
+             f"`python -m benchmarks.training --config {args.config} --minutes {args.minutes:g}"
+             + (f" --torch-threads {args.torch_threads}" if args.torch_threads else "") + "` on "
              f"{platform.machine()}, {os.cpu_count()} cores, torch {meta['machine']['torch']} with "
              f"{meta['machine']['torch_threads']} thread(s); {meta['algorithm']}, {hp.get('n_envs')} batched envs.", "",
              f"**{meta['env_steps_per_s']:,.0f} env steps per wall second** ({meta['env_steps']:,} steps in "

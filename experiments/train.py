@@ -147,7 +147,7 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
     if not isinstance(zoo.get("normalize", False), (bool, dict)):
         raise ConfigError(f"{where}: {ENV_ID}.normalize must be true/false or a mapping of "
                           f"VecNormalize arguments, got {zoo['normalize']!r}")
-    for k in ("wall_clock_budget_min", "eval_freq_steps", "checkpoint_freq_steps"):
+    for k in ("wall_clock_budget_min", "eval_freq_steps", "checkpoint_freq_steps", "torch_threads"):
         if k in ours and _number(ours[k], f"{where}: wpmpc.{k}") <= 0:
             raise ConfigError(f"{where}: wpmpc.{k} must be > 0, got {ours[k]!r}")
     start, count = _validation_seeds(ours.get("validation_seeds", {"start": 200000, "count": 256}))
@@ -197,6 +197,8 @@ class _Trainer:
         self.on_validation = on_validation
         self.cfg_path = cfg_path
         self.algorithm = str(ours.get("algorithm", "PPO"))
+        #: torch threads of the network updates (the rollout's physics uses numba's own)
+        self.torch_threads = int(ours.get("torch_threads", 1))
         env_kwargs = dict(zoo.get("env_kwargs", {}))
         self.base = env_kwargs.pop("config", None)
         self.budget_s = 60.0 * (budget_min if budget_min is not None
@@ -217,7 +219,7 @@ class _Trainer:
         import wpmpc_gym
         from wpmpc_gym.observation import layout_id
 
-        torch.set_num_threads(int(self.ours.get("torch_threads", 1)))
+        torch.set_num_threads(self.torch_threads)
         self.out.mkdir(parents=True, exist_ok=True)
         n_envs = int(self.zoo.get("n_envs", 64))
         venv: Any = VecMonitor(self.make_env(n_envs))
@@ -262,7 +264,7 @@ class _Trainer:
             "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
                         "cpus": os.cpu_count(), "python": platform.python_version(),
-                        "torch": str(torch.__version__), "torch_threads": torch.get_num_threads()},
+                        "torch": str(torch.__version__), "torch_threads": self.torch_threads},
         }
         (self.out / "run.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
         plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png",
@@ -415,9 +417,14 @@ class _Callback(BaseCallback):
         self._mark = now
 
     def _on_rollout_end(self) -> None:
+        import torch
+
         now = time.perf_counter()
         self.times["rollout"] += now - self._mark
         self._mark = now
+        # the batched physics' numba OpenMP region resets the process's OpenMP thread count
+        # (shared with torch) at every env step: restore the config's count before the update
+        torch.set_num_threads(self.tr.torch_threads)
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_eval:

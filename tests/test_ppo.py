@@ -153,6 +153,37 @@ def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
     assert ep.metrics["steps"] > 0 and np.all(np.isfinite(ep.path))
 
 
+@pytest.mark.slow
+def test_the_update_runs_with_the_configs_torch_threads(tmp_path, monkeypatch):
+    """The batched physics' numba OpenMP region resets the OpenMP thread count torch shares at
+    every env step; the trainer restores the config's count before each update."""
+    import stable_baselines3
+    import torch
+
+    from experiments.train import train_seed
+
+    seen: list[int] = []
+    original = stable_baselines3.PPO.train
+
+    def train(self):
+        seen.append(torch.get_num_threads())
+        return original(self)
+
+    monkeypatch.setattr(stable_baselines3.PPO, "train", train)
+    from wpmpc_gym.dynamics import PARALLEL_MIN_VEHICLES
+
+    cfg = yaml.safe_load(_tiny_config(tmp_path).read_text())
+    # enough vehicles for the physics' parallel path (the one that resets the thread count)
+    cfg["WaypointQuad-v0"].update(n_envs=max(64, PARALLEL_MIN_VEHICLES), n_steps=16)
+    for threads in (1, 2):
+        cfg["wpmpc"]["torch_threads"] = threads
+        p = tmp_path / f"threads{threads}.yaml"
+        p.write_text(yaml.safe_dump(cfg))
+        seen.clear()
+        train_seed(str(p), 0, str(tmp_path / f"t{threads}"), total_steps=4096)
+        assert seen and set(seen) == {threads}, (threads, seen)
+
+
 def test_a_policy_trained_on_another_layout_version_is_refused_even_at_the_same_size():
     """A run records its observation layout (name@version); a same-size layout change (the
     spaces match) must still be refused."""

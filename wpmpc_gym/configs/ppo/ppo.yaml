@@ -2,18 +2,21 @@
 #   python -m rl_zoo3.train --algo ppo --env WaypointQuad-v0 --gym-packages wpmpc_gym -conf configs/ppo/ppo.yaml
 # and by `python -m experiments.train --config configs/ppo/ppo.yaml`, which also reads the
 # `wpmpc` section (RL Zoo ignores it).
+# batch_size, n_epochs, learning_rate, gae_lambda, clip_range and ent_coef are trial 7 of the Optuna
+# search in results/ppo_tuning/ (python -m experiments.tune; its best.yaml): 91.8 % validation
+# success after 6 M steps against 74.6 % for the previous values (4096, 4, lin_3e-4, 0.95, 0.2, 0.003).
 WaypointQuad-v0:
   policy: MlpPolicy
   n_envs: 256
   n_timesteps: 30000000          # upper bound; the wall-clock budget below usually ends the run
   n_steps: 64
-  batch_size: 4096
-  n_epochs: 4
-  learning_rate: lin_3.0e-4      # linear decay to 0 over n_timesteps
+  batch_size: 2048
+  n_epochs: 8
+  learning_rate: lin_3.76e-4     # linear decay to 0 over n_timesteps
   gamma: 0.995
-  gae_lambda: 0.95
-  clip_range: 0.2
-  ent_coef: 0.003                # keeps the policy's std from collapsing (0.2-trained runs: 0.05)
+  gae_lambda: 0.9
+  clip_range: 0.1
+  ent_coef: 0.0099               # keeps the policy's std from collapsing (0.2-trained runs: 0.05)
   target_kl: 0.05
   vf_coef: 0.5
   max_grad_norm: 0.5
@@ -38,7 +41,7 @@ wpmpc:
   curriculum:
     - {until_steps: 3000000, mission_options: {p_paper_like: 0.5, corner_fraction: 0.5, leg_offset_m: 0.6, speed_m_s: [1.0, 5.0], max_disturbance_n: 0.5}}
   wall_clock_budget_min: 15
-  torch_threads: 1
+  torch_threads: 2               # the update is ~2/3 of the wall time and the second core idles during it
   validation_seeds: {start: 200000, count: 256}   # disjoint from every evaluation range
   eval_freq_steps: 1000000
   checkpoint_freq_steps: 5000000
