@@ -124,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
         sampler=optuna.samplers.TPESampler(seed=args.sampler_seed, n_startup_trials=4),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=4, n_warmup_steps=2))
     study.enqueue_trial(file_values(zoo))
+    # the study records its own arguments, so that its outputs can be rewritten from study.db alone
+    study.set_user_attr("arguments", {k: v for k, v in vars(args).items() if k != "overwrite"})
     # no validation overhead beyond the file's: periodic validations are the pruning points
     ours = {**ours, "checkpoint_freq_steps": 10 ** 12, "tensorboard": False}
 
@@ -149,13 +151,16 @@ def main(argv: list[str] | None = None) -> int:
 
     t_start = time.perf_counter()
     study.optimize(objective, n_trials=args.trials, timeout=60.0 * args.budget_min)
-    write_outputs(study, zoo, out, args, time.perf_counter() - t_start, path)
+    wall_s = round(time.perf_counter() - t_start, 1)
+    study.set_user_attr("wall_s", wall_s)
+    write_outputs(study, zoo, out, args, wall_s, path)
     return 0
 
 
 def resummarize(out: str, config: str = "configs/ppo/ppo.yaml") -> None:
-    """Rewrite ``summary.md``, ``trials.csv`` and ``best.yaml`` from an existing ``study.db``
-    (the command line and study wall time are read back from the old summary)."""
+    """Rewrite ``summary.md``, ``trials.csv`` and ``best.yaml`` from an existing ``study.db``:
+    the arguments and wall time from the study's attributes (studies before they were recorded:
+    read back from the old summary's text)."""
     import re
 
     import optuna
@@ -163,6 +168,10 @@ def resummarize(out: str, config: str = "configs/ppo/ppo.yaml") -> None:
     zoo, _, path = load_config(config)
     folder = Path(out)
     study = optuna.load_study(study_name="ppo", storage=f"sqlite:///{folder / 'study.db'}")
+    if "arguments" in study.user_attrs:
+        args = argparse.Namespace(**study.user_attrs["arguments"])
+        write_outputs(study, zoo, folder, args, float(study.user_attrs.get("wall_s", 0.0)), path)
+        return
     old = (folder / "summary.md").read_text()
     cmd = re.search(r"`python -m experiments.tune (.*?)`", old)
     wall = re.search(r"in ([0-9.]+) min on", old)

@@ -8,7 +8,7 @@ import yaml
 def test_a_short_study_writes_its_outputs_and_starts_from_the_files_values(tmp_path):
     optuna = pytest.importorskip("optuna")
     from experiments.train import load_config
-    from experiments.tune import file_values, main
+    from experiments.tune import file_values, main, resummarize
 
     out = tmp_path / "study"
     assert main(["--trials", "2", "--steps", "20000", "--budget-min", "5", "--out", str(out)]) == 0
@@ -23,5 +23,11 @@ def test_a_short_study_writes_its_outputs_and_starts_from_the_files_values(tmp_p
     best = yaml.safe_load((out / "best.yaml").read_text())
     assert best["WaypointQuad-v0"]["n_epochs"] == study.best_trial.params["n_epochs"]
     load_config(out / "best.yaml")  # the written file is a valid training config
+    # the outputs can be rewritten from study.db alone (the study records its arguments)
+    written = {f: (out / f).read_text() for f in ("summary.md", "trials.csv", "best.yaml")}
+    for f in written:
+        (out / f).unlink()
+    resummarize(str(out))
+    assert {f: (out / f).read_text() for f in written} == written
     with pytest.raises(SystemExit):  # an existing study is not replaced without --overwrite
         main(["--trials", "1", "--steps", "1000", "--out", str(out)])

@@ -11,12 +11,15 @@ WaypointQuad-v0:
   learning_starts: 10000
   batch_size: 256
   tau: 0.005
-  gamma: 0.99
+  gamma: 0.995                   # PPO's
   train_freq: 1                  # every vector step (32 env steps) ...
-  gradient_steps: 2              # ... 2 gradient steps (update-bound: ~1,500 env steps/s here)
+  gradient_steps: 2              # ... 2 gradient steps (update-bound)
   ent_coef: auto
-  normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
-  policy_kwargs: {net_arch: [256, 256]}
+  # PPO's normalization: SB3's off-policy algorithms store raw rewards and normalize them at
+  # sampling time with the current statistics
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 1000.0}
+  # PPO's network sizes (the 0.4 runs' 256x256 spent 91 % of their 10 minutes in updates)
+  policy_kwargs: {net_arch: {pi: [64, 64], qf: [128, 128]}}
   env_kwargs:
     config: paper
     random_mission: true
@@ -29,7 +32,7 @@ WaypointQuad-v0:
     hold_time_s: 3.0
 wpmpc:
   algorithm: SAC
-  wall_clock_budget_min: 10          # SAC is update-bound (~1,500 env steps/s here): ~0.9 M steps
+  wall_clock_budget_min: 15          # PPO's budget
   torch_threads: 2
   validation_seeds: {start: 200000, count: 256}
   eval_freq_steps: 200000
