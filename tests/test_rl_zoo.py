@@ -26,4 +26,4 @@ def test_rl_zoo_trains_2000_steps_from_the_shipped_file(algo, tmp_path):
     run = saved[0].parent
     assert (run / "WaypointQuad-v0" / "vecnormalize.pkl").is_file()
     args = (run / "WaypointQuad-v0" / "config.yml").read_text()
-    assert "p_paper_like" in args and ("clip_reward" in args) == (algo == "ppo")
+    assert "p_paper_like" in args and "clip_reward" in args
