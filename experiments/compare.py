@@ -5,7 +5,7 @@
 Agents: the MPC with the paper's rule at beta = 0.5 and 1.0 m and with the predictive avoidance
 mode (OSQP, the solver the project started with); the learned agents of ``results/ppo`` and
 ``results/sac`` (each: the seed chosen on validation missions, from ``CHOSEN``, and, for PPO,
-the same seed's last policy; every trained seed for the spread across seeds); and the
+the same seed's last policy; every trained seed on every set for the spread across seeds); and the
 obstacle-blind velocity tracker. Missions, none used for training, selection or tuning: the
 held-out random sets ``random_heldout`` (seeds 100000-100099) and ``random_untouched``
 (100100-100299); the fresh random range ``random_fresh_300`` (800000-800299); the held-out
@@ -137,14 +137,29 @@ def table(rows: list[str]) -> list[str]:
 def seed_spread(algorithm: str, per_seed: dict[int, dict[str, list[Episode]]]) -> list[str]:
     """Success across training seeds of one algorithm: per seed and set, and rliable's IQM and
     mean over seeds (runs) x blocks of TASK_BLOCK missions (tasks), with 95 % intervals."""
-    sets = [k for k in ("heldout", "fresh", "paper_like") if all(k in v for v in per_seed.values())]
+    def has(k: str) -> bool:
+        return all(k in v for v in per_seed.values())
+
+    sets = [k for k in ("heldout", "fresh", "paper_like") if has(k)]
+    # the paper's cells and the adversarial family per seed too (too few missions, or one
+    # family, for rliable's tasks: counts and rates only)
+    extra = [k for k in ("paper", "adversarial") if has(k)]
     lines = [f"| {algorithm} seed | " + " | ".join(f"success on {k} [%]" for k in sets)
-             + " | collided on heldout + fresh [%] |", "|---|" + "---|" * (len(sets) + 1)]
+             + " | collided on heldout + fresh [%] |"
+             + "".join(" paper cells flown |" if k == "paper" else " collided on adversarial [%] |"
+                       for k in extra), "|---|" + "---|" * (len(sets) + 1 + len(extra))]
     for s_, runs in sorted(per_seed.items()):
         both = runs["heldout"] + runs["fresh"]
+        cells = []
+        for k in extra:
+            if k == "paper":
+                cells.append(f"{sum(success(e.metrics) for e in runs[k])} of {len(runs[k])}")
+            else:
+                cells.append(f"{100 * np.mean([bool(e.metrics['collision']) for e in runs[k]]):.1f}")
         lines.append(f"| {s_} | " + " | ".join(f"{100 * np.mean([success(e.metrics) for e in runs[k]]):.1f}"
                                               for k in sets)
-                     + f" | {100 * np.mean([bool(e.metrics['collision']) for e in both]):.1f} |")
+                     + f" | {100 * np.mean([bool(e.metrics['collision']) for e in both]):.1f} |"
+                     + "".join(f" {c} |" for c in cells))
     try:
         from rliable import library as rly
         from rliable import metrics as rmetrics
@@ -209,6 +224,11 @@ def write_videos(runs: dict[str, list[Episode]], specs: dict[str, tuple[str, dic
         g = failure_gallery(eps, out / "videos" / f"failures_{slug(label)}.png", label)
         if g is not None:
             written.append(g)
+    # an earlier run's videos and galleries that this run did not write (other missions, an
+    # agent that has no failure now) would be listed nowhere and describe other agents
+    for old in [*(out / "videos").glob("mission_seed*.mp4"), *(out / "videos").glob("failures_*.png")]:
+        if old not in written:
+            old.unlink()
     return written
 
 
@@ -316,7 +336,7 @@ def main(argv: list[str] | None = None) -> int:
         for s_ in seeds:
             shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen else None
             runs: dict[str, list[Episode]] = {}
-            for key in ("heldout", "fresh", "paper_like"):
+            for key, _ in SETS:
                 if shown is not None:
                     runs[key] = results[key][shown]
                     continue

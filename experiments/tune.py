@@ -157,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def resummarize(out: str, config: str = "configs/ppo/ppo.yaml") -> None:
+def resummarize(out: str, config: str | None = None) -> None:
     """Rewrite ``summary.md``, ``trials.csv`` and ``best.yaml`` from an existing ``study.db``:
     the arguments and wall time from the study's attributes (studies before they were recorded:
     read back from the old summary's text)."""
@@ -165,13 +165,14 @@ def resummarize(out: str, config: str = "configs/ppo/ppo.yaml") -> None:
 
     import optuna
 
-    zoo, _, path = load_config(config)
     folder = Path(out)
     study = optuna.load_study(study_name="ppo", storage=f"sqlite:///{folder / 'study.db'}")
     if "arguments" in study.user_attrs:
         args = argparse.Namespace(**study.user_attrs["arguments"])
+        zoo, _, path = load_config(config or args.config)
         write_outputs(study, zoo, folder, args, float(study.user_attrs.get("wall_s", 0.0)), path)
         return
+    zoo, _, path = load_config(config or "configs/ppo/ppo.yaml")
     old = (folder / "summary.md").read_text()
     cmd = re.search(r"`python -m experiments.tune (.*?)`", old)
     wall = re.search(r"in ([0-9.]+) min on", old)

@@ -198,3 +198,37 @@ def test_compare_reuses_cached_episodes_only_when_their_fingerprint_matches(tmp_
     (tmp_path / "episodes.pkl").write_bytes(pickle.dumps(data))
     compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
     assert "stale" in capsys.readouterr().out
+
+
+def test_the_seed_spread_counts_every_set_per_seed():
+    """compare.seed_spread: success per seed on the three large sets, the paper's cells as a
+    count and the adversarial family's collision rate, from the episodes it is given."""
+    from types import SimpleNamespace
+
+    from experiments.compare import seed_spread
+
+    def eps(n: int, ok: int, crashed: int = 0) -> list:
+        m = [{"waypoints_reached": 4 if i < ok else 2, "n_waypoints": 4,
+              "collision": ok <= i < ok + crashed} for i in range(n)]
+        return [SimpleNamespace(metrics=x) for x in m]
+
+    per_seed = {0: {"heldout": eps(20, 19, 1), "fresh": eps(20, 20), "paper_like": eps(20, 10),
+                    "paper": eps(12, 11, 1), "adversarial": eps(20, 18, 2)},
+                3: {"heldout": eps(20, 20), "fresh": eps(20, 18), "paper_like": eps(20, 20),
+                    "paper": eps(12, 12), "adversarial": eps(20, 20)}}
+    lines = seed_spread("PPO", per_seed)
+    assert lines[0].count("|") == 8 and "paper cells flown" in lines[0]
+    assert lines[2] == "| 0 | 95.0 | 100.0 | 50.0 | 2.5 | 11 of 12 | 10.0 |"
+    assert lines[3] == "| 3 | 100.0 | 90.0 | 100.0 | 0.0 | 12 of 12 | 0.0 |"
+
+
+def test_compare_videos_remove_an_earlier_runs_videos_that_this_run_does_not_write(tmp_path, monkeypatch):
+    from experiments import compare
+
+    monkeypatch.setattr(compare, "most_different", lambda runs, k: [])
+    v = tmp_path / "videos"
+    v.mkdir()
+    for name in ("mission_seed100020.mp4", "failures_ppo__seed_1.png", "notes.txt"):
+        (v / name).write_bytes(b"x")
+    assert compare.write_videos({}, {}, 4, tmp_path) == []
+    assert sorted(p.name for p in v.iterdir()) == ["notes.txt"]

@@ -7,13 +7,13 @@ hyperparameters:
   n_envs: 256
   n_timesteps: 30000000
   n_steps: 64
-  batch_size: 4096
-  n_epochs: 4
-  learning_rate: lin_3.0e-4
+  batch_size: 2048
+  n_epochs: 8
+  learning_rate: lin_3.76e-4
   gamma: 0.995
-  gae_lambda: 0.95
-  clip_range: 0.2
-  ent_coef: 0.003
+  gae_lambda: 0.9
+  clip_range: 0.1
+  ent_coef: 0.0099
   target_kl: 0.05
   vf_coef: 0.5
   max_grad_norm: 0.5
@@ -59,7 +59,7 @@ wpmpc:
       - 5.0
       max_disturbance_n: 0.5
   wall_clock_budget_min: 15
-  torch_threads: 1
+  torch_threads: 2
   validation_seeds: &id002
     start: 200000
     count: 256
@@ -77,20 +77,23 @@ env:
   hold_time_s: 3.0
   config: paper
 observation_layout: rl@2
-wpmpc_gym_version: 0.3.0
+wpmpc_gym_version: 0.4.1
+commit: 0503401a3812a8e7c74088cc7b52b341f2666122
 normalize: true
-env_steps: 26149120
-wall_time_s: 900.2
-env_steps_per_s: 29048.4
+env_steps: 21895168
+wall_time_s: 900.0
+env_steps_per_s: 24327.9
 time_split_s:
-  rollout: 469.6
-  update: 390.4
-  validation: 37.3
-best_validation_success: 0.94921875
-best_at_steps: 23000064
-last_validation_success: 0.9296875
-last_validation_collided: 0.03515625
-first_at_97_percent: null
+  rollout: 308.7
+  update: 564.8
+  validation: 24.0
+best_validation_success: 0.984375
+best_at_steps: 21895168
+last_validation_success: 0.984375
+last_validation_collided: 0.0
+first_at_97_percent:
+  env_steps: 18000128
+  wall_min: 12.54
 validation_seeds: *id002
 train_seed_base: 30000000
 machine:
@@ -99,4 +102,4 @@ machine:
   cpus: 2
   python: 3.11.7
   torch: 2.13.0+cpu
-  torch_threads: 1
+  torch_threads: 2
