@@ -11,18 +11,23 @@ hyperparameters:
   learning_starts: 10000
   batch_size: 256
   tau: 0.005
-  gamma: 0.99
+  gamma: 0.995
   train_freq: 1
   gradient_steps: 2
   ent_coef: auto
   normalize:
     norm_obs: true
-    norm_reward: false
+    norm_reward: true
     clip_obs: 10.0
+    clip_reward: 1000.0
   policy_kwargs:
     net_arch:
-    - 256
-    - 256
+      pi:
+      - 64
+      - 64
+      qf:
+      - 128
+      - 128
     use_sde: false
   env_kwargs:
     config: paper
@@ -41,7 +46,7 @@ hyperparameters:
     hold_time_s: 3.0
 wpmpc:
   algorithm: SAC
-  wall_clock_budget_min: 10
+  wall_clock_budget_min: 15
   torch_threads: 2
   validation_seeds: &id002
     start: 200000
@@ -60,19 +65,20 @@ env:
   hold_time_s: 3.0
   config: paper
 observation_layout: rl@2
-wpmpc_gym_version: 0.3.0
+wpmpc_gym_version: 0.4.1
+commit: 54f4c5585e0e1ee5a5abb9aafc502ff82d2c2d49
 normalize: true
-env_steps: 857344
-wall_time_s: 600.0
-env_steps_per_s: 1428.8
+env_steps: 1494976
+wall_time_s: 900.0
+env_steps_per_s: 1661.1
 time_split_s:
-  rollout: 45.2
-  update: 547.2
-  validation: 8.9
-best_validation_success: 0.02734375
-best_at_steps: 800000
-last_validation_success: 0.015625
-last_validation_collided: 0.01171875
+  rollout: 71.0
+  update: 818.8
+  validation: 10.1
+best_validation_success: 0.015625
+best_at_steps: 600000
+last_validation_success: 0.0
+last_validation_collided: 0.0
 first_at_97_percent: null
 validation_seeds: *id002
 train_seed_base: 30000000
