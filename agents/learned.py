@@ -5,7 +5,7 @@ A run folder (written by ``experiments.train``) holds ``model.zip`` (the SB3 mod
 validation; ``ppo_model.zip`` in runs of wpmpc-gym <= 0.3), ``vecnormalize.pkl`` (SB3
 ``VecNormalize`` statistics) and ``run.yaml``: the algorithm (``algorithm: PPO`` or ``SAC``), the
 env overrides the policy needs (e.g. ``observation: rl``, ``normalize_actions: true``), the
-observation layout it was trained on (``observation_layout: rl@2``) and how it was trained.
+observation layout it was trained on (``observation_layout: rl@3``) and how it was trained.
 ``LearnedAgent.load(path)`` takes the folder or the model zip inside it, and reads the algorithm
 from the run; ``for_env`` refuses an env whose conventions or observation layout differ (a run
 without ``observation_layout`` and ``observation: rl`` was trained on rl@1).

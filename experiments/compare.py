@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import pickle
+import shutil
 import sys
 from pathlib import Path
 
@@ -232,6 +233,18 @@ def write_videos(runs: dict[str, list[Episode]], specs: dict[str, tuple[str, dic
     return written
 
 
+def remove_stale_agents(out: Path, written: set[str]) -> list[Path]:
+    """Delete the agent folders of ``out`` that an earlier run wrote and this one did not (a
+    seed no longer chosen, a retired agent): their summaries would describe agents the table
+    does not. Only folders holding this script's episodes (``episodes.pkl``) are touched."""
+    removed = []
+    for d in sorted(out.iterdir()) if out.is_dir() else []:
+        if d.is_dir() and d.name not in written and any(d.rglob("episodes.pkl")):
+            shutil.rmtree(d)
+            removed.append(d)
+    return removed
+
+
 def paper_figure(runs: dict[str, list[Episode]], path: Path) -> None:
     """Paths of the agents on the paper's trajectories, no disturbance (X-Y for trajectory 1,
     X-Z for trajectory 2), one row per speed."""
@@ -331,6 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             for sf in files:
                 eps += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers, args.reuse)
             results[key][label] = eps
+    written = {slug(label) for label, _, _ in agents}
     spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
     for algo, (folder, seeds, chosen) in learned.items():
         for s_ in seeds:
@@ -344,7 +358,9 @@ def main(argv: list[str] | None = None) -> int:
                 for sf in dict(SETS)[key]:
                     runs[key] += run_agent(f"{algo} seed {s_}", str(folder / f"seed{s_}"), {}, sf,
                                            out / f"{algo.lower()}_seed{s_}" / Path(sf).stem, args.workers, args.reuse)
+                    written.add(f"{algo.lower()}_seed{s_}")
             spread.setdefault(algo, {})[s_] = runs
+    remove_stale_agents(out, written)
     paper_figure({k: v for k, v in results["paper"].items() if not k.startswith("velocity") and "last" not in k},
                  out / "paper_trajectories.png")
     from .html_report import write_report

@@ -209,9 +209,10 @@ def write_outputs(study: Any, zoo: dict, out: Path, args: argparse.Namespace, wa
              "`study.db` beside this file.", "",
              f"Objective: validation success (the file's {256} validation missions) of the policy after "
              f"{args.steps:,} env steps of a training run with everything else as in `{args.config}` "
-             "(seed 0; the linear schedules decay over the file's n_timesteps, as in a full run). "
+             "as it was when the study ran (seed 0; the linear schedules decay over the file's "
+             "n_timesteps, as in a full run). "
              "Median pruning on the periodic validations; TPE sampler, seed "
-             f"{args.sampler_seed}; trial 0 is the file's own values.", "",
+             f"{args.sampler_seed}; trial 0 is that file's own values.", "",
              f"Trials: {len(trials)} ({len(done)} complete, "
              f"{sum(t.state == optuna.trial.TrialState.PRUNED for t in trials)} pruned) in "
              f"{wall_s / 60:.1f} min on {platform.machine()} with {os.cpu_count()} CPUs.", "",

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from wpmpc_gym.observation import *  # noqa: F403  (the layout's names)
-from wpmpc_gym.observation import LEG_BLOCKED_MARGIN_M, obs_dim
+from wpmpc_gym.observation import DIRECTION_FADE_M, HOLD_TIME_CONSTANT_S, LEG_BLOCKED_MARGIN_M, obs_dim
 from wpmpc_gym.obstacle import segment_entry
 
 
@@ -39,7 +39,7 @@ def rl_observation_reference(core: Any, paper: np.ndarray, prev_action: np.ndarr
     to_w = w - r
     u_w, d_w = _unit(to_w)
     out[:, RL_TO_WAYPOINT] = np.clip(to_w / 10.0, -2.0, 2.0)
-    out[:, RL_WAYPOINT_DIR] = u_w
+    out[:, RL_WAYPOINT_DIR] = to_w / np.maximum(d_w, DIRECTION_FADE_M)[:, None]
     out[:, RL_WAYPOINT_DIST] = np.minimum(d_w, 20.0) / 10.0
     out[:, RL_NEXT_LEG] = np.clip((w_next - w) / 10.0, -2.0, 2.0)
     w_prev = core.waypoints[rows, np.maximum(core.wp_index - 1, 0)]
@@ -49,7 +49,13 @@ def rl_observation_reference(core: Any, paper: np.ndarray, prev_action: np.ndarr
     out[:, RL_LEG_DIR] = leg
     out[:, RL_CROSS_TRACK] = np.clip((r - w_prev - along[:, None] * leg) / 2.0, -2.0, 2.0)
     out[:, RL_VELOCITY] = v / 5.0
-    out[:, RL_VELOCITY_ERROR] = np.clip((v_ref[:, None] * u_w - v) / v_ref[:, None], -3.0, 3.0)
+    # reference velocity: v_ref towards w(j) en route; in the hold phase (w(q) - r) / tau, capped at v_ref
+    holding = paper[:, OBS_LAST_REACHED] > 0.5
+    hold_v = to_w / HOLD_TIME_CONSTANT_S
+    hold_speed = np.linalg.norm(hold_v, axis=1)
+    hold_v = np.where((hold_speed > v_ref)[:, None], v_ref[:, None] * u_w, hold_v)
+    v_d = np.where(holding[:, None], hold_v, v_ref[:, None] * u_w)
+    out[:, RL_VELOCITY_ERROR] = np.clip((v_d - v) / v_ref[:, None], -3.0, 3.0)
     out[:, RL_REFERENCE_SPEED] = v_ref / 5.0
     qw, qx, qy, qz = (paper[:, OBS_QUATERNION][:, i] for i in range(4))
     out[:, RL_BODY_Z] = np.stack([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx),

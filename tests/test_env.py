@@ -239,3 +239,38 @@ def test_the_compiled_rl_observation_equals_its_numpy_statement():
         assert np.array_equal(new.astype(np.float32), ref.astype(np.float32))
         blocked += int(new[:, layout.RL_LEG_BLOCKED].sum())
     assert blocked > 0  # the obstacle features were exercised, not only zeros
+
+
+def test_the_rl_hold_reference_vanishes_at_the_last_waypoint():
+    """rl@3: in the hold phase the reference velocity is (w(q) - r) / 1 s capped at v_ref, and the
+    direction to w(q) shrinks within 1 m of it, so a vehicle at rest near w(q) is told to close the
+    gap, not to fly through w(q) at v_ref (rl@2's unit-vector reference); compiled = numpy."""
+    from reference_observation import rl_observation_reference
+
+    from wpmpc_gym.observation import RL_LAST_REACHED, RL_VELOCITY_ERROR, RL_WAYPOINT_DIR, rl_observation
+
+    env = gym.make("WaypointQuad-v0", observation="rl", obstacle=None, dtype="float64",
+                   waypoints=[[0, 0, 0], [0.3, 0, 0]], reference_speed=3.0, detection_radius=0.5)
+    env.reset(seed=0)
+    obs, *_ = env.step([0.0, 0.0, 9.81])  # hover: w(2), 0.3 m away, is inside the ball at once
+    assert obs[RL_LAST_REACHED] == 1.0
+    core = env.unwrapped._core
+    r, v, wq = core.state[0, 0:3], core.state[0, 3:6], np.array([0.3, 0, 0])
+    assert np.linalg.norm(r) < 0.01 and np.linalg.norm(v) < 0.01
+    np.testing.assert_allclose(obs[RL_WAYPOINT_DIR], wq - r, atol=1e-12)  # within 1 m: not a unit vector
+    np.testing.assert_allclose(obs[RL_VELOCITY_ERROR], ((wq - r) / 1.0 - v) / 3.0, atol=1e-12)  # about 0.1, not 1
+    np.testing.assert_allclose(rl_observation(core, core.obs, core.prev_action),
+                               rl_observation_reference(core, core.obs, core.prev_action), rtol=0, atol=1e-13)
+    # far from w(q) the hold reference is capped at v_ref and points at it
+    far = gym.make("WaypointQuad-v0", observation="rl", obstacle=None, dtype="float64",
+                   waypoints=[[0, 0, 0], [0.3, 0, 0]], reference_speed=3.0, detection_radius=0.5)
+    far.reset(seed=0)
+    for _ in range(30):
+        obs, *_ = far.step([-1.0, 0.0, 9.81])  # drift away along -x, still holding
+    core = far.unwrapped._core
+    r, v, wq = core.state[0, 0:3], core.state[0, 3:6], np.array([0.3, 0, 0])
+    d = np.linalg.norm(wq - r)
+    assert d > 3.0 and obs[RL_LAST_REACHED] == 1.0
+    np.testing.assert_allclose(obs[RL_VELOCITY_ERROR], np.clip((3.0 * (wq - r) / d - v) / 3.0, -3, 3), atol=1e-9)
+    np.testing.assert_allclose(rl_observation(core, core.obs, core.prev_action),
+                               rl_observation_reference(core, core.obs, core.prev_action), rtol=0, atol=1e-13)

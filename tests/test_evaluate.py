@@ -232,3 +232,19 @@ def test_compare_videos_remove_an_earlier_runs_videos_that_this_run_does_not_wri
         (v / name).write_bytes(b"x")
     assert compare.write_videos({}, {}, 4, tmp_path) == []
     assert sorted(p.name for p in v.iterdir()) == ["notes.txt"]
+
+
+def test_compare_removes_agent_folders_an_earlier_run_wrote_and_this_one_did_not(tmp_path):
+    """A seed that is no longer the chosen one leaves no summary behind; folders that are not
+    the script's own (no episodes.pkl) are kept."""
+    from experiments.compare import remove_stale_agents
+
+    for d in ("sac__seed_1__chosen_on_validation/random_heldout", "sac__seed_2__chosen_on_validation/random_heldout",
+              "ppo_seed0/random_heldout"):
+        (tmp_path / d).mkdir(parents=True)
+        (tmp_path / d / "episodes.pkl").write_bytes(b"x")
+    (tmp_path / "videos").mkdir()
+    (tmp_path / "videos" / "mission_seed1.mp4").write_bytes(b"x")
+    removed = remove_stale_agents(tmp_path, {"sac__seed_1__chosen_on_validation", "ppo_seed0"})
+    assert [p.name for p in removed] == ["sac__seed_2__chosen_on_validation"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ppo_seed0", "sac__seed_1__chosen_on_validation", "videos"]

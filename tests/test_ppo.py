@@ -137,7 +137,7 @@ def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
 
     meta = train_seed(str(_tiny_config(tmp_path, algo)), 0, str(tmp_path / "seed0"), total_steps=2048)
     assert meta["env_steps"] >= 2048 and meta["env"]["observation"] == "rl"
-    assert meta["algorithm"] == algo.upper() and meta["observation_layout"] == "rl@2"
+    assert meta["algorithm"] == algo.upper() and meta["observation_layout"] == "rl@3"
     run = tmp_path / "seed0"
     for f in ("model.zip", "vecnormalize.pkl", "last_model.zip", "last_vecnormalize.pkl", "run.yaml",
               "progress.csv", "learning_curve.png"):
@@ -193,9 +193,12 @@ def test_a_policy_trained_on_another_layout_version_is_refused_even_at_the_same_
 
     env = gym.make("WaypointQuad-v0", observation="rl", normalize_actions=True)
     model = SimpleNamespace(observation_space=env.observation_space, action_space=env.action_space)
-    LearnedAgent(model, None, None, 10.0, 1e-8, {"observation": "rl"}, "rl@2").for_env(env)
-    with pytest.raises(ConfigError, match="observation layout rl@3"):
-        LearnedAgent(model, None, None, 10.0, 1e-8, {"observation": "rl"}, "rl@3").for_env(env)
+    from wpmpc_gym.observation import layout_id
+
+    assert layout_id("rl") == "rl@3"
+    LearnedAgent(model, None, None, 10.0, 1e-8, {"observation": "rl"}, "rl@3").for_env(env)
+    with pytest.raises(ConfigError, match="observation layout rl@2"):  # 0.4's layout, same size
+        LearnedAgent(model, None, None, 10.0, 1e-8, {"observation": "rl"}, "rl@2").for_env(env)
     from agents.learned import run_layout
 
     assert run_layout({"env": {"observation": "rl"}}) == "rl@1"  # runs of <= 0.3 recorded none

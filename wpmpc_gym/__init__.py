@@ -13,7 +13,7 @@ from .obstacle import Polytope
 
 __all__ = ["ConfigError", "EnvConfig", "Mission", "Polytope", "WaypointQuadEnv", "env_config",
            "sample_mission"]
-__version__ = "0.4.1"
+__version__ = "0.5.0"
 
 if "WaypointQuad-v0" not in registry:
     register(

@@ -192,6 +192,11 @@ class WaypointQuadEnv(gym.Env):
       ``gym.make``); obstacles have kinds (``{kind: ..., ...}``, ``wpmpc_gym.obstacle``; the box and
       polytope forms read as before); the RL observation is computed in compiled code, bit-identical
       in float32 to 0.4's. Observations, rewards, dynamics and every committed episode are unchanged.
+    * v0, wpmpc-gym 0.5: RL observation layout rl@3: in the hold phase RL_VELOCITY_ERROR's
+      reference is (w(q) - r) / 1 s capped at v_ref instead of v_ref towards w(q), and
+      RL_WAYPOINT_DIR shrinks to 0 within 1 m of w(j) (``observation.py``: policies trained on rl@2
+      circled w(q)); rl@2 runs are refused. The paper observation, the reward's defaults, the
+      dynamics and every MPC episode are unchanged; the id is kept.
 
     ## Example
     >>> import gymnasium as gym, wpmpc_gym

@@ -30,18 +30,18 @@ F = ``max_obstacle_faces`` (8 by default). Frames: ground G (z up), body B.
 | 28 | OBS_HAS_OBSTACLE | 1 when there is an obstacle | 1 | 0 | 1 |
 | 29: | OBS_FACES | F rows [Theta_i (unit), theta_i]; padding rows [0, 0, 0, 1] | 1, m | -1 / -inf | 1 / inf |
 
-## RL observation (layout rl@2), 46 + 5 F entries (86 by default)
+## RL observation (layout rl@3), 46 + 5 F entries (86 by default)
 
 | index | name | content | scale |
 |---|---|---|---|
 | 0:3 | RL_TO_WAYPOINT | w(j) - r, clipped to +-2 after scaling | 1 / 10 m |
-| 3:6 | RL_WAYPOINT_DIR | unit vector from r to w(j) (0 at it) | 1 |
+| 3:6 | RL_WAYPOINT_DIR | (w(j) - r) / max(abs(w(j) - r), 1 m): the direction to w(j), shrinking to 0 within 1 m of it (continuous there) | 1 |
 | 6 | RL_WAYPOINT_DIST | min(abs(w(j) - r), 20 m) | 1 / 10 m |
 | 7:10 | RL_NEXT_LEG | w(j+1) - w(j), clipped to +-2 after scaling | 1 / 10 m |
 | 10:13 | RL_LEG_DIR | unit direction of the current leg w(j-1) -> w(j) | 1 |
 | 13:16 | RL_CROSS_TRACK | r minus its projection on the current leg, clipped to +-2 | 1 / 2 m |
 | 16:19 | RL_VELOCITY | v_G | 1 / 5 m/s |
-| 19:22 | RL_VELOCITY_ERROR | v_ref (w(j) - r)/abs(w(j) - r) - v_G, clipped to +-3 | 1 / v_ref |
+| 19:22 | RL_VELOCITY_ERROR | v_d - v_G, clipped to +-3; v_d the reference velocity: v_ref (w(j) - r)/abs(w(j) - r) en route (eqs. 33-34), (w(q) - r) / 1 s capped at v_ref in the hold phase | 1 / v_ref |
 | 22 | RL_REFERENCE_SPEED | v_ref | 1 / 5 m/s |
 | 23:26 | RL_BODY_Z | body z axis in G (the thrust direction) | 1 |
 | 26:29 | RL_BODY_RATES | w_B, clipped to +-3 | 1 / 5 rad/s |
@@ -65,6 +65,11 @@ with the previous thrust it carries the disturbance's effect, never f_d itself.
 Each layout has a version (``LAYOUT_VERSIONS``); a trained policy records ``name@version``
 (``layout_id``) and refuses an env whose layout differs, also when the size is the same.
 rl@1 (wpmpc-gym <= 0.3) had no RL_VELOCITY_CHANGE (43 + 5 F entries).
+rl@2 (wpmpc-gym 0.4) had the unit vector to w(j) as RL_WAYPOINT_DIR and v_ref towards w(q) as
+the hold phase's reference velocity: a vehicle holding w(q) was told to fly at v_ref through it
+(discontinuous at w(q)), and PPO policies trained on it circled w(q) at about 0.5 m instead of
+settling (``results/README.md``). rl@3 holds w(q) with a reference that vanishes there, as the
+MPC's hold reference does.
 """
 
 from __future__ import annotations
@@ -78,7 +83,7 @@ import numpy as np
 from .obstacle import segment_entry_one
 
 #: Version of each layout: bumped whenever an entry's meaning, order or scale changes.
-LAYOUT_VERSIONS = {"paper": 1, "rl": 2}
+LAYOUT_VERSIONS = {"paper": 1, "rl": 3}
 
 
 def layout_id(observation: str) -> str:
@@ -131,6 +136,10 @@ RL_FACES = 46  # start of the F face rows of 5 entries
 
 #: Inflation of the obstacle for RL_LEG_BLOCKED, m.
 LEG_BLOCKED_MARGIN_M = 0.3
+#: Time constant of the hold phase's reference velocity (w(q) - r) / tau, s (RL_VELOCITY_ERROR).
+HOLD_TIME_CONSTANT_S = 1.0
+#: Distance within which RL_WAYPOINT_DIR shrinks linearly to 0, m.
+DIRECTION_FADE_M = 1.0
 
 
 def obs_dim(max_faces: int, observation: str = "paper") -> int:
@@ -233,6 +242,7 @@ def _clip(x, lo, hi):
 def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_action, F, out):
     """The RL features (layout above) of every vehicle, written into ``out`` (zeros on entry)."""
     u_w = np.empty(3)
+    v_d = np.empty(3)
     leg = np.empty(3)
     u_o = np.empty(3)
     for v in range(paper.shape[0]):
@@ -245,11 +255,18 @@ def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_a
         leg_len = math.sqrt((p[_WAYPOINT0] - waypoints[v, jp, 0]) ** 2
                             + (p[_WAYPOINT0 + 1] - waypoints[v, jp, 1]) ** 2
                             + (p[_WAYPOINT0 + 2] - waypoints[v, jp, 2]) ** 2)
+        # the reference velocity's gain on w(j) - r: v_ref / distance en route (eqs. 33-34); in
+        # the hold phase 1 / HOLD_TIME_CONSTANT_S, capped at v_ref / distance (0 at w(q))
+        holding = p[OBS_LAST_REACHED] > 0.5
+        gain = v_ref / d_w if d_w > 1e-9 else 0.0
+        if holding:
+            gain = min(gain, 1.0 / HOLD_TIME_CONSTANT_S)
         for c in range(3):
             to_w = p[_WAYPOINT0 + c] - p[c]
             u_w[c] = to_w / d_w if d_w > 1e-9 else 0.0
+            v_d[c] = gain * to_w
             o[c] = _clip(to_w / 10.0, -2.0, 2.0)  # RL_TO_WAYPOINT
-            o[3 + c] = u_w[c]  # RL_WAYPOINT_DIR
+            o[3 + c] = to_w / max(d_w, DIRECTION_FADE_M)  # RL_WAYPOINT_DIR
             o[7 + c] = _clip((p[_NEXT_WAYPOINT0 + c] - p[_WAYPOINT0 + c]) / 10.0, -2.0, 2.0)  # RL_NEXT_LEG
         o[6] = min(d_w, 20.0) / 10.0  # RL_WAYPOINT_DIST
         along = 0.0
@@ -263,7 +280,7 @@ def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_a
             o[13 + c] = _clip((p[c] - waypoints[v, jp, c] - along * leg[c]) / 2.0, -2.0, 2.0)
             vel = p[3 + c]
             o[16 + c] = vel / 5.0  # RL_VELOCITY
-            o[19 + c] = _clip((v_ref * u_w[c] - vel) / v_ref, -3.0, 3.0)  # RL_VELOCITY_ERROR
+            o[19 + c] = _clip((v_d[c] - vel) / v_ref, -3.0, 3.0)  # RL_VELOCITY_ERROR
             o[26 + c] = _clip(p[10 + c] / 5.0, -3.0, 3.0)  # RL_BODY_RATES (OBS_BODY_RATES)
             o[29 + c] = prev_action[v, c]  # RL_PREV_ACTION
             o[43 + c] = _clip(vel - prev_velocity[v, c], -3.0, 3.0)  # RL_VELOCITY_CHANGE

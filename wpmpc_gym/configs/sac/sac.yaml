@@ -29,10 +29,11 @@ WaypointQuad-v0:
     normalize_actions: true
     dtype: float32
     terminate_on_collision: true
-    hold_time_s: 3.0
+    hold_time_s: 5.0
+    reward: {cross_track: 1.0, hold: 1.0}
 wpmpc:
   algorithm: SAC
-  wall_clock_budget_min: 15          # PPO's budget
+  wall_clock_budget_min: 10          # PPO's budget
   torch_threads: 2
   validation_seeds: {start: 200000, count: 256}
   eval_freq_steps: 200000
