@@ -266,11 +266,19 @@ class _Trainer:
                         "cpus": os.cpu_count(), "python": platform.python_version(),
                         "torch": str(torch.__version__), "torch_threads": self.torch_threads},
         }
-        (self.out / "run.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+        (self.out / "run.yaml").write_text(yaml.dump(meta, Dumper=_PlainDumper, sort_keys=False))
         plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png",
                             f"{self.algorithm} seed {self.seed}")
         venv.close()
         return meta
+
+
+class _PlainDumper(yaml.SafeDumper):
+    """SafeDumper that writes a mapping shared by two keys (the env of the hyperparameters and of
+    the run) twice instead of as a YAML anchor and alias (``&id001`` / ``*id001``)."""
+
+    def ignore_aliases(self, data: Any) -> bool:
+        return True
 
 
 def _commit() -> str | None:

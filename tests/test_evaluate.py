@@ -248,3 +248,18 @@ def test_compare_removes_agent_folders_an_earlier_run_wrote_and_this_one_did_not
     removed = remove_stale_agents(tmp_path, {"sac__seed_1__chosen_on_validation", "ppo_seed0"})
     assert [p.name for p in removed] == ["sac__seed_2__chosen_on_validation"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ppo_seed0", "sac__seed_1__chosen_on_validation", "videos"]
+
+
+def test_the_hold_split_of_the_cross_track_error(tmp_path):
+    """experiments.hold: per mission the whole-episode RMS lies between the route's and the hold's
+    (an RMS over the union of two step sets), the hold share is a fraction, and the table is written."""
+    from experiments.hold import WINDOWS_S, hold_metrics, main
+
+    m = hold_metrics(str(ROOT / "configs/scenarios/ci.yaml"), "velocity", limit=1)
+    assert min(m["route"], m["hold"]) - 1e-12 <= m["all"] <= max(m["route"], m["hold"]) + 1e-12
+    assert 0.0 < m["hold share"] < 1.0 and all(np.isfinite(m[f"{a:g}-{b:g} s"]) for a, b in WINDOWS_S[:2])
+    out = tmp_path / "hold.md"
+    assert main(["--scenarios", str(ROOT / "configs/scenarios/ci.yaml"), "--agent", "velocity",
+                 "--limit", "1", "--out", str(out)]) == 0
+    row = out.read_text().splitlines()[-1]
+    assert row.startswith("| velocity |") and float(row.split("|")[2]) == pytest.approx(m["all"], abs=0.005)

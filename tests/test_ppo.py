@@ -142,6 +142,9 @@ def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
     for f in ("model.zip", "vecnormalize.pkl", "last_model.zip", "last_vecnormalize.pkl", "run.yaml",
               "progress.csv", "learning_curve.png"):
         assert (run / f).is_file(), f
+    text = (run / "run.yaml").read_text()
+    assert "&id" not in text and "*id" not in text  # shared mappings written out, not aliased
+    assert yaml.safe_load(text)["env"]["hold_time_s"] == meta["hyperparameters"]["env_kwargs"]["hold_time_s"]
     for spec in (str(run), f"{algo}:{run}", f"{algo}:{run / 'last_model.zip'}"):
         factory = make_agent_factory(spec)  # the algorithm comes from run.yaml
         assert factory.env_overrides == {"observation": "rl", "normalize_actions": True, "dtype": "float32"}
