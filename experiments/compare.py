@@ -344,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
             for sf in files:
                 eps += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers, args.reuse)
             results[key][label] = eps
-    written = {slug(label) for label, _, _ in agents}
+    agent_folders = {slug(label) for label, _, _ in agents}
     spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
     for algo, (folder, seeds, chosen) in learned.items():
         for s_ in seeds:
@@ -358,9 +358,9 @@ def main(argv: list[str] | None = None) -> int:
                 for sf in dict(SETS)[key]:
                     runs[key] += run_agent(f"{algo} seed {s_}", str(folder / f"seed{s_}"), {}, sf,
                                            out / f"{algo.lower()}_seed{s_}" / Path(sf).stem, args.workers, args.reuse)
-                    written.add(f"{algo.lower()}_seed{s_}")
+                    agent_folders.add(f"{algo.lower()}_seed{s_}")
             spread.setdefault(algo, {})[s_] = runs
-    remove_stale_agents(out, written)
+    remove_stale_agents(out, agent_folders)
     paper_figure({k: v for k, v in results["paper"].items() if not k.startswith("velocity") and "last" not in k},
                  out / "paper_trajectories.png")
     from .html_report import write_report

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -45,10 +46,11 @@ def hold_metrics(scenario_file: str, spec: str, limit: int | None = None) -> dic
         env = gym.make("WaypointQuad-v0", config=str(base) if base else None,
                        **{**sc.env, **factory.env_overrides}, vehicle=sc.vehicle)
         run = run_episode(env, factory(env, sc), seed=sc.seed)
-        T = env.unwrapped.config.control_period_s
+        inner: Any = env.unwrapped
+        T = inner.config.control_period_s
         xt = np.array([float(np.ravel(i["cross_track_error_m"])[0]) for i in run["infos"]])
         hold = np.array([bool(np.ravel(i["last_waypoint_reached"])[0]) for i in run["infos"]])
-        d = np.linalg.norm(run["path"][1:][hold] - env.unwrapped.mission.waypoints[-1], axis=1)
+        d = np.linalg.norm(run["path"][1:][hold] - inner.mission.waypoints[-1], axis=1)
         env.close()
         vals = {"all": _rms(xt), "route": _rms(xt[~hold]), "hold": _rms(xt[hold]),
                 "hold share": float(hold.mean())}

@@ -68,7 +68,7 @@ rl@1 (wpmpc-gym <= 0.3) had no RL_VELOCITY_CHANGE (43 + 5 F entries).
 rl@2 (wpmpc-gym 0.4) had the unit vector to w(j) as RL_WAYPOINT_DIR and v_ref towards w(q) as
 the hold phase's reference velocity: a vehicle holding w(q) was told to fly at v_ref through it
 (discontinuous at w(q)), and PPO policies trained on it circled w(q) at about 0.5 m instead of
-settling (``results/README.md``). rl@3 holds w(q) with a reference that vanishes there, as the
+settling (``results/ppo_trials/``). rl@3 holds w(q) with a reference that vanishes there, as the
 MPC's hold reference does.
 """
 

@@ -8,7 +8,7 @@ hyperparameters:
   n_timesteps: 30000000
   n_steps: 64
   batch_size: 2048
-  n_epochs: 8
+  n_epochs: 4
   learning_rate: lin_3.76e-4
   gamma: 0.995
   gae_lambda: 0.9
@@ -45,7 +45,10 @@ hyperparameters:
     normalize_actions: true
     dtype: float32
     terminate_on_collision: true
-    hold_time_s: 3.0
+    hold_time_s: 5.0
+    reward: &id002
+      cross_track: 1.0
+      hold: 1.0
 wpmpc:
   algorithm: PPO
   curriculum:
@@ -58,9 +61,9 @@ wpmpc:
       - 1.0
       - 5.0
       max_disturbance_n: 0.5
-  wall_clock_budget_min: 15
+  wall_clock_budget_min: 10
   torch_threads: 2
-  validation_seeds: &id002
+  validation_seeds: &id003
     start: 200000
     count: 256
   eval_freq_steps: 1000000
@@ -74,27 +77,28 @@ env:
   normalize_actions: true
   dtype: float32
   terminate_on_collision: true
-  hold_time_s: 3.0
+  hold_time_s: 5.0
+  reward: *id002
   config: paper
-observation_layout: rl@2
-wpmpc_gym_version: 0.4.1
-commit: 0503401a3812a8e7c74088cc7b52b341f2666122
+observation_layout: rl@3
+wpmpc_gym_version: 0.5.0
+commit: a8c361942bb34c97c7113c598ec6eb11805bd478
 normalize: true
-env_steps: 21981952
-wall_time_s: 900.0
-env_steps_per_s: 24424.3
+env_steps: 24381184
+wall_time_s: 600.0
+env_steps_per_s: 40635.2
 time_split_s:
-  rollout: 304.7
-  update: 557.7
-  validation: 24.6
-best_validation_success: 0.97265625
-best_at_steps: 21981952
-last_validation_success: 0.97265625
-last_validation_collided: 0.01171875
+  rollout: 293.9
+  update: 268.7
+  validation: 24.7
+best_validation_success: 0.9765625
+best_at_steps: 14000128
+last_validation_success: 0.96875
+last_validation_collided: 0.01953125
 first_at_97_percent:
-  env_steps: 21981952
-  wall_min: 15.02
-validation_seeds: *id002
+  env_steps: 14000128
+  wall_min: 5.85
+validation_seeds: *id003
 train_seed_base: 10000000
 machine:
   platform: Linux-6.18.44-fc-v2771-x86_64-with-glibc2.36

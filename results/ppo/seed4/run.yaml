@@ -8,7 +8,7 @@ hyperparameters:
   n_timesteps: 30000000
   n_steps: 64
   batch_size: 2048
-  n_epochs: 8
+  n_epochs: 4
   learning_rate: lin_3.76e-4
   gamma: 0.995
   gae_lambda: 0.9
@@ -45,7 +45,10 @@ hyperparameters:
     normalize_actions: true
     dtype: float32
     terminate_on_collision: true
-    hold_time_s: 3.0
+    hold_time_s: 5.0
+    reward: &id002
+      cross_track: 1.0
+      hold: 1.0
 wpmpc:
   algorithm: PPO
   curriculum:
@@ -58,9 +61,9 @@ wpmpc:
       - 1.0
       - 5.0
       max_disturbance_n: 0.5
-  wall_clock_budget_min: 15
+  wall_clock_budget_min: 10
   torch_threads: 2
-  validation_seeds: &id002
+  validation_seeds: &id003
     start: 200000
     count: 256
   eval_freq_steps: 1000000
@@ -74,27 +77,28 @@ env:
   normalize_actions: true
   dtype: float32
   terminate_on_collision: true
-  hold_time_s: 3.0
+  hold_time_s: 5.0
+  reward: *id002
   config: paper
-observation_layout: rl@2
-wpmpc_gym_version: 0.4.1
-commit: 0503401a3812a8e7c74088cc7b52b341f2666122
+observation_layout: rl@3
+wpmpc_gym_version: 0.5.0
+commit: a8c361942bb34c97c7113c598ec6eb11805bd478
 normalize: true
-env_steps: 21922048
-wall_time_s: 900.2
-env_steps_per_s: 24352.7
+env_steps: 26034432
+wall_time_s: 600.1
+env_steps_per_s: 43380.6
 time_split_s:
-  rollout: 311.9
-  update: 560.8
+  rollout: 303.6
+  update: 268.8
   validation: 24.9
 best_validation_success: 0.984375
-best_at_steps: 21922048
-last_validation_success: 0.984375
-last_validation_collided: 0.0078125
+best_at_steps: 20000000
+last_validation_success: 0.97265625
+last_validation_collided: 0.0
 first_at_97_percent:
-  env_steps: 20000000
-  wall_min: 13.85
-validation_seeds: *id002
+  env_steps: 15000064
+  wall_min: 5.51
+validation_seeds: *id003
 train_seed_base: 50000000
 machine:
   platform: Linux-6.18.44-fc-v2771-x86_64-with-glibc2.36

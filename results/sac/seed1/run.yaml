@@ -43,12 +43,15 @@ hyperparameters:
     normalize_actions: true
     dtype: float32
     terminate_on_collision: true
-    hold_time_s: 3.0
+    hold_time_s: 5.0
+    reward: &id002
+      cross_track: 1.0
+      hold: 1.0
 wpmpc:
   algorithm: SAC
-  wall_clock_budget_min: 15
+  wall_clock_budget_min: 10
   torch_threads: 2
-  validation_seeds: &id002
+  validation_seeds: &id003
     start: 200000
     count: 256
   eval_freq_steps: 200000
@@ -62,25 +65,26 @@ env:
   normalize_actions: true
   dtype: float32
   terminate_on_collision: true
-  hold_time_s: 3.0
+  hold_time_s: 5.0
+  reward: *id002
   config: paper
-observation_layout: rl@2
-wpmpc_gym_version: 0.4.1
-commit: 54f4c5585e0e1ee5a5abb9aafc502ff82d2c2d49
+observation_layout: rl@3
+wpmpc_gym_version: 0.5.0
+commit: a8c361942bb34c97c7113c598ec6eb11805bd478
 normalize: true
-env_steps: 1843488
-wall_time_s: 900.0
-env_steps_per_s: 2048.3
+env_steps: 1254624
+wall_time_s: 600.0
+env_steps_per_s: 2091.0
 time_split_s:
-  rollout: 68.8
-  update: 819.2
-  validation: 11.9
-best_validation_success: 0.04296875
-best_at_steps: 800000
-last_validation_success: 0.01171875
-last_validation_collided: 0.015625
+  rollout: 46.0
+  update: 545.9
+  validation: 8.0
+best_validation_success: 0.01171875
+best_at_steps: 1000000
+last_validation_success: 0.0
+last_validation_collided: 0.00390625
 first_at_97_percent: null
-validation_seeds: *id002
+validation_seeds: *id003
 train_seed_base: 20000000
 machine:
   platform: Linux-6.18.44-fc-v2771-x86_64-with-glibc2.36
