@@ -350,6 +350,8 @@ def main(argv: list[str] | None = None) -> int:
         for s_ in seeds:
             shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen else None
             runs: dict[str, list[Episode]] = {}
+            if shown is None:
+                agent_folders.add(f"{algo.lower()}_seed{s_}")
             for key, _ in SETS:
                 if shown is not None:
                     runs[key] = results[key][shown]
@@ -358,7 +360,6 @@ def main(argv: list[str] | None = None) -> int:
                 for sf in dict(SETS)[key]:
                     runs[key] += run_agent(f"{algo} seed {s_}", str(folder / f"seed{s_}"), {}, sf,
                                            out / f"{algo.lower()}_seed{s_}" / Path(sf).stem, args.workers, args.reuse)
-                    agent_folders.add(f"{algo.lower()}_seed{s_}")
             spread.setdefault(algo, {})[s_] = runs
     remove_stale_agents(out, agent_folders)
     paper_figure({k: v for k, v in results["paper"].items() if not k.startswith("velocity") and "last" not in k},

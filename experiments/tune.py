@@ -153,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
     study.optimize(objective, n_trials=args.trials, timeout=60.0 * args.budget_min)
     wall_s = round(time.perf_counter() - t_start, 1)
     study.set_user_attr("wall_s", wall_s)
-    write_outputs(study, zoo, out, args, wall_s, path)
+    write_outputs(study, zoo, out, args, wall_s, path, _validation_count(ours))
     return 0
 
 
@@ -169,10 +169,11 @@ def resummarize(out: str, config: str | None = None) -> None:
     study = optuna.load_study(study_name="ppo", storage=f"sqlite:///{folder / 'study.db'}")
     if "arguments" in study.user_attrs:
         args = argparse.Namespace(**study.user_attrs["arguments"])
-        zoo, _, path = load_config(config or args.config)
-        write_outputs(study, zoo, folder, args, float(study.user_attrs.get("wall_s", 0.0)), path)
+        zoo, ours, path = load_config(config or args.config)
+        write_outputs(study, zoo, folder, args, float(study.user_attrs.get("wall_s", 0.0)), path,
+                      _validation_count(ours))
         return
-    zoo, _, path = load_config(config or "configs/ppo/ppo.yaml")
+    zoo, ours, path = load_config(config or "configs/ppo/ppo.yaml")
     old = (folder / "summary.md").read_text()
     cmd = re.search(r"`python -m experiments.tune (.*?)`", old)
     wall = re.search(r"in ([0-9.]+) min on", old)
@@ -184,11 +185,19 @@ def resummarize(out: str, config: str | None = None) -> None:
     ap.add_argument("--budget-min", type=float)
     ap.add_argument("--sampler-seed", type=int, default=0)
     args = ap.parse_args(cmd.group(1).split() if cmd else [])
-    write_outputs(study, zoo, folder, args, 60.0 * float(wall.group(1)) if wall else 0.0, path)
+    write_outputs(study, zoo, folder, args, 60.0 * float(wall.group(1)) if wall else 0.0, path,
+                  _validation_count(ours))
+
+
+def _validation_count(ours: dict) -> int:
+    """How many validation missions the training file's ``wpmpc`` section scores a policy on."""
+    from .train import _validation_seeds
+
+    return _validation_seeds(ours.get("validation_seeds"))[1]
 
 
 def write_outputs(study: Any, zoo: dict, out: Path, args: argparse.Namespace, wall_s: float,
-                  path: Path) -> None:
+                  path: Path, validation_count: int) -> None:
     """trials.csv, summary.md and best.yaml from the study."""
     import optuna
 
@@ -207,7 +216,7 @@ def write_outputs(study: Any, zoo: dict, out: Path, args: argparse.Namespace, wa
              f"Produced by `python -m experiments.tune --config {args.config} --trials {args.trials} "
              f"--steps {args.steps} --budget-min {args.budget_min:g} --out {args.out}`; the study is "
              "`study.db` beside this file.", "",
-             f"Objective: validation success (the file's {256} validation missions) of the policy after "
+             f"Objective: validation success (the file's {validation_count} validation missions) of the policy after "
              f"{args.steps:,} env steps of a training run with everything else as in `{args.config}` "
              "as it was when the study ran (seed 0; the linear schedules decay over the file's "
              "n_timesteps, as in a full run). "
