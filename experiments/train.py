@@ -21,7 +21,7 @@ validation success, ``PPO.load``/``SAC.load``-able) with ``vecnormalize.pkl``; `
 with ``last_vecnormalize.pkl`` (the policy at the end); ``run.yaml`` (algorithm, config, seed, env
 conventions and observation layout, steps, wall time and its split between rollouts, updates and
 validation, machine, throughput, best and last validation); ``progress.csv`` (validation success
-against env steps and wall minutes); ``learning_curve.png``; checkpoints with their
+against env steps and wall minutes, and PPO's action std); ``learning_curve.png``; checkpoints with their
 normalization; optionally TensorBoard logs.
 
 Training runs through the batched SB3 VecEnv (``wpmpc_gym.sb3``) with VecMonitor and
@@ -63,7 +63,8 @@ ALGO_KEYS = {
 #: Keys RL Zoo reads itself (not algorithm arguments).
 ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")
 WPMPC_KEYS = ("algorithm", "curriculum", "wall_clock_budget_min", "torch_threads",
-              "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard")
+              "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard",
+              "max_action_std")
 #: Numbers that may be written as RL Zoo's linear schedule "lin_<initial value>".
 SCHEDULE_KEYS = ("learning_rate", "clip_range")
 #: Seeds of the training envs' generators: far from the evaluation seed ranges.
@@ -147,9 +148,12 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
     if not isinstance(zoo.get("normalize", False), (bool, dict)):
         raise ConfigError(f"{where}: {ENV_ID}.normalize must be true/false or a mapping of "
                           f"VecNormalize arguments, got {zoo['normalize']!r}")
-    for k in ("wall_clock_budget_min", "eval_freq_steps", "checkpoint_freq_steps", "torch_threads"):
+    for k in ("wall_clock_budget_min", "eval_freq_steps", "checkpoint_freq_steps", "torch_threads",
+              "max_action_std"):
         if k in ours and _number(ours[k], f"{where}: wpmpc.{k}") <= 0:
             raise ConfigError(f"{where}: wpmpc.{k} must be > 0, got {ours[k]!r}")
+    if "max_action_std" in ours and ours.get("algorithm", "PPO") != "PPO":
+        raise ConfigError(f"{where}: wpmpc.max_action_std applies to PPO's state-independent std only")
     start, count = _validation_seeds(ours.get("validation_seeds", {"start": 200000, "count": 256}))
     hit = overlap(start, count)
     if hit:
@@ -363,7 +367,8 @@ class _Callback(BaseCallback):
         self.csv_path = trainer.out / "progress.csv"
         with open(self.csv_path, "w", newline="") as fh:
             csv.writer(fh).writerow(["env_steps", "wall_min", "success", "collided",
-                                     "all_waypoints", "return", "curriculum_stage", "checkpoint"])
+                                     "all_waypoints", "return", "curriculum_stage", "checkpoint",
+                                     "policy_std"])
 
     def split(self) -> dict:
         return dict(self.times)
@@ -398,7 +403,7 @@ class _Callback(BaseCallback):
         with open(self.csv_path, "a", newline="") as fh:
             csv.writer(fh).writerow([self.num_timesteps, f"{wall:.2f}", res["success"],
                                      res["collided"], res["all_waypoints"], f"{res['return']:.2f}",
-                                     self.stage, "last" if final else ""])
+                                     self.stage, "last" if final else "", _policy_std(model)])
         print(f"[{self.tr.algorithm} seed {self.tr.seed}] {self.num_timesteps:>10d} steps {wall:6.1f} min  "
               f"validation success {res['success']:.3f} collided {res['collided']:.3f} "
               f"return {res['return']:.1f}", flush=True)
@@ -423,6 +428,12 @@ class _Callback(BaseCallback):
         now = time.perf_counter()
         self.times["update"] += now - self._mark
         self._mark = now
+        cap = self.tr.ours.get("max_action_std")
+        if cap is not None:  # after each update: the entropy bonus alone keeps raising the std
+            import torch
+
+            with torch.no_grad():
+                self.model.policy.log_std.clamp_(max=float(np.log(float(cap))))
 
     def _on_rollout_end(self) -> None:
         import torch
@@ -452,8 +463,20 @@ class _Callback(BaseCallback):
         return time.perf_counter() - self.t0 < self.tr.budget_s
 
 
+def _policy_std(model: Any) -> str:
+    """Mean over action dimensions of PPO's state-independent Gaussian std, in normalized action
+    units (the action box is [-1, 1]; SB3 clips samples to it): a std far above 1 means the
+    training policy's actions are mostly clipped to the box's corners. Blank for SAC, whose std
+    depends on the state."""
+    log_std = getattr(model.policy, "log_std", None)
+    if log_std is None:
+        return ""
+    return f"{float(log_std.detach().exp().mean()):.3f}"
+
+
 def plot_learning_curve(progress_csv: Path, png: Path, title: str) -> None:
-    """Validation success rate and return against env steps and wall minutes."""
+    """Validation success rate and return against env steps and wall minutes (and PPO's action
+    std against env steps)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -479,6 +502,11 @@ def plot_learning_curve(progress_csv: Path, png: Path, title: str) -> None:
     a3.plot(steps, ret, "k.-")
     a3.set_xlabel("env steps [M]")
     a3.set_ylabel("validation return")
+    std = [r.get("policy_std") or "" for r in rows]
+    if all(std):  # PPO runs (earlier runs have no such column)
+        a4 = a3.twinx()
+        a4.plot(steps, [float(x) for x in std], "g.-")
+        a4.set_ylabel("action std (normalized units)", color="g")
     for a in (a1, a2, a3):
         a.grid(True, alpha=0.3)
     fig.suptitle(title)

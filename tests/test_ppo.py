@@ -1,5 +1,6 @@
 """The learned comparator: reward ordering, training smoke test, loading through the evaluation."""
 
+import csv
 from pathlib import Path
 
 import gymnasium as gym
@@ -142,6 +143,16 @@ def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
     for f in ("model.zip", "vecnormalize.pkl", "last_model.zip", "last_vecnormalize.pkl", "run.yaml",
               "progress.csv", "learning_curve.png"):
         assert (run / f).is_file(), f
+    last = list(csv.DictReader(open(run / "progress.csv")))[-1]
+    assert last["checkpoint"] == "last"
+    if algo == "ppo":  # the logged action std is the saved last policy's
+        import torch
+        from stable_baselines3 import PPO
+
+        log_std = PPO.load(run / "last_model.zip", device="cpu").policy.log_std
+        assert float(last["policy_std"]) == pytest.approx(float(torch.exp(log_std).mean()), abs=1e-3)
+    else:
+        assert last["policy_std"] == ""
     text = (run / "run.yaml").read_text()
     assert "&id" not in text and "*id" not in text  # shared mappings written out, not aliased
     assert yaml.safe_load(text)["env"]["hold_time_s"] == meta["hyperparameters"]["env_kwargs"]["hold_time_s"]
