@@ -59,6 +59,7 @@ def summarize(run: Path, minutes: float, target: float) -> dict:
     within = wall <= minutes
     first = np.nonzero(succ >= target)[0]
     std_col = rows[-1].get("policy_std") or ""
+    std: float | None
     if std_col:
         std, std_source = float(std_col), "progress.csv"
     else:

@@ -432,8 +432,9 @@ class _Callback(BaseCallback):
         if cap is not None:  # after each update: the entropy bonus alone keeps raising the std
             import torch
 
+            log_std: Any = self.model.policy.log_std
             with torch.no_grad():
-                self.model.policy.log_std.clamp_(max=float(np.log(float(cap))))
+                log_std.clamp_(max=float(np.log(float(cap))))
 
     def _on_rollout_end(self) -> None:
         import torch
