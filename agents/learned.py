@@ -107,6 +107,9 @@ class LearnedAgent:
         self.obs_mean, self.obs_var = obs_mean, obs_var
         self.clip_obs, self.epsilon = clip_obs, epsilon
         self.env_overrides = dict(env_overrides)
+        #: observation entries the model has that an env does not: a privileged critic's f_d
+        #: (wpmpc_gym.sb3.PrivilegedCriticPolicy), which its actor never reads; filled with 0
+        self.privileged_dim = int(getattr(model.policy, "privileged_dim", 0))
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedAgent:
@@ -180,8 +183,9 @@ class LearnedAgent:
         ms, es = self.model.observation_space, getattr(env, "observation_space", None)
         if es is not None and getattr(env, "single_observation_space", None) is not None:
             es = env.single_observation_space
-        if es is not None and ms.shape != es.shape:
-            raise ConfigError(f"learned agent: the policy's observation space {ms.shape} does not "
+        want = (ms.shape[0] - self.privileged_dim,) if self.privileged_dim else ms.shape
+        if es is not None and want != es.shape:
+            raise ConfigError(f"learned agent: the policy's observation space {want} does not "
                               f"match the env's {es.shape}")
         ma = self.model.action_space
         ea = getattr(env, "single_action_space", None) or getattr(env, "action_space", None)
@@ -228,7 +232,10 @@ class LearnedAgent:
         more, while every multiple of 16 gives each row the same bits whatever its position
         (measured on this machine's CPU kernels, 1 or 2 threads). So one episode flies the same
         in a single env and in a batched evaluation (tests/test_batched_eval.py)."""
-        obs = self.normalize(np.asarray(observation, dtype=np.float64))
+        obs = np.asarray(observation, dtype=np.float64)
+        if self.privileged_dim:  # the critic's entries: the actor ignores them (any value)
+            obs = np.concatenate([obs, np.zeros((*obs.shape[:-1], self.privileged_dim))], axis=-1)
+        obs = self.normalize(obs)
         single = obs.ndim == 1
         rows = np.atleast_2d(obs)
         n = rows.shape[0]

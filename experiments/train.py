@@ -64,7 +64,7 @@ ALGO_KEYS = {
 ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")
 WPMPC_KEYS = ("algorithm", "curriculum", "wall_clock_budget_min", "torch_threads",
               "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard",
-              "max_action_std")
+              "max_action_std", "privileged_critic")
 #: Numbers that may be written as RL Zoo's linear schedule "lin_<initial value>".
 SCHEDULE_KEYS = ("learning_rate", "clip_range")
 #: Seeds of the training envs' generators: far from the evaluation seed ranges.
@@ -154,6 +154,12 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
             raise ConfigError(f"{where}: wpmpc.{k} must be > 0, got {ours[k]!r}")
     if "max_action_std" in ours and ours.get("algorithm", "PPO") != "PPO":
         raise ConfigError(f"{where}: wpmpc.max_action_std applies to PPO's state-independent std only")
+    if "privileged_critic" in ours:
+        if not isinstance(ours["privileged_critic"], bool):
+            raise ConfigError(f"{where}: wpmpc.privileged_critic must be true or false, "
+                              f"got {ours['privileged_critic']!r}")
+        if ours["privileged_critic"] and ours.get("algorithm", "PPO") != "PPO":
+            raise ConfigError(f"{where}: wpmpc.privileged_critic is built for PPO's actor-critic only")
     start, count = _validation_seeds(ours.get("validation_seeds", {"start": 200000, "count": 256}))
     hit = overlap(start, count)
     if hit:
@@ -209,11 +215,15 @@ class _Trainer:
                                 else float(ours.get("wall_clock_budget_min", 60)))
         self.total = int(total_steps if total_steps is not None else float(zoo.get("n_timesteps", 1e7)))
         self.env_overrides = env_kwargs
+        #: an asymmetric critic: the training and validation envs append f_d, which only the
+        #: value network reads (wpmpc_gym.sb3.PrivilegedCriticPolicy)
+        self.privileged = bool(ours.get("privileged_critic", False))
 
     def make_env(self, n: int, **extra: Any):
         from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
 
-        return WaypointQuadSB3VecEnv(n, config=self.base, **{**self.env_overrides, **extra})
+        return WaypointQuadSB3VecEnv(n, config=self.base, privileged=self.privileged,
+                                     **{**self.env_overrides, **extra})
 
     def run(self) -> dict:
         import stable_baselines3
@@ -234,7 +244,10 @@ class _Trainer:
         kwargs = algorithm_kwargs(self.zoo, self.algorithm)
         tb = str(self.out / "tb") if self.ours.get("tensorboard", False) else None
         algo = getattr(stable_baselines3, self.algorithm)
-        model = algo("MlpPolicy", venv, seed=self.seed, device="cpu", verbose=0,
+        from wpmpc_gym.sb3 import PrivilegedCriticPolicy
+
+        policy: Any = PrivilegedCriticPolicy if self.privileged else "MlpPolicy"
+        model = algo(policy, venv, seed=self.seed, device="cpu", verbose=0,
                      policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
         callback = _Callback(self)
         t0 = time.perf_counter()

@@ -3,6 +3,11 @@
 Same-step autoreset, ``terminal_observation`` and ``TimeLimit.truncated`` in the per-env info
 dicts, so ``PPO("MlpPolicy", WaypointQuadSB3VecEnv(64))`` trains on the batched physics directly.
 This module imports SB3 (and so torch); ``wpmpc_gym.vector_env`` does not.
+
+For training with an asymmetric critic: ``privileged=True`` appends the disturbance force f_d
+(frame G, in N) to every observation, and :class:`PrivilegedCriticPolicy` feeds those entries to
+the value network only; the actor's network never receives them (the disturbance stays
+unobserved by the policy, Assumption 1 of the paper).
 """
 
 from __future__ import annotations
@@ -12,9 +17,15 @@ from typing import Any
 
 import numpy as np
 from gymnasium.utils import seeding
+import gymnasium as gym
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.vec_env import VecEnv
 
 from .vector_env import _Batch
+
+#: Entries ``privileged=True`` appends to an observation: f_d in frame G [N].
+PRIVILEGED_DIM = 3
 
 
 class WaypointQuadSB3VecEnv(VecEnv):
@@ -25,19 +36,33 @@ class WaypointQuadSB3VecEnv(VecEnv):
         config, **overrides: as for ``gym.make("WaypointQuad-v0", ...)``.
         info_keys: per-step metrics of the core's info copied into each env's info dict
             (default none: building dicts is the costly part at 256 envs).
+        privileged: append f_d (frame G, N; ``PRIVILEGED_DIM`` entries) to each observation, for
+            a critic that sees it (:class:`PrivilegedCriticPolicy`); training only.
     """
 
     def __init__(self, num_envs: int, config: str | None = None, info_keys: Sequence[str] = (),
-                 **overrides: Any):
+                 privileged: bool = False, **overrides: Any):
         self._b = _Batch(num_envs, config, overrides)
         self.config = self._b.config
         self.config_path = self._b.config_path
         self.info_keys = tuple(info_keys)
+        self.privileged = bool(privileged)
         self.render_mode = None  # the batched env does not render
         self._seeds: list[int | None] = [None] * num_envs
         self._options: list[dict] = [{} for _ in range(num_envs)]
-        super().__init__(num_envs, self._b.single_observation_space, self._b.single_action_space)
+        space = self._b.single_observation_space
+        if self.privileged:
+            big = np.full(PRIVILEGED_DIM, np.inf)
+            space = gym.spaces.Box(np.concatenate([space.low, -big]).astype(space.dtype),
+                                   np.concatenate([space.high, big]).astype(space.dtype), dtype=space.dtype)
+        super().__init__(num_envs, space, self._b.single_action_space)
         self._actions: np.ndarray | None = None
+
+    def _observations(self) -> np.ndarray:
+        obs = self._b.observations()
+        if not self.privileged:
+            return obs
+        return np.concatenate([obs, self._b.core.disturbance.astype(obs.dtype)], axis=1)
 
     def reset(self):
         for i in range(self.num_envs):
@@ -48,7 +73,7 @@ class WaypointQuadSB3VecEnv(VecEnv):
         batched = self._b.reset_infos()  # the single env's reset info keys, per sub-env
         self.reset_infos = [{k: v[i] for k, v in batched.items()}
                             for i in range(self.num_envs)]
-        return self._b.observations()
+        return self._observations()
 
     def seed(self, seed: int | None = None):
         # SB3 >= 2 stores seeds and applies them at the next reset()
@@ -64,14 +89,14 @@ class WaypointQuadSB3VecEnv(VecEnv):
             raise RuntimeError("step_wait() without step_async()")
         reward, term, trunc, info = core.step(self._b.thrust(self._actions))
         done = term | trunc
-        obs = self._b.observations()
+        obs = self._observations()  # before the resets: a terminal observation keeps its f_d
         infos = [{k: info[k][i] for k in self.info_keys} for i in range(self.num_envs)]
         for i in np.nonzero(done)[0]:
             infos[i]["terminal_observation"] = obs[i].copy()
             infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
             self._b.reset_env(int(i), None)
         if done.any():
-            obs = self._b.observations()
+            obs = self._observations()
         return obs, reward.astype(np.float32), done, infos
 
     def set_mission_options(self, options: dict) -> None:
@@ -104,3 +129,40 @@ class WaypointQuadSB3VecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
+
+
+class _ActorWithoutPrivileged(MlpExtractor):
+    """SB3's MlpExtractor whose policy network reads the features minus their last
+    ``privileged_dim`` entries; the value network reads them all."""
+
+    def __init__(self, feature_dim: int, net_arch: Any, activation_fn: Any, device: Any,
+                 privileged_dim: int):
+        super().__init__(feature_dim, net_arch, activation_fn, device)
+        if not 0 < privileged_dim < feature_dim:
+            raise ValueError(f"privileged_dim must be in 1..{feature_dim - 1}, got {privileged_dim}")
+        self.privileged_dim = privileged_dim
+        self.policy_net = MlpExtractor(feature_dim - privileged_dim, net_arch, activation_fn, device).policy_net
+
+    def forward_actor(self, features: Any) -> Any:
+        return self.policy_net(features[..., : -self.privileged_dim])
+
+    def forward(self, features: Any) -> tuple[Any, Any]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+
+class PrivilegedCriticPolicy(ActorCriticPolicy):
+    """An asymmetric actor-critic: SB3's MLP actor-critic on an observation whose last
+    ``privileged_dim`` entries (f_d, from ``WaypointQuadSB3VecEnv(privileged=True)``) only the
+    value network reads. Deterministic and stochastic actions do not depend on those entries
+    (tests/test_ppo.py), so a trained policy flies an env without them, given any filler."""
+
+    def __init__(self, *args: Any, privileged_dim: int = PRIVILEGED_DIM, **kwargs: Any):
+        self.privileged_dim = int(privileged_dim)  # read by _build_mlp_extractor during __init__
+        super().__init__(*args, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        self.mlp_extractor = _ActorWithoutPrivileged(self.features_dim, self.net_arch, self.activation_fn,
+                                                     self.device, self.privileged_dim)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        return {**super()._get_constructor_parameters(), "privileged_dim": self.privileged_dim}
