@@ -109,7 +109,7 @@ class LearnedAgent:
         self.env_overrides = dict(env_overrides)
         #: observation entries the model has that an env does not: a privileged critic's f_d
         #: (wpmpc_gym.sb3.PrivilegedCriticPolicy), which its actor never reads; filled with 0
-        self.privileged_dim = int(getattr(model.policy, "privileged_dim", 0))
+        self.privileged_dim = int(getattr(getattr(model, "policy", None), "privileged_dim", 0))
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedAgent:

@@ -150,7 +150,7 @@ def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
         from stable_baselines3 import PPO
 
         log_std = PPO.load(run / "last_model.zip", device="cpu").policy.log_std
-        assert float(last["policy_std"]) == pytest.approx(float(torch.exp(log_std).mean()), abs=1e-3)
+        assert float(last["policy_std"]) == pytest.approx(float(torch.exp(log_std.detach()).mean()), abs=1e-3)
     else:
         assert last["policy_std"] == ""
     text = (run / "run.yaml").read_text()
@@ -196,6 +196,109 @@ def test_the_update_runs_with_the_configs_torch_threads(tmp_path, monkeypatch):
         seen.clear()
         train_seed(str(p), 0, str(tmp_path / f"t{threads}"), total_steps=4096)
         assert seen and set(seen) == {threads}, (threads, seen)
+
+
+def _privileged_envs(n: int = 4):
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    kw = dict(config=str(ROOT / "configs/paper.yaml"), random_mission=True, observation="rl",
+              normalize_actions=True, dtype="float32", mission_options={"max_disturbance_n": 0.7})
+    return WaypointQuadSB3VecEnv(n, **kw), WaypointQuadSB3VecEnv(n, privileged=True, **kw)
+
+
+def test_the_privileged_env_appends_the_disturbance_and_keeps_it_in_terminal_observations():
+    from wpmpc_gym.sb3 import PRIVILEGED_DIM
+
+    plain, priv = _privileged_envs()
+    for e in (plain, priv):
+        e.seed(7)
+    o, p = plain.reset(), priv.reset()
+    assert priv.observation_space.shape == (o.shape[1] + PRIVILEGED_DIM,) and p.shape == (4, o.shape[1] + 3)
+    np.testing.assert_array_equal(p[:, :-3], o)  # the same episodes, the same observation
+    f_d = np.array([m.disturbance for m in priv.missions()], dtype=np.float32)
+    assert np.abs(f_d).max() > 0
+    np.testing.assert_array_equal(p[:, -3:], f_d)
+    drop = -np.ones((4, 3), dtype=np.float32)  # minimum thrust: every vehicle leaves the box
+    for _ in range(200):
+        old = np.array([m.disturbance for m in priv.missions()], dtype=np.float32)
+        p, _, done, infos = priv.step(drop)
+        if done.any():
+            break
+    assert done.any()
+    for i in np.nonzero(done)[0]:
+        np.testing.assert_array_equal(infos[i]["terminal_observation"][-3:], old[i])
+        np.testing.assert_array_equal(p[i, -3:], np.float32(priv.missions()[i].disturbance))
+
+
+def test_the_privileged_critic_policy_hides_the_disturbance_from_the_actor(tmp_path):
+    import torch
+    from stable_baselines3 import PPO
+
+    from wpmpc_gym.sb3 import PrivilegedCriticPolicy
+
+    _, priv = _privileged_envs()
+    priv.seed(3)
+    model = PPO(PrivilegedCriticPolicy, priv, n_steps=16, batch_size=32, n_epochs=1, seed=0, device="cpu",
+                policy_kwargs={"net_arch": {"pi": [16], "vf": [16]}})
+    model.learn(64)
+    obs = torch.as_tensor(priv.reset())
+    other = obs.clone()
+    other[:, -3:] = torch.as_tensor([[5.0, -7.0, 11.0]])
+    pol = model.policy
+    with torch.no_grad():
+        for a, b in ((pol.get_distribution(obs).distribution.mean, pol.get_distribution(other).distribution.mean),
+                     (pol.evaluate_actions(obs, obs[:, :3])[1], pol.evaluate_actions(other, obs[:, :3])[1])):
+            torch.testing.assert_close(a, b, rtol=0, atol=0)
+        assert (pol.predict_values(obs) - pol.predict_values(other)).abs().max() > 1e-4  # the critic reads f_d
+    model.save(tmp_path / "m.zip")
+    loaded = PPO.load(tmp_path / "m.zip", device="cpu")
+    assert isinstance(loaded.policy, PrivilegedCriticPolicy) and loaded.policy.privileged_dim == 3
+    np.testing.assert_array_equal(loaded.predict(obs.numpy(), deterministic=True)[0],
+                                  model.predict(other.numpy(), deterministic=True)[0])
+
+
+@pytest.mark.slow
+def test_a_privileged_critic_run_flies_an_env_without_the_disturbance(tmp_path):
+    """Trained with wpmpc.privileged_critic (and the std cap), evaluated on the ordinary env (86
+    entries for the model's 89): the learned agent fills the critic's entries, which the actor
+    never reads (the test above)."""
+    from experiments.train import train_seed
+
+    cfg = yaml.safe_load(_tiny_config(tmp_path).read_text())
+    cfg["wpmpc"].update(privileged_critic=True, max_action_std=0.3)
+    p = tmp_path / "priv.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    meta = train_seed(str(p), 0, str(tmp_path / "seed0"), total_steps=2048)
+    assert meta["wpmpc"]["privileged_critic"] is True
+    last = list(csv.DictReader(open(tmp_path / "seed0" / "progress.csv")))[-1]
+    assert float(last["policy_std"]) <= 0.3 + 1e-6  # log_std_init -1 (0.37) capped at 0.3
+    factory = make_agent_factory(str(tmp_path / "seed0"))
+    base, scenarios, _ = load_scenarios(ROOT / "configs/scenarios/ci.yaml")
+    ep = fly(base, scenarios[0], factory)
+    assert ep.metrics["steps"] > 0 and np.all(np.isfinite(ep.path))
+    from agents.learned import LearnedAgent
+
+    agent = LearnedAgent.load(tmp_path / "seed0")
+    assert agent.privileged_dim == 3 and agent.model.observation_space.shape == (89,)
+
+
+def test_training_config_keys_of_the_std_cap_and_the_privileged_critic_are_checked(tmp_path):
+    from experiments.train import load_config
+
+    for key, value, match in (("max_action_std", 0.0, "max_action_std must be > 0"),
+                              ("privileged_critic", "yes", "privileged_critic must be true or false")):
+        cfg = yaml.safe_load(_tiny_config(tmp_path).read_text())
+        cfg["wpmpc"][key] = value
+        p = tmp_path / f"{key}.yaml"
+        p.write_text(yaml.safe_dump(cfg))
+        with pytest.raises(ConfigError, match=match):
+            load_config(p)
+    cfg = yaml.safe_load(_tiny_config(tmp_path, "sac").read_text())
+    cfg["wpmpc"]["privileged_critic"] = True
+    p = tmp_path / "sac_priv.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ConfigError, match="PPO's actor-critic only"):
+        load_config(p)
 
 
 def test_a_policy_trained_on_another_layout_version_is_refused_even_at_the_same_size():
