@@ -84,10 +84,10 @@ def table(runs: list[Path], minutes: float, target: float) -> str:
     lines = [head, "|" + "---|" * 10]
     for run in runs:
         s = summarize(run, minutes, target)
-        first = f"{s['first_target_min']:.1f}" if s["first_target_min"] is not None else "never"
+        first = f"{s['first_target_min']:.2f}" if s["first_target_min"] is not None else "never"
         std = f"{s['std']:.2f} ({s['std_source']})" if s["std"] is not None else "-"
-        lines.append(f"| {s['run']} | {s['env_steps'] / 1e6:.1f} M | {s['wall_min']:.1f} | "
-                     f"{s['steps_per_s']:,.0f} | {s['best']:.1%} | {s['best_at_min']:.1f} | "
+        lines.append(f"| {s['run']} | {s['env_steps'] / 1e6:.1f} M | {s['wall_min']:.2f} | "
+                     f"{s['steps_per_s']:,.0f} | {s['best']:.1%} | {s['best_at_min']:.2f} | "
                      f"{s['at_minutes']:.1%} | {s['best_within']:.1%} | {first} | {std} |")
     return "\n".join(lines).replace("%", " %")
 
