@@ -160,7 +160,7 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
                               f"got {ours['privileged_critic']!r}")
         if ours["privileged_critic"] and ours.get("algorithm", "PPO") != "PPO":
             raise ConfigError(f"{where}: wpmpc.privileged_critic is built for PPO's actor-critic only")
-    start, count = _validation_seeds(ours.get("validation_seeds", {"start": 200000, "count": 256}))
+    start, count = validation_range(ours)
     hit = overlap(start, count)
     if hit:
         raise ConfigError(f"{where}: wpmpc.validation_seeds {start}-{start + count - 1} overlap the "
@@ -218,6 +218,9 @@ class _Trainer:
         #: an asymmetric critic: the training and validation envs append f_d, which only the
         #: value network reads (wpmpc_gym.sb3.PrivilegedCriticPolicy)
         self.privileged = bool(ours.get("privileged_critic", False))
+        #: log of the cap on PPO's action std after each update (None: no cap)
+        cap = ours.get("max_action_std")
+        self.log_std_max = None if cap is None else float(np.log(float(cap)))
 
     def make_env(self, n: int, **extra: Any):
         from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
@@ -277,7 +280,7 @@ class _Trainer:
             "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
             "last_validation_success": last["success"], "last_validation_collided": last["collided"],
             "first_at_97_percent": callback.first_97,
-            "validation_seeds": self.ours.get("validation_seeds"),
+            "validation_seeds": dict(zip(("start", "count"), validation_range(self.ours))),
             "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
                         "cpus": os.cpu_count(), "python": platform.python_version(),
@@ -308,6 +311,16 @@ def _commit() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return r.stdout.strip() if r.returncode == 0 else None
+
+
+#: The validation missions when a file's ``wpmpc`` section names none (disjoint from every
+#: evaluation range, ``experiments.seeds``).
+DEFAULT_VALIDATION_SEEDS = {"start": 200000, "count": 256}
+
+
+def validation_range(ours: dict) -> tuple[int, int]:
+    """(first seed, count) of the validation missions of a file's ``wpmpc`` section, checked."""
+    return _validation_seeds(ours.get("validation_seeds", DEFAULT_VALIDATION_SEEDS))
 
 
 def _validation_seeds(spec: Any) -> tuple[int, int]:
@@ -363,8 +376,7 @@ class _Callback(BaseCallback):
         super().__init__()
         self.tr = trainer
         self.t0 = time.perf_counter()
-        self.start, self.count = _validation_seeds(trainer.ours.get("validation_seeds",
-                                                                     {"start": 200000, "count": 256}))
+        self.start, self.count = validation_range(trainer.ours)
         self.eval_freq = int(float(trainer.ours.get("eval_freq_steps", 1e6)))
         self.ckpt_freq = int(float(trainer.ours.get("checkpoint_freq_steps", 5e6)))
         self.curriculum = [(float(st["until_steps"]), dict(st["mission_options"]))
@@ -441,13 +453,12 @@ class _Callback(BaseCallback):
         now = time.perf_counter()
         self.times["update"] += now - self._mark
         self._mark = now
-        cap = self.tr.ours.get("max_action_std")
-        if cap is not None:  # after each update: the entropy bonus alone keeps raising the std
+        if self.tr.log_std_max is not None:  # after each update: the entropy bonus alone keeps raising the std
             import torch
 
             log_std: Any = self.model.policy.log_std
             with torch.no_grad():
-                log_std.clamp_(max=float(np.log(float(cap))))
+                log_std.clamp_(max=self.tr.log_std_max)
 
     def _on_rollout_end(self) -> None:
         import torch

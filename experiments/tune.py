@@ -191,9 +191,9 @@ def resummarize(out: str, config: str | None = None) -> None:
 
 def _validation_count(ours: dict) -> int:
     """How many validation missions the training file's ``wpmpc`` section scores a policy on."""
-    from .train import _validation_seeds
+    from .train import validation_range
 
-    return _validation_seeds(ours.get("validation_seeds"))[1]
+    return validation_range(ours)[1]
 
 
 def write_outputs(study: Any, zoo: dict, out: Path, args: argparse.Namespace, wall_s: float,
