@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import os
 import platform
 import sys
@@ -64,7 +65,7 @@ ALGO_KEYS = {
 ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")
 WPMPC_KEYS = ("algorithm", "curriculum", "wall_clock_budget_min", "torch_threads",
               "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard",
-              "max_action_std", "privileged_critic")
+              "max_action_std", "privileged_critic", "pipelined")
 #: Numbers that may be written as RL Zoo's linear schedule "lin_<initial value>".
 SCHEDULE_KEYS = ("learning_rate", "clip_range")
 #: Seeds of the training envs' generators: far from the evaluation seed ranges.
@@ -160,6 +161,12 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
                               f"got {ours['privileged_critic']!r}")
         if ours["privileged_critic"] and ours.get("algorithm", "PPO") != "PPO":
             raise ConfigError(f"{where}: wpmpc.privileged_critic is built for PPO's actor-critic only")
+    if "pipelined" in ours:
+        if not isinstance(ours["pipelined"], bool):
+            raise ConfigError(f"{where}: wpmpc.pipelined must be true or false, got {ours['pipelined']!r}")
+        if ours["pipelined"] and ours.get("algorithm", "PPO") != "PPO":
+            raise ConfigError(f"{where}: wpmpc.pipelined overlaps PPO's rollouts with its updates; "
+                              f"it does not apply to {ours.get('algorithm')}")
     start, count = validation_range(ours)
     hit = overlap(start, count)
     if hit:
@@ -223,15 +230,17 @@ class _Trainer:
         self.log_std_max = None if cap is None else float(np.log(float(cap)))
 
     def make_env(self, n: int, **extra: Any):
-        from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+        return _make_env(self.base, self.privileged, self.env_overrides, n, **extra)
 
-        return WaypointQuadSB3VecEnv(n, config=self.base, privileged=self.privileged,
-                                     **{**self.env_overrides, **extra})
+    def training_env(self) -> Any:
+        """A picklable builder of the training env stack (a pipelined run's worker builds its own)."""
+        return functools.partial(_training_env, self.base, self.privileged, self.env_overrides,
+                                 int(self.zoo.get("n_envs", 64)), TRAIN_SEED_BASE * (self.seed + 1),
+                                 normalize_kwargs(self.zoo), float(self.zoo.get("gamma", 0.99)))
 
     def run(self) -> dict:
         import stable_baselines3
         import torch
-        from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
         import wpmpc_gym
         from wpmpc_gym.observation import layout_id
@@ -239,14 +248,16 @@ class _Trainer:
         torch.set_num_threads(self.torch_threads)
         self.out.mkdir(parents=True, exist_ok=True)
         n_envs = int(self.zoo.get("n_envs", 64))
-        venv: Any = VecMonitor(self.make_env(n_envs))
-        venv.seed(TRAIN_SEED_BASE * (self.seed + 1))
         norm = normalize_kwargs(self.zoo)
-        if norm is not None:
-            venv = VecNormalize(venv, gamma=float(self.zoo.get("gamma", 0.99)), **norm)
+        venv: Any = self.training_env()()
         kwargs = algorithm_kwargs(self.zoo, self.algorithm)
         tb = str(self.out / "tb") if self.ours.get("tensorboard", False) else None
-        algo = getattr(stable_baselines3, self.algorithm)
+        algo: Any = getattr(stable_baselines3, self.algorithm)
+        if self.ours.get("pipelined", False):  # rollouts in a worker process, beside the update
+            from .pipelined import PipelinedPPO
+
+            algo = PipelinedPPO
+            kwargs["env_factory"] = self.training_env()
         from wpmpc_gym.sb3 import PrivilegedCriticPolicy
 
         policy: Any = PrivilegedCriticPolicy if self.privileged else "MlpPolicy"
@@ -291,6 +302,24 @@ class _Trainer:
                             f"{self.algorithm} seed {self.seed}")
         venv.close()
         return meta
+
+
+def _make_env(base: str | None, privileged: bool, overrides: dict, n: int, **extra: Any) -> Any:
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    return WaypointQuadSB3VecEnv(n, config=base, privileged=privileged, **{**overrides, **extra})
+
+
+def _training_env(base: str | None, privileged: bool, overrides: dict, n_envs: int, seed: int,
+                  norm: dict | None, gamma: float) -> Any:
+    """The training env: the batched env, seeded, under VecMonitor and (if asked) VecNormalize."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    venv: Any = VecMonitor(_make_env(base, privileged, overrides, n_envs))
+    venv.seed(seed)
+    if norm is not None:
+        venv = VecNormalize(venv, gamma=gamma, **norm)
+    return venv
 
 
 class _PlainDumper(yaml.SafeDumper):
