@@ -27,6 +27,14 @@ stepping, and the update beside it slowed from 0.25 to 0.42 s (37,500 env steps/
   the processes are scheduled.
 
 The saved model is an ordinary PPO zip (``PPO.load``).
+
+Measured on this machine (2 vCPUs; ``results/ppo_trials/README.md``, trial t19): in steady state
+with a trained policy an iteration took 0.285 s against about 0.41 s (57,600 env steps/s), but
+in training runs the update, alone on one thread at 0.25 s, took 0.35-0.39 s beside the
+worker: the two vCPUs do not give two cores' worth of work when both are busy. Three
+alternating 1-minute ``benchmarks.training`` pairs gave 33,900 / 39,200 / 32,700 env steps/s
+pipelined against 33,000 / 36,200 / 33,200 plain (+3 %, within the machine's drift), so the
+shipped file does not use it; on a machine with idle cores it should pay more.
 """
 
 from __future__ import annotations
@@ -216,7 +224,7 @@ class PipelinedPPO(PPO):
         self.num_timesteps += env.num_envs * n_rollout_steps
         callback.update_locals(locals())
         go = callback.on_step()  # validation, checkpoints, curriculum, budget: between rollouts
-        if go:
+        if go and self.num_timesteps < self._total_timesteps:  # else learn() ends after this update
             self._start()
         callback.on_rollout_end()
         return go
