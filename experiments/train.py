@@ -65,7 +65,7 @@ ALGO_KEYS = {
 ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")
 WPMPC_KEYS = ("algorithm", "curriculum", "wall_clock_budget_min", "torch_threads",
               "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard",
-              "max_action_std", "privileged_critic", "pipelined")
+              "max_action_std", "privileged_critic", "pipelined", "replay_failures")
 #: Numbers that may be written as RL Zoo's linear schedule "lin_<initial value>".
 SCHEDULE_KEYS = ("learning_rate", "clip_range")
 #: Seeds of the training envs' generators: far from the evaluation seed ranges.
@@ -161,6 +161,17 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
                               f"got {ours['privileged_critic']!r}")
         if ours["privileged_critic"] and ours.get("algorithm", "PPO") != "PPO":
             raise ConfigError(f"{where}: wpmpc.privileged_critic is built for PPO's actor-critic only")
+    if "replay_failures" in ours:
+        rf = ours["replay_failures"]
+        if not isinstance(rf, dict) or not set(rf) <= {"probability", "capacity"} or "probability" not in rf:
+            raise ConfigError(f"{where}: wpmpc.replay_failures must be {{probability: p, capacity: n}} "
+                              f"(capacity optional), got {rf!r}")
+        p_replay = _number(rf["probability"], f"{where}: wpmpc.replay_failures.probability")
+        if not 0.0 <= p_replay < 1.0:
+            raise ConfigError(f"{where}: wpmpc.replay_failures.probability must be in [0, 1), got {p_replay}")
+        cap = rf.get("capacity", 1024)
+        if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
+            raise ConfigError(f"{where}: wpmpc.replay_failures.capacity must be an int >= 1, got {cap!r}")
     if "pipelined" in ours:
         if not isinstance(ours["pipelined"], bool):
             raise ConfigError(f"{where}: wpmpc.pipelined must be true or false, got {ours['pipelined']!r}")
@@ -234,9 +245,13 @@ class _Trainer:
 
     def training_env(self) -> Any:
         """A picklable builder of the training env stack (a pipelined run's worker builds its own)."""
+        rf = self.ours.get("replay_failures")
+        replay = {} if rf is None else {"replay_failures": float(rf["probability"]),
+                                        "replay_capacity": int(rf.get("capacity", 1024))}
         return functools.partial(_training_env, self.base, self.privileged, self.env_overrides,
                                  int(self.zoo.get("n_envs", 64)), TRAIN_SEED_BASE * (self.seed + 1),
-                                 normalize_kwargs(self.zoo), float(self.zoo.get("gamma", 0.99)))
+                                 normalize_kwargs(self.zoo), float(self.zoo.get("gamma", 0.99)),
+                                 replay)
 
     def run(self) -> dict:
         import stable_baselines3
@@ -291,6 +306,9 @@ class _Trainer:
             "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
             "last_validation_success": last["success"], "last_validation_collided": last["collided"],
             "first_at_97_percent": callback.first_97,
+            **({"failure_replay": {"replays": int(inner.replays), "failures_seen": int(inner.failures_seen)}}
+               if (inner := _innermost_env(venv)).replay_failures > 0
+               and not self.ours.get("pipelined", False) else {}),  # a worker's counts stay there
             "validation_seeds": dict(zip(("start", "count"), validation_range(self.ours))),
             "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
@@ -304,6 +322,12 @@ class _Trainer:
         return meta
 
 
+def _innermost_env(venv: Any) -> Any:
+    while hasattr(venv, "venv"):  # through VecNormalize and VecMonitor to the batch
+        venv = venv.venv
+    return venv
+
+
 def _make_env(base: str | None, privileged: bool, overrides: dict, n: int, **extra: Any) -> Any:
     from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
 
@@ -311,11 +335,12 @@ def _make_env(base: str | None, privileged: bool, overrides: dict, n: int, **ext
 
 
 def _training_env(base: str | None, privileged: bool, overrides: dict, n_envs: int, seed: int,
-                  norm: dict | None, gamma: float) -> Any:
-    """The training env: the batched env, seeded, under VecMonitor and (if asked) VecNormalize."""
+                  norm: dict | None, gamma: float, replay: dict | None = None) -> Any:
+    """The training env: the batched env (``replay``: its failure-replay arguments), seeded,
+    under VecMonitor and (if asked) VecNormalize."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv: Any = VecMonitor(_make_env(base, privileged, overrides, n_envs))
+    venv: Any = VecMonitor(_make_env(base, privileged, overrides, n_envs, **(replay or {})))
     venv.seed(seed)
     if norm is not None:
         venv = VecNormalize(venv, gamma=gamma, **norm)

@@ -12,6 +12,7 @@ unobserved by the policy, Assumption 1 of the paper).
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
@@ -38,10 +39,28 @@ class WaypointQuadSB3VecEnv(VecEnv):
             (default none: building dicts is the costly part at 256 envs).
         privileged: append f_d (frame G, N; ``PRIVILEGED_DIM`` entries) to each observation, for
             a critic that sees it (:class:`PrivilegedCriticPolicy`); training only.
+        replay_failures: probability in [0, 1) that an autoreset, instead of drawing a new
+            mission, replays the mission of an episode that failed (ended without reaching the
+            last waypoint, or terminated: a collision or a box exit), drawn uniformly from the
+            ``replay_capacity`` most recent failures (a failure replayed and failed again is
+            stored again, so missions that keep failing come back more often); training only.
+            0 (default): no replay, and no draw is spent on it.
+        replay_capacity: failures kept (int >= 1).
     """
 
     def __init__(self, num_envs: int, config: str | None = None, info_keys: Sequence[str] = (),
-                 privileged: bool = False, **overrides: Any):
+                 privileged: bool = False, replay_failures: float = 0.0, replay_capacity: int = 1024,
+                 **overrides: Any):
+        if isinstance(replay_failures, bool) or not isinstance(replay_failures, (int, float)) \
+                or not 0.0 <= replay_failures < 1.0:
+            raise ValueError(f"replay_failures must be a probability in [0, 1), got {replay_failures!r}")
+        if isinstance(replay_capacity, bool) or not isinstance(replay_capacity, int) or replay_capacity < 1:
+            raise ValueError(f"replay_capacity must be an int >= 1, got {replay_capacity!r}")
+        self.replay_failures = float(replay_failures)
+        self._failures: deque = deque(maxlen=replay_capacity)
+        self._replay_rng = np.random.default_rng(0)
+        #: autoresets that replayed a failure, and failures recorded (diagnostics)
+        self.replays, self.failures_seen = 0, 0
         self._b = _Batch(num_envs, config, overrides)
         self.config = self._b.config
         self.config_path = self._b.config_path
@@ -78,6 +97,7 @@ class WaypointQuadSB3VecEnv(VecEnv):
     def seed(self, seed: int | None = None):
         # SB3 >= 2 stores seeds and applies them at the next reset()
         self._seeds = [None if seed is None else seed + i for i in range(self.num_envs)]
+        self._replay_rng = np.random.default_rng(None if seed is None else (seed, 1))
         return self._seeds
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -91,13 +111,27 @@ class WaypointQuadSB3VecEnv(VecEnv):
         done = term | trunc
         obs = self._observations()  # before the resets: a terminal observation keeps its f_d
         infos = [{k: info[k][i] for k in self.info_keys} for i in range(self.num_envs)]
+        failed = term | ~core.last_reached  # read before the resets
         for i in np.nonzero(done)[0]:
             infos[i]["terminal_observation"] = obs[i].copy()
             infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
-            self._b.reset_env(int(i), None)
+            self._autoreset(int(i), bool(failed[i]))
         if done.any():
             obs = self._observations()
         return obs, reward.astype(np.float32), done, infos
+
+    def _autoreset(self, i: int, failed: bool) -> None:
+        if self.replay_failures == 0.0:
+            self._b.reset_env(i, None)
+            return
+        if failed:
+            self._failures.append(self._b.episode_configs[i])
+            self.failures_seen += 1
+        if self._failures and self._replay_rng.random() < self.replay_failures:
+            self._b.replay_env(i, self._failures[int(self._replay_rng.integers(len(self._failures)))])
+            self.replays += 1
+        else:
+            self._b.reset_env(i, None)
 
     def set_mission_options(self, options: dict) -> None:
         """Change the random-mission distribution (``mission_options``) from the next resets on

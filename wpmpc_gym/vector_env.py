@@ -57,6 +57,8 @@ class _Batch:
         self.single_observation_space: gym.spaces.Box = observation_space(self.config)
         self.dtype: np.dtype = np.dtype(self.config.dtype)
         self.started: np.ndarray = np.zeros(num_envs, dtype=bool)  # reset at least once
+        #: the config of each env's current episode (its mission drawn)
+        self.episode_configs: list[EnvConfig | None] = [None] * num_envs
 
     def seed(self, seed: int | Sequence[int | None] | None, mask: np.ndarray | None = None) -> None:
         """Per-env generators from ``seed`` (int: seed + i; a sequence: one per env; None: fresh
@@ -78,7 +80,13 @@ class _Batch:
 
     def reset_env(self, i: int, options: dict | None) -> None:
         # episode_config refuses non-mission options: the same rule as the single env's
-        start_episode(self.core, i, episode_config(self.config, self.rngs[i], options), self.rngs[i])
+        self.replay_env(i, episode_config(self.config, self.rngs[i], options))
+
+    def replay_env(self, i: int, cfg: EnvConfig) -> None:
+        """Start env i on the episode config ``cfg`` (from :func:`episode_config`: no new mission
+        is drawn; the start noise is)."""
+        start_episode(self.core, i, cfg, self.rngs[i])
+        self.episode_configs[i] = cfg
         self.started[i] = True
 
     def observations(self) -> np.ndarray:
