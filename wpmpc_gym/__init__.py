@@ -6,6 +6,9 @@ imports and registers it too.
 
 from gymnasium.envs.registration import register, registry
 
+# first: keys the compiled kernels' cache on every source of the package (before any kernel
+# module is imported)
+from . import kernel_cache  # noqa: F401
 from .config import ConfigError, EnvConfig, env_config
 from .env import WaypointQuadEnv
 from .mission import Mission, sample_mission
