@@ -28,13 +28,14 @@ stepping, and the update beside it slowed from 0.25 to 0.42 s (37,500 env steps/
 
 The saved model is an ordinary PPO zip (``PPO.load``).
 
-Measured on this machine (2 vCPUs; ``results/ppo_trials/README.md``, trial t19): in steady state
-with a trained policy an iteration took 0.285 s against about 0.41 s (57,600 env steps/s), but
-in training runs the update, alone on one thread at 0.25 s, took 0.35-0.39 s beside the
-worker: the two vCPUs do not give two cores' worth of work when both are busy. Three
-alternating 1-minute ``benchmarks.training`` pairs gave 33,900 / 39,200 / 32,700 env steps/s
-pipelined against 33,000 / 36,200 / 33,200 plain (+3 %, within the machine's drift), so the
-shipped file does not use it; on a machine with idle cores it should pay more.
+Measured on this machine (2 vCPUs): ``python -m benchmarks.pipelined``
+(``results/benchmarks_pipelined.md``) gives 1.13-1.46x plain PPO's iterations per second in
+steady state on a shipped policy, and two back-to-back 2-minute ``benchmarks.training`` runs of
+``results/ppo_trials/t19/config.yaml`` gave 50,500 and 46,300 env steps/s against 38,700 for
+the shipped file. In a contended hour it gave nothing: 1-minute pairs ran +3 %, and the t19
+trials at 33,400-36,200 env steps/s, their update taking 0.39 s beside the worker against
+0.25 s alone. Two busy vCPUs do not always give two cores' worth of work here. The shipped file
+does not use it (``results/ppo_trials/README.md``, t19).
 """
 
 from __future__ import annotations

@@ -161,7 +161,8 @@ ENTRY_POINTS = ["experiments.evaluate", "experiments.train", "experiments.compar
                 "experiments.adversarial", "experiments.cube_placement", "experiments.diff_results",
                 "experiments.netns", "benchmarks.run", "benchmarks.physics", "benchmarks.avoidance",
                 "benchmarks.distributed", "benchmarks.inner_loop", "benchmarks.mpc_accuracy",
-                "benchmarks.reliability", "benchmarks.render", "benchmarks.training", "experiments.videos",
+                "benchmarks.reliability", "benchmarks.render", "benchmarks.training", "benchmarks.pipelined",
+                "experiments.videos",
                 "experiments.tune"]
 
 

@@ -137,3 +137,16 @@ def test_the_pipelined_key_is_checked(tmp_path):
         p.write_text(yaml.safe_dump(cfg))
         with pytest.raises(ConfigError, match=match):
             load_config(p)
+
+
+@pytest.mark.slow
+def test_the_pipelined_benchmark_reports_all_three_configurations(tmp_path):
+    from benchmarks.pipelined import main
+
+    out = tmp_path / "p.md"
+    assert main(["--iterations", "2", "--repeats", "1", "--out", str(out)]) == 0
+    rows = [r for r in out.read_text().splitlines() if r.startswith("| plain") or r.startswith("| Pipelined")]
+    assert len(rows) == 3
+    for r in rows:  # a measured iteration time and throughput in every row
+        cells = [c.strip() for c in r.strip("|").split("|")]
+        assert float(cells[3]) > 0 and float(cells[5].replace(",", "")) > 0
