@@ -1,0 +1,55 @@
+# PPO comparator: an RL Zoo hyperparameter file (top-level key: the env id), loaded unchanged by
+#   python -m rl_zoo3.train --algo ppo --env WaypointQuad-v0 --gym-packages wpmpc_gym -conf configs/ppo/ppo.yaml
+# and by `python -m experiments.train --config configs/ppo/ppo.yaml`, which also reads the
+# `wpmpc` section (RL Zoo ignores it).
+# batch_size, learning_rate, gae_lambda, clip_range and ent_coef are trial 7 of the Optuna search
+# in results/ppo_tuning/ (python -m experiments.tune; its best.yaml): 91.8 % validation success
+# after 6 M steps against 74.6 % for the previous values (4096, 4, lin_3e-4, 0.95, 0.2, 0.003).
+# n_epochs is 4, not the trial's 8: the search scored success at a fixed step count, and per wall
+# second 4 epochs learn faster (7-minute runs of seed 0 on wpmpc-gym 0.4.1: 96.5 % best validation
+# at 39,100 env steps/s with 4, 95.7 % at 26,400 with 8; results/README.md, "Learned agents' training").
+WaypointQuad-v0:
+  policy: MlpPolicy
+  n_envs: 256
+  n_timesteps: 30000000          # upper bound; the wall-clock budget below usually ends the run
+  n_steps: 64
+  batch_size: 2048
+  n_epochs: 4
+  learning_rate: lin_3.76e-4     # linear decay to 0 over n_timesteps
+  gamma: 0.995
+  gae_lambda: 0.9
+  clip_range: 0.1
+  ent_coef: 0.0099               # keeps the policy's std from collapsing (0.2-trained runs: 0.05)
+  target_kl: 0.05
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  # VecNormalize: the reward clip is far above any step reward, so that a collision's penalty is
+  # seen at its size (the default 10 made crashing cheaper than freezing; wpmpc_gym/reward.py)
+  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 1000.0}
+  policy_kwargs: {net_arch: {pi: [64, 64], vf: [128, 128]}, log_std_init: -1.0}
+  env_kwargs:                    # the training env
+    config: paper                # vehicle and boxes of the paper (configs/paper.yaml)
+    random_mission: true
+    mission_options: {p_paper_like: 0.5, speed_m_s: [1.0, 6.0], max_disturbance_n: 0.7}
+    initial_position_noise_m: 0.2
+    observation: rl
+    normalize_actions: true
+    dtype: float32
+    terminate_on_collision: true # training only: a collision ends the episode (and is charged)
+    hold_time_s: 5.0             # training only: end (truncated, bootstrapped) 5 s after the last waypoint
+    # reward weights above the env's defaults (wpmpc_gym/reward.py): cross-track 1.0 per m (0.2) and
+    # hold 1.0 (0.5), so that following the leg and settling at w(q) pay as much as the time term
+    reward: {cross_track: 1.0, hold: 1.0}
+wpmpc:
+  algorithm: PPO
+  # curriculum by env steps: the first stage flies more corners with legs close to the cube;
+  # after the last stage the env_kwargs' mission_options hold
+  curriculum:
+    - {until_steps: 3000000, mission_options: {p_paper_like: 0.5, corner_fraction: 0.5, leg_offset_m: 0.6, speed_m_s: [1.0, 5.0], max_disturbance_n: 0.5}}
+  wall_clock_budget_min: 6.0
+  pipelined: true
+  torch_threads: 1               # the update is ~2/3 of the wall time and the second core idles during it
+  validation_seeds: {start: 200000, count: 256}   # disjoint from every evaluation range
+  eval_freq_steps: 1000000
+  checkpoint_freq_steps: 5000000
+  tensorboard: false
