@@ -52,15 +52,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.utils import obs_as_tensor
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
 
+from wpmpc_gym.sb3 import unwrap
+
 #: RolloutBuffer arrays a rollout message carries, each (n_steps, n_envs, ...).
 BUFFER_FIELDS = ("observations", "actions", "rewards", "returns", "episode_starts", "values",
                  "log_probs", "advantages")
-
-
-def _innermost(env: Any) -> Any:
-    while hasattr(env, "venv"):  # through VecNormalize and VecMonitor to the batch
-        env = env.venv
-    return env
 
 
 def collect(policy: Any, env: VecEnv, buffer: RolloutBuffer, obs: Any, starts: np.ndarray,
@@ -125,7 +121,7 @@ def _worker(conn: Any, env_factory: Callable[[], VecEnv], policy_spec: tuple[typ
                 break
             state, options = msg
             policy.load_state_dict(state)
-            base = _innermost(env)
+            base = unwrap(env)
             if options is not None and dict(base.config.mission_options) != options:
                 base.set_mission_options(options)
             obs, starts, episodes = collect(policy, env, buffer, obs, starts, n_steps, gamma)
@@ -185,7 +181,7 @@ class PipelinedPPO(PPO):
 
     def _start(self) -> None:
         """Send the learner's weights (and the main env's mission options): the next rollout."""
-        options = getattr(_innermost(self.env), "config", None)
+        options = getattr(unwrap(self.env), "config", None)
         options = None if options is None else dict(options.mission_options)
         self._conn.send(({k: v.detach().clone() for k, v in self.policy.state_dict().items()}, options))
         self._pending = True

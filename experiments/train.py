@@ -49,6 +49,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from wpmpc_gym.config import ConfigError
 from wpmpc_gym.files import FileFormatError, load_yaml_file
+from wpmpc_gym.sb3 import unwrap
 
 from . import resolve_path
 from .seeds import overlap
@@ -169,7 +170,7 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
         p_replay = _number(rf["probability"], f"{where}: wpmpc.replay_failures.probability")
         if not 0.0 <= p_replay < 1.0:
             raise ConfigError(f"{where}: wpmpc.replay_failures.probability must be in [0, 1), got {p_replay}")
-        cap = rf.get("capacity", 1024)
+        cap = rf.get("capacity", 1)
         if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
             raise ConfigError(f"{where}: wpmpc.replay_failures.capacity must be an int >= 1, got {cap!r}")
     if "pipelined" in ours:
@@ -247,7 +248,7 @@ class _Trainer:
         """A picklable builder of the training env stack (a pipelined run's worker builds its own)."""
         rf = self.ours.get("replay_failures")
         replay = {} if rf is None else {"replay_failures": float(rf["probability"]),
-                                        "replay_capacity": int(rf.get("capacity", 1024))}
+                                        **({"replay_capacity": rf["capacity"]} if "capacity" in rf else {})}
         return functools.partial(_training_env, self.base, self.privileged, self.env_overrides,
                                  int(self.zoo.get("n_envs", 64)), TRAIN_SEED_BASE * (self.seed + 1),
                                  normalize_kwargs(self.zoo), float(self.zoo.get("gamma", 0.99)),
@@ -306,26 +307,20 @@ class _Trainer:
             "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
             "last_validation_success": last["success"], "last_validation_collided": last["collided"],
             "first_at_97_percent": callback.first_97,
-            **({"failure_replay": {"replays": int(inner.replays), "failures_seen": int(inner.failures_seen)}}
-               if (inner := _innermost_env(venv)).replay_failures > 0
-               and not self.ours.get("pipelined", False) else {}),  # a worker's counts stay there
             "validation_seeds": dict(zip(("start", "count"), validation_range(self.ours))),
             "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
                         "cpus": os.cpu_count(), "python": platform.python_version(),
                         "torch": str(torch.__version__), "torch_threads": self.torch_threads},
         }
+        batch = unwrap(venv)
+        if batch.replay_failures > 0 and not self.ours.get("pipelined", False):  # a worker's counts stay there
+            meta["failure_replay"] = {"replays": batch.replays, "failures_seen": batch.failures_seen}
         (self.out / "run.yaml").write_text(yaml.dump(meta, Dumper=_PlainDumper, sort_keys=False))
         plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png",
                             f"{self.algorithm} seed {self.seed}")
         venv.close()
         return meta
-
-
-def _innermost_env(venv: Any) -> Any:
-    while hasattr(venv, "venv"):  # through VecNormalize and VecMonitor to the batch
-        venv = venv.venv
-    return venv
 
 
 def _make_env(base: str | None, privileged: bool, overrides: dict, n: int, **extra: Any) -> Any:
@@ -460,10 +455,7 @@ class _Callback(BaseCallback):
             self.stage = stage
             opts = self.curriculum[stage][1] if stage < len(self.curriculum) else \
                 dict(self.tr.env_overrides.get("mission_options", {}))
-            base: Any = self.training_env
-            while hasattr(base, "venv"):  # through VecNormalize and VecMonitor to the batch
-                base = base.venv
-            base.set_mission_options(opts)
+            unwrap(self.training_env).set_mission_options(opts)
 
     def _save(self, model: Any, prefix: str) -> None:
         from stable_baselines3.common.vec_env import VecNormalize

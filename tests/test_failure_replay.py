@@ -1,5 +1,6 @@
 """Failure replay in the SB3 VecEnv: failed training missions come back; successes do not."""
 
+import csv
 from pathlib import Path
 
 import numpy as np
@@ -97,3 +98,22 @@ def test_the_replay_key_of_a_training_config_is_checked(tmp_path):
         p.write_text(yaml.safe_dump(cfg))
         with pytest.raises(ConfigError, match=match):
             load_config(p)
+
+
+@pytest.mark.slow
+def test_a_training_run_with_replay_and_a_curriculum_switches_stage_and_counts_replays(tmp_path):
+    """Through experiments.train: the curriculum reaches its second stage (the stage switch goes
+    through the wrappers to the batch) and run.yaml counts the replays of the batch."""
+    from experiments.train import train_seed
+    from tests.test_ppo import _tiny_config
+
+    cfg = yaml.safe_load(_tiny_config(tmp_path).read_text())
+    cfg["wpmpc"].update(eval_freq_steps=1024, replay_failures={"probability": 0.5},
+                        curriculum=[{"until_steps": 1000, "mission_options": {"p_paper_like": 1.0}}])
+    p = tmp_path / "replay.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    meta = train_seed(str(p), 0, str(tmp_path / "seed0"), total_steps=2048)
+    stages = [int(r["curriculum_stage"]) for r in csv.DictReader(open(tmp_path / "seed0" / "progress.csv"))]
+    assert stages[0] == 0 and stages[-1] == 1
+    counts = meta["failure_replay"]
+    assert counts["failures_seen"] >= counts["replays"] >= 0 and counts["failures_seen"] > 0

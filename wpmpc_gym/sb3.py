@@ -29,6 +29,13 @@ from .vector_env import _Batch
 PRIVILEGED_DIM = 3
 
 
+def unwrap(venv: Any) -> Any:
+    """The VecEnv under SB3's wrappers (VecNormalize, VecMonitor, ...): their ``venv`` chain."""
+    while hasattr(venv, "venv"):
+        venv = venv.venv
+    return venv
+
+
 class WaypointQuadSB3VecEnv(VecEnv):
     """A Stable-Baselines3 VecEnv over the batched core (same-step autoreset).
 
@@ -111,7 +118,8 @@ class WaypointQuadSB3VecEnv(VecEnv):
         done = term | trunc
         obs = self._observations()  # before the resets: a terminal observation keeps its f_d
         infos = [{k: info[k][i] for k in self.info_keys} for i in range(self.num_envs)]
-        failed = term | ~core.last_reached  # read before the resets
+        # failed episodes (replay only): no last waypoint, or terminated; read before the resets
+        failed = term | ~core.last_reached if self.replay_failures else term
         for i in np.nonzero(done)[0]:
             infos[i]["terminal_observation"] = obs[i].copy()
             infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])
