@@ -76,7 +76,10 @@ def _g(root: Path, hook: bool) -> float:
         print(pkgx.b.g())
     """)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={"PATH": "", "PYTHONPATH": str(PKG.parent), "NUMBA_CACHE_DIR": ""})
+                         env={"PATH": "", "PYTHONPATH": str(PKG.parent), "NUMBA_CACHE_DIR": "",
+                              # no .pyc: an edit within the same second and of the same size would
+                              # otherwise load a.py's old bytecode (Python's own mtime+size check)
+                              "PYTHONDONTWRITEBYTECODE": "1"})
     return float(out.stdout.split()[-1])
 
 
@@ -91,9 +94,9 @@ def test_an_edit_of_an_inlined_function_in_another_module_recompiles_the_kernel(
     for root, hook in ((plain, False), (hooked, True)):
         pkg = _package(root)
         first = _g(root, hook)  # compiles and caches in pkgx/__pycache__
-        (pkg / "a.py").write_text(A.format(value=2.0))
+        (pkg / "a.py").write_text(A.format(value=20.0))
         results[hook] = (first, _g(root, hook))
-    assert results[True] == (1.5, 2.5)
-    if results[False] == (1.5, 2.5):
+    assert results[True] == (1.5, 20.5)
+    if results[False] == (1.5, 20.5):
         pytest.skip("this numba invalidates a kernel's cache when an inlined function changes")
     assert results[False] == (1.5, 1.5)  # the stale kernel the package stamp prevents
