@@ -22,15 +22,46 @@ import numpy as np
 from wpmpc_gym.config import ConfigError
 
 from .envinfo import env_config_of
-
-#: Env fields a run may fix (its observation and action conventions).
-CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces")
-
+from .protocol import CONVENTION_KEYS  # the env fields a run may fix (its conventions)
 
 #: SB3 algorithms a run may name (``run.yaml``'s ``algorithm``, its first word).
 ALGORITHMS = ("PPO", "SAC")
 #: Model file names of a run folder, newest convention first.
 MODEL_FILES = ("model.zip", "ppo_model.zip")
+
+
+#: run.yaml's key of the files' fingerprints (``wpmpc_gym.files.file_digest``), by file name
+FINGERPRINTS = "files"
+
+
+def norm_file(model_path: Path) -> Path:
+    """The normalization statistics of a model file: model.zip / ppo_model.zip ->
+    vecnormalize.pkl; <prefix>_model.zip -> <prefix>_vecnormalize.pkl."""
+    name = model_path.name
+    prefix = name[: -len("_model.zip")] if name.endswith("_model.zip") and name != "ppo_model.zip" else ""
+    return model_path.parent / (f"{prefix}_vecnormalize.pkl" if prefix else "vecnormalize.pkl")
+
+
+def check_fingerprints(meta: dict, meta_path: Path, files: list[Path]) -> None:
+    """Every existing file of ``files`` matches the fingerprint ``meta`` (a run.yaml) records
+    for it, before it is read (a pickle runs code as it loads); ConfigError names the file."""
+    from wpmpc_gym.files import file_digest
+
+    prints = meta.get(FINGERPRINTS)
+    if not isinstance(prints, dict):
+        raise ConfigError(f"learned agent: {str(meta_path)!r} records no fingerprints of the run's files "
+                          f"(its '{FINGERPRINTS}' mapping), so they cannot be trusted; if they are this run's, "
+                          f"record them with: python -m experiments.fingerprint {str(meta_path.parent)!r}")
+    for f in files:
+        if not f.is_file():
+            continue
+        want = prints.get(f.name)
+        if want is None:
+            raise ConfigError(f"learned agent: {str(meta_path)!r} records no fingerprint of {f.name!r}; "
+                              "the file is not this run's")
+        if file_digest(f) != want:
+            raise ConfigError(f"learned agent: {str(f)!r} does not match the fingerprint in "
+                              f"{str(meta_path)!r}: the file was changed or comes from another run")
 
 
 def run_algorithm(meta: dict) -> str:
@@ -124,6 +155,10 @@ class LearnedAgent:
             raise ConfigError(f"learned agent: no model at {str(model_path)!r} (give a run folder "
                               f"holding one of {list(MODEL_FILES)}, or the zip itself)")
         meta_path = run / "run.yaml"
+        if p.is_dir() and not meta_path.is_file():
+            raise ConfigError(f"learned agent: {str(meta_path)!r} is missing; a run folder records its env "
+                              "conventions and observation layout there (experiments.train writes it); give "
+                              f"the model zip itself ({str(model_path)!r}) to load it without them")
         meta: dict = {}
         if meta_path.is_file():
             from wpmpc_gym.files import FileFormatError, load_yaml_file
@@ -135,6 +170,8 @@ class LearnedAgent:
             if not isinstance(meta, dict) or not isinstance(meta.get("env") or {}, dict):
                 raise ConfigError(f"learned agent: run file {str(meta_path)!r} must be a mapping "
                                   "with an 'env' mapping (the run's env conventions)")
+        if meta_path.is_file():
+            check_fingerprints(meta, meta_path, [model_path, norm_file(model_path)])
         overrides = {k: v for k, v in (meta.get("env") or {}).items() if k in CONVENTION_KEYS}
         algorithm = run_algorithm(meta)
         import stable_baselines3
@@ -149,10 +186,7 @@ class LearnedAgent:
                               f"({type(exc).__name__}: {exc})") from exc
         mean = var = None
         clip, eps = 10.0, 1e-8
-        # model.zip / ppo_model.zip -> vecnormalize.pkl; <prefix>_model.zip -> <prefix>_vecnormalize.pkl
-        prefix = model_path.name[: -len("_model.zip")] if model_path.name.endswith("_model.zip") \
-            and model_path.name != "ppo_model.zip" else ""
-        norm_path = model_path.parent / (f"{prefix}_vecnormalize.pkl" if prefix else "vecnormalize.pkl")
+        norm_path = norm_file(model_path)
         if norm_path.is_file():
             try:
                 with open(norm_path, "rb") as fh:
@@ -233,6 +267,12 @@ class LearnedAgent:
         (measured on this machine's CPU kernels, 1 or 2 threads). So one episode flies the same
         in a single env and in a batched evaluation (tests/test_batched_eval.py)."""
         obs = np.asarray(observation, dtype=np.float64)
+        want = self.model.observation_space.shape[-1] - self.privileged_dim
+        if obs.ndim not in (1, 2) or obs.shape[-1] != want:
+            layout = f" (layout {self.layout})" if self.layout else ""
+            raise ValueError(f"LearnedAgent.predict: observation of shape {obs.shape}; this {self.algorithm} "
+                             f"policy reads {want} entries per vehicle{layout}, as (n, {want}) or ({want},): "
+                             "make the env with the agent's env_overrides")
         if self.privileged_dim:  # the critic's entries: the actor ignores them (any value)
             obs = np.concatenate([obs, np.zeros((*obs.shape[:-1], self.privileged_dim))], axis=-1)
         obs = self.normalize(obs)

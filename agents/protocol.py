@@ -11,6 +11,13 @@ agent's kind. An agent may also expose
   reason and status at a collision's entry step;
 * ``last_row_times_s``: an (n,) array of the compute seconds each env's row took in the last
   batched ``predict()`` (otherwise the runner splits the call's time evenly over the rows).
+
+An agent *factory* given as ``--agent module:callable`` (or by entry point) may declare the env
+conventions its agents need, as a run folder's ``run.yaml`` does for a learned agent: an
+attribute ``env_overrides`` on the callable, a mapping of the env's convention keys
+(``CONVENTION_KEYS``: ``observation``, ``normalize_actions``, ``dtype``, ``max_obstacle_faces``),
+applied on top of every
+scenario (:func:`declared_env_overrides`).
 """
 
 from __future__ import annotations
@@ -49,3 +56,21 @@ def reset(agent: Any) -> None:
     f = getattr(agent, "reset", None)
     if callable(f):
         f()
+
+
+#: The env keys an agent factory may declare (its observation and action conventions).
+CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces")
+
+
+def declared_env_overrides(factory: Any, name: str = "agent") -> dict:
+    """The ``env_overrides`` an agent factory declares (see the module docstring), checked:
+    a mapping of ``CONVENTION_KEYS`` only; ValueError naming the factory otherwise."""
+    d = getattr(factory, "env_overrides", None)
+    if d is None:
+        return {}
+    if not isinstance(d, dict):
+        raise ValueError(f"{name}: env_overrides must be a mapping of {list(CONVENTION_KEYS)}, got {d!r}")
+    bad = sorted(set(d) - set(CONVENTION_KEYS))
+    if bad:
+        raise ValueError(f"{name}: env_overrides may only declare {list(CONVENTION_KEYS)}, got {bad}")
+    return dict(d)

@@ -157,6 +157,8 @@ class OSQPBackend:
         res = self._osqp.solve(raise_error=False)  # statuses are mapped below, never raised
         dt = time.perf_counter() - t0
         st = res.info.status
+        if "interrupt" in st:  # OSQP caught Ctrl-C itself: an interrupted solve is never a result
+            raise KeyboardInterrupt("OSQP solve interrupted")
         x = res.x
         ok = x is not None and finite(x)
         if st == "solved" and ok:

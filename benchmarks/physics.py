@@ -214,15 +214,6 @@ def peer_rates(n: int, seconds: float) -> list[tuple[str, str, float]]:
     return rows
 
 
-def _version(pkg: str) -> str:
-    from importlib.metadata import version
-
-    try:
-        return version(pkg)
-    except Exception:  # noqa: BLE001
-        return "?"
-
-
 # ---------------------------------------------------------------- report
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],

@@ -7,7 +7,10 @@ checked before any work (``wpmpc_gym.files.check_new_file``); a refusal is one l
 from __future__ import annotations
 
 import argparse
+import functools
+import sys
 from collections.abc import Callable
+from typing import Any
 
 from wpmpc_gym.files import FileFormatError, check_new_file
 
@@ -32,3 +35,23 @@ def parse_report_args(ap: argparse.ArgumentParser, argv: list[str] | None,
     except FileFormatError as exc:
         ap.error(str(exc))
     return args
+
+
+#: Exit status of a command stopped by Ctrl-C: 128 + SIGINT, the shell's convention.
+INTERRUPTED = 130
+
+
+def interruptible(name: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
+    """A command's ``main`` that answers Ctrl-C with one line and ``INTERRUPTED`` (no traceback);
+    what the command keeps of an interrupted run is its own business (``evaluate`` keeps the
+    complete missions, ``train`` a resumable checkpoint)."""
+    def wrap(fn: Callable[..., int]) -> Callable[..., int]:
+        @functools.wraps(fn)
+        def run(*args: Any, **kwargs: Any) -> int:
+            try:
+                return fn(*args, **kwargs)
+            except KeyboardInterrupt:
+                print(f"{name}: interrupted", file=sys.stderr)
+                return INTERRUPTED
+        return run
+    return wrap

@@ -25,13 +25,13 @@ writes ``<out>/report.html`` (the 300 held-out missions, every agent, explorable
 from __future__ import annotations
 
 import argparse
-import pickle
 import shutil
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from .cli import interruptible
 from .evaluate import write_outputs
 from .report import AGGREGATES, bootstrap_ci, success
 from .runner import Episode, evaluate
@@ -80,10 +80,11 @@ def fingerprint(spec: str, mpc: dict, scenario_file: str) -> str:
     import wpmpc_gym
 
     from . import resolve_path
+    from .episode_cache import code_fingerprint
     from .runner import learned_run
 
     h = hashlib.sha256()
-    h.update(repr((wpmpc_gym.__version__, spec, sorted(mpc.items()))).encode())
+    h.update(repr((wpmpc_gym.__version__, code_fingerprint(), spec, sorted(mpc.items()))).encode())
     h.update(resolve_path(scenario_file, "scenarios").read_bytes())
     run = learned_run(spec)
     if run is not None:
@@ -96,26 +97,25 @@ def fingerprint(spec: str, mpc: dict, scenario_file: str) -> str:
 
 def run_agent(label: str, spec: str, mpc: dict, scenario_file: str, out: Path,
               workers: int, reuse: bool = False) -> list[Episode]:
-    """Fly one agent over a scenario set (or, with ``reuse``, load the episodes a previous run of
-    this script pickled in ``out``, if its fingerprint says they came from the same package
-    version, agent, overrides, scenario file and model), and write its outputs."""
-    cache = out / "episodes.pkl"  # full-precision episodes, so that a rerun can reuse them
+    """Fly one agent over a scenario set (or, with ``reuse``, rebuild the episodes a previous run
+    of this script kept in ``out``, ``experiments.episode_cache``, if its fingerprint says they
+    came from the same code, agent, overrides, scenario file and model), and write its outputs."""
+    from . import episode_cache
+    from .runner import cached_agent_factory
+
     fp = fingerprint(spec, mpc, scenario_file)
     header = f"# `{Path(scenario_file).stem}`, {label}\n\nProduced by `python -m experiments.compare`.\n\n"
-    if reuse and cache.is_file():
-        with open(cache, "rb") as fh:
-            data = pickle.load(fh)
-        if isinstance(data, dict) and data.get("fingerprint") == fp:
-            print(f"  {label} on {Path(scenario_file).stem}: {len(data['episodes'])} episodes (reused)", flush=True)
+    if reuse:
+        eps, why = episode_cache.load(out, fp, scenario_file, {}, cached_agent_factory(spec, None, mpc))
+        if eps is not None:
+            print(f"  {label} on {Path(scenario_file).stem}: {len(eps)} episodes (reused)", flush=True)
             # the files are rendered again from the episodes (the report's code may have changed)
-            write_outputs(data["episodes"], out, header, figures=False, agent=label, report=False)
-            return data["episodes"]
-        print(f"  {label} on {Path(scenario_file).stem}: cached episodes are stale (another version, "
-              "agent, scenario file or model): flying them again", flush=True)
+            write_outputs(eps, out, header, figures=False, agent=label, report=False)
+            return eps
+        print(f"  {label} on {Path(scenario_file).stem}: not reused, {why}: flying them again", flush=True)
     eps = evaluate(scenario_file, spec, progress=PROGRESS["on"], workers=workers, mpc_overrides=mpc)
     write_outputs(eps, out, header, figures=False, agent=label, report=False)
-    with open(cache, "wb") as fh:
-        pickle.dump({"fingerprint": fp, "episodes": eps}, fh)
+    episode_cache.save(out, fp, eps, scenario_file)
     print(f"  {label} on {Path(scenario_file).stem}: {len(eps)} episodes", flush=True)
     return eps
 
@@ -236,10 +236,11 @@ def write_videos(runs: dict[str, list[Episode]], specs: dict[str, tuple[str, dic
 def remove_stale_agents(out: Path, written: set[str]) -> list[Path]:
     """Delete the agent folders of ``out`` that an earlier run wrote and this one did not (a
     seed no longer chosen, a retired agent): their summaries would describe agents the table
-    does not. Only folders holding this script's episodes (``episodes.pkl``) are touched."""
+    does not. Only folders holding this script's episodes (``episodes.json``, or the ``episodes.pkl``
+    of <= 0.5) are touched."""
     removed = []
     for d in sorted(out.iterdir()) if out.is_dir() else []:
-        if d.is_dir() and d.name not in written and any(d.rglob("episodes.pkl")):
+        if d.is_dir() and d.name not in written and (any(d.rglob("episodes.json")) or any(d.rglob("episodes.pkl"))):
             shutil.rmtree(d)
             removed.append(d)
     return removed
@@ -295,6 +296,7 @@ def trained_seeds(runs_dir: Path) -> list[int]:
                   and any((p / f).is_file() for f in ("model.zip", "ppo_model.zip")))
 
 
+@interruptible("wpmpc-compare")
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--workers", type=int, default=1, help="local worker processes")
@@ -305,14 +307,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overwrite", action="store_true",
                     help="replace earlier results in --out (the shipped results/comparison included)")
     ap.add_argument("--reuse", action="store_true",
-                    help="load the episodes a previous run pickled (episodes.pkl) instead of flying them")
+                    help="rebuild from the episodes a previous run kept (episodes.json/.npz) instead of flying them")
     ap.add_argument("--videos", type=int, default=0, metavar="K",
                     help="side-by-side videos of the K held-out missions that differ most, and failure galleries")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     PROGRESS["on"] = not args.quiet
     out = Path(args.out)
-    from wpmpc_gym.files import FileFormatError, check_writable_folder
+    from wpmpc_gym.files import FileFormatError, claim_folder
 
     if args.workers < 1:
         ap.error(f"--workers must be >= 1, got {args.workers}")
@@ -323,92 +325,94 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"{str(out)!r} already holds results: pass --overwrite to replace them (or "
                  "--reuse to rebuild the table from their episodes), or --out elsewhere")
     try:
-        check_writable_folder(out)
+        claim = claim_folder(out)  # a second run into the same --out is refused
     except FileFormatError as exc:
         ap.error(str(exc))
-    agents = [*MPC_AGENTS]
-    learned: dict[str, tuple[Path, list[int], int | None]] = {}
-    for algo, folder in (("PPO", Path(args.ppo)), ("SAC", Path(args.sac))):
-        seeds, chosen = trained_seeds(folder), chosen_seed(folder)
-        learned[algo] = (folder, seeds, chosen)
-        if chosen is not None:
-            agents.append((f"{algo} (seed {chosen}, chosen on validation)", str(folder / f"seed{chosen}"), {}))
-            if algo == "PPO":
-                last = folder / f"seed{chosen}" / "last_model.zip"
-                agents.append((f"PPO (seed {chosen}, last policy)", f"ppo:{last}", {}))
-    agents.append(VELOCITY)
-    results: dict[str, dict[str, list[Episode]]] = {key: {} for key, _ in SETS}
-    for label, spec, mpc in agents:
-        for key, files in SETS:
-            eps: list[Episode] = []
-            for sf in files:
-                eps += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers, args.reuse)
-            results[key][label] = eps
-    agent_folders = {slug(label) for label, _, _ in agents}
-    spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
-    for algo, (folder, seeds, chosen) in learned.items():
-        for s_ in seeds:
-            shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen else None
-            runs: dict[str, list[Episode]] = {}
-            if shown is None:
-                agent_folders.add(f"{algo.lower()}_seed{s_}")
-            for key, _ in SETS:
-                if shown is not None:
-                    runs[key] = results[key][shown]
-                    continue
-                runs[key] = []
-                for sf in dict(SETS)[key]:
-                    runs[key] += run_agent(f"{algo} seed {s_}", str(folder / f"seed{s_}"), {}, sf,
-                                           out / f"{algo.lower()}_seed{s_}" / Path(sf).stem, args.workers, args.reuse)
-            spread.setdefault(algo, {})[s_] = runs
-    remove_stale_agents(out, agent_folders)
-    paper_figure({k: v for k, v in results["paper"].items() if not k.startswith("velocity") and "last" not in k},
-                 out / "paper_trajectories.png")
-    from .html_report import write_report
+    with claim:
+        agents = [*MPC_AGENTS]
+        learned: dict[str, tuple[Path, list[int], int | None]] = {}
+        for algo, folder in (("PPO", Path(args.ppo)), ("SAC", Path(args.sac))):
+            seeds, chosen = trained_seeds(folder), chosen_seed(folder)
+            learned[algo] = (folder, seeds, chosen)
+            if chosen is not None:
+                agents.append((f"{algo} (seed {chosen}, chosen on validation)", str(folder / f"seed{chosen}"), {}))
+                if algo == "PPO":
+                    last = folder / f"seed{chosen}" / "last_model.zip"
+                    agents.append((f"PPO (seed {chosen}, last policy)", f"ppo:{last}", {}))
+        agents.append(VELOCITY)
+        results: dict[str, dict[str, list[Episode]]] = {key: {} for key, _ in SETS}
+        for label, spec, mpc in agents:
+            for key, files in SETS:
+                eps: list[Episode] = []
+                for sf in files:
+                    eps += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers, args.reuse)
+                results[key][label] = eps
+        agent_folders = {slug(label) for label, _, _ in agents}
+        spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
+        for algo, (folder, seeds, chosen) in learned.items():
+            for s_ in seeds:
+                shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen else None
+                runs: dict[str, list[Episode]] = {}
+                if shown is None:
+                    agent_folders.add(f"{algo.lower()}_seed{s_}")
+                for key, _ in SETS:
+                    if shown is not None:
+                        runs[key] = results[key][shown]
+                        continue
+                    runs[key] = []
+                    for sf in dict(SETS)[key]:
+                        runs[key] += run_agent(f"{algo} seed {s_}", str(folder / f"seed{s_}"), {}, sf,
+                                               out / f"{algo.lower()}_seed{s_}" / Path(sf).stem, args.workers,
+                                               args.reuse)
+                spread.setdefault(algo, {})[s_] = runs
+        remove_stale_agents(out, agent_folders)
+        paper_figure({k: v for k, v in results["paper"].items() if not k.startswith("velocity") and "last" not in k},
+                     out / "paper_trajectories.png")
+        from .html_report import write_report
 
-    write_report(out / "report.html", results["heldout"], "Learned vs MPC: the 300 held-out missions")
-    n_adv = len(next(iter(results["adversarial"].values())))
-    lines = ["# Learned vs MPC: the comparison", "",
-             "Produced by `python -m experiments.compare` (see its docstring). Each cell: estimate "
-             "[95 % bootstrap interval over missions]; rates are means, the rest medians. Success: "
-             "every waypoint reached and no collision. Compute per step is wall time on the machine "
-             "that ran it (2-core x86_64 here; +-30 % between runs), the only machine-dependent column. "
-             "Explore every held-out mission and agent in `comparison/report.html`.",
-             "", "## Held-out random missions (seeds 100000-100299, 300 missions)", "",
-             *table([row(k, v) for k, v in results["heldout"].items()]), "",
-             "## A fresh random range (seeds 800000-800299, 300 missions, fixed before the 0.4 agents "
-             "were trained)", "",
-             *table([row(k, v) for k, v in results["fresh"].items()]), "",
-             "## Held-out paper-like missions (seeds 810000-810299, 300 missions; the learned agents' "
-             "training family)", "",
-             *table([row(k, v) for k, v in results["paper_like"].items()]), "",
-             "## The paper's trajectories (v̄ = 3, 4, 5 m/s; no disturbance and f_d = (0.5, 0, 0) N; "
-             "paper gains; 12 cells)", "",
-             *table([row(k, v) for k, v in results["paper"].items()]), "",
-             "Per-cell results: `results/comparison/<agent>/paper_trajectories/summary.md`; paths "
-             "without disturbance: `results/comparison/paper_trajectories.png`.", "",
-             f"## The adversarial overshoot family, untuned range ({n_adv} missions)", "",
-             "Cubes on the overshoot bulge of a corner or past the final waypoint, where the "
-             "obstacle-blind flight enters them, every straight leg clear by >= 0.3 m "
-             "(`python -m experiments.adversarial`, `configs/scenarios/adversarial_test.yaml`; never "
-             "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
-             *table([row(k, v) for k, v in results["adversarial"].items()]), ""]
-    for algo, per_seed in spread.items():
-        if per_seed:
-            lines += [f"## {algo} across training seeds", "", *seed_spread(algo, per_seed), ""]
-    if args.videos:
-        specs = {label: (spec, mpc) for label, spec, mpc in agents
-                 if label in ("MPC, predictive avoidance", "MPC, paper rule, beta = 0.5 m") or "chosen" in label}
-        written = write_videos({k: results["heldout"][k] for k in specs}, specs, args.videos, out)
-        lines += ["## Videos and failure galleries", "",
-                  f"`python -m experiments.compare --videos {args.videos}`: side by side, the held-out missions "
-                  "where the agents' outcomes differ most; per agent, a grid of its failed held-out missions.", "",
-                  *[f"- [`{p.relative_to(out.parent)}`]({p.relative_to(out.parent)})" for p in written], ""]
-    from wpmpc_gym.files import write_atomic
+        write_report(out / "report.html", results["heldout"], "Learned vs MPC: the 300 held-out missions")
+        n_adv = len(next(iter(results["adversarial"].values())))
+        lines = ["# Learned vs MPC: the comparison", "",
+                 "Produced by `python -m experiments.compare` (see its docstring). Each cell: estimate "
+                 "[95 % bootstrap interval over missions]; rates are means, the rest medians. Success: "
+                 "every waypoint reached and no collision. Compute per step is wall time on the machine "
+                 "that ran it (2-core x86_64 here; +-30 % between runs), the only machine-dependent column. "
+                 "Explore every held-out mission and agent in `comparison/report.html`.",
+                 "", "## Held-out random missions (seeds 100000-100299, 300 missions)", "",
+                 *table([row(k, v) for k, v in results["heldout"].items()]), "",
+                 "## A fresh random range (seeds 800000-800299, 300 missions, fixed before the 0.4 agents "
+                 "were trained)", "",
+                 *table([row(k, v) for k, v in results["fresh"].items()]), "",
+                 "## Held-out paper-like missions (seeds 810000-810299, 300 missions; the learned agents' "
+                 "training family)", "",
+                 *table([row(k, v) for k, v in results["paper_like"].items()]), "",
+                 "## The paper's trajectories (v̄ = 3, 4, 5 m/s; no disturbance and f_d = (0.5, 0, 0) N; "
+                 "paper gains; 12 cells)", "",
+                 *table([row(k, v) for k, v in results["paper"].items()]), "",
+                 "Per-cell results: `results/comparison/<agent>/paper_trajectories/summary.md`; paths "
+                 "without disturbance: `results/comparison/paper_trajectories.png`.", "",
+                 f"## The adversarial overshoot family, untuned range ({n_adv} missions)", "",
+                 "Cubes on the overshoot bulge of a corner or past the final waypoint, where the "
+                 "obstacle-blind flight enters them, every straight leg clear by >= 0.3 m "
+                 "(`python -m experiments.adversarial`, `configs/scenarios/adversarial_test.yaml`; never "
+                 "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
+                 *table([row(k, v) for k, v in results["adversarial"].items()]), ""]
+        for algo, per_seed in spread.items():
+            if per_seed:
+                lines += [f"## {algo} across training seeds", "", *seed_spread(algo, per_seed), ""]
+        if args.videos:
+            specs = {label: (spec, mpc) for label, spec, mpc in agents
+                     if label in ("MPC, predictive avoidance", "MPC, paper rule, beta = 0.5 m") or "chosen" in label}
+            written = write_videos({k: results["heldout"][k] for k in specs}, specs, args.videos, out)
+            lines += ["## Videos and failure galleries", "",
+                      f"`python -m experiments.compare --videos {args.videos}`: side by side, the held-out missions "
+                      "where the agents' outcomes differ most; per agent, a grid of its failed held-out missions.", "",
+                      *[f"- [`{p.relative_to(out.parent)}`]({p.relative_to(out.parent)})" for p in written], ""]
+        from wpmpc_gym.files import write_atomic
 
-    write_atomic(table_file, "\n".join(lines))
-    print("\n".join(lines))
-    return 0
+        write_atomic(table_file, "\n".join(lines))
+        print("\n".join(lines))
+        return 0
 
 
 if __name__ == "__main__":

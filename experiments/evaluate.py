@@ -30,12 +30,14 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from wpmpc_gym.config import ConfigError
-from wpmpc_gym.files import FileFormatError, check_writable_folder, write_atomic
+from wpmpc_gym.files import FileFormatError, claim_folder, write_atomic
 
+from .cli import INTERRUPTED, interruptible
 from .report import aggregate_markdown, summary_markdown, timing_markdown, write_csv
-from .runner import AGENT_KINDS, BATCH, BATCH_LEARNED, EvaluationError, evaluate
+from .runner import AGENT_KINDS, BATCH, BATCH_LEARNED, EvaluationError, EvaluationInterrupted, evaluate
 
 RESULT_FILES = ("episodes.csv", "summary.md", "outcome.md")
 
@@ -123,6 +125,7 @@ def default_out(scenarios: str, agent: str) -> Path:
     return out
 
 
+@interruptible("wpmpc-evaluate")
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="wpmpc-evaluate", description=__doc__.split("\n")[0])
     ap.add_argument("--scenarios", default="configs/scenarios/paper.yaml",
@@ -160,29 +163,42 @@ def main(argv: list[str] | None = None) -> int:
         args.workers = cores
     try:
         mpc_overrides = _key_values(args.mpc)
-        from .scenarios import load_scenarios, scenario_agent
+        from .scenarios import scenario_set
 
-        load_scenarios(args.scenarios)  # the whole file checked before any work
-        args.agent = args.agent or scenario_agent(args.scenarios) or "mpc"
+        if args.ray is not None:
+            import importlib.util
+
+            if importlib.util.find_spec("ray") is None:
+                raise ConfigError('--ray needs Ray: pip install -e ".[ray]"')
+        sset = scenario_set(args.scenarios)  # the whole file parsed and checked once, before any work
+        args.agent = args.agent or sset.agent or "mpc"
         from .runner import cached_agent_factory, check_agent
 
-        check_agent(args.scenarios, cached_agent_factory(args.agent, args.solver, mpc_overrides))
+        check_agent(sset, cached_agent_factory(args.agent, args.solver, mpc_overrides))
         out = Path(args.out) if args.out else default_out(args.scenarios, args.agent)
         held = [f for f in RESULT_FILES if (out / f).exists()]
         if held and not args.overwrite:
             raise ConfigError(f"--out {str(out)!r} already holds results ({', '.join(held)}): "
                               "choose another folder or pass --overwrite")
-        check_writable_folder(out)
+        claim = claim_folder(out)  # a second run into the same --out is refused while this one flies
     except (ConfigError, FileFormatError, ValueError) as exc:
         if args.debug:
             raise
         ap.error(str(exc))  # one line, exit status 2
+    with claim:
+        return _run(ap, args, sset, out, mpc_overrides)
+
+
+def _run(ap: argparse.ArgumentParser, args: argparse.Namespace, sset: Any, out: Path,
+         mpc_overrides: dict) -> int:
+    """Fly the checked scenario set into the claimed ``out`` and write the results."""
     name = Path(args.scenarios).stem
     t0 = time.perf_counter()
     failed: list[str] = []
     fail_rows: list[tuple[dict, str]] = []
+    interrupted: EvaluationInterrupted | None = None
     try:
-        episodes = evaluate(args.scenarios, args.agent, args.solver, progress=not args.quiet,
+        episodes = evaluate(sset, args.agent, args.solver, progress=not args.quiet,
                             workers=args.workers, use_ray=args.ray is not None,
                             ray_address=args.ray or None, mpc_overrides=mpc_overrides,
                             batch=args.batch)
@@ -193,6 +209,13 @@ def main(argv: list[str] | None = None) -> int:
     except EvaluationError as exc:
         episodes, failed = exc.episodes, exc.errors
         fail_rows = exc.failed
+    except EvaluationInterrupted as exc:  # Ctrl-C: keep what was complete, marked partial
+        episodes, failed, interrupted = exc.episodes, exc.errors, exc
+        fail_rows = [({}, e) for e in failed]
+    if interrupted is not None and not episodes:
+        print(f"wpmpc-evaluate: interrupted before any mission was complete (0 of {interrupted.total}); "
+              "nothing written", file=sys.stderr)
+        return INTERRUPTED
     if not episodes:
         print(f"wpmpc-evaluate: every episode failed; first: {failed[0]}", file=sys.stderr)
         return 1
@@ -204,8 +227,15 @@ def main(argv: list[str] | None = None) -> int:
               f"Produced by `python -m experiments.evaluate --scenarios {shown} --agent "
               f"{agent}`; metric definitions in `experiments/metrics.py`; agent compute times "
               "in `timings.md` (machine-dependent, not committed).\n\n")
-    files = write_outputs(episodes, out, header, figures=not args.no_figures,
+    if interrupted is not None:
+        header += (f"**Partial: interrupted (Ctrl-C) after {len(episodes) + len(failed)} of "
+                   f"{interrupted.total} missions; the missions in flight were dropped.**\n\n")
+    files = write_outputs(episodes, out, header, figures=not args.no_figures and interrupted is None,
                           failed=fail_rows if failed else None, agent=args.agent)
+    if interrupted is not None:
+        print(f"wpmpc-evaluate: interrupted: kept the {len(episodes)} complete missions of {interrupted.total} "
+              f"in {out}/ (marked partial)", file=sys.stderr)
+        return INTERRUPTED
     print(terminal_summary(episodes))
     print(f"{len(episodes)} episodes in {time.perf_counter() - t0:.1f} s; "
           f"{timing_markdown(episodes).strip()}")

@@ -32,14 +32,14 @@ import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401  (registers the env)
-from agents.protocol import decision, diagnostics
+from agents.protocol import decision, declared_env_overrides, diagnostics
 from agents.protocol import reset as reset_agent
 from wpmpc_gym.config import ConfigError, canonical_fields
 from wpmpc_gym.env import MISSION_KEYS
 from wpmpc_gym.info import INFO_KEYS
 
 from .metrics import columns, entry_decision, episode_metrics, first_sight
-from .scenarios import Scenario, load_scenarios
+from .scenarios import Scenario, ScenarioSet, scenario_set
 
 AGENT_KINDS = ("'mpc', 'velocity', a run folder (or 'ppo:'/'sac:' + run folder or model.zip), an agent "
                "name registered under the entry-point group 'wpmpc_gym.agents', or 'module:callable'")
@@ -119,7 +119,10 @@ def make_agent_factory(spec: str, solver: str | None = None,
         try:
             f = getattr(importlib.import_module(mod), fn)
         except (ImportError, AttributeError) as exc:
-            raise ConfigError(f"agent {spec!r}: cannot import {fn!r} from {mod!r} ({exc})") from exc
+            raise ConfigError(f"agent {spec!r}: cannot import {fn!r} from {mod!r} ({exc})") from None
+        except Exception as exc:  # the module itself fails on import
+            raise ConfigError(f"agent {spec!r}: importing module {mod!r} raised "
+                              f"{type(exc).__name__}: {exc}") from None
         if not callable(f):
             raise ConfigError(f"agent {spec!r}: {fn!r} in {mod!r} is not callable; an agent "
                               "factory takes the env and returns an object with predict()")
@@ -135,7 +138,18 @@ def make_agent_factory(spec: str, solver: str | None = None,
                                   "which has no predict(observation, ...) method")
             return agent
 
-        return AgentFactory(build)
+        try:
+            declared = declared_env_overrides(f, f"agent {spec!r}")
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+        return AgentFactory(build, declared)
+    path = Path(spec)
+    if path.is_dir():
+        raise ConfigError(f"agent {spec!r}: the folder has no run.yaml, so it is not a run folder "
+                          "(experiments.train writes one beside the model); give the model zip itself "
+                          f"as ppo:{spec}/model.zip to load it without the run's conventions")
+    if "/" in spec or os.sep in spec or spec.endswith(".zip"):
+        raise ConfigError(f"agent {spec!r}: no such run folder or model file")
     raise ConfigError(f"unknown agent {spec!r}: use {AGENT_KINDS}")
 
 
@@ -149,10 +163,11 @@ def cached_agent_factory(spec: str, solver: str | None = None,
     return _WORKER_FACTORY[key]
 
 
-def check_agent(scenario_file: str | Path, factory: AgentFactory) -> None:
+def check_agent(scenario_file: str | Path | ScenarioSet, factory: AgentFactory) -> None:
     """Build the agent once for the set's first scenario, so that a factory that fails or
     returns no predict() is refused before any episode flies (ConfigError)."""
-    base, scenarios, _ = load_scenarios(scenario_file)
+    sset = scenario_set(scenario_file)
+    base, scenarios = sset.base, sset.scenarios
     sc = scenarios[0]
     try:
         env = gym.make("WaypointQuad-v0", config=str(base) if base else None,
@@ -261,7 +276,11 @@ def fly_batch(base: Path | None, items: list[tuple[int, Scenario]], factory: Age
             _BATCH_CACHE[key] = (venv, agent, factory)
         else:
             venv, agent, _ = cached
-        done, failed = _fly_slots(venv, agent, queue, n)
+        try:
+            done, failed = _fly_slots(venv, agent, queue, n)
+        except Interrupted as exc:
+            _drop_batch_cache()  # mid-episode: never reused
+            raise Interrupted(out + exc.done) from None
         if failed:
             _drop_batch_cache()  # a step raised: the env is mid-episode; build afresh
         out += done
@@ -376,6 +395,8 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
             actions = np.asarray(actions)
             # idle slots fly on with whatever the agent said for them (their results are ignored)
             obs, _, term, trunc, info = venv.step(actions)
+        except KeyboardInterrupt:
+            raise Interrupted(out) from None  # the finished ones are kept, those in flight dropped
         except Exception:
             return out, [s for s in slot if s is not None]  # the caller retries them alone
         idx = np.nonzero(active)[0]
@@ -430,11 +451,45 @@ def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: 
         torch.set_num_threads(1)  # one small forward pass per step: threads only contend
     factory = cached_agent_factory(agent_spec, solver, mpc_overrides)
     out: list[tuple[int, Episode | str]] = []
-    if batch > 1:
-        for group in group_items(items).values():
-            out += fly_batch(base, group, factory, batch)
+    try:
+        if batch > 1:
+            for group in group_items(items).values():
+                out += fly_batch(base, group, factory, batch)
+            return out
+        for it in items:
+            out.append(fly_one(base, it, factory))
         return out
-    return [fly_one(base, it, factory) for it in items]
+    except Interrupted as exc:
+        raise Interrupted(out + exc.done) from None
+    except KeyboardInterrupt:
+        raise Interrupted(out) from None
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C while flying: ``done`` holds the (index, episode or error) items finished before it."""
+
+    def __init__(self, done: list[tuple[int, Episode | str]]):
+        super().__init__(done)  # the args: a worker's Interrupted pickles back to the driver whole
+        self.done = done
+
+    def __str__(self) -> str:
+        return f"interrupted after {len(self.done)} missions"
+
+
+class EvaluationInterrupted(KeyboardInterrupt):
+    """Ctrl-C during ``evaluate``: ``episodes`` are the missions complete before it (file order),
+    ``errors`` the failures among them, ``total`` the set's size. Nothing in flight is kept."""
+
+    def __init__(self, episodes: list[Episode], errors: list[str], total: int):
+        super().__init__(f"interrupted after {len(episodes) + len(errors)} of {total} missions")
+        self.episodes, self.errors, self.total = episodes, errors, total
+
+
+def _ignore_sigint() -> None:
+    """Worker processes leave Ctrl-C to the driver, which stops them (``evaluate``)."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class EvaluationError(RuntimeError):
@@ -466,7 +521,7 @@ def default_batch(agent_spec: str) -> int:
     return BATCH_LEARNED if learned_run(agent_spec) is not None else BATCH
 
 
-def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | None = None,
+def evaluate(scenario_file: str | Path | ScenarioSet, agent_spec: str = "mpc", solver: str | None = None,
              progress: bool = True, workers: int = 1, ray_address: str | None = None,
              use_ray: bool = False, chunk_size: int | None = None,
              mpc_overrides: dict | None = None, batch: int | None = None) -> list[Episode]:
@@ -477,7 +532,8 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
     None: ``default_batch``, 16 for the MPC and baselines, 128 for a learned policy).
     ``chunk_size``: missions per task (default: 4 per episode; batched, 4 batches' worth when
     distributed, a whole group when serial), each task flying its chunk ``batch`` at a time."""
-    base, scenarios, _ = load_scenarios(scenario_file)
+    sset = scenario_set(scenario_file)  # parsed once (a ScenarioSet is used as given)
+    base, scenarios = sset.base, sset.scenarios
     if not use_ray and workers == 1:
         cached_agent_factory(agent_spec, solver, mpc_overrides)  # fail early on a bad spec
     items = list(enumerate(scenarios))
@@ -503,22 +559,22 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
             if bar is not None:
                 bar.update(1)
 
-    if use_ray:
-        _run_ray(base, chunks, (agent_spec, solver, mpc_overrides, batch), ray_address, collect)
-    elif workers > 1:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        ctx = mp.get_context("spawn")  # no forked numba/torch/OSQP state
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            threads = max(1, (os.cpu_count() or 1) // workers)
-            futs = [pool.submit(fly_chunk, base, c, agent_spec, solver, mpc_overrides, batch, threads)
-                    for c in chunks]
-            for fut in as_completed(futs):
-                collect(fut.result())
-    else:
-        for c in chunks:
-            collect(fly_chunk(base, c, agent_spec, solver, mpc_overrides, batch))
+    try:
+        if use_ray:
+            _run_ray(base, chunks, (agent_spec, solver, mpc_overrides, batch), ray_address, collect)
+        elif workers > 1:
+            _run_workers(base, chunks, (agent_spec, solver, mpc_overrides, batch), workers, collect)
+        else:
+            for c in chunks:
+                collect(fly_chunk(base, c, agent_spec, solver, mpc_overrides, batch))
+    except KeyboardInterrupt as exc:  # Ctrl-C: what was complete comes back, marked partial
+        if isinstance(exc, Interrupted):
+            collect(exc.done)
+        if bar is not None:
+            bar.close()
+        raise EvaluationInterrupted([r for _, r in sorted(results.items()) if isinstance(r, Episode)],
+                                    [r for _, r in sorted(results.items()) if isinstance(r, str)],
+                                    len(items)) from None
     if bar is not None:
         bar.close()
     episodes = [r for i, r in sorted(results.items()) if isinstance(r, Episode)]
@@ -528,6 +584,32 @@ def evaluate(scenario_file: str | Path, agent_spec: str = "mpc", solver: str | N
                   if isinstance(r, str)]
         raise EvaluationError(episodes, errors, failed)
     return episodes
+
+
+def _run_workers(base: Path | None, chunks: list, agent: tuple, workers: int,
+                 collect: Callable[[Iterable[tuple[int, Episode | str]]], None]) -> None:
+    """The chunks on ``workers`` spawned processes; on Ctrl-C (the driver's: workers ignore it)
+    the pending chunks are cancelled and the workers stopped at once, not waited for."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = mp.get_context("spawn")  # no forked numba/torch/OSQP state
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_ignore_sigint)
+    threads = max(1, (os.cpu_count() or 1) // workers)
+    try:
+        spec, solver, mpc_overrides, batch = agent
+        futs = [pool.submit(fly_chunk, base, c, spec, solver, mpc_overrides, batch, threads) for c in chunks]
+        for fut in as_completed(futs):
+            collect(fut.result())
+    except BaseException:
+        procs = list(getattr(pool, "_processes", {}).values())  # the pool has no public stop
+        pool.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            p.join(5)
+        raise
+    pool.shutdown(wait=True)
 
 
 def init_ray(address: str | None) -> bool:
@@ -553,15 +635,20 @@ def init_ray(address: str | None) -> bool:
 
 def _run_ray(base: Path | None, chunks: list, agent: tuple, address: str | None,
              collect: Callable[[Iterable[tuple[int, Episode | str]]], None]) -> None:
+    started = init_ray(address)  # first: without Ray installed, its one-line install message
     import ray
 
-    started = init_ray(address)
     try:
         task = ray.remote(fly_chunk)
         pending = [task.remote(base, c, *agent, 1) for c in chunks]  # one CPU per task: one thread
-        while pending:
-            done, pending = ray.wait(pending, num_returns=1)
-            collect(ray.get(done[0]))
+        try:
+            while pending:
+                done, pending = ray.wait(pending, num_returns=1)
+                collect(ray.get(done[0]))
+        except KeyboardInterrupt:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+            raise
     finally:
         if started:
             ray.shutdown()

@@ -36,6 +36,8 @@ class Scenario:
 def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]:
     """Expand a scenario file's grid. Returns (base config path, scenarios, raw file)."""
     path = resolve_path(path, "scenarios")
+    if path.is_dir():
+        raise ConfigError(f"scenario file {str(path)!r} is a folder; give a YAML file in it")
     if not path.is_file():
         raise ConfigError(f"scenario file {str(path)!r} does not exist")
     try:
@@ -127,10 +129,35 @@ def paper_trajectories(path: str | Path = "configs/scenarios/paper.yaml") -> dic
     return {item["label"]: dict(item["env"]) for item in data["axes"]["trajectory"]}
 
 
-def scenario_agent(path: str | Path) -> str | None:
+@dataclass(frozen=True)
+class ScenarioSet:
+    """A scenario file parsed once (:func:`scenario_set`): its path, base config, expanded
+    scenarios and raw mapping. The evaluation passes this value down instead of the path, so
+    one command reads the file once."""
+
+    path: Path
+    base: Path | None
+    scenarios: list[Scenario]
+    raw: dict
+
+    @property
+    def agent(self) -> str | None:
+        """The ``agent`` the file names (None when it names none); checked to be a string."""
+        agent = self.raw.get("agent")
+        if agent is not None and (not isinstance(agent, str) or not agent):
+            raise ConfigError(f"scenario file {str(self.path)!r}: agent must be an agent spec string, "
+                              f"got {agent!r}")
+        return agent
+
+
+def scenario_set(src: str | Path | ScenarioSet) -> ScenarioSet:
+    """``src`` parsed (a path or a shipped set's name), or ``src`` itself if it is parsed already."""
+    if isinstance(src, ScenarioSet):
+        return src
+    base, scenarios, raw = load_scenarios(src)
+    return ScenarioSet(resolve_path(src, "scenarios"), base, scenarios, raw)
+
+
+def scenario_agent(path: str | Path | ScenarioSet) -> str | None:
     """The ``agent`` a scenario file names (None when it names none); checked to be a string."""
-    _, _, data = load_scenarios(path)
-    agent = data.get("agent")
-    if agent is not None and (not isinstance(agent, str) or not agent):
-        raise ConfigError(f"scenario file {str(path)!r}: agent must be an agent spec string, got {agent!r}")
-    return agent
+    return scenario_set(path).agent

@@ -52,6 +52,8 @@ from wpmpc_gym.files import FileFormatError, load_yaml_file
 from wpmpc_gym.sb3 import unwrap
 
 from . import resolve_path
+from .cli import interruptible
+from .fingerprint import FINGERPRINTS, run_fingerprints
 from .seeds import overlap
 
 ENV_ID = "WaypointQuad-v0"
@@ -66,7 +68,7 @@ ALGO_KEYS = {
 ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")
 WPMPC_KEYS = ("algorithm", "curriculum", "wall_clock_budget_min", "torch_threads",
               "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard",
-              "max_action_std", "privileged_critic", "pipelined", "replay_failures")
+              "max_action_std", "privileged_critic", "pipelined", "replay_failures", "adapt_torch_threads")
 #: Numbers that may be written as RL Zoo's linear schedule "lin_<initial value>".
 SCHEDULE_KEYS = ("learning_rate", "clip_range")
 #: Seeds of the training envs' generators: far from the evaluation seed ranges.
@@ -112,6 +114,8 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
     it unchanged: its ``WaypointQuad-v0`` section, with the training env in ``env_kwargs``)
     plus a ``wpmpc`` section RL Zoo ignores (algorithm, curriculum, budget, validation)."""
     p = resolve_path(path, "ppo")
+    if p.is_dir():
+        raise ConfigError(f"training config {str(p)!r} is a folder; give a YAML file in it")
     if not p.is_file():
         raise ConfigError(f"training config {str(p)!r} does not exist")
     try:
@@ -156,6 +160,9 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
             raise ConfigError(f"{where}: wpmpc.{k} must be > 0, got {ours[k]!r}")
     if "max_action_std" in ours and ours.get("algorithm", "PPO") != "PPO":
         raise ConfigError(f"{where}: wpmpc.max_action_std applies to PPO's state-independent std only")
+    if "adapt_torch_threads" in ours and not isinstance(ours["adapt_torch_threads"], bool):
+        raise ConfigError(f"{where}: wpmpc.adapt_torch_threads must be true or false, "
+                          f"got {ours['adapt_torch_threads']!r}")
     if "privileged_critic" in ours:
         if not isinstance(ours["privileged_critic"], bool):
             raise ConfigError(f"{where}: wpmpc.privileged_critic must be true or false, "
@@ -214,13 +221,15 @@ def _number(v: Any, name: str) -> float:
         raise ConfigError(f"{name} must be a number, got {v!r}") from None
 
 
-class _Trainer:
+class Trainer:
     """One seed's run: envs, model, callbacks, outputs."""
 
     def __init__(self, zoo: dict, ours: dict, cfg_path: Path, seed: int, out: Path,
                  budget_min: float | None, total_steps: int | None,
-                 on_validation: Any = None):
+                 on_validation: Any = None, resume: bool = False):
         self.zoo, self.ours, self.seed, self.out = zoo, ours, seed, out
+        #: continue the interrupted run in ``out`` (its run.yaml's ``interrupted`` record)
+        self.resume: dict | None = read_interrupted(out) if resume else None
         #: called as on_validation(env_steps, result) after each periodic validation (the tuner's
         #: pruning hook; it may raise to stop the run)
         self.on_validation = on_validation
@@ -228,6 +237,16 @@ class _Trainer:
         self.algorithm = str(ours.get("algorithm", "PPO"))
         #: torch threads of the network updates (the rollout's physics uses numba's own)
         self.torch_threads = int(ours.get("torch_threads", 1))
+        #: cap the update's torch threads before each update to the cores other processes left
+        #: free during the rollout (wpmpc_gym.threads.FreeCores): beside another job, a team of
+        #: torch threads larger than the free cores waits on a thread with no core
+        self.free_cores = None
+        if ours.get("adapt_torch_threads", False):
+            from wpmpc_gym.threads import FreeCores
+
+            self.free_cores = FreeCores()
+        #: the thread counts the updates ran with (run.yaml)
+        self.update_threads: dict[int, int] = {}
         env_kwargs = dict(zoo.get("env_kwargs", {}))
         self.base = env_kwargs.pop("config", None)
         self.budget_s = 60.0 * (budget_min if budget_min is not None
@@ -255,11 +274,19 @@ class _Trainer:
                                  replay)
 
     def run(self) -> dict:
+        """Train, holding the run folder's claim (a second run into it is refused)."""
+        from wpmpc_gym.files import FileFormatError, claim_folder
+
+        try:
+            claim = claim_folder(self.out)
+        except FileFormatError as exc:
+            raise ConfigError(str(exc)) from None
+        with claim:
+            return self._train()
+
+    def _train(self) -> dict:
         import stable_baselines3
         import torch
-
-        import wpmpc_gym
-        from wpmpc_gym.observation import layout_id
 
         torch.set_num_threads(self.torch_threads)
         self.out.mkdir(parents=True, exist_ok=True)
@@ -277,21 +304,52 @@ class _Trainer:
         from wpmpc_gym.sb3 import PrivilegedCriticPolicy
 
         policy: Any = PrivilegedCriticPolicy if self.privileged else "MlpPolicy"
-        model = algo(policy, venv, seed=self.seed, device="cpu", verbose=0,
-                     policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
+        if self.resume is not None:
+            if self.ours.get("pipelined", False):
+                raise ConfigError("--resume does not support a pipelined run (wpmpc.pipelined)")
+            model = self._resumed_model(algo, venv, tb)
+        else:
+            model = algo(policy, venv, seed=self.seed, device="cpu", verbose=0,
+                         policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
         callback = _Callback(self)
-        t0 = time.perf_counter()
+        t0 = time.perf_counter() - (self.resume or {}).get("wall_time_s", 0.0)
         if self.algorithm == "PPO":
             # PPO collects whole rollouts of n_steps x n_envs: the total is rounded up to them,
             # so that the progress bar's total is what the run does
             rollout = int(self.zoo.get("n_steps", 2048)) * n_envs
             self.total = -(-self.total // rollout) * rollout
-        model.learn(total_timesteps=self.total, callback=callback, progress_bar=sys.stderr.isatty())
+        try:
+            model.learn(total_timesteps=self.total - int(model.num_timesteps), callback=callback,
+                        progress_bar=sys.stderr.isatty(), reset_num_timesteps=self.resume is None)
+        except KeyboardInterrupt:  # Ctrl-C: a resumable checkpoint, then the interrupt goes on
+            self._keep_interrupted(model, callback, time.perf_counter() - t0, norm)
+            raise
         wall = time.perf_counter() - t0
-        steps = int(model.num_timesteps)
-        split = callback.split()  # of the training wall time (the final validation comes after it)
         last = callback.evaluate_and_keep(model, final=True)  # the last policy, validated and saved
+        meta = self._meta(model, callback, wall, norm)
+        meta["last_validation_success"], meta["last_validation_collided"] = last["success"], last["collided"]
+        batch = unwrap(venv)
+        if batch.replay_failures > 0 and not self.ours.get("pipelined", False):  # a worker's counts stay there
+            meta["failure_replay"] = {"replays": batch.replays, "failures_seen": batch.failures_seen}
+        # fingerprints of the model files: loading checks them (agents.learned.check_fingerprints)
+        meta[FINGERPRINTS] = run_fingerprints(self.out)
+        (self.out / "run.yaml").write_text(yaml.dump(meta, Dumper=_PlainDumper, sort_keys=False))
+        plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png",
+                            f"{self.algorithm} seed {self.seed}")
+        venv.close()
+        return meta
+
+    def _meta(self, model: Any, callback: Any, wall: float, norm: Any) -> dict:
+        """run.yaml's record of the run (without its fingerprints)."""
+        import stable_baselines3
+        import torch
+
+        import wpmpc_gym
+        from wpmpc_gym.observation import layout_id
+
         env_cfg = self.make_env(1).config
+        steps = int(model.num_timesteps)
+        split = callback.split()
         meta = {
             "algorithm": self.algorithm, "library": f"stable-baselines3 {stable_baselines3.__version__}",
             "seed": self.seed,
@@ -304,23 +362,56 @@ class _Trainer:
             "env_steps": steps, "wall_time_s": round(wall, 1),
             "env_steps_per_s": round(steps / wall, 1),
             "time_split_s": {k: round(v, 1) for k, v in split.items()},
-            "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
-            "last_validation_success": last["success"], "last_validation_collided": last["collided"],
+            "best_validation_success": callback.best, "best_at_steps": int(callback.best_steps),
+            "last_validation_success": None, "last_validation_collided": None,
             "first_at_97_percent": callback.first_97,
             "validation_seeds": dict(zip(("start", "count"), validation_range(self.ours))),
             "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
                         "cpus": os.cpu_count(), "python": platform.python_version(),
-                        "torch": str(torch.__version__), "torch_threads": self.torch_threads},
+                        "torch": str(torch.__version__), "torch_threads": self.torch_threads,
+                        **({"updates_by_torch_threads": dict(sorted(self.update_threads.items()))}
+                           if self.free_cores is not None else {})},
         }
-        batch = unwrap(venv)
-        if batch.replay_failures > 0 and not self.ours.get("pipelined", False):  # a worker's counts stay there
-            meta["failure_replay"] = {"replays": batch.replays, "failures_seen": batch.failures_seen}
-        (self.out / "run.yaml").write_text(yaml.dump(meta, Dumper=_PlainDumper, sort_keys=False))
-        plot_learning_curve(self.out / "progress.csv", self.out / "learning_curve.png",
-                            f"{self.algorithm} seed {self.seed}")
-        venv.close()
+        if self.resume is not None:
+            meta["resumed_at_steps"] = self.resume["env_steps"]
         return meta
+
+    def _keep_interrupted(self, model: Any, callback: Any, wall: float, norm: Any) -> None:
+        """After Ctrl-C: the model and its normalization as ``interrupted_*`` files and a run.yaml
+        that says so (``interrupted``: steps, wall time, the best validation so far, the command
+        that resumes it); the run's best-so-far ``model.zip`` stays loadable as before."""
+        callback._save(model, "interrupted")
+        meta = self._meta(model, callback, wall, norm)
+        meta["interrupted"] = {
+            "env_steps": int(model.num_timesteps), "wall_time_s": round(wall, 1),
+            "best": callback.best, "best_at_steps": int(callback.best_steps), "first_97": callback.first_97,
+            "next_eval": int(callback.next_eval), "next_ckpt": int(callback.next_ckpt),
+            "model": "interrupted_model.zip",
+            "vecnormalize": "interrupted_vecnormalize.pkl" if norm is not None else None,
+            "resume": f"python -m experiments.train --config {meta['config_file']} --seeds {self.seed} "
+                      f"--out {self.out.parent} --resume"}
+        meta[FINGERPRINTS] = run_fingerprints(self.out)
+        (self.out / "run.yaml").write_text(yaml.dump(meta, Dumper=_PlainDumper, sort_keys=False))
+        print(f"[{self.algorithm} seed {self.seed}] interrupted at {model.num_timesteps} env steps: "
+              f"checkpoint kept in {self.out}/ (resume: {meta['interrupted']['resume']})", file=sys.stderr)
+
+    def _resumed_model(self, algo: Any, venv: Any, tb: str | None) -> Any:
+        """The interrupted run's model on ``venv``, with its normalization statistics."""
+        from agents.learned import check_fingerprints
+
+        rec = self.resume or {}
+        meta_path = self.out / "run.yaml"
+        files = [self.out / rec["model"]] + ([self.out / rec["vecnormalize"]] if rec.get("vecnormalize") else [])
+        check_fingerprints(read_run(meta_path), meta_path, files)  # before a pickle is read
+        model = algo.load(str(files[0]), env=venv, device="cpu", tensorboard_log=tb)
+        if rec.get("vecnormalize"):
+            import pickle
+
+            with open(files[1], "rb") as fh:
+                saved = pickle.load(fh)
+            venv.obs_rms, venv.ret_rms = saved.obs_rms, saved.ret_rms
+        return model
 
 
 def _make_env(base: str | None, privileged: bool, overrides: dict, n: int, **extra: Any) -> Any:
@@ -421,7 +512,7 @@ class _Callback(BaseCallback):
     VecNormalize), checkpoints (with theirs), and the split of wall time between collecting
     rollouts, updating and validating."""
 
-    def __init__(self, trainer: _Trainer):
+    def __init__(self, trainer: Trainer):
         super().__init__()
         self.tr = trainer
         self.t0 = time.perf_counter()
@@ -439,6 +530,12 @@ class _Callback(BaseCallback):
         self.times = {"rollout": 0.0, "update": 0.0, "validation": 0.0}
         self._mark = time.perf_counter()
         self.csv_path = trainer.out / "progress.csv"
+        rec = trainer.resume
+        if rec is not None:  # where the interrupted run left off; progress.csv goes on
+            self.t0 -= float(rec["wall_time_s"])
+            self.best, self.best_steps, self.first_97 = float(rec["best"]), int(rec["best_at_steps"]), rec["first_97"]
+            self.next_eval, self.next_ckpt = int(rec["next_eval"]), int(rec["next_ckpt"])
+            return
         with open(self.csv_path, "w", newline="") as fh:
             csv.writer(fh).writerow(["env_steps", "wall_min", "success", "collided",
                                      "all_waypoints", "return", "curriculum_stage", "checkpoint",
@@ -512,9 +609,13 @@ class _Callback(BaseCallback):
         now = time.perf_counter()
         self.times["rollout"] += now - self._mark
         self._mark = now
-        # the batched physics' numba OpenMP region resets the process's OpenMP thread count
-        # (shared with torch) at every env step: restore the config's count before the update
-        torch.set_num_threads(self.tr.torch_threads)
+        # the config's count before each update (numba's pool no longer shares torch's OpenMP
+        # runtime, wpmpc_gym.threads; kept so that nothing else run by a callback changes it)
+        n = self.tr.torch_threads
+        if self.tr.free_cores is not None:
+            n = max(1, min(n, int(self.tr.free_cores.free() + 0.5)))
+        self.tr.update_threads[n] = self.tr.update_threads.get(n, 0) + 1
+        torch.set_num_threads(n)
 
     def _on_step(self) -> bool:
         if self.num_timesteps >= self.next_eval:
@@ -586,12 +687,25 @@ def plot_learning_curve(progress_csv: Path, png: Path, title: str) -> None:
 
 
 def train_seed(config: str, seed: int, out: str, budget_min: float | None = None,
-               total_steps: int | None = None, torch_threads: int | None = None) -> dict:
-    """One seed's run (also the Ray task)."""
+               total_steps: int | None = None, torch_threads: int | None = None,
+               resume: bool = False) -> dict:
+    """One seed's run (also the Ray task); ``resume``: continue the interrupted run in ``out``."""
     zoo, ours, path = load_config(config)
     if torch_threads is not None:
         ours = {**ours, "torch_threads": torch_threads}
-    return _Trainer(zoo, ours, path, seed, Path(out), budget_min, total_steps).run()
+    return Trainer(zoo, ours, path, seed, Path(out), budget_min, total_steps, resume=resume).run()
+
+
+def read_interrupted(out: Path) -> dict:
+    """The ``interrupted`` record of the run in ``out`` (ConfigError if there is none)."""
+    meta_path = out / "run.yaml"
+    if not meta_path.is_file():
+        raise ConfigError(f"--resume: {str(meta_path)!r} does not exist (no run to resume there)")
+    rec = read_run(meta_path).get("interrupted")
+    if not isinstance(rec, dict):
+        raise ConfigError(f"--resume: the run in {str(out)!r} was not interrupted (its run.yaml has no "
+                          "'interrupted' record): nothing to resume")
+    return rec
 
 
 def choose(runs: Path) -> str:
@@ -602,6 +716,8 @@ def choose(runs: Path) -> str:
     metas = {}
     for p in runs.glob("seed*/run.yaml"):
         meta = read_run(p)
+        if "interrupted" in meta:  # not finished: resume it first (--resume)
+            continue
         metas[int(p.parent.name[4:])] = meta
     if not metas:
         raise ConfigError(f"no finished runs (seed*/run.yaml) in {str(runs)!r}")
@@ -649,6 +765,7 @@ def read_run(path: Path) -> dict:
     return meta
 
 
+@interruptible("wpmpc-train")
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="wpmpc-train", description=__doc__.split("\n")[0])
     ap.add_argument("--config", default="configs/ppo/ppo.yaml", help="training config (RL Zoo format)")
@@ -661,6 +778,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--torch-threads", type=int, default=None, help="override the config's torch_threads")
     ap.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS",
                     help="one Ray task per seed (no address: a local instance)")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue the interrupted runs of --seeds in --out (from their interrupted_* checkpoint)")
     ap.add_argument("--choose", action="store_true",
                     help="only pick the run with the best validation success in --out (writes CHOSEN)")
     args = ap.parse_args(argv)
@@ -686,14 +805,21 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--torch-threads must be >= 1, got {args.torch_threads}")
     try:
         load_config(args.config)
-        check_outputs(Path(args.out), args.seeds, args.overwrite)
+        if args.resume:
+            if args.ray is not None:
+                raise ConfigError("--resume runs the seeds one after the other (without --ray)")
+            for s in args.seeds:
+                read_interrupted(Path(args.out) / f"seed{s}")
+        else:
+            check_outputs(Path(args.out), args.seeds, args.overwrite)
     except ConfigError as exc:
         ap.error(str(exc))
 
     outs = {s: str(Path(args.out).resolve() / f"seed{s}") for s in args.seeds}  # Ray workers: absolute
     if args.ray is None:
         for s in args.seeds:
-            meta = train_seed(args.config, s, outs[s], args.budget_min, args.steps, args.torch_threads)
+            meta = train_seed(args.config, s, outs[s], args.budget_min, args.steps, args.torch_threads,
+                              resume=args.resume)
             print(f"seed {s}: {meta['env_steps']} steps in {meta['wall_time_s']} s "
                   f"({meta['env_steps_per_s']} steps/s), best validation success "
                   f"{meta['best_validation_success']:.3f} -> {outs[s]}/")

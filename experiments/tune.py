@@ -36,7 +36,8 @@ import yaml
 from wpmpc_gym.config import ConfigError
 from wpmpc_gym.files import FileFormatError, check_new_file
 
-from .train import ENV_ID, _Trainer, load_config
+from .cli import INTERRUPTED, interruptible
+from .train import ENV_ID, Trainer, load_config
 
 #: The searched space: name -> (kind, choices or (low, high)).
 SPACE: dict[str, tuple[str, Any]] = {
@@ -92,6 +93,7 @@ def suggest(trial: Any) -> dict[str, Any]:
     return out
 
 
+@interruptible("wpmpc-tune")
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.tune", description=__doc__.split("\n")[0])
     ap.add_argument("--config", default="configs/ppo/ppo.yaml", help="training config (RL Zoo format)")
@@ -139,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
                 trial.set_user_attr("wall_s", round(time.perf_counter() - t0, 1))
                 raise optuna.TrialPruned()
 
-        run = _Trainer(apply(zoo, values), ours, path, 0, out / "trials" / f"trial{trial.number}",
+        run = Trainer(apply(zoo, values), ours, path, 0, out / "trials" / f"trial{trial.number}",
                        None, args.steps, on_validation=report)
         run.budget_s = float("inf")  # trials end by steps (the study has the wall-clock budget)
         meta = run.run()
@@ -150,7 +152,16 @@ def main(argv: list[str] | None = None) -> int:
         return float(meta["last_validation_success"])
 
     t_start = time.perf_counter()
-    study.optimize(objective, n_trials=args.trials, timeout=60.0 * args.budget_min)
+    try:
+        study.optimize(objective, n_trials=args.trials, timeout=60.0 * args.budget_min)
+    except KeyboardInterrupt:  # Ctrl-C: the finished trials are written (the one in flight is not)
+        wall_s = round(time.perf_counter() - t_start, 1)
+        study.set_user_attr("wall_s", wall_s)
+        study.set_user_attr("interrupted", True)
+        if any(t.state.name == "COMPLETE" for t in study.trials):
+            write_outputs(study, zoo, out, args, wall_s, path, _validation_count(ours))
+        print(f"wpmpc-tune: interrupted: the finished trials are in {out}/", file=sys.stderr)
+        return INTERRUPTED
     wall_s = round(time.perf_counter() - t_start, 1)
     study.set_user_attr("wall_s", wall_s)
     write_outputs(study, zoo, out, args, wall_s, path, _validation_count(ours))

@@ -120,7 +120,7 @@ def test_collision_info_and_termination_option():
 
 
 def test_leaving_the_box_terminates():
-    env = gym.make("WaypointQuad-v0", waypoints=[[0, 0, 48], [0, 0, 49.9]], obstacle=None)
+    env = gym.make("WaypointQuad-v0", waypoints=[[0, 0, 47], [0, 0, 48.5]], obstacle=None)
     env.reset(seed=0)
     for _ in range(50):
         *_, term, trunc, info = env.step(np.array([0.0, 0.0, 20.0]))

@@ -1,6 +1,7 @@
 """The evaluation pipeline end to end on the one-scenario CI set (same code as the paper run)."""
 
 import csv
+import os
 from pathlib import Path
 
 import numpy as np
@@ -184,6 +185,7 @@ def test_an_agent_defined_outside_the_package_flies_through_the_cli_by_module_an
 
 
 def test_compare_reuses_cached_episodes_only_when_their_fingerprint_matches(tmp_path, capsys):
+    import json
     import pickle
 
     from experiments import compare
@@ -191,13 +193,35 @@ def test_compare_reuses_cached_episodes_only_when_their_fingerprint_matches(tmp_
     compare.PROGRESS["on"] = False
     ci = str(ROOT / "configs/scenarios/ci.yaml")
     first = compare.run_agent("v", "velocity", {}, ci, tmp_path, 1)
+    csv_first = (tmp_path / "episodes.csv").read_text()
     again = compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
     assert "(reused)" in capsys.readouterr().out and len(again) == len(first)
-    data = pickle.loads((tmp_path / "episodes.pkl").read_bytes())
-    data["fingerprint"] = "something else produced these"
-    (tmp_path / "episodes.pkl").write_bytes(pickle.dumps(data))
+    assert (tmp_path / "episodes.csv").read_text() == csv_first  # rebuilt from data, the same files
+    for a, b in zip(first, again):
+        assert a.metrics.keys() == b.metrics.keys()
+        np.testing.assert_array_equal(a.path, b.path)
+        np.testing.assert_array_equal(a.mission.waypoints, b.mission.waypoints)
+    jf = tmp_path / "episodes.json"
+    good = jf.read_text()
+    meta = json.loads(good)
+    for bad, why in [({**meta, "fingerprint": "something else produced these"}, "stale"),
+                     ({**meta, "count": 0, "episodes": []}, "holds 0 episodes for a set of 1")]:
+        jf.write_text(json.dumps(bad))
+        compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
+        assert why in capsys.readouterr().out
+    jf.write_text(good[: len(good) // 2])  # truncated
     compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
-    assert "stale" in capsys.readouterr().out
+    assert "cannot be read" in capsys.readouterr().out
+    # an old pickled cache carrying a code payload is never unpickled
+    (tmp_path / "episodes.json").unlink()
+
+    class Payload:
+        def __reduce__(self):
+            return (os.system, (f"touch {tmp_path / 'ran'}",))
+
+    (tmp_path / "episodes.pkl").write_bytes(pickle.dumps(Payload()))
+    compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
+    assert "never read" in capsys.readouterr().out and not (tmp_path / "ran").exists()
 
 
 def test_the_seed_spread_counts_every_set_per_seed():
@@ -236,13 +260,13 @@ def test_compare_videos_remove_an_earlier_runs_videos_that_this_run_does_not_wri
 
 def test_compare_removes_agent_folders_an_earlier_run_wrote_and_this_one_did_not(tmp_path):
     """A seed that is no longer the chosen one leaves no summary behind; folders that are not
-    the script's own (no episodes.pkl) are kept."""
+    the script's own (no episodes.json) are kept."""
     from experiments.compare import remove_stale_agents
 
     for d in ("sac__seed_1__chosen_on_validation/random_heldout", "sac__seed_2__chosen_on_validation/random_heldout",
               "ppo_seed0/random_heldout"):
         (tmp_path / d).mkdir(parents=True)
-        (tmp_path / d / "episodes.pkl").write_bytes(b"x")
+        (tmp_path / d / "episodes.json").write_bytes(b"x")
     (tmp_path / "videos").mkdir()
     (tmp_path / "videos" / "mission_seed1.mp4").write_bytes(b"x")
     removed = remove_stale_agents(tmp_path, {"sac__seed_1__chosen_on_validation", "ppo_seed0"})

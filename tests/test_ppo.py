@@ -336,6 +336,8 @@ def test_a_model_whose_spaces_do_not_match_is_refused(tmp_path):
 def test_a_truncated_model_gives_a_clear_error(tmp_path):
     (tmp_path / "ppo_model.zip").write_bytes(b"PK\x03\x04 truncated")
     with pytest.raises(ConfigError, match="cannot load"):
+        make_agent_factory(f"ppo:{tmp_path / 'ppo_model.zip'}")
+    with pytest.raises(ConfigError, match="run.yaml' is missing"):  # a folder is a run folder
         make_agent_factory(f"ppo:{tmp_path}")
     with pytest.raises(ConfigError, match="no model"):
         make_agent_factory(f"ppo:{tmp_path / 'missing'}")

@@ -156,6 +156,7 @@ class EnvConfig:
         self.reward.validate()
         self._check_flags_and_choices()
         self._check_rates_and_limits()
+        self._check_inner_loop()
         lo, hi = self._check_boxes()
         self._check_waypoints(lo, hi)
         from .obstacle import parse_obstacle  # the obstacle's own checks (shape, size, numbers)
@@ -269,6 +270,30 @@ class EnvConfig:
             if np.any(p < lo) or np.any(p > hi):
                 raise ConfigError(f"waypoint {j} {p.tolist()} lies outside the position box "
                                   f"[{lo.tolist()}, {hi.tolist()}]")
+        # the hold at w(q): the ball of hold_radius_m around it (what "held" means) inside the box,
+        # so that settling there never leaves it (a w(q) on a face left the box within 50 steps)
+        face = float(np.min(np.r_[w[-1] - lo, hi - w[-1]]))
+        if face < self.hold_radius_m:
+            raise ConfigError(f"the last waypoint {w[-1].tolist()} is {face:.3g} m from a face of the "
+                              f"position box [{lo.tolist()}, {hi.tolist()}]: the hold there needs "
+                              f"hold_radius_m={self.hold_radius_m} m of room (move it inward, or "
+                              "widen the box)")
+
+    def _check_inner_loop(self) -> None:
+        """The attitude loop's gains inside its stable range. Per axis, the PD law through the
+        motor lag tau is tau s^3 + s^2 + Kd s + Kp (linearized); Routh-Hurwitz: stable iff
+        Kd > tau Kp. Digital at the physics step dt: the rate term needs Kd dt < 2."""
+        v = self.vehicle
+        tau, kp, kd = v.motor_time_constant_s, v.attitude_kp_1_s2, v.attitude_kd_1_s
+        if not kd > tau * kp:
+            raise ConfigError(f"vehicle.attitude_kp_1_s2={kp} and attitude_kd_1_s={kd} are outside the "
+                              f"inner loop's stable range: with motor_time_constant_s={tau} the loop "
+                              f"needs Kd > tau Kp = {tau * kp:.4g} (Routh-Hurwitz of tau s^3 + s^2 + Kd s + Kp)")
+        dt = 1.0 / self.physics_rate_hz
+        if not kd * dt < 2.0:
+            raise ConfigError(f"vehicle.attitude_kd_1_s={kd} is outside the inner loop's stable range at "
+                              f"physics_rate_hz={self.physics_rate_hz}: the digital rate loop needs "
+                              f"Kd dt < 2 (Kd < {2.0 / dt:.4g})")
 
     @property
     def obstacle_shape(self) -> Any:

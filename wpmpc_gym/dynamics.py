@@ -49,6 +49,7 @@ import math
 import numba
 import numpy as np
 
+from . import threads
 from .attitude import attitude_command, attitude_torque_xyz
 from .vehicle import P_ARM, P_G, P_JX, P_JY, P_JZ, P_KF, P_KT, P_MASS, P_TAU, P_WMAX, mix4, param_tuple
 
@@ -272,7 +273,11 @@ def advance(state: np.ndarray, thrust_cmd: np.ndarray, dist_force: np.ndarray, p
         record: (n, 4) output: min over the steps of the obstacle signed distance (m), number of
             steps inside the obstacle, max penetration depth (m), 1 if the box was left.
     """
-    kernel = _advance_parallel if state.shape[0] >= PARALLEL_MIN_VEHICLES else _advance_serial
+    if state.shape[0] >= PARALLEL_MIN_VEHICLES:
+        threads.ensure()  # numba's pool with the package's wait policy, before its first region
+        kernel = _advance_parallel
+    else:
+        kernel = _advance_serial
     kernel(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_faces, box_lo, box_hi,
            record)
 

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -11,10 +12,13 @@ import gymnasium as gym
 import numpy as np
 
 from .actions import action_to_thrust
-from .config import ConfigError, EnvConfig, _canonical, env_config
+from .config import ConfigError, EnvConfig, canonical_fields, env_config
 from .core import QuadBatch
 from .mission import Mission, sample_mission
 from .observation import obs_dim, paper_bounds, rl_bounds
+
+#: pygame importable (the `render` extra): the human render mode is offered
+_HAS_PYGAME = importlib.util.find_spec("pygame") is not None
 
 #: Keys that change the spaces (gym.make only; like every non-mission key, refused in reset options).
 SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust_max_n",
@@ -46,7 +50,7 @@ def episode_config(cfg: EnvConfig, rng: np.random.Generator, options: Any) -> En
         raise ConfigError(f"reset(options=...) must be a mapping of config fields or None, "
                           f"got {type(options).__name__}: {options!r}")
     if options:
-        opts = _canonical(options)
+        opts = canonical_fields(options)
         bad = sorted(set(opts) & set(SPACE_KEYS))
         if bad:
             raise ConfigError(f"reset(options=...) cannot change {bad}: they change the spaces; "
@@ -209,9 +213,15 @@ class WaypointQuadEnv(gym.Env):
     (False, False, 0.1)
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # 10 Hz = 1 / T
+    # "human" is listed only where pygame (the `render` extra) is installed: Gymnasium's
+    # check_env makes the env in every listed mode, and must pass on a base install
+    metadata = {"render_modes": ["rgb_array"] + (["human"] if _HAS_PYGAME else []),
+                "render_fps": 10}  # 10 Hz = 1 / T
 
     def __init__(self, render_mode: str | None = None, config: str | None = None, **overrides: Any):
+        if render_mode == "human" and not _HAS_PYGAME:
+            raise ValueError('render_mode="human" needs pygame: pip install -e ".[render]" '
+                             '(render_mode="rgb_array" needs nothing more)')
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
                              f"got {render_mode!r}")

@@ -18,6 +18,8 @@ package (about 15 s once). Importing this module installs it for ``wpmpc_gym``;
 from __future__ import annotations
 
 import hashlib
+import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -49,6 +51,44 @@ def _internals() -> tuple[Any, tuple[type, ...]] | None:
     return impl, bases
 
 
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".wpmpc-probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+        return True
+    except OSError:
+        return False
+
+
+def ensure_writable_cache(package_dir: str | Path) -> str | None:
+    """Where neither the package's ``__pycache__`` nor numba's user-wide cache can be written (a
+    read-only checkout with a read-only home), numba refuses ``cache=True`` at import with a
+    traceback; point its cache at a folder of the temporary directory instead (a warning says
+    so). Returns that folder, or None where nothing was changed."""
+    import numba
+
+    config: Any = numba.config
+    if config.CACHE_DIR:
+        return None  # the user's NUMBA_CACHE_DIR: numba's own error names it if unwritable
+    if _writable(Path(package_dir) / "__pycache__"):
+        return None
+    home_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba"
+    if _writable(home_cache):
+        return None
+    tmp = Path(tempfile.gettempdir()) / f"wpmpc_gym-numba-{os.getuid() if hasattr(os, 'getuid') else 0}"
+    if not _writable(tmp):
+        raise RuntimeError(f"wpmpc_gym: no writable folder for numba's kernel cache ({package_dir}/__pycache__, "
+                           f"{home_cache} and {tmp} are read-only): set NUMBA_CACHE_DIR to a writable folder")
+    config.CACHE_DIR = str(tmp)
+    import warnings
+
+    warnings.warn(f"wpmpc_gym: the package folder and {home_cache} are read-only; numba's kernel cache "
+                  f"is {tmp} (set NUMBA_CACHE_DIR to choose)", RuntimeWarning, stacklevel=3)
+    return str(tmp)
+
+
 def install(package_dir: str | Path) -> None:
     """Key numba's cache of the kernels defined in ``package_dir`` on :func:`fingerprint` too.
 
@@ -57,6 +97,7 @@ def install(package_dir: str | Path) -> None:
     was written for, the whole process's numba cache moves to a folder named by the
     fingerprint instead (``numba.config.CACHE_DIR``, with a warning): still never stale."""
     folder = Path(package_dir).resolve()
+    ensure_writable_cache(folder)
     stamp = fingerprint(folder)
     found = _internals()
     if found is None:

@@ -342,15 +342,25 @@ def obstacle_kind(name: Any) -> type[Polytope]:
     if ":" in name:
         mod, _, attr = name.partition(":")
         try:
-            cls = getattr(importlib.import_module(mod), attr)
-        except (ImportError, AttributeError) as exc:
+            module = importlib.import_module(mod)
+        except ImportError as exc:
             raise ConfigError(f"obstacle kind {name!r}: cannot import it ({exc})") from None
+        except Exception as exc:  # the module itself fails: say where, not a raw traceback
+            raise ConfigError(f"obstacle kind {name!r}: importing module {mod!r} raised "
+                              f"{type(exc).__name__}: {exc}") from None
+        cls = getattr(module, attr, None)
+        if cls is None:
+            raise ConfigError(f"obstacle kind {name!r}: module {mod!r} has no {attr!r}") from None
     else:
         from importlib.metadata import entry_points
 
         for ep in entry_points(group=ENTRY_POINT_GROUP):
             if ep.name == name:
-                cls = ep.load()
+                try:
+                    cls = ep.load()
+                except Exception as exc:
+                    raise ConfigError(f"obstacle kind {name!r}: loading entry point {ep.value!r} raised "
+                                      f"{type(exc).__name__}: {exc}") from None
                 break
         if cls is None:
             raise ConfigError(f"unknown obstacle kind {name!r}; known: {sorted(OBSTACLE_KINDS)} "

@@ -12,6 +12,7 @@ unobserved by the policy, Assumption 1 of the paper).
 
 from __future__ import annotations
 
+import copy
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
@@ -23,7 +24,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.vec_env import VecEnv
 
-from .vector_env import _Batch
+from .vector_env import EpisodeBatch
 
 #: Entries ``privileged=True`` appends to an observation: f_d in frame G [N].
 PRIVILEGED_DIM = 3
@@ -68,7 +69,7 @@ class WaypointQuadSB3VecEnv(VecEnv):
         self._replay_rng = np.random.default_rng(0)
         #: autoresets that replayed a failure, and failures recorded (diagnostics)
         self.replays, self.failures_seen = 0, 0
-        self._b = _Batch(num_envs, config, overrides)
+        self._b = EpisodeBatch(num_envs, config, overrides)
         self.config = self._b.config
         self.config_path = self._b.config_path
         self.info_keys = tuple(info_keys)
@@ -91,10 +92,19 @@ class WaypointQuadSB3VecEnv(VecEnv):
         return np.concatenate([obs, self._b.core.disturbance.astype(obs.dtype)], axis=1)
 
     def reset(self):
+        opts = self._b.check_env_options(list(self._options))  # set_options' entries, checked first
+        saved = [copy.deepcopy(r) for r in self._b.rngs]
         for i in range(self.num_envs):
             if self._seeds[i] is not None:
                 self._b.rngs[i] = seeding.np_random(self._seeds[i])[0]
-            self._b.reset_env(i, self._options[i] or None)
+        try:  # every env's episode before any reset: a bad entry resets no env
+            cfgs = [self._b.episode(i, (opts[i] if opts is not None else None) or None)
+                    for i in range(self.num_envs)]
+        except BaseException:
+            self._b.rngs = saved  # no draw spent, no seed applied
+            raise
+        for i, cfg in enumerate(cfgs):
+            self._b.replay_env(i, cfg)
         self._seeds = [None] * self.num_envs
         batched = self._b.reset_infos()  # the single env's reset info keys, per sub-env
         self.reset_infos = [{k: v[i] for k, v in batched.items()}

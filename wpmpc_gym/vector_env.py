@@ -14,8 +14,9 @@ Sub-env i seeded with ``seed + i`` gives, bit for bit, the trajectory of the sin
 
 from __future__ import annotations
 
+import copy
 import numbers
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -35,7 +36,7 @@ MAX_NUM_ENVS = 65536
 BYTES_PER_VEHICLE = 4096
 
 
-class _Batch:
+class EpisodeBatch:
     """n episodes over one QuadBatch: per-env generators, configs and resets."""
 
     def __init__(self, num_envs: Any, config: str | None, overrides: dict):
@@ -79,8 +80,35 @@ class _Batch:
                 self.rngs[i] = seeding.np_random(s)[0]
 
     def reset_env(self, i: int, options: dict | None) -> None:
-        # episode_config refuses non-mission options: the same rule as the single env's
-        self.replay_env(i, episode_config(self.config, self.rngs[i], options))
+        self.replay_env(i, self.episode(i, options, check=False))  # start_episode builds the mission
+
+    def episode(self, i: int, options: Any, check: bool = True) -> EnvConfig:
+        """Env i's next episode config, drawn from its generator and (``check``) its mission
+        built, without resetting it. ``episode_config`` refuses non-mission options: the same
+        rule as the single env's."""
+        cfg = episode_config(self.config, self.rngs[i], options)
+        if check:
+            Mission.from_config(cfg)
+        return cfg
+
+    def check_env_options(self, per_env: Any) -> list[dict] | None:
+        """``reset(options={"env_options": ...})`` as n dicts (None entries as {}), or None;
+        ValueError naming the problem (not a sequence, the wrong length, an entry that is not a
+        mapping)."""
+        if per_env is None:
+            return None
+        if isinstance(per_env, (str, bytes, Mapping)) or not isinstance(per_env, (Sequence, np.ndarray)):
+            raise ValueError(f"env_options must be a list of {self.n} mappings (or None entries), got "
+                             f"{type(per_env).__name__}")
+        if len(per_env) != self.n:
+            raise ValueError(f"env_options must have one entry per env ({self.n}), got {len(per_env)}")
+        out: list[dict] = []
+        for i, e in enumerate(per_env):
+            if e is not None and not isinstance(e, Mapping):
+                raise ValueError(f"env_options[{i}] must be a mapping of mission fields or None, got "
+                                 f"{type(e).__name__}: {e!r}")
+            out.append(dict(e or {}))
+        return out
 
     def replay_env(self, i: int, cfg: EnvConfig) -> None:
         """Start env i on the episode config ``cfg`` (from :func:`episode_config`: no new mission
@@ -115,7 +143,7 @@ class WaypointQuadVectorEnv(VectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, **overrides: Any):
         if render_mode is not None:
             raise ValueError("the batched env does not render; use the single env for images")
-        self._b = _Batch(num_envs, config, overrides)
+        self._b = EpisodeBatch(num_envs, config, overrides)
         self.num_envs = num_envs
         self.config = self._b.config
         self.config_path = self._b.config_path
@@ -145,15 +173,20 @@ class WaypointQuadVectorEnv(VectorEnv):
         if mask.shape != (self.num_envs,) or mask.dtype != bool:
             raise ValueError(f"reset_mask must be a ({self.num_envs},) bool array, got "
                              f"{mask.dtype} of shape {mask.shape}")
-        per_env = options.pop("env_options", None)
-        if per_env is not None and (isinstance(per_env, (str, dict)) or len(per_env) != self.num_envs):
-            raise ValueError(f"env_options must be a sequence of {self.num_envs} mappings or None")
+        per_env = self._b.check_env_options(options.pop("env_options", None))
+        idx = [int(i) for i in np.nonzero(mask)[0]]
+        saved = [copy.deepcopy(r) for r in self._b.rngs]
         if seed is not None:
             self._b.seed(seed, mask)
+        try:  # every env's episode first: a bad entry resets no env and draws from no generator
+            cfgs = [self._b.episode(i, {**options, **(per_env[i] if per_env is not None else {})}) for i in idx]
+        except BaseException:
+            self._b.rngs = saved
+            raise
+        if seed is not None:
             self.action_space.seed(seed if isinstance(seed, int) else None)
-        for i in np.nonzero(mask)[0]:
-            own = per_env[int(i)] if per_env is not None else None
-            self._b.reset_env(int(i), {**options, **(own or {})})
+        for i, cfg in zip(idx, cfgs):
+            self._b.replay_env(i, cfg)
         self._needs_reset[mask] = False
         return self._b.observations(), self._b.reset_infos()
 

@@ -107,3 +107,8 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:a75567e103ca7bba9863e45f80a3ec4739fbb4c050d66a8e39a78fbff6385356
+  last_vecnormalize.pkl: sha256:300700f31f2220c59a0cbea04b64660a1932b0f209f92469d707c348b8e393a3
+  model.zip: sha256:162069a7e30fadf16a6a067eec95554fe6e64aabd3b64890552ccf98a0687ccf
+  vecnormalize.pkl: sha256:0e4bf5b6cccb2716a49d3a052798b49f88c15e6c99beb03d324c9b44d863dd14

@@ -107,3 +107,8 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:89ea8b15622d9b9fb9b2017d4dbf48d854098f9c828d807d7365ca102645f3aa
+  last_vecnormalize.pkl: sha256:03b49ef2b819c3f570f51e985e6ab3dd3b183e7bddd41a282af7eb0fb43845a4
+  model.zip: sha256:7fcf763b634fecfe4f7f08adf1ec456a4a79bcd87086bace469c81cb6238ef6f
+  vecnormalize.pkl: sha256:f5f2331fb0cda240732d4f6bdc697f5b683646d89c0a295912e35568bd76d057

@@ -107,3 +107,8 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:14cdf433503455e5cc5d769d79bfa9dd5451ca0eec313420a71e474c8ba7e672
+  last_vecnormalize.pkl: sha256:0e8c2d195b1b767a91ea10bcaa2c595244973cf0c01fefb48b306d28bc28de3f
+  model.zip: sha256:14cdf433503455e5cc5d769d79bfa9dd5451ca0eec313420a71e474c8ba7e672
+  vecnormalize.pkl: sha256:0e8c2d195b1b767a91ea10bcaa2c595244973cf0c01fefb48b306d28bc28de3f

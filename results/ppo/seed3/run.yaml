@@ -107,3 +107,8 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:63160598f3a822c7469afb976045fe9e73b2d877aeef5c5bcb346e26775a4383
+  last_vecnormalize.pkl: sha256:fe775ebbf6de3fa21752c3d5faa4a13b00decb04a894f85b813b5f4bd0e6c738
+  model.zip: sha256:3146b9fe954a28acc78602f437bf29a6ce0169b3dd13826ef988ef213054b058
+  vecnormalize.pkl: sha256:eb3794c0475740e5ae04c4f5d6c6b7c05d33c6b37f6240318083b882f3888820

@@ -107,3 +107,8 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:5a879ab93729b1809736aab54f80692ddd81be0564ed2d291b449583434b31f9
+  last_vecnormalize.pkl: sha256:f119143e59723eecfb4c39167d90fbcb20c829cd18842ba75e6ceea107076bcc
+  model.zip: sha256:5174609386177393844c09af759cfce69cb9c6fdb68c9657f43cfc138c1a974f
+  vecnormalize.pkl: sha256:df13f6ad58f5d55928bbfb5772586e59b035878d1dd1a11b2a10e18af8703c9a

@@ -105,3 +105,6 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  model.zip: sha256:b69fba4c5722f6929cd02e17482e9df48309b3eb3fd82c91e756765811b7e367
+  vecnormalize.pkl: sha256:1496db2ec976e5e47b7fbb3d1fc6fad0e5a8b00ff2b1ef2795fd405ced709f7e

@@ -105,3 +105,6 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  model.zip: sha256:3371abfb53bd8c33e95e233ee3a32b9c2b738c36aec621e4966af0b42aff336e
+  vecnormalize.pkl: sha256:4649df44a80fde376dfc2f4b1bec7d1af6ca99d883fe1cff875693933ada922c

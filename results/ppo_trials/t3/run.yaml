@@ -107,3 +107,6 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  model.zip: sha256:54c9e9cbaae2bd6e9f4d7f46eb2385c5c0c3783bac6da27dc3ca954ba104155f
+  vecnormalize.pkl: sha256:c216339d548e1c5558ed8bd8e0d3aa1d7d9608e23b16596f85376f8bd8f725d1

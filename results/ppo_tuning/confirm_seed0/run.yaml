@@ -103,3 +103,6 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  model.zip: sha256:62cf022be79167c475647e4ccdc874aa94945c7796231b53b1d8aef3a6e3d64c
+  vecnormalize.pkl: sha256:9a3e97b4b3779050b0b66f6383fc2d89fe01d0cdf4aa0ad03b61a88f508ea6d9

@@ -101,3 +101,6 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  model.zip: sha256:af6c9f5d1f2f516ba409a6deb391abb7c0fba3f23dce67011ff0fa6951ac9c15
+  vecnormalize.pkl: sha256:aafa0a1875be8d23cfeecc620f251f4ba78245383191811a6d232fcedb20f8db

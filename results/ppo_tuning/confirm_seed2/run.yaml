@@ -103,3 +103,6 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 1
+files:
+  model.zip: sha256:670f0bda72d4672bf66df05a80d13b4778c4c9d56dc123a2fdf4124aae0ffdfd
+  vecnormalize.pkl: sha256:aadc319b7504d048ebe279a999d391740140a19c2c9deef6d399aae0140ce999

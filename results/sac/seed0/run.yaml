@@ -93,3 +93,8 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:b9fb319f5b364fb33e7d5ec711c0a80355b1b00872ae7aaad3bfc02fb446743a
+  last_vecnormalize.pkl: sha256:c7358859fc4abd45a2852d00d5f17445c4ad892cd31dbcec1d9fc51cb467208a
+  model.zip: sha256:b9fb319f5b364fb33e7d5ec711c0a80355b1b00872ae7aaad3bfc02fb446743a
+  vecnormalize.pkl: sha256:c7358859fc4abd45a2852d00d5f17445c4ad892cd31dbcec1d9fc51cb467208a

@@ -93,3 +93,8 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:bf83500a2fc1929fe1b5cbd4b4f513ca0041a84f79887020042afd8b21988eb5
+  last_vecnormalize.pkl: sha256:c9974793c716319f93835ff1d5316f4ec308ccde4b4bce97f9673383105fd56b
+  model.zip: sha256:a1caced25fcb858c36739b6c1a514d2ca7836ad9e76539babace926f9ff262f6
+  vecnormalize.pkl: sha256:b351d0817495413da98dd770ac6fe36118e315a7c5424df6adfe89331c0bca8b

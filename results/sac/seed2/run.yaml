@@ -93,3 +93,8 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:49de847b0208c14380ed1b2bf0e113eb6edd6ddcdb5160b6d88d811feebc5d74
+  last_vecnormalize.pkl: sha256:23d3ef44425d5da920fb305eef03ec7f15273030f52a2296a7dfcbf534148cf9
+  model.zip: sha256:bc2e8a20ae3c7f2174695273d9898ad94116e937afa82e4ccf87cd3db70e333b
+  vecnormalize.pkl: sha256:65ea88538592ce77fae969667a09447d31b240d2f0024f3bd1a6f1e9c72cb475

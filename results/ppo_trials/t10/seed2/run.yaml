@@ -114,3 +114,5 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:e92c5adaee5ee25a6a81d8178d230a1cdfdd2b83a87ea2ac3d39e091f9acc565

@@ -114,3 +114,5 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:0868157523f3988529663cf038e355d6a33c458af65978b524795d7968639f64

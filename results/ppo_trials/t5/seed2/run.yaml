@@ -114,3 +114,6 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  model.zip: sha256:515173bf10999106dd9f7e3e8d7335bbdef0100c59f6f8f222e31333f015f188
+  vecnormalize.pkl: sha256:13e402318e391732928a8d837b8e801629c6450ef23691cf08ec44c5a2e617a9

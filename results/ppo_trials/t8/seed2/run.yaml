@@ -114,3 +114,5 @@ machine:
   python: 3.11.7
   torch: 2.13.0+cpu
   torch_threads: 2
+files:
+  last_model.zip: sha256:17c9b3813b69f65ef6f371a31f8895f0b9d21b7b232512855446c10ae41d3168

@@ -1,0 +1,350 @@
+"""MPCAgent: the incremental MPC as a deterministic agent with SB3's predict() (eq. 36)."""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from wpmpc_gym import observation as ob
+from wpmpc_gym.actions import hover_thrust, to_normalized
+from wpmpc_gym.config import ConfigError, EnvConfig, load_yaml
+
+from .. import avoidance as av
+from ..envinfo import config_path_of, env_config_of
+from .condensed import BackendFactory, CondensedMPC, Guidance, Plan
+from .config import TERMINAL_SPEED_HEADROOM_M_S, MPCConfig
+from .faces import FACE_CODES, select_face_kernel
+from .model import lag_decay, lag_time_constants, velocity_form_state
+from .reference import reference, reference_kernel
+from .status import FaceReason, SolveStatus
+
+#: zero previous state and lag gain (a step without memory)
+_ZERO3, _ZERO6 = np.zeros(3), np.zeros(6)
+
+
+class MPCAgent:
+    """The paper's MPC with Stable-Baselines3's ``predict()`` API (a ``PolicyPredictor``).
+
+    Build it with :meth:`from_env` (reads the env's configuration, never its state). Call
+    ``predict(obs)`` with one observation (obs_dim,) or a VecEnv batch (n, obs_dim); pass
+    ``episode_start`` (as SB3's ``evaluate_policy`` does) or call :meth:`reset` at new episodes.
+    After each call, ``last_plans[i]`` holds env i's :class:`Plan`, ``counters[i]`` its step
+    counts by status and ``last_row_times_s[i]`` its compute time. ``backend_factory`` replaces the QP backend constructor (benchmarks wrap
+    the solver with it).
+    """
+
+    def __init__(self, env_cfg: EnvConfig, mpc_cfg: MPCConfig | None = None,
+                 backend_factory: BackendFactory | None = None):
+        if env_cfg.observation != "paper":
+            raise ConfigError(f"the MPC reads the paper observation; the env has "
+                              f"observation={env_cfg.observation!r}")
+        self.env_cfg = env_cfg
+        self.cfg = mpc_cfg or MPCConfig()
+        self.cfg.validate()
+        self.backend_factory = backend_factory
+        self.normalized = env_cfg.normalize_actions
+        self.f_min = np.array(env_cfg.thrust_min_n, dtype=float)
+        self.f_max = np.array(env_cfg.thrust_max_n, dtype=float)
+        self.mass = env_cfg.vehicle.mass_kg
+        self.g = np.array([0.0, 0.0, -env_cfg.vehicle.gravity_m_s2])
+        self.f_hover = hover_thrust(self.mass, env_cfg.vehicle.gravity_m_s2)
+        self.T = env_cfg.control_period_s
+        self.F = env_cfg.max_obstacle_faces
+        self.braking = av.weakest_braking(self.f_min, self.f_max, self.mass,
+                                          env_cfg.vehicle.gravity_m_s2)
+        self.u_min = self.f_min / self.mass + self.g  # eq. (15): the input box, m/s^2
+        self.u_max = self.f_max / self.mass + self.g
+        predictive = self.cfg.avoidance == "predictive"
+        lag_on = self.cfg.lag_model if self.cfg.lag_model is not None else predictive
+        #: (3,) lag time constants of the design model (s), or None (Assumption 2: f = f_bar)
+        self.lag_s = lag_time_constants(env_cfg, self.cfg.lag_time_constant_s) if lag_on else None
+        if self.lag_s is not None:
+            e = lag_decay(self.T, self.lag_s)
+            self._lag_gain = np.where(e > 0, (1 - e) / np.where(e > 0, e, 1.0), 0.0)
+        self.terminal = predictive and self.cfg.obstacle_avoidance and self.cfg.terminal_braking
+        self.qps: list[CondensedMPC] = []
+        self._prev_x: list[np.ndarray | None] = []
+        self._prev_plan: list[np.ndarray | None] = []
+        self._detour: list[np.ndarray | None] = []
+        self._face_cache: list[tuple[bytes, np.ndarray, np.ndarray] | None] = []
+        self.last_plans: list[Plan | None] = []
+        self.counters: list[dict[str, int]] = []
+        #: (n,) wall time (s) of each row of the last predict() call: its share of the batch
+        self.last_row_times_s: np.ndarray = np.zeros(0)
+
+    @classmethod
+    def from_env(cls, env: Any, config: str | None = None,
+                 backend_factory: BackendFactory | None = None, **overrides: Any) -> MPCAgent:
+        """An agent for ``env`` (a gym env, wrapper or VecEnv): vehicle, boxes, T and action space
+        from the env's config; MPC parameters from the ``mpc`` section of ``config`` (default: the
+        file the env was built from, if any), then ``overrides``, all validated here."""
+        env_cfg = env_config_of(env)
+        path = config if config is not None else config_path_of(env)
+        section = load_yaml(path).get("mpc", {}) if path is not None else {}
+        return cls(env_cfg, MPCConfig.from_dict({**section, **overrides}), backend_factory)
+
+    def setup(self, n: int) -> None:
+        """Build the QPs for n envs (done by the first predict() of a batch of n)."""
+        if len(self.qps) == n:
+            return
+        e = self.env_cfg
+        self.qps = [CondensedMPC(self.cfg, self.T, self.mass, e.vehicle.gravity_m_s2,
+                                 np.array(e.position_min_m), np.array(e.position_max_m),
+                                 self.f_min, self.f_max, self.backend_factory, self.lag_s,
+                                 self.terminal) for _ in range(n)]
+        self._prev_x = [None] * n
+        self._prev_plan = [None] * n
+        self._detour = [None] * n
+        self._face_cache = [None] * n
+        self.last_plans = [None] * n
+        self.counters = [_new_counter() for _ in range(n)]
+
+    def diagnostics(self, i: int = 0) -> dict[str, int]:
+        """Env i's named per-episode counts (``agents.protocol``), from ``counters[i]``: steps
+        solved by a fallback (softened or hold), steps the solver stopped early, steps with no
+        face selected, steps on an alternative plan."""
+        c = self.counters[i]
+        return {"qp_fallback_steps": c.get("soft_fallback", 0) + c.get("hold_fallback", 0),
+                "qp_inaccurate_steps": c.get("inaccurate", 0), "no_face_steps": c.get("face_no_face", 0),
+                "alternative_steps": c.get("alternative", 0)}
+
+    def decision(self, i: int = 0) -> dict | None:
+        """Env i's decision at the last ``predict()`` (``agents.protocol``): the face of the
+        plan (-1: none), why, and the solve status; None before the first call."""
+        p = self.last_plans[i] if i < len(self.last_plans) else None
+        return None if p is None else {"face": p.face, "reason": p.face_reason, "status": p.status}
+
+    def reset(self, index: int | None = None) -> None:
+        """Forget the memory of env ``index`` or of all envs: x_{k-1}, the previous plan, the
+        detour point, the solver state and the step counters (as in a newly built agent)."""
+        for i in range(len(self.qps)) if index is None else [index]:
+            self._prev_x[i] = None
+            self._prev_plan[i] = None
+            self._detour[i] = None
+            self.qps[i].reset()
+            self.counters[i] = _new_counter()
+
+    def predict(self, observation: np.ndarray | dict[str, np.ndarray],
+                state: tuple[np.ndarray, ...] | None = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3-style: (action(s) in the env's action space, None). Deterministic always."""
+        t0 = time.perf_counter()
+        if isinstance(observation, dict):
+            raise ValueError("the MPC takes the paper observation array, not a dict")
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        obs = np.atleast_2d(obs)
+        dim = ob.obs_dim(self.F)
+        if obs.ndim != 2 or obs.shape[1] != dim:
+            raise ValueError(f"observation must have {dim} entries (max_obstacle_faces={self.F}), "
+                             f"got shape {np.shape(observation)}")
+        if not math.isfinite(float(obs.sum())) and not np.all(np.isfinite(obs)):
+            raise ValueError("observation holds NaN or inf")  # a finite sum: all finite
+        n = obs.shape[0]
+        self.setup(n)
+        if episode_start is not None:
+            starts = np.atleast_1d(np.asarray(episode_start))
+            if starts.shape != (n,):
+                raise ValueError(f"episode_start must have one entry per observation ({n}), got "
+                                 f"shape {starts.shape}")
+            for j in np.nonzero(starts)[0].tolist():
+                self.reset(j)
+        actions = np.empty((n, 3))
+        times = np.empty(n)
+        for i in range(n):
+            actions[i] = self._act(i, obs[i])
+            t1 = time.perf_counter()
+            times[i] = t1 - t0  # row 0 carries the call's checks
+            t0 = t1
+        self.last_row_times_s = times
+        return (actions[0] if single else actions), None
+
+    def _act(self, i: int, o: np.ndarray) -> np.ndarray:
+        y = o[ob.OBS_POSITION]
+        prev = self._prev_x[i]
+        lag = self.lag_s is not None
+        u_prev = np.empty(3)
+        z = np.empty(12 if lag else 9)
+        # u_{k-1} by eq. (7) and z = [x_k - x_{k-1}; Delta a_k (lag model); y_k] (eq. (6), at rest
+        # before the first step), in one compiled pass: velocity_form_state
+        velocity_form_state(o, _ZERO6 if prev is None else prev, prev is not None, self.mass, self.g,
+                             self._lag_gain if lag else _ZERO3, lag, u_prev, z)
+        self._prev_x[i] = o[0:6].copy()  # [r; r'] of eq. (6): OBS_POSITION then OBS_VELOCITY
+        w = o[ob.OBS_WAYPOINT]
+        hold = bool(o[ob.OBS_LAST_REACHED])
+        v_ref = float(o[ob.OBS_REFERENCE_SPEED])
+        qp = self.qps[i]
+        g = self._guidance(i, o, y, w, hold, v_ref, qp.N)
+        ybar, face, reason = g.ybar, g.face, g.reason
+        sol = qp.solve(z, u_prev, ybar, g.planes, g.alternatives, g.terminal, o[ob.OBS_VELOCITY])
+        self._prev_plan[i] = sol.Y
+        u = u_prev + sol.dU[:3]
+        f = self.mass * (u - self.g)  # eq. (7) inverted
+        f = np.minimum(np.maximum(f, self.f_min), self.f_max)  # solver tolerance only
+        c = self.counters[i]
+        c["steps"] += 1
+        c["solver_errors"] = qp.solver_errors
+        c[_STATUS_KEY[sol.status]] += 1
+        c[_FACE_KEY[reason]] += 1
+        self.last_plans[i] = Plan(sol.Y, ybar, face, reason, sol.status, sol.qp_status,
+                                  sol.iterations, sol.solve_time_s, f.copy(), g.detour)
+        return to_normalized(f, self.f_min, self.f_max, self.f_hover) if self.normalized else f
+
+    def _guidance(self, i: int, o: np.ndarray, y: np.ndarray, w: np.ndarray, hold: bool,
+                  v_ref: float, N: int) -> Guidance:
+        """The reference and obstacle rows of this step: eqs. (33)-(34) and the paper's face
+        rule (Section 3.3), or the predictive mode's planes (``_predictive``)."""
+        has_obstacle = self.cfg.obstacle_avoidance and o[ob.OBS_HAS_OBSTACLE] > 0
+        if has_obstacle:
+            normals, offsets = self._faces(i, o)
+            to = o[ob.OBS_TO_OBSTACLE]
+            dist = math.sqrt(to[0] * to[0] + to[1] * to[1] + to[2] * to[2])
+        if has_obstacle and self.cfg.avoidance == "predictive":
+            g = self._predictive(i, y, o[ob.OBS_VELOCITY], w, hold, v_ref, normals, offsets, dist, N)
+            if g.planes is not None and self.cfg.face_alternatives:
+                # built only if the planned rows turn out infeasible (rarely: most steps solve)
+                g = g._replace(alternatives=lambda: self._face_alternatives(y, normals, offsets, N))
+            return g
+        ybar = np.empty((N, 3))
+        reference_kernel(y, w, v_ref, self.T, hold, ybar)
+        if not has_obstacle:
+            return Guidance(ybar, -1, FaceReason.OFF, None)
+        face, code = select_face_kernel(y, w, normals, offsets, dist, self.cfg.perception_radius_m,
+                                  self.cfg.face_rule == "max_margin",
+                                  self.cfg.no_face_rule == "vehicle_face")
+        planes = (np.broadcast_to(normals[face], (N, 3)), np.full(N, float(offsets[face]))) \
+            if face >= 0 else None
+        return Guidance(ybar, face, FACE_CODES[code], planes)
+
+    def _faces(self, i: int, o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The obstacle's real faces (unit normals (n_s, 3), offsets (n_s,)) from the padded face
+        rows of the observation; parsed once per distinct obstacle of env i."""
+        block = o[ob.OBS_FACES:]
+        key = block.tobytes()
+        cached = self._face_cache[i]
+        if cached is not None and cached[0] == key:
+            return cached[1], cached[2]
+        fa = block.reshape(self.F, 4)
+        real = np.abs(fa[:, :3]).sum(axis=1) > 0.5  # unit normals vs [0, 0, 0] padding
+        normals = np.ascontiguousarray(fa[real, :3])
+        offsets = np.ascontiguousarray(fa[real, 3])
+        self._face_cache[i] = (key, normals, offsets)
+        return normals, offsets
+
+    def _predictive(self, i: int, y: np.ndarray, v: np.ndarray, w: np.ndarray, hold: bool,
+                    v_ref: float, normals: np.ndarray, offsets: np.ndarray, dist: float, N: int
+                    ) -> Guidance:
+        """Reference, obstacle rows and terminal condition of the predictive mode.
+
+        Returns (ybar, face, reason, planes or None, detour point or None, terminal or None).
+
+        Terminal condition (``terminal_braking``), safe by construction under the design model:
+        let the plan's last point y_N with velocity v_N face the plane n . y >= c (the per-step
+        separating plane of step N, margin included), d = n . y_N - c its distance and
+        s = -n . v_N its speed towards the plane. With the best acceleration a away from the
+        plane that the thrust box gives (its support function in the direction n, times
+        ``braking_fraction``), the vehicle can stop short of the plane after the horizon iff
+        d >= f(s) = s_+^2 / (2 a), and that set is invariant under full braking (d - s^2/(2a)
+        stays constant while braking): a plan ending in it has a safe continuation, braking at a.
+        The set is convex but not polyhedral. Its inner approximation by K linear rows: f is
+        convex, so the chords between the knots s_j = j s_top / K lie above it on their own
+        interval, and their maximum is f's piecewise-linear interpolant, >= f on [0, s_top];
+        with s <= s_top as one more row,
+            n . y_N + alpha_j (n . v_N) >= c - beta_j,  alpha_j = (s_j + s_j+1) / (2 a),
+            beta_j = s_j s_j+1 / (2 a),  j < K;   -n . v_N <= s_top
+        define a subset of the safe set, conservative by at most (s_top / K)^2 / (8 a)
+        (4 cm at s_top = 5 m/s, K = 8, a = 0.8 m/s^2). s_top = max(speed, v_ref) + 1 m/s
+        (``TERMINAL_SPEED_HEADROOM_M_S``), so the last row binds only in a plan that speeds up.
+        The QP keeps its variables and its other rows; K + 1 dense rows are added.
+        The guarantee is for a fixed plane and the model; the planes are re-derived from the
+        previous plan each step and the vehicle lags its model, so collisions remain possible
+        and are measured (results/adversarial/).
+
+        Reference governor (``speed_governor``): the reference of eqs. (33)-(34) runs at v_ref
+        but slows into its end point p (the waypoint, or the detour point) to
+        v_end = sqrt(2 a_g (D - 0.1 m)), D the distance from p along the approach direction to
+        the obstacle inflated by ``governor_margin_m`` (v_ref when that ray misses it), so the
+        overshoot past p at the governor's braking a_g (``governor_braking_fraction`` of the
+        weakest braking) stays short of the obstacle: the slow-down happens only where the
+        geometry demands it.
+        """
+        cfg = self.cfg
+        detour = None
+        through = True
+        if cfg.detour and not hold:
+            detour, through = av.detour_point(y, w, normals, offsets, cfg.detour_margin_m,
+                                              self._detour[i], dist)
+        self._detour[i] = detour
+        targets = [w] if detour is None else ([detour, w] if through else [detour])
+        if cfg.speed_governor and not hold:
+            a_g = cfg.governor_braking_fraction * self.braking
+            start = y if len(targets) == 1 else targets[-2]
+            v_end = av.overshoot_speed(start, targets[-1], normals, offsets, cfg.governor_margin_m,
+                                       v_ref, a_g)
+            if detour is None and v_end >= v_ref:  # nothing to slow for: eqs. (33)-(34) as is
+                ybar = np.empty((N, 3))
+                reference_kernel(y, w, v_ref, self.T, hold, ybar)
+            else:
+                ybar = av.polyline_reference(y, targets, v_ref, self.T, N, v_end, a_g)
+        elif detour is None:
+            ybar = reference(y, w, v_ref, self.T, N, hold)
+        else:  # on to w only when that leg clears the obstacle; else stop at the detour point
+            ybar = av.polyline_reference(y, targets, v_ref, self.T, N)
+        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        if not cfg.speed_activation:
+            beta = cfg.perception_radius_m
+        elif self.terminal:  # early enough for the terminal rows: their braking, plus the lag
+            lag = 0.0 if self.lag_s is None else float(self.lag_s[0])
+            beta = av.activation_distance(speed, cfg.activation_base_m,
+                                          cfg.braking_fraction * self.braking,
+                                          cfg.reaction_time_s + lag)
+        else:
+            beta = av.activation_distance(speed, cfg.activation_base_m, self.braking,
+                                          cfg.reaction_time_s)
+        if dist > beta:
+            return Guidance(ybar, -1, FaceReason.BEYOND_BETA, None, detour)
+        face = int(np.argmax(normals @ y - offsets))
+        prev = self._prev_plan[i]
+        if cfg.per_step_planes:
+            # the previous plan shifted by one step (its last point repeated); the reference
+            # before there is a plan
+            pts = ybar if prev is None else np.vstack([prev[1:], prev[-1:]])
+            n_i, c_i = av.separating_planes(pts, normals, offsets)
+        else:
+            n1, c1 = av.separating_planes(y[None], normals, offsets)
+            n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
+        c_i = c_i + cfg.safety_margin_m
+        terminal = None
+        if self.terminal:
+            n_t = n_i[-1]
+            a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
+            s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
+            terminal = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
+        return Guidance(ybar, face, FaceReason.PLANES, (n_i, c_i), detour, terminal)
+
+    def _face_alternatives(self, y: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+                           N: int) -> list[tuple[np.ndarray, np.ndarray]]:
+        """One face on every step, for each face whose exterior holds the vehicle (tried, in face
+        order, only when the planned rows are infeasible; the cheapest feasible one is used)."""
+        sr = normals @ y - offsets
+        alts = []
+        for j in np.nonzero(sr >= 0)[0]:
+            alts.append((np.broadcast_to(normals[j], (N, 3)),
+                         np.full(N, float(offsets[j]) + self.cfg.safety_margin_m)))
+        return alts
+
+
+def _new_counter() -> dict[str, int]:
+    """Env i's step counters: one per solve status and face reason, steps, solver errors."""
+    keys = ([s.value for s in SolveStatus] + ["steps", "solver_errors"]
+            + ["face_" + r.value for r in FaceReason])
+    return {k: 0 for k in keys}
+
+
+#: Counter keys of each status and face reason (looked up per step).
+_STATUS_KEY = {s: s.value for s in SolveStatus}
+_FACE_KEY = {r: "face_" + r.value for r in FaceReason}

@@ -1,0 +1,362 @@
+"""The condensed QP of eqs. (18)-(30), built once and updated in place each step."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numba
+import numpy as np
+
+from ..qp import INF, QPBackend, QPResult, QPStatus, finite, make_backend
+from .config import MPCConfig
+from .model import prediction_matrices
+from .status import FaceReason, SolveStatus
+
+
+class Guidance(NamedTuple):
+    """What one step hands the QP besides the state: the reference ybar (N, 3), the face of the
+    plan (-1: none) and why, the obstacle planes ((N, 3) normals, (N,) offsets) or None, the
+    predictive mode's detour point, terminal rows and per-face alternative plans (or None)."""
+
+    ybar: np.ndarray
+    face: int
+    reason: FaceReason
+    planes: tuple[np.ndarray, np.ndarray] | None
+    detour: np.ndarray | None = None
+    terminal: Any = None
+    alternatives: Any = None
+
+
+@dataclass
+class Plan:
+    """What the MPC decided at one instant (one env): for evaluation and plots."""
+
+    Y: np.ndarray  # (N, 3) predicted outputs y_{k+1..k+N|k}, m
+    Ybar: np.ndarray  # (N, 3) reference, m
+    face: int  # active obstacle face (paper mode) or the vehicle's nearest face, -1 for none
+    face_reason: FaceReason
+    status: SolveStatus
+    qp_status: QPStatus  # the hard QP's solver status
+    iterations: int
+    solve_time_s: float  # QP solve time(s) of this step, s
+    thrust_n: np.ndarray  # (3,) commanded thrust vector f_bar, N, frame G
+    detour: np.ndarray | None = None  # (3,) intermediate target (predictive mode), m
+
+
+@dataclass
+class Solution:
+    """One MPC solve: the input increments, the predicted outputs and how they were obtained."""
+
+    dU: np.ndarray  # (3N,) Delta U_k
+    Y: np.ndarray  # (N, 3) predicted outputs, m
+    status: SolveStatus
+    qp_status: QPStatus  # the hard QP's status
+    iterations: int
+    solve_time_s: float
+
+
+#: (name, P, A, pattern, dynamic_rows, settings) -> QPBackend; the default is qp.make_backend.
+BackendFactory = Callable[[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict], QPBackend]
+
+
+# ------------------------------------------------------------------ the QP
+
+
+_NO_PLANES = np.zeros((1, 3))
+_NO_OFFSETS = np.zeros(1)
+
+
+@numba.njit(cache=True)
+def _qp_vectors(Cz, qy, z, ybar, box, u_prev, normals, offsets, has_planes, out):
+    """The QP's vectors at one step, in one pass (the per-step update of eqs. (18)-(30)).
+
+    ``Cz`` = [calA | qz] (3N, 2 nz) with qz = 2 calB^T calA, ``qy`` = 2 calB^T (3N, 3N), ``box``
+    = [rmin; rmax; umin; umax] tiled over the horizon (4, 3N). Writes ``out`` = [q; Az; lb; ub]:
+    q = qz z - qy Ybar (3N), Az = calA z (3N), and the bounds of the rows [position box (3N);
+    obstacle (N): n_i . (calB dU)_i >= c_i - n_i . (Az)_i; input box (3N); any further rows
+    (left to the caller)]. ``normals`` (N, 3) or (1, 3) for one face on every step, ``offsets``
+    (N,) or (1,); ``has_planes`` False: obstacle rows inactive.
+    """
+    m = Cz.shape[0]
+    nz = Cz.shape[1] // 2
+    N = m // 3
+    n_rows = (out.shape[0] - 2 * m) // 2
+    lb0 = 2 * m
+    ub0 = 2 * m + n_rows
+    for r in range(m):
+        a = 0.0
+        b = 0.0
+        for c in range(nz):
+            a += Cz[r, c] * z[c]
+            b += Cz[r, nz + c] * z[c]
+        for c in range(m):
+            b -= qy[r, c] * ybar[c]
+        out[r] = b
+        out[m + r] = a
+        out[lb0 + r] = box[0, r] - a
+        out[ub0 + r] = box[1, r] - a
+    one = normals.shape[0] == 1
+    for i in range(N):
+        if has_planes:
+            j = 0 if one else i
+            out[lb0 + m + i] = offsets[j] - (normals[j, 0] * out[m + 3 * i]
+                                             + normals[j, 1] * out[m + 3 * i + 1]
+                                             + normals[j, 2] * out[m + 3 * i + 2])
+        else:
+            out[lb0 + m + i] = -INF
+        out[ub0 + m + i] = INF
+    for r in range(m):
+        out[lb0 + m + N + r] = box[2, r] - u_prev[r % 3]
+        out[ub0 + m + N + r] = box[3, r] - u_prev[r % 3]
+
+
+class CondensedMPC:
+    """The QP of eqs. (30), (36) for one vehicle, built once and updated in place each step.
+
+    Obstacle rows: one per predicted output, row i = n_i^T calB[3i:3i+3, :] with its own unit
+    normal n_i and bound n_i . y_{k+i} >= c_i (the paper's single face is n_i = Theta_f for all i).
+    Their sparsity (block lower triangular) is fixed; only values change.
+    """
+
+    def __init__(self, mpc: MPCConfig, T: float, mass_kg: float, gravity_m_s2: float,
+                 position_min: np.ndarray, position_max: np.ndarray,
+                 thrust_min: np.ndarray, thrust_max: np.ndarray,
+                 backend_factory: BackendFactory | None = None,
+                 lag_s: np.ndarray | None = None, terminal: bool = False):
+        self.cfg = mpc
+        N = self.N = mpc.horizon
+        self.T, self.m = T, mass_kg
+        self.g = np.array([0.0, 0.0, -gravity_m_s2])  # g_G
+        M = prediction_matrices(T, N, lag_s)
+        self.calA, self.calB, self.TN = M["calA"], M["calB"], M["TN"]
+        self.Vz, self.VB = M["Vz"], M["VB"]
+        self.nz = self.calA.shape[1]
+        self.terminal = terminal
+        n_term = mpc.terminal_segments + 1 if terminal else 0
+        self._Bb = self.calB.reshape(N, 3, N, 3)
+        self.H = 2.0 * (self.calB.T @ self.calB + mpc.control_weight * np.eye(3 * N))
+        self._qz = 2.0 * self.calB.T @ self.calA  # q = _qz z - _qy Ybar
+        self._qy = 2.0 * self.calB.T
+        self._Cz = np.ascontiguousarray(np.hstack([self.calA, self._qz]))  # [calA | qz], packed
+        self.rmin_N = np.tile(position_min, N)
+        self.rmax_N = np.tile(position_max, N)
+        self.umin_N = np.tile(np.asarray(thrust_min) / mass_kg + self.g, N)  # eq. (15)
+        self.umax_N = np.tile(np.asarray(thrust_max) / mass_kg + self.g, N)
+        self._box = np.ascontiguousarray(np.vstack([self.rmin_N, self.rmax_N, self.umin_N, self.umax_N]))
+        nv = 3 * N
+        # Hard QP rows: [position box (3N); obstacle (N); input box (3N); terminal (K + 1, if on)].
+        blocks_pattern = np.kron(np.tril(np.ones((N, N))), np.ones((1, 3))) > 0  # (N, 3N)
+        self.A_hard = np.vstack([self.calB, np.zeros((N, nv)), self.TN, np.zeros((n_term, nv))])
+        pat_hard = np.vstack([self.calB != 0, blocks_pattern, self.TN != 0,
+                              np.ones((n_term, nv), dtype=bool)])
+        # rows whose values change: the obstacle rows, then the terminal rows
+        self.obs_rows = np.r_[np.arange(3 * N, 4 * N), np.arange(7 * N, 7 * N + n_term)]
+        # Soft QP: variables [dU (3N); s_box (3N); s_obs (N); s_term (1, if terminal rows)], rows
+        # [calB dU - s_box <= rmax - calA z; calB dU + s_box >= rmin - calA z;
+        #  O calB dU + s_obs >= theta - O calA z; T_N dU in input box; s >= 0;
+        #  terminal rows + s_term >= their bounds]. The terminal rows stay in, softened: the
+        # fallback must still brake for the obstacle, not drop the condition.
+        I, Z = np.eye, np.zeros
+        ns = 4 * N + (1 if terminal else 0)  # slack variables
+        self.A_soft = np.block([
+            [self.calB, -I(nv), Z((nv, ns - nv))],
+            [self.calB, I(nv), Z((nv, ns - nv))],
+            [Z((N, 2 * nv)), I(N), Z((N, ns - 4 * N))],
+            [self.TN, Z((nv, ns))],
+            [Z((ns, nv)), I(ns)],
+            [Z((n_term, nv)), Z((n_term, ns - 1)), np.ones((n_term, 1))],
+        ])
+        pat_soft = self.A_soft != 0
+        pat_soft[2 * nv:2 * nv + N, :nv] = blocks_pattern
+        term0 = 3 * nv + N + ns  # first terminal row of the soft QP
+        pat_soft[term0:, :nv] = True
+        self.soft_obs_rows = np.r_[np.arange(2 * nv, 2 * nv + N), np.arange(term0, term0 + n_term)]
+        self.H_soft = np.zeros((nv + ns, nv + ns))
+        self.H_soft[:nv, :nv] = self.H
+        self.H_soft[nv:, nv:] = 2.0 * mpc.soft_weight_quadratic * np.eye(ns)
+        self._q_soft_tail = np.full(ns, mpc.soft_weight_linear)
+        settings = dict(getattr(mpc, mpc.solver))
+        self._factory: BackendFactory = backend_factory or make_backend
+        self._hard_args = (mpc.solver, self.H, self.A_hard, pat_hard, self.obs_rows, settings)
+        self._soft_args = (mpc.solver, self.H_soft, self.A_soft, pat_soft, self.soft_obs_rows,
+                           settings)
+        self.hard: QPBackend = self._factory(*self._hard_args)
+        self.soft: QPBackend | None = None  # built on first need
+        self.solver_errors = 0  # solver exceptions turned into failed solves
+        self._clear_rows()
+
+    def _clear_rows(self) -> None:
+        self._obs_block = np.zeros((self.N, 3 * self.N))
+        self._obs_normals: np.ndarray | None = None
+        self._term_rows = np.zeros((self.cfg.terminal_segments + 1 if self.terminal else 0, 3 * self.N))
+        self._dyn_src: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._term_off = np.full(self.cfg.terminal_segments + 1, -INF)  # inactive terminal rows
+
+    def terminal_rows(self, z: np.ndarray, v_now: np.ndarray,
+                      terminal: tuple[np.ndarray, float, float, float] | None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The K + 1 terminal rows and their lower bounds for (n, c, a, s_top), or inactive.
+
+        With y_N, v_N the predicted terminal position and velocity: K chords of the stopping
+        distance s^2 / (2 a), s = -n . v_N, over the knots j s_top / K, and s <= s_top
+        (derivation: ``MPCAgent._predictive``). Rows (K + 1, 3N), bounds (K + 1,).
+        """
+        K = self.cfg.terminal_segments
+        if terminal is None:
+            return self._term_rows, self._term_off
+        n, c, a, s_top = terminal
+        N = self.N
+        vB = n @ self.VB
+        yB = n @ self.calB[3 * N - 3:]
+        y_free = float(n @ (self.calA[3 * N - 3:] @ z))  # n . y_N without input changes
+        v_free = float(n @ (v_now + self.Vz @ z))
+        knots = np.linspace(0.0, s_top, K + 1)
+        alpha = (knots[:-1] + knots[1:]) / (2.0 * a)
+        beta = knots[:-1] * knots[1:] / (2.0 * a)
+        self._term_rows = np.vstack([yB[None, :] + alpha[:, None] * vB[None, :], vB[None, :]])
+        lb = np.concatenate((c - beta - y_free - alpha * v_free, (-s_top - v_free,)))
+        return self._term_rows, lb
+
+    def reset(self) -> None:
+        """A fresh solver state, as after construction (OSQP's adapted rho included)."""
+        self.hard = self._factory(*self._hard_args)
+        self.soft = None
+        self.solver_errors = 0
+        self._clear_rows()
+
+    def _face_rows(self, normals: np.ndarray | None) -> np.ndarray:
+        """The obstacle rows n_i^T calB_i for (N, 3) unit normals (None: rows left inactive)."""
+        if normals is None:
+            return self._obs_block  # values kept as they are; bounds make the rows inactive
+        if self._obs_normals is not None and np.array_equal(normals, self._obs_normals):
+            return self._obs_block  # same planes as the last step: nothing to rebuild
+        self._obs_normals = normals.copy()
+        N = self.N
+        if normals.strides[0] == 0:
+            # one face on every step (the paper): row i = Theta_f . calB[3i:3i+3, :]
+            rows = np.einsum("c,icjd->ijd", normals[0], self._Bb).reshape(N, 3 * N)
+        else:
+            rows = np.einsum("ic,icjd->ijd", normals, self._Bb).reshape(N, 3 * N)
+        self._obs_block = rows
+        return rows
+
+    def solve(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
+              planes: tuple[np.ndarray, np.ndarray] | None,
+              alternatives: list[tuple[np.ndarray, np.ndarray]]
+              | Callable[[], list[tuple[np.ndarray, np.ndarray]]] | None = None,
+              terminal: tuple[np.ndarray, float, float, float] | None = None,
+              v_now: np.ndarray | None = None) -> Solution:
+        """Solve at state z (nz,) with u_{k-1} (3,), reference (N, 3) and obstacle planes
+        ((N, 3) unit normals, (N,) offsets: n_i . y_{k+i} >= c_i) or None.
+
+        ``alternatives`` (a list, or a function building it, called only when needed): other
+        plane sets tried, only when the hard QP with ``planes`` is
+        infeasible; the feasible one with the lowest cost is used (status ``alternative``)
+        before the softened fallback. ``terminal``: (n, c, a, s_top) of the terminal rows
+        (:meth:`terminal_rows`, only when built with ``terminal=True``), ``v_now`` the current
+        velocity (m/s) they need."""
+        N = self.N
+        n_rows = self.A_hard.shape[0]
+        buf = np.empty(6 * N + 2 * n_rows)  # [q (3N); Az (3N); lb; ub], filled in one call
+        if planes is None:
+            rows = self._face_rows(None)
+            _qp_vectors(self._Cz, self._qy, z, ybar.reshape(-1), self._box, u_prev,
+                        _NO_PLANES, _NO_OFFSETS, False, buf)
+        else:
+            normals, offsets = planes
+            rows = self._face_rows(normals)
+            _qp_vectors(self._Cz, self._qy, z, ybar.reshape(-1), self._box, u_prev,
+                        np.ascontiguousarray(normals), np.ascontiguousarray(offsets, dtype=float),
+                        True, buf)
+        q, Az = buf[:3 * N], buf[3 * N:6 * N]
+        lb, ub = buf[6 * N:6 * N + n_rows], buf[6 * N + n_rows:]
+        if self.terminal:
+            _, lb[7 * N:] = self.terminal_rows(z, np.zeros(3) if v_now is None else v_now, terminal)
+            ub[7 * N:] = INF
+            rows = self._dynamic(rows)
+        res = self._guarded(self.hard, q, lb, ub, rows)
+        iters, t = res.iterations, res.solve_time_s
+        alts = (alternatives() if callable(alternatives) else alternatives) if res.x is None else None
+        if alts:
+            best = None
+            for alt in alts:
+                lb_a = lb.copy()
+                lb_a[3 * N:4 * N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
+                r_a = self._guarded(self.hard, q, lb_a, ub, self._dynamic(self._face_rows(alt[0])))
+                iters, t = iters + r_a.iterations, t + r_a.solve_time_s
+                if r_a.x is not None:
+                    cost = 0.5 * r_a.x @ self.H @ r_a.x + q @ r_a.x
+                    if best is None or cost < best[0]:
+                        best = (cost, r_a.x, lb_a, alt)
+            if best is not None:
+                if best[3] is not alts[-1]:  # leave the solver warm on the chosen rows
+                    self._guarded(self.hard, q, best[2], ub, self._dynamic(self._face_rows(best[3][0])))
+                Y = (Az + self.calB @ best[1]).reshape(N, 3)
+                return Solution(best[1], Y, SolveStatus.ALTERNATIVE, res.status, iters, t)
+            rows = self._dynamic(self._face_rows(planes[0])) if planes is not None else rows
+        if res.x is not None:
+            dU = res.x
+            status = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
+        else:
+            dU, status, it2, t2 = self._solve_soft(q, lb, ub, rows)
+            iters, t = iters + it2, t + t2
+        Y = (Az + self.calB @ dU).reshape(N, 3)
+        return Solution(dU, Y, status, res.status, iters, t)
+
+    def _dynamic(self, obs_rows: np.ndarray) -> np.ndarray:
+        """The values of all dynamic rows: the obstacle rows, then the terminal rows if on (the
+        same stacked array while neither part changed, so the backend sees it unchanged)."""
+        if not self.terminal:
+            return obs_rows
+        src = self._dyn_src
+        if src is not None and src[0] is obs_rows and src[1] is self._term_rows:
+            return src[2]
+        stacked = np.vstack([obs_rows, self._term_rows])
+        self._dyn_src = (obs_rows, self._term_rows, stacked)
+        return stacked
+
+    def _guarded(self, backend: QPBackend, q: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 rows: np.ndarray) -> QPResult:
+        """A backend solve that never raises: a solver exception is a failed solve (counted in
+        ``solver_errors``), so the documented fallbacks apply instead of a crash."""
+        try:
+            res = backend.solve(q, lo, hi, rows)
+        except Exception:  # any solver failure takes the fallback path, by design
+            self.solver_errors += 1
+            backend.reset()
+            return QPResult(None, QPStatus.FAILED, 0, 0.0)
+        if res.x is not None and not finite(res.x):
+            return QPResult(None, QPStatus.FAILED, res.iterations, res.solve_time_s)
+        return res
+
+    def _solve_soft(self, q, lb, ub, rows) -> tuple[np.ndarray, SolveStatus, int, float]:
+        """Slack-softened re-solve: position box, obstacle and terminal rows soft, thrust box
+        hard. ``lb``, ``ub``: the hard QP's bounds; ``rows``: its dynamic rows' values."""
+        N, nv = self.N, 3 * self.N
+        if self.soft is None:
+            self.soft = self._factory(*self._soft_args)
+        m, n = self.A_soft.shape
+        ns = n - nv
+        n_term = len(lb) - 7 * N
+        qs = np.concatenate([q, self._q_soft_tail])
+        lo = np.empty(m)
+        hi = np.empty(m)
+        lo[:nv], hi[:nv] = -INF, ub[:nv]
+        lo[nv:2 * nv], hi[nv:2 * nv] = lb[:nv], INF
+        lo[2 * nv:2 * nv + N], hi[2 * nv:2 * nv + N] = lb[nv:nv + N], INF
+        lo[2 * nv + N:3 * nv + N], hi[2 * nv + N:3 * nv + N] = lb[4 * N:7 * N], ub[4 * N:7 * N]
+        lo[3 * nv + N:3 * nv + N + ns], hi[3 * nv + N:3 * nv + N + ns] = 0.0, INF
+        lo[3 * nv + N + ns:], hi[3 * nv + N + ns:] = lb[7 * N:], INF
+        soft_rows = np.vstack([
+            np.hstack([rows[:N], np.zeros((N, nv)), np.eye(N), np.zeros((N, ns - 4 * N))]),
+            np.hstack([rows[N:], np.zeros((n_term, ns - 1)), np.ones((n_term, 1))]),
+        ])
+        res = self._guarded(self.soft, qs, lo, hi, soft_rows)
+        if res.x is not None:
+            return res.x[:nv], SolveStatus.SOFT_FALLBACK, res.iterations, res.solve_time_s
+        return np.zeros(nv), SolveStatus.HOLD_FALLBACK, res.iterations, res.solve_time_s
+
+
+# ------------------------------------------------------------------ the agent

@@ -1,0 +1,115 @@
+"""MPCConfig: the MPC's parameters (Table 1 and the predictive mode's), validated on load."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from wpmpc_gym.config import ConfigError, build_section, check_bool, check_choice, is_real
+
+from ..qp import validate_settings
+
+FACE_RULES = ("max_margin", "nearest")
+#: Longest horizon accepted: 200 steps (20 s at T = 0.1 s) make a 600 x 600 QP per vehicle.
+MAX_HORIZON = 200
+#: Terminal rows: the highest terminal approach speed they cover, above max(speed, v_ref) (m/s).
+TERMINAL_SPEED_HEADROOM_M_S = 1.0
+NO_FACE_RULES = ("vehicle_face", "ignore")
+AVOIDANCE_MODES = ("paper", "predictive")
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """The controller's parameters (Table 1 and Section 3), the ``mpc`` section of a config."""
+
+    horizon: int = 20  # N
+    control_weight: float = 20.0  # rho of eq. (36)
+    perception_radius_m: float = 1.0  # beta of eq. (16)
+    obstacle_avoidance: bool = True  # False: the paper's "without deviation" column
+    avoidance: str = "paper"  # "paper" (Section 3.3) or "predictive" (agents.avoidance)
+    face_rule: str = "max_margin"  # paper mode: which qualifying face (select_face)
+    no_face_rule: str = "vehicle_face"  # paper mode: when no face qualifies (select_face)
+    # predictive mode (agents.avoidance); each component can be switched off for ablations
+    per_step_planes: bool = True  # one plane per predicted step from the previous plan
+    speed_activation: bool = True  # beta(v) = beta_0 + v^2/(2a) + v t_r instead of beta
+    activation_base_m: float = 1.0  # beta_0
+    reaction_time_s: float = 0.5  # t_r
+    safety_margin_m: float = 0.2  # d_safe: planes pushed out by it (0: off)
+    detour: bool = True  # reference around the obstacle when the leg to w(j) crosses it
+    detour_margin_m: float = 0.5  # inflation of the obstacle for the detour test and points
+    face_alternatives: bool = True  # planned rows infeasible: try each exterior face first
+    # predictive mode, braking awareness (MPCAgent._predictive, agents.avoidance.polyline_reference)
+    terminal_braking: bool = True  # the plan must end where it can still stop short of its plane
+    terminal_segments: int = 8  # K: chords of the stopping-distance parabola (K + 1 rows)
+    braking_fraction: float = 0.8  # share of the thrust box's braking the terminal condition uses
+    speed_governor: bool = True  # slow into waypoints whose overshoot ray meets the obstacle
+    governor_braking_fraction: float = 0.5  # share of the weakest braking the governor's profile uses
+    governor_margin_m: float = 0.5  # inflation of the obstacle for the governor's overshoot ray
+    # the inner loop's lag in the design model: None = on in the predictive mode, off in the paper's
+    lag_model: bool | None = None
+    lag_time_constant_s: float | None = None  # horizontal thrust lag; None: K_d / K_p of the vehicle
+    solver: str = "osqp"  # "osqp" or "daqp"
+    osqp: dict = field(default_factory=lambda: {
+        "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000, "polishing": False,
+        "adaptive_rho": True, "verbose": False, "warm_starting": True})
+    daqp: dict = field(default_factory=lambda: {"primal_tol": 1e-9})
+    soft_weight_linear: float = 1e3  # slack penalty (per m) of the softened fallback QP
+    soft_weight_quadratic: float = 1e3  # slack penalty (per m^2) of the softened fallback QP
+
+    def validate(self) -> None:
+        h = self.horizon
+        if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer)) or not 1 <= h <= MAX_HORIZON:
+            raise ConfigError(f"mpc.horizon must be an int in [1, {MAX_HORIZON}], got {h!r} (the "
+                              "condensed QP holds (3N)^2 numbers per vehicle)")
+        K = self.terminal_segments
+        if isinstance(K, (bool, np.bool_)) or not isinstance(K, (int, np.integer)) or not 1 <= K <= 64:
+            raise ConfigError(f"mpc.terminal_segments must be an int in [1, 64], got {K!r}")
+        for k in ("control_weight", "soft_weight_linear", "soft_weight_quadratic"):
+            if not _finite(getattr(self, k)) or getattr(self, k) <= 0:
+                raise ConfigError(f"mpc.{k} must be a finite number > 0, got {getattr(self, k)!r}")
+        for k in ("perception_radius_m", "activation_base_m", "reaction_time_s",
+                  "safety_margin_m", "detour_margin_m", "governor_margin_m"):
+            if not _finite(getattr(self, k)) or getattr(self, k) < 0:
+                raise ConfigError(f"mpc.{k} must be a finite number >= 0, got {getattr(self, k)!r}")
+        for k in ("obstacle_avoidance", "per_step_planes", "speed_activation", "detour",
+                  "face_alternatives", "terminal_braking", "speed_governor"):
+            check_bool(getattr(self, k), f"mpc.{k}")
+        for k in ("braking_fraction", "governor_braking_fraction"):
+            v = getattr(self, k)
+            if not _finite(v) or not 0 < v <= 1:
+                raise ConfigError(f"mpc.{k} must be a number in (0, 1], got {v!r}")
+        if self.lag_model is not None:
+            check_bool(self.lag_model, "mpc.lag_model")
+        tau = self.lag_time_constant_s
+        if tau is not None and (not _finite(tau) or not 0 < tau <= 10):
+            raise ConfigError(f"mpc.lag_time_constant_s must be a number in (0, 10] s or null, got {tau!r}")
+        check_choice(self.avoidance, "mpc.avoidance", AVOIDANCE_MODES)
+        check_choice(self.face_rule, "mpc.face_rule", FACE_RULES)
+        check_choice(self.no_face_rule, "mpc.no_face_rule", NO_FACE_RULES)
+        check_choice(self.solver, "mpc.solver", ("osqp", "daqp"))
+        for name in ("osqp", "daqp"):
+            validate_settings(name, getattr(self, name))
+        if self.detour and self.detour_margin_m <= 0 and self.avoidance == "predictive":
+            raise ConfigError("mpc.detour_margin_m must be > 0 when mpc.detour is on")
+
+    @classmethod
+    def from_dict(cls, d: Any) -> MPCConfig:
+        if not isinstance(d, dict):
+            raise ConfigError(f"the mpc section must be a mapping, got {d!r}")
+        base = cls()
+        d = dict(d)
+        for k in ("osqp", "daqp"):
+            if k in d:
+                if not isinstance(d[k], dict):
+                    raise ConfigError(f"mpc.{k} must be a mapping of solver settings, got {d[k]!r}")
+                d[k] = {**getattr(base, k), **d[k]}
+        cfg = build_section(cls, d, "mpc")  # unknown keys refused as in every other section
+        cfg.validate()
+        return cfg
+
+
+def _finite(v: Any) -> bool:
+    return is_real(v) and math.isfinite(v)

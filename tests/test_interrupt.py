@@ -1,0 +1,173 @@
+"""Ctrl-C: every path stops at once with one line and exit status 130, keeping what was complete
+(marked partial); an interrupted OSQP solve is never a result; training keeps a resumable
+checkpoint and says so in run.yaml."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+
+import wpmpc_gym  # noqa: F401
+from experiments.cli import INTERRUPTED
+from experiments.evaluate import main as evaluate_main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SET = """base_config: {paper}
+agent: velocity
+seeds: {{start: 0, count: {n}}}
+axes:
+  mission:
+    - label: short
+      env: {{random_mission: true, time_limit_s: {t}}}
+"""
+
+
+def _set(tmp_path: Path, n: int, t: float) -> Path:
+    f = tmp_path / "set.yaml"
+    f.write_text(SET.format(paper=ROOT / "configs/paper.yaml", n=n, t=t))
+    return f
+
+
+class _CtrlCAfter:
+    """An agent (the velocity tracker's conventions) that presses Ctrl-C at its k-th call."""
+
+    calls = 0
+    at = 10**9
+
+    def __init__(self, env):
+        from agents.baselines import make_velocity_agent
+
+        self.inner = make_velocity_agent(env)
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        type(self).calls += 1
+        if type(self).calls >= type(self).at:
+            raise KeyboardInterrupt
+        return self.inner.predict(obs, state, episode_start, deterministic)
+
+
+def ctrl_c_agent(env):
+    return _CtrlCAfter(env)
+
+
+def test_serial_evaluation_keeps_the_complete_missions_marked_partial(tmp_path, capsys, monkeypatch):
+    monkeypatch.syspath_prepend(str(Path(__file__).parent))
+    _CtrlCAfter.calls, _CtrlCAfter.at = 0, 45  # 2 slots, 20 steps per mission: 4 complete by then
+    out = tmp_path / "out"
+    code = evaluate_main(["--scenarios", str(_set(tmp_path, 8, 2.0)), "--agent", "test_interrupt:ctrl_c_agent",
+                          "--batch", "2", "--out", str(out), "--quiet", "--no-figures"])
+    assert code == INTERRUPTED
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == f"wpmpc-evaluate: interrupted: kept the 4 complete missions of 8 in {out}/ (marked partial)"
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert len(rows) == 4
+    assert "Partial: interrupted (Ctrl-C) after 4 of 8 missions" in (out / "summary.md").read_text()
+    assert not (out / ".wpmpc.lock").exists()  # the claim is released
+
+
+def test_an_interrupted_osqp_solve_is_an_interrupt_not_a_result(monkeypatch):
+    import gymnasium as gym
+
+    from agents.mpc import MPCAgent
+
+    env = gym.make("WaypointQuad-v0")
+    obs, _ = env.reset(seed=0)
+    agent = MPCAgent.from_env(env, solver="osqp")
+    agent.predict(obs)
+    backend = next(v for v in _walk(agent) if hasattr(v, "_osqp"))
+    real = backend._osqp
+
+    class Interrupted:  # OSQP after catching SIGINT itself: status "interrupted", an iterate
+        def update(self, **kw):
+            real.update(**kw)
+
+        def solve(self, **kw):
+            res = real.solve(**kw)
+            return SimpleNamespace(x=res.x, info=SimpleNamespace(status="interrupted", iter=res.info.iter))
+
+    monkeypatch.setattr(backend, "_osqp", Interrupted())
+    with pytest.raises(KeyboardInterrupt):
+        agent.predict(obs)
+
+
+def _walk(obj, depth=0, seen=None):
+    """Every object reachable through attributes (to find the OSQP solver inside the agent)."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen or depth > 4:
+        return
+    seen.add(id(obj))
+    yield obj
+    children = list(obj) if isinstance(obj, (list, tuple)) else list(getattr(obj, "__dict__", {}).values())
+    for v in children:
+        if isinstance(v, (int, float, str, bytes, np.ndarray)) or v is None:
+            continue
+        yield from _walk(v, depth + 1, seen)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_worker_evaluation_at_once(tmp_path):
+    out = tmp_path / "out"
+    f = _set(tmp_path, 400, 40.0)
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.evaluate", "--scenarios", str(f), "--agent", "mpc",
+                             "--workers", "2", "--out", str(out), "--quiet", "--no-figures"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    time.sleep(12)  # the workers are flying
+    t0 = time.perf_counter()
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
+    try:
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    took = time.perf_counter() - t0
+    assert proc.returncode == INTERRUPTED, err[-2000:]
+    assert took < 8, took
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith("wpmpc-evaluate: interrupted")
+
+
+def test_training_keeps_a_resumable_checkpoint_and_resumes(tmp_path):
+    from test_ppo import _tiny_config
+
+    from experiments.train import Trainer, load_config, train_seed
+
+    cfg = _tiny_config(tmp_path)
+    zoo, ours, path = load_config(cfg)
+    ours = {**ours, "eval_freq_steps": 1024}
+    seen = []
+
+    def press_ctrl_c(steps, res):
+        seen.append(steps)
+        if steps >= 1024:
+            raise KeyboardInterrupt
+
+    run = tmp_path / "seed0"
+    with pytest.raises(KeyboardInterrupt):
+        Trainer(zoo, ours, path, 0, run, None, 4096, on_validation=press_ctrl_c).run()
+    meta = yaml.safe_load((run / "run.yaml").read_text())
+    rec = meta["interrupted"]
+    assert rec["env_steps"] >= 1024 and rec["model"] == "interrupted_model.zip"
+    assert (run / "interrupted_model.zip").is_file() and (run / "interrupted_vecnormalize.pkl").is_file()
+    assert "--resume" in rec["resume"] and set(meta["files"]) >= {"interrupted_model.zip", "model.zip"}
+    from experiments.train import choose
+
+    with pytest.raises(Exception, match="no finished runs"):
+        choose(tmp_path)  # an interrupted run is not chosen
+    cfg.write_text(cfg.read_text().replace("eval_freq_steps: 1000000000", "eval_freq_steps: 1024"))
+    done = train_seed(str(cfg), 0, str(run), total_steps=4096, resume=True)
+    assert done["resumed_at_steps"] == rec["env_steps"] and done["env_steps"] >= 4096
+    assert "interrupted" not in yaml.safe_load((run / "run.yaml").read_text())
+    steps = [int(r["env_steps"]) for r in csv.DictReader(open(run / "progress.csv"))]
+    assert steps == sorted(steps) and steps[-1] >= 4096 and rec["env_steps"] in steps  # one file, in order
