@@ -325,8 +325,9 @@ class Trainer:
             self._keep_interrupted(model, callback, time.perf_counter() - t0, norm)
             raise
         wall = time.perf_counter() - t0
+        split = callback.split()  # of the training wall time (the final validation comes after it)
         last = callback.evaluate_and_keep(model, final=True)  # the last policy, validated and saved
-        meta = self._meta(model, callback, wall, norm)
+        meta = self._meta(model, callback, wall, norm, split)
         meta["last_validation_success"], meta["last_validation_collided"] = last["success"], last["collided"]
         batch = unwrap(venv)
         if batch.replay_failures > 0 and not self.ours.get("pipelined", False):  # a worker's counts stay there
@@ -339,8 +340,9 @@ class Trainer:
         venv.close()
         return meta
 
-    def _meta(self, model: Any, callback: Any, wall: float, norm: Any) -> dict:
-        """run.yaml's record of the run (without its fingerprints)."""
+    def _meta(self, model: Any, callback: Any, wall: float, norm: Any, split: dict) -> dict:
+        """run.yaml's record of the run (without its fingerprints); ``split``: the training wall
+        time by part (rollout, update, validation), taken before the final validation."""
         import stable_baselines3
         import torch
 
@@ -349,7 +351,6 @@ class Trainer:
 
         env_cfg = self.make_env(1).config
         steps = int(model.num_timesteps)
-        split = callback.split()
         meta = {
             "algorithm": self.algorithm, "library": f"stable-baselines3 {stable_baselines3.__version__}",
             "seed": self.seed,
@@ -382,7 +383,7 @@ class Trainer:
         that says so (``interrupted``: steps, wall time, the best validation so far, the command
         that resumes it); the run's best-so-far ``model.zip`` stays loadable as before."""
         callback._save(model, "interrupted")
-        meta = self._meta(model, callback, wall, norm)
+        meta = self._meta(model, callback, wall, norm, callback.split())
         meta["interrupted"] = {
             "env_steps": int(model.num_timesteps), "wall_time_s": round(wall, 1),
             "best": callback.best, "best_at_steps": int(callback.best_steps), "first_97": callback.first_97,

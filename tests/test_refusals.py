@@ -261,3 +261,34 @@ def test_an_agent_factory_declares_the_env_conventions_it_needs(tmp_path, monkey
                           "--quiet", "--no-figures"]) == 0
     with pytest.raises(ConfigError, match=r"env_overrides may only declare .*'time_limit_s'"):
         make_agent_factory("rl_agents:bad")
+
+
+def test_sb3_env_options_are_checked_before_any_env_is_reset():
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    venv = WaypointQuadSB3VecEnv(3, random_mission=True)
+    venv.seed(1)
+    venv.reset()
+    before = [m.waypoints.copy() for m in venv._b.core.missions]
+    venv.set_options([{"reference_speed_m_s": 2.0}, {"reference_speed_m_s": -1.0}, {}])
+    with pytest.raises(ConfigError, match="reference_speed_m_s"):
+        venv.reset()
+    assert all(np.array_equal(a.waypoints, b) for a, b in zip(venv._b.core.missions, before))
+    venv.set_options([{}, 5, {}])
+    with pytest.raises(ValueError, match=r"env_options\[1\] must be a mapping"):
+        venv.reset()
+
+
+def test_a_read_only_checkout_and_home_move_the_kernel_cache_to_the_temporary_folder(tmp_path):
+    code = ("import warnings, numba\n"
+            "from wpmpc_gym import kernel_cache as kc\n"
+            "kc._writable = lambda folder: 'wpmpc_gym-numba' in str(folder)\n"
+            "numba.config.CACHE_DIR = ''\n"
+            "with warnings.catch_warnings(record=True) as w:\n"
+            "    warnings.simplefilter('always')\n"
+            "    where = kc.ensure_writable_cache(kc.__file__.rsplit('/', 1)[0])\n"
+            "print(where, numba.config.CACHE_DIR == where, [str(x.message) for x in w])\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
+                         env={**os.environ, "NUMBA_CACHE_DIR": ""})
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "wpmpc_gym-numba" in out.stdout and "True" in out.stdout and "read-only" in out.stdout

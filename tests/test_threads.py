@@ -121,3 +121,41 @@ def test_defaults_beside_a_busy_core_keep_the_one_thread_speed():
         busy.kill()
         busy.wait()
     assert statistics.median(ratios) > 0.6, ratios
+
+
+def test_free_cores_sees_another_process_and_not_its_own_work():
+    from wpmpc_gym.threads import FreeCores
+
+    if not os.path.exists("/proc/stat"):
+        pytest.skip("no /proc/stat")
+    fc = FreeCores()
+    t = time.perf_counter()
+    while time.perf_counter() - t < 0.5:  # this process's own work is not "other"
+        pass
+    own = fc.free()
+    busy = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(1.0)
+        fc.free()
+        time.sleep(1.0)
+        other = fc.free()
+    finally:
+        busy.kill()
+        busy.wait()
+    assert other <= fc.cores - 0.6, other
+    assert own >= other + 0.4, (own, other)
+
+
+def test_the_training_config_checks_adapt_torch_threads(tmp_path):
+    import yaml
+
+    from experiments.train import load_config
+    from wpmpc_gym.config import ConfigError
+
+    cfg = yaml.safe_load((ROOT / "configs/ppo/ppo.yaml").read_text())
+    assert cfg["wpmpc"]["adapt_torch_threads"] is True  # the shipped trainer adapts
+    cfg["wpmpc"]["adapt_torch_threads"] = "yes"
+    p = tmp_path / "c.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    with pytest.raises(ConfigError, match="adapt_torch_threads must be true or false"):
+        load_config(p)

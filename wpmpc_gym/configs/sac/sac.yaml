@@ -35,6 +35,7 @@ wpmpc:
   algorithm: SAC
   wall_clock_budget_min: 10          # PPO's budget
   torch_threads: 2
+  adapt_torch_threads: true      # before each update, at most the cores other processes left free
   validation_seeds: {start: 200000, count: 256}
   eval_freq_steps: 200000
   checkpoint_freq_steps: 2000000
