@@ -21,7 +21,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from wpmpc_gym.files import write_atomic
+from wpmpc_gym.files import file_digest, write_atomic
 
 from .runner import AgentFactory, Episode
 from .scenarios import load_scenarios
@@ -84,7 +84,9 @@ def save(out: Path, fingerprint: str, episodes: list[Episode], scenario_file: st
             np.savez(fh, **arrays)  # type: ignore[arg-type]  # numpy's stub types the first kwarg
 
     write_atomic(out / NPZ_NAME, npz)
+    # the arrays' own digest: a swapped episodes.npz (another agent's run of the set) is not reused
     write_atomic(out / JSON_NAME, json.dumps({"format": FORMAT, "fingerprint": fingerprint,
+                                              "npz": file_digest(out / NPZ_NAME),
                                               "count": len(records), "episodes": records}))
     (out / "episodes.pkl").unlink(missing_ok=True)  # the pickled cache of wpmpc-gym <= 0.5
 
@@ -106,6 +108,8 @@ def load(out: Path, fingerprint: str, scenario_file: str | Path, base_overrides:
         return None, "the cache is of another format"
     if meta.get("fingerprint") != fingerprint:
         return None, "the cache is stale (another version of the code, agent, scenario file or model)"
+    if meta.get("npz") != file_digest(nf):
+        return None, f"{NPZ_NAME} is not the one {JSON_NAME} was written with"
     base, scenarios, _ = load_scenarios(scenario_file)
     recs = meta.get("episodes")
     if not isinstance(recs, list) or meta.get("count") != len(recs) or len(recs) != len(scenarios):

@@ -99,8 +99,13 @@ def _no_schedule(progress_remaining: float) -> float:
 
 def _worker(conn: Any, env_factory: Callable[[], VecEnv], policy_spec: tuple[type, dict], n_steps: int,
             gamma: float, gae_lambda: float, seed: int | None, numba_threads: int) -> None:
-    """The rollout process: wait for (weights, mission options), collect, send the rollout."""
+    """The rollout process: wait for (weights, mission options), collect, send the rollout.
+    Ctrl-C is the main process's to handle (it keeps a checkpoint and stops this worker)."""
+    import signal
+
     import numba
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     th.set_num_threads(1)
     numba.set_num_threads(numba_threads)

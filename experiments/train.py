@@ -741,6 +741,10 @@ def check_outputs(out: Path, seeds: list[int], overwrite: bool) -> None:
     places that are files or cannot be written."""
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out {str(out)!r} is a file, not a folder")
+    for q in (out, *out.parents):  # named before any work (mkdir would say "File exists")
+        if q.is_symlink() and not q.exists():
+            raise ConfigError(f"--out {str(out)!r}: {str(q)!r} is a symbolic link to {os.readlink(q)!r}, "
+                              "which does not exist")
     for s in seeds:
         d = out / f"seed{s}"
         held = [f for f in RUN_FILES if (d / f).exists()]

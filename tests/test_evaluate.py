@@ -212,6 +212,9 @@ def test_compare_reuses_cached_episodes_only_when_their_fingerprint_matches(tmp_
     jf.write_text(good[: len(good) // 2])  # truncated
     compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
     assert "cannot be read" in capsys.readouterr().out
+    np.savez(tmp_path / "episodes.npz", path_0=np.zeros((2, 3)), inside_0=np.zeros(1, bool))  # swapped arrays
+    compare.run_agent("v", "velocity", {}, ci, tmp_path, 1, reuse=True)
+    assert "episodes.npz is not the one episodes.json was written with" in capsys.readouterr().out
     # an old pickled cache carrying a code payload is never unpickled
     (tmp_path / "episodes.json").unlink()
 

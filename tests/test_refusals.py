@@ -292,3 +292,13 @@ def test_a_read_only_checkout_and_home_move_the_kernel_cache_to_the_temporary_fo
                          env={**os.environ, "NUMBA_CACHE_DIR": ""})
     assert out.returncode == 0, out.stderr[-2000:]
     assert "wpmpc_gym-numba" in out.stdout and "True" in out.stdout and "read-only" in out.stdout
+
+
+def test_train_names_a_dangling_out_symlink(tmp_path, capsys):
+    from experiments.train import main as train_main
+
+    link = tmp_path / "runs"
+    link.symlink_to(tmp_path / "gone")
+    with pytest.raises(SystemExit):
+        train_main(["--config", "configs/ppo/ppo.yaml", "--out", str(link), "--steps", "10"])
+    assert "symbolic link" in _err(capsys)

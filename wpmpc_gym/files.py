@@ -140,9 +140,10 @@ def check_writable_folder(path: str | Path) -> Path:
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise FileFormatError(f"output {str(p)!r} is a file, not a folder")
-    if p.is_symlink() and not p.exists():
-        raise FileFormatError(f"output {str(p)!r} is a symbolic link to {os.readlink(p)!r}, which does "
-                              "not exist: create its target or give another --out")
+    for q in (p, *p.parents):  # the folder or one above it
+        if q.is_symlink() and not q.exists():
+            raise FileFormatError(f"output {str(q)!r} is a symbolic link to {os.readlink(q)!r}, which does "
+                                  "not exist: create its target or give another --out")
     try:
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(prefix=".write-probe.", dir=p)
