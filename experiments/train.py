@@ -45,7 +45,6 @@ from typing import Any
 
 import numpy as np
 import yaml
-from stable_baselines3.common.callbacks import BaseCallback
 
 from wpmpc_gym.config import ConfigError
 from wpmpc_gym.files import FileFormatError, load_yaml_file
@@ -55,6 +54,7 @@ from . import resolve_path
 from .cli import interruptible
 from .fingerprint import FINGERPRINTS, run_fingerprints
 from .seeds import overlap
+from .training_callbacks import training_callbacks
 
 ENV_ID = "WaypointQuad-v0"
 #: Algorithm keyword arguments each SB3 algorithm accepts from the hyperparameter section.
@@ -245,8 +245,7 @@ class Trainer:
             from wpmpc_gym.threads import FreeCores
 
             self.free_cores = FreeCores()
-        #: the thread counts the updates ran with (run.yaml)
-        self.update_threads: dict[int, int] = {}
+
         env_kwargs = dict(zoo.get("env_kwargs", {}))
         self.base = env_kwargs.pop("config", None)
         self.budget_s = 60.0 * (budget_min if budget_min is not None
@@ -311,7 +310,10 @@ class Trainer:
         else:
             model = algo(policy, venv, seed=self.seed, device="cpu", verbose=0,
                          policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
-        callback = _Callback(self)
+        start, count = validation_range(self.ours)
+        callback = training_callbacks(
+            self, lambda m, env: validate_policy(m, env, self.make_env, start, count))
+        self.callbacks = callback
         t0 = time.perf_counter() - (self.resume or {}).get("wall_time_s", 0.0)
         if self.algorithm == "PPO":
             # PPO collects whole rollouts of n_steps x n_envs: the total is rounded up to them,
@@ -319,7 +321,7 @@ class Trainer:
             rollout = int(self.zoo.get("n_steps", 2048)) * n_envs
             self.total = -(-self.total // rollout) * rollout
         try:
-            model.learn(total_timesteps=self.total - int(model.num_timesteps), callback=callback,
+            model.learn(total_timesteps=self.total - int(model.num_timesteps), callback=callback.list,
                         progress_bar=sys.stderr.isatty(), reset_num_timesteps=self.resume is None)
         except KeyboardInterrupt:  # Ctrl-C: a resumable checkpoint, then the interrupt goes on
             self._keep_interrupted(model, callback, time.perf_counter() - t0, norm)
@@ -363,7 +365,7 @@ class Trainer:
             "env_steps": steps, "wall_time_s": round(wall, 1),
             "env_steps_per_s": round(steps / wall, 1),
             "time_split_s": {k: round(v, 1) for k, v in split.items()},
-            "best_validation_success": callback.best, "best_at_steps": int(callback.best_steps),
+            "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
             "last_validation_success": None, "last_validation_collided": None,
             "first_at_97_percent": callback.first_97,
             "validation_seeds": dict(zip(("start", "count"), validation_range(self.ours))),
@@ -371,7 +373,7 @@ class Trainer:
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
                         "cpus": os.cpu_count(), "python": platform.python_version(),
                         "torch": str(torch.__version__), "torch_threads": self.torch_threads,
-                        **({"updates_by_torch_threads": dict(sorted(self.update_threads.items()))}
+                        **({"updates_by_torch_threads": dict(sorted(callback.threads.counts.items()))}
                            if self.free_cores is not None else {})},
         }
         if self.resume is not None:
@@ -382,12 +384,12 @@ class Trainer:
         """After Ctrl-C: the model and its normalization as ``interrupted_*`` files and a run.yaml
         that says so (``interrupted``: steps, wall time, the best validation so far, the command
         that resumes it); the run's best-so-far ``model.zip`` stays loadable as before."""
-        callback._save(model, "interrupted")
+        callback.save(model, "interrupted")
         meta = self._meta(model, callback, wall, norm, callback.split())
         meta["interrupted"] = {
             "env_steps": int(model.num_timesteps), "wall_time_s": round(wall, 1),
-            "best": callback.best, "best_at_steps": int(callback.best_steps), "first_97": callback.first_97,
-            "next_eval": int(callback.next_eval), "next_ckpt": int(callback.next_ckpt),
+            "best": callback.best, "best_at_steps": callback.best_steps, "first_97": callback.first_97,
+            "next_eval": callback.next_eval, "next_ckpt": callback.next_ckpt,
             "model": "interrupted_model.zip",
             "vecnormalize": "interrupted_vecnormalize.pkl" if norm is not None else None,
             "resume": f"python -m experiments.train --config {meta['config_file']} --seeds {self.seed} "
@@ -506,134 +508,6 @@ def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count
                                          "collision": bool(c)}) for r, q, c in zip(reached, n_wp, collided)])
     return {"success": float(success.mean()), "collided": float(collided.mean()),
             "all_waypoints": float((reached >= n_wp).mean()), "return": float(ret.mean())}
-
-
-class _Callback(BaseCallback):
-    """Wall-clock budget, curriculum by env steps, periodic validation (keeps the best, with its
-    VecNormalize), checkpoints (with theirs), and the split of wall time between collecting
-    rollouts, updating and validating."""
-
-    def __init__(self, trainer: Trainer):
-        super().__init__()
-        self.tr = trainer
-        self.t0 = time.perf_counter()
-        self.start, self.count = validation_range(trainer.ours)
-        self.eval_freq = int(float(trainer.ours.get("eval_freq_steps", 1e6)))
-        self.ckpt_freq = int(float(trainer.ours.get("checkpoint_freq_steps", 5e6)))
-        self.curriculum = [(float(st["until_steps"]), dict(st["mission_options"]))
-                           for st in trainer.ours.get("curriculum", [])]
-        self.stage = -1
-        self.next_eval = 0
-        self.next_ckpt = self.ckpt_freq
-        self.best = -1.0
-        self.best_steps = 0
-        self.first_97: dict | None = None
-        self.times = {"rollout": 0.0, "update": 0.0, "validation": 0.0}
-        self._mark = time.perf_counter()
-        self.csv_path = trainer.out / "progress.csv"
-        rec = trainer.resume
-        if rec is not None:  # where the interrupted run left off; progress.csv goes on
-            self.t0 -= float(rec["wall_time_s"])
-            self.best, self.best_steps, self.first_97 = float(rec["best"]), int(rec["best_at_steps"]), rec["first_97"]
-            self.next_eval, self.next_ckpt = int(rec["next_eval"]), int(rec["next_ckpt"])
-            return
-        with open(self.csv_path, "w", newline="") as fh:
-            csv.writer(fh).writerow(["env_steps", "wall_min", "success", "collided",
-                                     "all_waypoints", "return", "curriculum_stage", "checkpoint",
-                                     "policy_std"])
-
-    def split(self) -> dict:
-        return dict(self.times)
-
-    def _set_stage(self) -> None:
-        """Stage k holds until ``until_steps`` env steps; after the last, the env's own options."""
-        stage = next((k for k, (until, _) in enumerate(self.curriculum) if self.num_timesteps < until),
-                     len(self.curriculum))
-        if stage != self.stage and self.curriculum:
-            self.stage = stage
-            opts = self.curriculum[stage][1] if stage < len(self.curriculum) else \
-                dict(self.tr.env_overrides.get("mission_options", {}))
-            unwrap(self.training_env).set_mission_options(opts)
-
-    def _save(self, model: Any, prefix: str) -> None:
-        from stable_baselines3.common.vec_env import VecNormalize
-
-        name = "model.zip" if not prefix else f"{prefix}_model.zip"
-        model.save(self.tr.out / name)
-        if isinstance(self.training_env, VecNormalize):
-            vn = "vecnormalize.pkl" if not prefix else f"{prefix}_vecnormalize.pkl"
-            self.training_env.save(str(self.tr.out / vn))
-
-    def evaluate_and_keep(self, model: Any, final: bool = False) -> dict:
-        t = time.perf_counter()
-        res = validate_policy(model, self.training_env, self.tr.make_env, self.start, self.count)
-        self.times["validation"] += time.perf_counter() - t
-        wall = (time.perf_counter() - self.t0) / 60.0
-        with open(self.csv_path, "a", newline="") as fh:
-            csv.writer(fh).writerow([self.num_timesteps, f"{wall:.2f}", res["success"],
-                                     res["collided"], res["all_waypoints"], f"{res['return']:.2f}",
-                                     self.stage, "last" if final else "", _policy_std(model)])
-        print(f"[{self.tr.algorithm} seed {self.tr.seed}] {self.num_timesteps:>10d} steps {wall:6.1f} min  "
-              f"validation success {res['success']:.3f} collided {res['collided']:.3f} "
-              f"return {res['return']:.1f}", flush=True)
-        if self.first_97 is None and res["success"] >= 0.97:
-            self.first_97 = {"env_steps": int(self.num_timesteps), "wall_min": round(wall, 2)}
-        # keep the best validated policy (ties: the later one, trained longer)
-        if res["success"] >= self.best:
-            self.best, self.best_steps = res["success"], self.num_timesteps
-            self._save(model, "")
-        if final:
-            self._save(model, "last")
-        self._mark = time.perf_counter()  # validation is not counted as rollout or update time
-        if not final and self.tr.on_validation is not None:
-            self.tr.on_validation(int(self.num_timesteps), res)
-        return res
-
-    def _on_training_start(self) -> None:
-        self._set_stage()
-        self._mark = time.perf_counter()
-
-    def _on_rollout_start(self) -> None:
-        now = time.perf_counter()
-        self.times["update"] += now - self._mark
-        self._mark = now
-        if self.tr.log_std_max is not None:  # after each update: the entropy bonus alone keeps raising the std
-            import torch
-
-            log_std: Any = self.model.policy.log_std
-            with torch.no_grad():
-                log_std.clamp_(max=self.tr.log_std_max)
-
-    def _on_rollout_end(self) -> None:
-        import torch
-
-        now = time.perf_counter()
-        self.times["rollout"] += now - self._mark
-        self._mark = now
-        # the config's count before each update (numba's pool no longer shares torch's OpenMP
-        # runtime, wpmpc_gym.threads; kept so that nothing else run by a callback changes it)
-        n = self.tr.torch_threads
-        if self.tr.free_cores is not None:
-            n = max(1, min(n, int(self.tr.free_cores.free() + 0.5)))
-        self.tr.update_threads[n] = self.tr.update_threads.get(n, 0) + 1
-        torch.set_num_threads(n)
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self.next_eval:
-            self.next_eval += self.eval_freq
-            self._set_stage()
-            self.evaluate_and_keep(self.model)
-        if self.num_timesteps >= self.next_ckpt:
-            self.next_ckpt += self.ckpt_freq
-            self._set_stage()
-            ck = self.tr.out / "checkpoints"
-            ck.mkdir(exist_ok=True)
-            self.model.save(ck / f"{self.num_timesteps}_steps_model.zip")
-            from stable_baselines3.common.vec_env import VecNormalize
-
-            if isinstance(self.training_env, VecNormalize):
-                self.training_env.save(str(ck / f"{self.num_timesteps}_steps_vecnormalize.pkl"))
-        return time.perf_counter() - self.t0 < self.tr.budget_s
 
 
 def _policy_std(model: Any) -> str:

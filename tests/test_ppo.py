@@ -169,8 +169,9 @@ def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
 
 @pytest.mark.slow
 def test_the_update_runs_with_the_configs_torch_threads(tmp_path, monkeypatch):
-    """The batched physics' numba OpenMP region resets the OpenMP thread count torch shares at
-    every env step; the trainer restores the config's count before each update."""
+    """Each update runs on the config's torch thread count, with the batched physics' parallel
+    path in the same process (numba's pool shared torch's OpenMP runtime and reset the count at
+    every env step before wpmpc_gym.threads gave it its own)."""
     import stable_baselines3
     import torch
 
@@ -189,6 +190,7 @@ def test_the_update_runs_with_the_configs_torch_threads(tmp_path, monkeypatch):
     cfg = yaml.safe_load(_tiny_config(tmp_path).read_text())
     # enough vehicles for the physics' parallel path (the one that resets the thread count)
     cfg["WaypointQuad-v0"].update(n_envs=max(64, PARALLEL_MIN_VEHICLES), n_steps=16)
+    cfg["wpmpc"]["adapt_torch_threads"] = False  # the configured count itself (no cap to the free cores)
     for threads in (1, 2):
         cfg["wpmpc"]["torch_threads"] = threads
         p = tmp_path / f"threads{threads}.yaml"
