@@ -9,8 +9,8 @@ SB3 script), torch's own ``libgomp``. Measured here (``results/benchmarks_thread
   ``torch.set_num_threads(1)`` silently became 2 after the first step of a 256-vehicle env;
 * GNU OpenMP's default wait policy spins a thread for up to 300,000 iterations after each
   region; beside another job the region then waits a scheduler time slice for a thread with no
-  core: the batched env at 256 vehicles fell from about 18,000-23,000 to 6,600-10,000 simulated s
-  per wall s with one core held by a busy process.
+  core: with one core held by a busy process the batched env at 256 vehicles made 6,224
+  simulated s per wall s on numba's own pool, 17,582 on one thread.
 
 What :func:`configure` does, once, right before numba's pool starts (the first parallel kernel
 call, or an explicit call), each item only where the user has not set it:
@@ -23,11 +23,12 @@ call, or an explicit call), each item only where the user has not set it:
 * that runtime waits passively (``OMP_WAIT_POLICY=PASSIVE`` in the environment while numba loads
   it, then the environment is restored, so torch's runtime never sees it); a user's own
   ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` wins (it then applies to both runtimes, as OpenMP
-  defines). Measured: beside a busy core the passive pool keeps the one-thread speed (2.8x the
-  spinning pool), on an idle machine 0.8-0.96x the spinning pool;
+  defines). Measured: beside a busy core the passive pool keeps the one-thread speed (17,758, 2.9x
+  numba's own pool), on the idle machine 0.86x numba's own pool in that run;
 * nothing about torch. torch's own default threads cost an SB3 script far more beside another
-  job than the physics does (SB3 PPO on CartPole, no wpmpc code: 20,700 -> 2,300 steps/s with
-  one core busy); the README's "Threads" section gives the numbers and the one-line fix.
+  job than the physics does (SB3 PPO on CartPole, no wpmpc code: 18,726 -> 2,475 env steps/s with
+  one core busy, ``results/benchmarks_threads_cartpole.md``); the README's "Threads" section
+  gives the numbers and the one-line fix.
 
 The thread count stays numba's (``NUMBA_NUM_THREADS``, ``numba.set_num_threads``); batches below
 ``dynamics.PARALLEL_MIN_VEHICLES`` vehicles run serially, without the pool.
@@ -41,9 +42,10 @@ import sys
 import threading
 from typing import Any
 
-#: The layer the kernels use unless the user names one (measured: numba's ``workqueue`` layer
-#: was 0.6-0.7x the OpenMP layer at 256 vehicles on an idle machine, and it aborts the process
-#: on concurrent launches from two Python threads; TBB is not installed by default).
+#: The layer the kernels use unless the user names one (numba's ``workqueue`` layer made about
+#: two thirds of the OpenMP layer's speed at 256 vehicles on the idle machine in a measurement by
+#: hand, not in the benchmark table, and it aborts the process on concurrent launches from two
+#: Python threads; TBB is not installed by default).
 LAYER = "omp"
 #: The wait policy given to numba's OpenMP runtime.
 WAIT_POLICY = "PASSIVE"
