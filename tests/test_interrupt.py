@@ -171,3 +171,33 @@ def test_training_keeps_a_resumable_checkpoint_and_resumes(tmp_path):
     assert "interrupted" not in yaml.safe_load((run / "run.yaml").read_text())
     steps = [int(r["env_steps"]) for r in csv.DictReader(open(run / "progress.csv"))]
     assert steps == sorted(steps) and steps[-1] >= 4096 and rec["env_steps"] in steps  # one file, in order
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_ray_evaluation(tmp_path):
+    pytest.importorskip("ray", reason='ray not installed (pip install -e ".[ray]")')
+    import tempfile
+
+    from experiments import netns
+
+    ok, why = netns.available()
+    if not ok:
+        pytest.skip(why)
+    logs = Path(tempfile.mkdtemp(prefix="r", dir="/tmp"))  # AF_UNIX paths are short
+    cmd = netns.wrap([sys.executable, "-m", "experiments.evaluate", "--scenarios", str(_set(tmp_path, 400, 40.0)),
+                      "--agent", "mpc", "--out", str(tmp_path / "out"), "--ray", "--quiet", "--no-figures"])
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_TMPDIR": str(logs)}
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    time.sleep(25)  # Ray started, tasks flying
+    t0 = time.perf_counter()
+    os.kill(proc.pid, signal.SIGINT)  # the driver (unshare and sh exec it): Ray's own daemons are Ray's
+    try:
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    took = time.perf_counter() - t0
+    assert proc.returncode == INTERRUPTED, err[-2000:]
+    assert took < 30, took
+    assert err.strip().splitlines()[-1].startswith("wpmpc-evaluate: interrupted")

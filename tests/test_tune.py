@@ -31,3 +31,30 @@ def test_a_short_study_writes_its_outputs_and_starts_from_the_files_values(tmp_p
     assert {f: (out / f).read_text() for f in written} == written
     with pytest.raises(SystemExit):  # an existing study is not replaced without --overwrite
         main(["--trials", "1", "--steps", "1000", "--out", str(out)])
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_study_writes_the_finished_trials(tmp_path, monkeypatch, capsys):
+    optuna = pytest.importorskip("optuna")
+    from experiments import train
+    from experiments.cli import INTERRUPTED
+    from experiments.tune import main
+
+    real = train.Trainer.run
+    calls = []
+
+    def run(self):
+        calls.append(1)
+        if len(calls) == 2:  # Ctrl-C in the second trial
+            raise KeyboardInterrupt
+        return real(self)
+
+    monkeypatch.setattr(train.Trainer, "run", run)
+    out = tmp_path / "study"
+    assert main(["--trials", "3", "--steps", "20000", "--budget-min", "5", "--out", str(out)]) == INTERRUPTED
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last == f"wpmpc-tune: interrupted: the finished trials are in {out}/"
+    study = optuna.load_study(study_name="ppo", storage=f"sqlite:///{out / 'study.db'}")
+    assert [t.state.name for t in study.get_trials()][:1] == ["COMPLETE"] and len(calls) == 2
+    for f in ("trials.csv", "summary.md", "best.yaml"):
+        assert (out / f).is_file(), f
