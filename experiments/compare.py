@@ -106,7 +106,7 @@ def run_agent(label: str, spec: str, mpc: dict, scenario_file: str, out: Path,
     fp = fingerprint(spec, mpc, scenario_file)
     header = f"# `{Path(scenario_file).stem}`, {label}\n\nProduced by `python -m experiments.compare`.\n\n"
     if reuse:
-        eps, why = episode_cache.load(out, fp, scenario_file, {}, cached_agent_factory(spec, None, mpc))
+        eps, why = episode_cache.load(out, fp, scenario_file, cached_agent_factory(spec, None, mpc))
         if eps is not None:
             print(f"  {label} on {Path(scenario_file).stem}: {len(eps)} episodes (reused)", flush=True)
             # the files are rendered again from the episodes (the report's code may have changed)
@@ -329,90 +329,95 @@ def main(argv: list[str] | None = None) -> int:
     except FileFormatError as exc:
         ap.error(str(exc))
     with claim:
-        agents = [*MPC_AGENTS]
-        learned: dict[str, tuple[Path, list[int], int | None]] = {}
-        for algo, folder in (("PPO", Path(args.ppo)), ("SAC", Path(args.sac))):
-            seeds, chosen = trained_seeds(folder), chosen_seed(folder)
-            learned[algo] = (folder, seeds, chosen)
-            if chosen is not None:
-                agents.append((f"{algo} (seed {chosen}, chosen on validation)", str(folder / f"seed{chosen}"), {}))
-                if algo == "PPO":
-                    last = folder / f"seed{chosen}" / "last_model.zip"
-                    agents.append((f"PPO (seed {chosen}, last policy)", f"ppo:{last}", {}))
-        agents.append(VELOCITY)
-        results: dict[str, dict[str, list[Episode]]] = {key: {} for key, _ in SETS}
-        for label, spec, mpc in agents:
-            for key, files in SETS:
-                eps: list[Episode] = []
-                for sf in files:
-                    eps += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers, args.reuse)
-                results[key][label] = eps
-        agent_folders = {slug(label) for label, _, _ in agents}
-        spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
-        for algo, (folder, seeds, chosen) in learned.items():
-            for s_ in seeds:
-                shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen else None
-                runs: dict[str, list[Episode]] = {}
-                if shown is None:
-                    agent_folders.add(f"{algo.lower()}_seed{s_}")
-                for key, _ in SETS:
-                    if shown is not None:
-                        runs[key] = results[key][shown]
-                        continue
-                    runs[key] = []
-                    for sf in dict(SETS)[key]:
-                        runs[key] += run_agent(f"{algo} seed {s_}", str(folder / f"seed{s_}"), {}, sf,
-                                               out / f"{algo.lower()}_seed{s_}" / Path(sf).stem, args.workers,
-                                               args.reuse)
-                spread.setdefault(algo, {})[s_] = runs
-        remove_stale_agents(out, agent_folders)
-        paper_figure({k: v for k, v in results["paper"].items() if not k.startswith("velocity") and "last" not in k},
-                     out / "paper_trajectories.png")
-        from .html_report import write_report
+        return _compare(args, out, table_file)
 
-        write_report(out / "report.html", results["heldout"], "Learned vs MPC: the 300 held-out missions")
-        n_adv = len(next(iter(results["adversarial"].values())))
-        lines = ["# Learned vs MPC: the comparison", "",
-                 "Produced by `python -m experiments.compare` (see its docstring). Each cell: estimate "
-                 "[95 % bootstrap interval over missions]; rates are means, the rest medians. Success: "
-                 "every waypoint reached and no collision. Compute per step is wall time on the machine "
-                 "that ran it (2-core x86_64 here; +-30 % between runs), the only machine-dependent column. "
-                 "Explore every held-out mission and agent in `comparison/report.html`.",
-                 "", "## Held-out random missions (seeds 100000-100299, 300 missions)", "",
-                 *table([row(k, v) for k, v in results["heldout"].items()]), "",
-                 "## A fresh random range (seeds 800000-800299, 300 missions, fixed before the 0.4 agents "
-                 "were trained)", "",
-                 *table([row(k, v) for k, v in results["fresh"].items()]), "",
-                 "## Held-out paper-like missions (seeds 810000-810299, 300 missions; the learned agents' "
-                 "training family)", "",
-                 *table([row(k, v) for k, v in results["paper_like"].items()]), "",
-                 "## The paper's trajectories (v̄ = 3, 4, 5 m/s; no disturbance and f_d = (0.5, 0, 0) N; "
-                 "paper gains; 12 cells)", "",
-                 *table([row(k, v) for k, v in results["paper"].items()]), "",
-                 "Per-cell results: `results/comparison/<agent>/paper_trajectories/summary.md`; paths "
-                 "without disturbance: `results/comparison/paper_trajectories.png`.", "",
-                 f"## The adversarial overshoot family, untuned range ({n_adv} missions)", "",
-                 "Cubes on the overshoot bulge of a corner or past the final waypoint, where the "
-                 "obstacle-blind flight enters them, every straight leg clear by >= 0.3 m "
-                 "(`python -m experiments.adversarial`, `configs/scenarios/adversarial_test.yaml`; never "
-                 "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
-                 *table([row(k, v) for k, v in results["adversarial"].items()]), ""]
-        for algo, per_seed in spread.items():
-            if per_seed:
-                lines += [f"## {algo} across training seeds", "", *seed_spread(algo, per_seed), ""]
-        if args.videos:
-            specs = {label: (spec, mpc) for label, spec, mpc in agents
-                     if label in ("MPC, predictive avoidance", "MPC, paper rule, beta = 0.5 m") or "chosen" in label}
-            written = write_videos({k: results["heldout"][k] for k in specs}, specs, args.videos, out)
-            lines += ["## Videos and failure galleries", "",
-                      f"`python -m experiments.compare --videos {args.videos}`: side by side, the held-out missions "
-                      "where the agents' outcomes differ most; per agent, a grid of its failed held-out missions.", "",
-                      *[f"- [`{p.relative_to(out.parent)}`]({p.relative_to(out.parent)})" for p in written], ""]
-        from wpmpc_gym.files import write_atomic
 
-        write_atomic(table_file, "\n".join(lines))
-        print("\n".join(lines))
-        return 0
+def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
+    """Fly every agent over every set into the claimed ``out`` and write the table."""
+    agents = [*MPC_AGENTS]
+    learned: dict[str, tuple[Path, list[int], int | None]] = {}
+    for algo, folder in (("PPO", Path(args.ppo)), ("SAC", Path(args.sac))):
+        seeds, chosen = trained_seeds(folder), chosen_seed(folder)
+        learned[algo] = (folder, seeds, chosen)
+        if chosen is not None:
+            agents.append((f"{algo} (seed {chosen}, chosen on validation)", str(folder / f"seed{chosen}"), {}))
+            if algo == "PPO":
+                last = folder / f"seed{chosen}" / "last_model.zip"
+                agents.append((f"PPO (seed {chosen}, last policy)", f"ppo:{last}", {}))
+    agents.append(VELOCITY)
+    results: dict[str, dict[str, list[Episode]]] = {key: {} for key, _ in SETS}
+    for label, spec, mpc in agents:
+        for key, files in SETS:
+            eps: list[Episode] = []
+            for sf in files:
+                eps += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers, args.reuse)
+            results[key][label] = eps
+    agent_folders = {slug(label) for label, _, _ in agents}
+    spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
+    for algo, (folder, seeds, chosen) in learned.items():
+        for s_ in seeds:
+            shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen else None
+            runs: dict[str, list[Episode]] = {}
+            if shown is None:
+                agent_folders.add(f"{algo.lower()}_seed{s_}")
+            for key, _ in SETS:
+                if shown is not None:
+                    runs[key] = results[key][shown]
+                    continue
+                runs[key] = []
+                for sf in dict(SETS)[key]:
+                    runs[key] += run_agent(f"{algo} seed {s_}", str(folder / f"seed{s_}"), {}, sf,
+                                           out / f"{algo.lower()}_seed{s_}" / Path(sf).stem, args.workers,
+                                           args.reuse)
+            spread.setdefault(algo, {})[s_] = runs
+    remove_stale_agents(out, agent_folders)
+    paper_figure({k: v for k, v in results["paper"].items() if not k.startswith("velocity") and "last" not in k},
+                 out / "paper_trajectories.png")
+    from .html_report import write_report
+
+    write_report(out / "report.html", results["heldout"], "Learned vs MPC: the 300 held-out missions")
+    n_adv = len(next(iter(results["adversarial"].values())))
+    lines = ["# Learned vs MPC: the comparison", "",
+             "Produced by `python -m experiments.compare` (see its docstring). Each cell: estimate "
+             "[95 % bootstrap interval over missions]; rates are means, the rest medians. Success: "
+             "every waypoint reached and no collision. Compute per step is wall time on the machine "
+             "that ran it (2-core x86_64 here; +-30 % between runs), the only machine-dependent column. "
+             "Explore every held-out mission and agent in `comparison/report.html`.",
+             "", "## Held-out random missions (seeds 100000-100299, 300 missions)", "",
+             *table([row(k, v) for k, v in results["heldout"].items()]), "",
+             "## A fresh random range (seeds 800000-800299, 300 missions, fixed before the 0.4 agents "
+             "were trained)", "",
+             *table([row(k, v) for k, v in results["fresh"].items()]), "",
+             "## Held-out paper-like missions (seeds 810000-810299, 300 missions; the learned agents' "
+             "training family)", "",
+             *table([row(k, v) for k, v in results["paper_like"].items()]), "",
+             "## The paper's trajectories (v̄ = 3, 4, 5 m/s; no disturbance and f_d = (0.5, 0, 0) N; "
+             "paper gains; 12 cells)", "",
+             *table([row(k, v) for k, v in results["paper"].items()]), "",
+             "Per-cell results: `results/comparison/<agent>/paper_trajectories/summary.md`; paths "
+             "without disturbance: `results/comparison/paper_trajectories.png`.", "",
+             f"## The adversarial overshoot family, untuned range ({n_adv} missions)", "",
+             "Cubes on the overshoot bulge of a corner or past the final waypoint, where the "
+             "obstacle-blind flight enters them, every straight leg clear by >= 0.3 m "
+             "(`python -m experiments.adversarial`, `configs/scenarios/adversarial_test.yaml`; never "
+             "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
+             *table([row(k, v) for k, v in results["adversarial"].items()]), ""]
+    for algo, per_seed in spread.items():
+        if per_seed:
+            lines += [f"## {algo} across training seeds", "", *seed_spread(algo, per_seed), ""]
+    if args.videos:
+        specs = {label: (spec, mpc) for label, spec, mpc in agents
+                 if label in ("MPC, predictive avoidance", "MPC, paper rule, beta = 0.5 m") or "chosen" in label}
+        written = write_videos({k: results["heldout"][k] for k in specs}, specs, args.videos, out)
+        lines += ["## Videos and failure galleries", "",
+                  f"`python -m experiments.compare --videos {args.videos}`: side by side, the held-out missions "
+                  "where the agents' outcomes differ most; per agent, a grid of its failed held-out missions.", "",
+                  *[f"- [`{p.relative_to(out.parent)}`]({p.relative_to(out.parent)})" for p in written], ""]
+    from wpmpc_gym.files import write_atomic
+
+    write_atomic(table_file, "\n".join(lines))
+    print("\n".join(lines))
+    return 0
 
 
 if __name__ == "__main__":

@@ -91,9 +91,10 @@ def save(out: Path, fingerprint: str, episodes: list[Episode], scenario_file: st
     (out / "episodes.pkl").unlink(missing_ok=True)  # the pickled cache of wpmpc-gym <= 0.5
 
 
-def load(out: Path, fingerprint: str, scenario_file: str | Path, base_overrides: dict,
-         factory: AgentFactory | None = None) -> tuple[list[Episode] | None, str]:
-    """The cached episodes in ``out`` and "" if they can be trusted, else (None, why not)."""
+def load(out: Path, fingerprint: str, scenario_file: str | Path,
+         factory: AgentFactory) -> tuple[list[Episode] | None, str]:
+    """The cached episodes in ``out`` and "" if they can be trusted, else (None, why not);
+    ``factory``: the agent's, whose env conventions the episodes were flown with."""
     jf, nf = out / JSON_NAME, out / NPZ_NAME
     if not jf.is_file() or not nf.is_file():
         old = " (a pickled cache of an older version is never read)" if (out / "episodes.pkl").exists() else ""
@@ -116,7 +117,7 @@ def load(out: Path, fingerprint: str, scenario_file: str | Path, base_overrides:
         n = len(recs) if isinstance(recs, list) else "no"
         return None, f"the cache holds {n} episodes for a set of {len(scenarios)}"
     episodes = []
-    overrides = dict(factory.env_overrides) if factory is not None else dict(base_overrides)
+    overrides = dict(factory.env_overrides)
     for k, r in enumerate(recs):
         try:
             sc = scenarios[int(r["index"])]

@@ -15,10 +15,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from agents.learned import FINGERPRINTS  # run.yaml's key of the fingerprints, checked on loading
 from wpmpc_gym.files import FileFormatError, file_digest, load_yaml_file, write_atomic
-
-#: run.yaml's key of the fingerprints (agents.learned.FINGERPRINTS)
-FINGERPRINTS = "files"
 
 
 def model_files(run: Path) -> list[Path]:

@@ -383,48 +383,49 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
         for i in pending:
             slot[i] = None
 
-    start_slots(list(range(n)))
-    while any(s is not None for s in slot):
-        active = np.array([s is not None for s in slot])
-        try:
-            t0 = time.perf_counter()
-            actions, _ = agent.predict(obs, episode_start=start.copy(), deterministic=True)
-            dt = time.perf_counter() - t0
-            row_t = getattr(agent, "last_row_times_s", None)
-            start[:] = False
-            actions = np.asarray(actions)
-            # idle slots fly on with whatever the agent said for them (their results are ignored)
-            obs, _, term, trunc, info = venv.step(actions)
-        except KeyboardInterrupt:
-            raise Interrupted(out) from None  # the finished ones are kept, those in flight dropped
-        except Exception:
-            return out, [s for s in slot if s is not None]  # the caller retries them alone
-        idx = np.nonzero(active)[0]
-        at = step[idx]
-        if not cols:
-            cols = {key: np.zeros((n, max_steps) + np.shape(info[key][0]), dtype=np.asarray(info[key]).dtype)
-                    for key in INFO_KEYS}
-        for key in INFO_KEYS:
-            cols[key][idx, at] = info[key][idx]
-        per_row = row_t is not None and len(row_t) == n
-        times[idx, at] = row_t[idx] if per_row and row_t is not None else dt / len(idx)
-        path[idx, at + 1] = info["position"][idx]
-        vel[idx, at + 1] = info["velocity"][idx]
-        step[idx] += 1
-        ended = []
-        for i in idx.tolist():
-            decisions[i].append(decide(int(i)) if decide is not None else None)
-            if term[i] or trunc[i]:
-                k, sc = slot[i]  # type: ignore[misc]
-                m = int(step[i])
-                run = {"infos": {key: cols[key][i, :m].copy() for key in INFO_KEYS},
-                       "times": times[i, :m].copy(), "decisions": decisions[i],
-                       "path": path[i, :m + 1].copy(), "velocity": vel[i, :m + 1].copy()}
-                counters = diagnostics(agent, i)
-                out.append((k, _episode(sc, run, missions.missions[i], cfg, counters)))
-                ended.append(i)
-        if ended:
-            start_slots(ended)
+    try:  # Ctrl-C anywhere in the loop: the finished episodes are kept, those in flight dropped
+        start_slots(list(range(n)))
+        while any(s is not None for s in slot):
+            active = np.array([s is not None for s in slot])
+            try:
+                t0 = time.perf_counter()
+                actions, _ = agent.predict(obs, episode_start=start.copy(), deterministic=True)
+                dt = time.perf_counter() - t0
+                row_t = getattr(agent, "last_row_times_s", None)
+                start[:] = False
+                actions = np.asarray(actions)
+                # idle slots fly on with whatever the agent said for them (their results are ignored)
+                obs, _, term, trunc, info = venv.step(actions)
+            except Exception:
+                return out, [s for s in slot if s is not None]  # the caller retries them alone
+            idx = np.nonzero(active)[0]
+            at = step[idx]
+            if not cols:
+                cols = {key: np.zeros((n, max_steps) + np.shape(info[key][0]), dtype=np.asarray(info[key]).dtype)
+                        for key in INFO_KEYS}
+            for key in INFO_KEYS:
+                cols[key][idx, at] = info[key][idx]
+            per_row = row_t is not None and len(row_t) == n
+            times[idx, at] = row_t[idx] if per_row and row_t is not None else dt / len(idx)
+            path[idx, at + 1] = info["position"][idx]
+            vel[idx, at + 1] = info["velocity"][idx]
+            step[idx] += 1
+            ended = []
+            for i in idx.tolist():
+                decisions[i].append(decide(int(i)) if decide is not None else None)
+                if term[i] or trunc[i]:
+                    k, sc = slot[i]  # type: ignore[misc]
+                    m = int(step[i])
+                    run = {"infos": {key: cols[key][i, :m].copy() for key in INFO_KEYS},
+                           "times": times[i, :m].copy(), "decisions": decisions[i],
+                           "path": path[i, :m + 1].copy(), "velocity": vel[i, :m + 1].copy()}
+                    counters = diagnostics(agent, i)
+                    out.append((k, _episode(sc, run, missions.missions[i], cfg, counters)))
+                    ended.append(i)
+            if ended:
+                start_slots(ended)
+    except KeyboardInterrupt:
+        raise Interrupted(out) from None
     return out, []
 
 
@@ -572,18 +573,21 @@ def evaluate(scenario_file: str | Path | ScenarioSet, agent_spec: str = "mpc", s
             collect(exc.done)
         if bar is not None:
             bar.close()
-        raise EvaluationInterrupted([r for _, r in sorted(results.items()) if isinstance(r, Episode)],
-                                    [r for _, r in sorted(results.items()) if isinstance(r, str)],
-                                    len(items)) from None
+        raise EvaluationInterrupted(*_split(results), len(items)) from None
     if bar is not None:
         bar.close()
-    episodes = [r for i, r in sorted(results.items()) if isinstance(r, Episode)]
-    errors = [r for i, r in sorted(results.items()) if isinstance(r, str)]
+    episodes, errors = _split(results)
     if errors:
         failed = [(dict(scenarios[i].labels), r) for i, r in sorted(results.items())
                   if isinstance(r, str)]
         raise EvaluationError(episodes, errors, failed)
     return episodes
+
+
+def _split(results: dict[int, Episode | str]) -> tuple[list[Episode], list[str]]:
+    """The finished episodes and the failures' error strings, each in the file's order."""
+    done = [r for _, r in sorted(results.items())]
+    return [r for r in done if isinstance(r, Episode)], [r for r in done if isinstance(r, str)]
 
 
 def _run_workers(base: Path | None, chunks: list, agent: tuple, workers: int,

@@ -313,7 +313,6 @@ class Trainer:
         start, count = validation_range(self.ours)
         callback = training_callbacks(
             self, lambda m, env: validate_policy(m, env, self.make_env, start, count))
-        self.callbacks = callback
         t0 = time.perf_counter() - (self.resume or {}).get("wall_time_s", 0.0)
         if self.algorithm == "PPO":
             # PPO collects whole rollouts of n_steps x n_envs: the total is rounded up to them,

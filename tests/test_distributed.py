@@ -17,6 +17,18 @@ CI = str(ROOT / "configs/scenarios/ci.yaml")
 FILES = ("episodes.csv", "summary.md", "outcome.md", "figure2_traj1_none_paper_gains.png")
 
 
+def ray_in_netns(args: list[str]) -> tuple[list[str], dict, Path]:
+    """A command line run with a local Ray instance in a loopback-only namespace: (the wrapped
+    command, its environment, Ray's log folder); skips where Ray or namespaces are unavailable."""
+    pytest.importorskip("ray", reason='ray not installed (pip install -e ".[ray]")')
+    ok, why = netns.available()
+    if not ok:
+        pytest.skip(why)
+    logs = Path(tempfile.mkdtemp(prefix="r", dir="/tmp"))  # AF_UNIX paths are short (107 bytes)
+    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_TMPDIR": str(logs)}
+    return netns.wrap([sys.executable, *args]), env, logs
+
+
 def _same(a: Path, b: Path) -> None:
     for f in FILES:
         assert (a / f).read_bytes() == (b / f).read_bytes(), f
@@ -30,14 +42,8 @@ def test_workers_give_the_serial_results_byte_for_byte(tmp_path):
 
 @pytest.mark.slow
 def test_local_ray_in_a_loopback_namespace_gives_the_serial_results(tmp_path):
-    pytest.importorskip("ray", reason='ray not installed (pip install -e ".[ray]")')
-    ok, why = netns.available()
-    if not ok:
-        pytest.skip(why)
-    logs = Path(tempfile.mkdtemp(prefix="r", dir="/tmp"))  # AF_UNIX paths are short (107 bytes)
-    cmd = netns.wrap([sys.executable, "-m", "experiments.evaluate", "--scenarios", CI, "--out",
-                      str(tmp_path / "ray"), "--ray", "--quiet"])
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_TMPDIR": str(logs)}
+    cmd, env, logs = ray_in_netns(["-m", "experiments.evaluate", "--scenarios", CI, "--out",
+                                   str(tmp_path / "ray"), "--ray", "--quiet"])
     r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]
     _same(tmp_path / "ray", ROOT / "results/ci")

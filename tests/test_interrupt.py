@@ -175,18 +175,10 @@ def test_training_keeps_a_resumable_checkpoint_and_resumes(tmp_path):
 
 @pytest.mark.slow
 def test_ctrl_c_stops_a_ray_evaluation(tmp_path):
-    pytest.importorskip("ray", reason='ray not installed (pip install -e ".[ray]")')
-    import tempfile
+    from test_distributed import ray_in_netns
 
-    from experiments import netns
-
-    ok, why = netns.available()
-    if not ok:
-        pytest.skip(why)
-    logs = Path(tempfile.mkdtemp(prefix="r", dir="/tmp"))  # AF_UNIX paths are short
-    cmd = netns.wrap([sys.executable, "-m", "experiments.evaluate", "--scenarios", str(_set(tmp_path, 400, 40.0)),
-                      "--agent", "mpc", "--out", str(tmp_path / "out"), "--ray", "--quiet", "--no-figures"])
-    env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0", "RAY_TMPDIR": str(logs)}
+    cmd, env, _ = ray_in_netns(["-m", "experiments.evaluate", "--scenarios", str(_set(tmp_path, 400, 40.0)),
+                                "--agent", "mpc", "--out", str(tmp_path / "out"), "--ray", "--quiet", "--no-figures"])
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     time.sleep(25)  # Ray started, tasks flying

@@ -52,13 +52,12 @@ def _internals() -> tuple[Any, tuple[type, ...]] | None:
 
 
 def _writable(folder: Path) -> bool:
+    from .files import FileFormatError, check_writable_folder  # the package's one probe
+
     try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".wpmpc-probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
+        check_writable_folder(folder)
         return True
-    except OSError:
+    except FileFormatError:
         return False
 
 

@@ -12,7 +12,6 @@ unobserved by the policy, Assumption 1 of the paper).
 
 from __future__ import annotations
 
-import copy
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
@@ -93,18 +92,14 @@ class WaypointQuadSB3VecEnv(VecEnv):
 
     def reset(self):
         opts = self._b.check_env_options(list(self._options))  # set_options' entries, checked first
-        saved = [copy.deepcopy(r) for r in self._b.rngs]
-        for i in range(self.num_envs):
-            if self._seeds[i] is not None:
-                self._b.rngs[i] = seeding.np_random(self._seeds[i])[0]
-        try:  # every env's episode before any reset: a bad entry resets no env
-            cfgs = [self._b.episode(i, (opts[i] if opts is not None else None) or None)
-                    for i in range(self.num_envs)]
-        except BaseException:
-            self._b.rngs = saved  # no draw spent, no seed applied
-            raise
-        for i, cfg in enumerate(cfgs):
-            self._b.replay_env(i, cfg)
+
+        def reseed() -> None:  # SB3 >= 2: the seeds of seed(), applied at this reset
+            for i, s in enumerate(self._seeds):
+                if s is not None:
+                    self._b.rngs[i] = seeding.np_random(s)[0]
+
+        per_env: list[dict | None] = list(opts) if opts is not None else [None] * self.num_envs
+        self._b.reset_envs(range(self.num_envs), [o or None for o in per_env], reseed)
         self._seeds = [None] * self.num_envs
         batched = self._b.reset_infos()  # the single env's reset info keys, per sub-env
         self.reset_infos = [{k: v[i] for k, v in batched.items()}

@@ -79,6 +79,22 @@ class EpisodeBatch:
             if mask is None or mask[i]:
                 self.rngs[i] = seeding.np_random(s)[0]
 
+    def reset_envs(self, idx: Sequence[int], options: Sequence[Any], reseed: Any = None) -> None:
+        """Reset envs ``idx`` (``options[k]`` for env ``idx[k]``) after ``reseed()`` (which may give
+        them new generators), all or none: every episode is drawn and checked before any env is
+        reset, and on an error every generator of ``idx`` is as it was."""
+        saved = {i: copy.deepcopy(self.rngs[i]) for i in idx}
+        try:
+            if reseed is not None:
+                reseed()
+            cfgs = [self.episode(i, o) for i, o in zip(idx, options)]
+        except BaseException:
+            for i, g in saved.items():
+                self.rngs[i] = g
+            raise
+        for i, cfg in zip(idx, cfgs):
+            self.replay_env(i, cfg)
+
     def reset_env(self, i: int, options: dict | None) -> None:
         self.replay_env(i, self.episode(i, options, check=False))  # start_episode builds the mission
 
@@ -175,18 +191,10 @@ class WaypointQuadVectorEnv(VectorEnv):
                              f"{mask.dtype} of shape {mask.shape}")
         per_env = self._b.check_env_options(options.pop("env_options", None))
         idx = [int(i) for i in np.nonzero(mask)[0]]
-        saved = [copy.deepcopy(r) for r in self._b.rngs]
-        if seed is not None:
-            self._b.seed(seed, mask)
-        try:  # every env's episode first: a bad entry resets no env and draws from no generator
-            cfgs = [self._b.episode(i, {**options, **(per_env[i] if per_env is not None else {})}) for i in idx]
-        except BaseException:
-            self._b.rngs = saved
-            raise
+        self._b.reset_envs(idx, [{**options, **(per_env[i] if per_env is not None else {})} for i in idx],
+                           None if seed is None else lambda: self._b.seed(seed, mask))
         if seed is not None:
             self.action_space.seed(seed if isinstance(seed, int) else None)
-        for i, cfg in zip(idx, cfgs):
-            self._b.replay_env(i, cfg)
         self._needs_reset[mask] = False
         return self._b.observations(), self._b.reset_infos()
 
