@@ -9,8 +9,8 @@ SB3 script), torch's own ``libgomp``. Measured here (``results/benchmarks_thread
   ``torch.set_num_threads(1)`` silently became 2 after the first step of a 256-vehicle env;
 * GNU OpenMP's default wait policy spins a thread for up to 300,000 iterations after each
   region; beside another job the region then waits a scheduler time slice for a thread with no
-  core: with one core held by a busy process the batched env at 256 vehicles made 6,224
-  simulated s per wall s on numba's own pool, 17,582 on one thread.
+  core: with one core held by a busy process the batched env at 256 vehicles made 5,639
+  simulated s per wall s on numba's own pool, 18,802 on one thread.
 
 What :func:`configure` does, once, right before numba's pool starts (the first parallel kernel
 call, or an explicit call), each item only where the user has not set it:
@@ -23,10 +23,10 @@ call, or an explicit call), each item only where the user has not set it:
 * that runtime waits passively (``OMP_WAIT_POLICY=PASSIVE`` in the environment while numba loads
   it, then the environment is restored, so torch's runtime never sees it); a user's own
   ``OMP_WAIT_POLICY`` or ``GOMP_SPINCOUNT`` wins (it then applies to both runtimes, as OpenMP
-  defines). Measured: beside a busy core the passive pool keeps the one-thread speed (17,758, 2.9x
-  numba's own pool), on the idle machine 0.86x numba's own pool in that run;
+  defines). Measured: beside a busy core the passive pool keeps the one-thread speed (18,436, 3.3x
+  numba's own pool), on the idle machine 0.75x numba's own pool in that run;
 * nothing about torch. torch's own default threads cost an SB3 script far more beside another
-  job than the physics does (SB3 PPO on CartPole, no wpmpc code: 18,726 -> 2,475 env steps/s with
+  job than the physics does (SB3 PPO on CartPole, no wpmpc code: 18,609 -> 1,766 env steps/s with
   one core busy, ``results/benchmarks_threads_cartpole.md``); the README's "Threads" section
   gives the numbers and the one-line fix.
 
