@@ -21,6 +21,7 @@ from experiments.cli import add_report_arguments, parse_report_args
 from wpmpc_gym import dynamics as D
 from wpmpc_gym.config import VehicleConfig
 from wpmpc_gym.files import write_atomic
+from wpmpc_gym.records import World, empty_obstacles
 from wpmpc_gym.vehicle import hover_rotor_speed, param_vector
 
 
@@ -28,11 +29,12 @@ def step_response(v: VehicleConfig, seconds: float = 4.0, dt: float = 1e-3) -> n
     p = param_vector(v)
     s = D.hover_state(1, np.zeros(3), hover_rotor_speed(v))
     cmd = np.array([[1.0, 0.0, v.mass_kg * v.gravity_m_s2]])
-    none = (np.zeros((1, 8, 3)), np.ones((1, 8)), np.zeros(1, np.int64))
+    veh, none = D.vehicles(s, p), empty_obstacles(1, 1, 8)
+    world = World(dt, 1, np.full(3, -1e9), np.full(3, 1e9))
     out, rec, fx = np.zeros((1, 3)), np.zeros((1, 4)), []
     for _ in range(int(seconds / dt)):
-        D.advance(s, cmd, np.zeros((1, 3)), p, 1, dt, *none, np.full(3, -1e9), np.full(3, 1e9), rec)
-        D.realized_thrust(s, p, out)
+        D.advance(veh, cmd, np.zeros((1, 3)), none, world, rec)
+        D.realized_thrust(veh, out)
         fx.append(out[0, 0])
     return np.array(fx)
 

@@ -16,7 +16,25 @@ import numpy as np
 
 from wpmpc_gym.attitude import attitude_command, attitude_torque
 from wpmpc_gym.obstacle import signed_distance_xyz
-from wpmpc_gym.vehicle import P_G, P_JX, P_JY, P_JZ, P_MASS, P_TAU, mix, rotor_wrench
+from wpmpc_gym.vehicle import P_ARM, P_G, P_JX, P_JY, P_JZ, P_KF, P_KT, P_MASS, P_TAU, P_WMAX, rotor_wrench
+
+
+@numba.njit(cache=True, inline="always")
+def mix(thrust, tx, ty, tz, p, out):
+    """The mixer of 0.2 (vehicle.mix then): rotor speed commands (rad/s) written to out (4,)."""
+    half_inv_l = 0.5 / p[P_ARM]
+    quarter_inv_c = 0.25 * p[P_KF] / p[P_KT]
+    inv_kf = 1.0 / p[P_KF]
+    w_max = p[P_WMAX]
+    f0 = 0.25 * thrust
+    f1 = f0 - ty * half_inv_l - tz * quarter_inv_c
+    f2 = f0 + tx * half_inv_l + tz * quarter_inv_c
+    f3 = f0 + ty * half_inv_l - tz * quarter_inv_c
+    f4 = f0 - tx * half_inv_l + tz * quarter_inv_c
+    out[0] = min(math.sqrt(max(f1, 0.0) * inv_kf), w_max)
+    out[1] = min(math.sqrt(max(f2, 0.0) * inv_kf), w_max)
+    out[2] = min(math.sqrt(max(f3, 0.0) * inv_kf), w_max)
+    out[3] = min(math.sqrt(max(f4, 0.0) * inv_kf), w_max)
 
 
 @numba.njit(cache=True)

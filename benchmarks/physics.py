@@ -70,36 +70,69 @@ def accuracy(seconds: float = 0.5) -> dict[str, list[float]]:
         return s[0, :3]
 
     out = {}
-    for name, adv in (("0.2 kernel", legacy_kernel.advance_open_loop),
-                      ("today", dynamics.advance_open_loop)):
+    def today(s, c, fd, p, n_sub, dt):
+        dynamics.advance_open_loop(dynamics.vehicles(s, p), c, fd, n_sub, dt)
+
+    for name, adv in (("0.2 kernel", legacy_kernel.advance_open_loop), ("today", today)):
         ref = run(adv, 1e-3 / 32)
         out[name] = [float(np.linalg.norm(run(adv, dt) - ref)) for dt in (1e-3, 5e-4, 2.5e-4)]
     return out
 
 
 # ---------------------------------------------------------------- 2. kernel
-def kernel_rates(ns: tuple[int, ...], repeats: int) -> list[tuple[int, float, float]]:
-    """(n, vehicle-steps/s of the 0.2 kernel, of today's) per batch size."""
-    from benchmarks import legacy_kernel
+KERNELS = ("0.2 kernel", "126e0c9 kernel", "today", "today, own masses")
+
+
+def _kernel_calls(n: int) -> dict:
+    """One control step of n vehicles for each of ``KERNELS``, as argument-free callables."""
+    from benchmarks import legacy_kernel, shared_params_kernel
     from wpmpc_gym import dynamics
     from wpmpc_gym.config import VehicleConfig
     from wpmpc_gym.obstacle import Polytope
-    from wpmpc_gym.vehicle import hover_rotor_speed, param_vector
+    from wpmpc_gym.records import World, empty_obstacles
+    from wpmpc_gym.vehicle import P_MASS, hover_rotor_speed, param_vector
 
     v = VehicleConfig()
     p = param_vector(v)
     normals_1, offsets_1 = Polytope.box([9, 1, 1], [10, 2, 2]).padded(8)
+    cmd, fd = np.tile([0.2, 0.1, 9.9], (n, 1)), np.zeros((n, 3))
+    normals, offsets, nf = np.tile(normals_1, (n, 1, 1)), np.tile(offsets_1, (n, 1)), np.full(n, 6)
+    lo, hi, rec = np.full(3, -1e3), np.full(3, 1e3), np.zeros((n, 4))
+    obstacles = empty_obstacles(n, 1, 8)
+    obstacles.normals[:, 0], obstacles.offsets[:, 0], obstacles.n_faces[:, 0] = normals, offsets, nf
+    world = World(1e-3, 100, lo, hi)
+    masses = np.tile(p, (n, 1))
+    masses[:, P_MASS] *= np.linspace(0.8, 1.2, n)
+    s_old, s_shared, s_today, s_own = (dynamics.hover_state(n, np.zeros(3), hover_rotor_speed(v))
+                                       for _ in range(4))
+    veh, own = dynamics.vehicles(s_today, p), dynamics.vehicles(s_own, masses)
+    return {
+        "0.2 kernel": lambda: legacy_kernel.advance(s_old, cmd, fd, p, 100, 1e-3, normals, offsets,
+                                                    nf, lo, hi, rec),
+        "126e0c9 kernel": lambda: shared_params_kernel.advance(s_shared, cmd, fd, p, 100, 1e-3, normals,
+                                                               offsets, nf, lo, hi, rec),
+        "today": lambda: dynamics.advance(veh, cmd, fd, obstacles, world, rec),
+        "today, own masses": lambda: dynamics.advance(own, cmd, fd, obstacles, world, rec),
+    }
+
+
+def kernel_rates(ns: tuple[int, ...], repeats: int) -> list[tuple[int, dict[str, float]]]:
+    """Vehicle-steps/s per batch size of: the 0.2 kernel, the shared-parameter kernel of
+    126e0c9 (``benchmarks/shared_params_kernel.py``), today's per-vehicle kernel with identical
+    parameters and with a different mass per vehicle. Timed in interleaved rounds (one call of
+    each per round), medians over ``repeats`` rounds, so that drift hits all alike."""
     rows = []
     for n in ns:
-        args = (np.tile([0.2, 0.1, 9.9], (n, 1)), np.zeros((n, 3)), p, 100, 1e-3,
-                np.tile(normals_1, (n, 1, 1)), np.tile(offsets_1, (n, 1)), np.full(n, 6),
-                np.full(3, -1e3), np.full(3, 1e3), np.zeros((n, 4)))
-        rates = []
-        for adv in (legacy_kernel.advance, dynamics.advance):
-            s = dynamics.hover_state(n, np.zeros(3), hover_rotor_speed(v))
-            t = _median_time(lambda adv=adv, s=s, args=args: adv(s, *args), repeats)
-            rates.append(n * 100 / t)
-        rows.append((n, rates[0], rates[1]))
+        calls = _kernel_calls(n)
+        times: dict[str, list[float]] = {k: [] for k in KERNELS}
+        for f in calls.values():  # compile and warm up
+            f(), f()
+        for _ in range(repeats):
+            for k in KERNELS:
+                t0 = time.perf_counter()
+                calls[k]()
+                times[k].append(time.perf_counter() - t0)
+        rows.append((n, {k: n * 100 / float(np.median(t)) for k, t in times.items()}))
     return rows
 
 
@@ -277,11 +310,20 @@ def main(argv=None) -> None:
         f"Blocks of {dynamics.BLOCK} vehicles vectorized across vehicles; numba threads from "
         f"{dynamics.PARALLEL_MIN_VEHICLES} vehicles.",
         "",
-        "| vehicles | 0.2 kernel [vehicle-steps/s] | today [vehicle-steps/s] | ratio | today, simulated s / wall s |",
-        "|---|---|---|---|---|",
+        "Today's kernel reads each vehicle's parameters per SIMD lane (one batch may fly different "
+        "vehicles); the 126e0c9 kernel (`benchmarks/shared_params_kernel.py`) held one parameter "
+        "vector shared by the batch in registers. `own masses`: today's with masses 0.8-1.2 kg "
+        "spread over the batch. Interleaved rounds, medians.",
+        "",
+        "| vehicles | 0.2 kernel [vehicle-steps/s] | 126e0c9 kernel | today | today, own masses | "
+        "today / 0.2 | today / 126e0c9 | today, simulated s / wall s |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    for n, old, new in kern:
-        lines.append(f"| {n} | {old:,.0f} | {new:,.0f} | **{new / old:.1f}x** | {new / 1000:,.0f} |")
+    for n, r in kern:
+        new = r["today"]
+        lines.append(f"| {n} | {r['0.2 kernel']:,.0f} | {r['126e0c9 kernel']:,.0f} | {new:,.0f} | "
+                     f"{r['today, own masses']:,.0f} | **{new / r['0.2 kernel']:.1f}x** | "
+                     f"**{new / r['126e0c9 kernel']:.2f}x** | {new / 1000:,.0f} |")
     lines += [
         "",
         "## 3. Env through the public APIs",

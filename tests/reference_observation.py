@@ -20,14 +20,15 @@ def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return unit, norm
 
 
-def rl_observation_reference(core: Any, paper: np.ndarray, prev_action: np.ndarray) -> np.ndarray:
-    """(n, 46 + 5F) RL features of a ``QuadBatch`` from its paper observation ``paper``.
+def rl_observation_reference(core: Any) -> np.ndarray:
+    """(n, 46 + 5F) RL features of a ``QuadBatch`` from its paper observation ``core.obs``.
 
     Reads from the core only what the paper observation lacks and the MPC could know as well:
     the start of the current leg (mission data), the step count (for the time left) and the
     previous step's velocity (the MPC's x_{k-1}).
-    ``prev_action`` (n, 3): the previous thrust in hover-centred normalized units.
+    ``core.progress.prev_action`` (n, 3): the previous thrust in hover-centred normalized units.
     """
+    paper, prev_action = core.obs, core.progress.prev_action
     n = core.n
     rows = np.arange(n)
     F = core.cfg.max_obstacle_faces
@@ -42,7 +43,7 @@ def rl_observation_reference(core: Any, paper: np.ndarray, prev_action: np.ndarr
     out[:, RL_WAYPOINT_DIR] = to_w / np.maximum(d_w, DIRECTION_FADE_M)[:, None]
     out[:, RL_WAYPOINT_DIST] = np.minimum(d_w, 20.0) / 10.0
     out[:, RL_NEXT_LEG] = np.clip((w_next - w) / 10.0, -2.0, 2.0)
-    w_prev = core.waypoints[rows, np.maximum(core.wp_index - 1, 0)]
+    w_prev = core.routes.waypoints[rows, np.maximum(core.progress.wp_index - 1, 0)]
     leg, leg_len = _unit(w - w_prev)
     leg = np.where(leg_len[:, None] > 1e-9, leg, u_w)  # before the first switch: towards w(1)
     along = np.einsum("ij,ij->i", r - w_prev, leg)
@@ -64,8 +65,8 @@ def rl_observation_reference(core: Any, paper: np.ndarray, prev_action: np.ndarr
     out[:, RL_PREV_ACTION] = prev_action
     out[:, RL_IS_LAST] = paper[:, OBS_IS_LAST]
     out[:, RL_LAST_REACHED] = paper[:, OBS_LAST_REACHED]
-    out[:, RL_TIME_LEFT] = 1.0 - core.steps / core.max_steps
-    out[:, RL_VELOCITY_CHANGE] = np.clip(v - core.prev_velocity, -3.0, 3.0)
+    out[:, RL_TIME_LEFT] = 1.0 - core.progress.steps / core.max_steps
+    out[:, RL_VELOCITY_CHANGE] = np.clip(v - core.progress.prev_velocity, -3.0, 3.0)
     has = paper[:, OBS_HAS_OBSTACLE] > 0
     out[:, RL_HAS_OBSTACLE] = has
     if np.any(has):

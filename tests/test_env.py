@@ -233,8 +233,8 @@ def test_the_compiled_rl_observation_equals_its_numpy_statement():
     blocked = 0
     for _ in range(120):
         venv.step(rng.uniform(-3, 3, (64, 3)) + [0.0, 0.0, 9.81])
-        new = rl_observation(core, core.obs, core.prev_action)
-        ref = rl_observation_reference(core, core.obs, core.prev_action)
+        new = rl_observation(core)
+        ref = rl_observation_reference(core)
         np.testing.assert_allclose(new, ref, rtol=0, atol=1e-13)
         assert np.array_equal(new.astype(np.float32), ref.astype(np.float32))
         blocked += int(new[:, layout.RL_LEG_BLOCKED].sum())
@@ -259,8 +259,8 @@ def test_the_rl_hold_reference_vanishes_at_the_last_waypoint():
     assert np.linalg.norm(r) < 0.01 and np.linalg.norm(v) < 0.01
     np.testing.assert_allclose(obs[RL_WAYPOINT_DIR], wq - r, atol=1e-12)  # within 1 m: not a unit vector
     np.testing.assert_allclose(obs[RL_VELOCITY_ERROR], ((wq - r) / 1.0 - v) / 3.0, atol=1e-12)  # about 0.1, not 1
-    np.testing.assert_allclose(rl_observation(core, core.obs, core.prev_action),
-                               rl_observation_reference(core, core.obs, core.prev_action), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(rl_observation(core),
+                               rl_observation_reference(core), rtol=0, atol=1e-13)
     # far from w(q) the hold reference is capped at v_ref and points at it
     far = gym.make("WaypointQuad-v0", observation="rl", obstacle=None, dtype="float64",
                    waypoints=[[0, 0, 0], [0.3, 0, 0]], reference_speed=3.0, detection_radius=0.5)
@@ -272,5 +272,5 @@ def test_the_rl_hold_reference_vanishes_at_the_last_waypoint():
     d = np.linalg.norm(wq - r)
     assert d > 3.0 and obs[RL_LAST_REACHED] == 1.0
     np.testing.assert_allclose(obs[RL_VELOCITY_ERROR], np.clip((3.0 * (wq - r) / d - v) / 3.0, -3, 3), atol=1e-9)
-    np.testing.assert_allclose(rl_observation(core, core.obs, core.prev_action),
-                               rl_observation_reference(core, core.obs, core.prev_action), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(rl_observation(core),
+                               rl_observation_reference(core), rtol=0, atol=1e-13)

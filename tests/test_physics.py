@@ -8,6 +8,7 @@ import pytest
 from wpmpc_gym import dynamics as D
 from wpmpc_gym.config import VehicleConfig
 from wpmpc_gym.obstacle import Polytope
+from wpmpc_gym.records import ObstacleSet, World, empty_obstacles
 from wpmpc_gym.vehicle import hover_rotor_speed, mix, param_vector, rotor_wrench
 
 V = VehicleConfig()
@@ -15,36 +16,44 @@ P = param_vector(V)
 DT = 1e-3
 
 
+def _world(n_sub, dt=DT):
+    return World(dt, n_sub, np.full(3, -1e3), np.full(3, 1e3))
+
+
 def _advance(state, cmd, n_sub, obstacle=None, dist=(0, 0, 0)):
     n = state.shape[0]
-    normals, offsets, nf = np.zeros((n, 8, 3)), np.ones((n, 8)), np.zeros(n, np.int64)
+    obstacles = empty_obstacles(n, 1, 8)
     if obstacle is not None:
-        normals[:], offsets[:] = obstacle.padded(8)
-        nf[:] = obstacle.n_faces
+        obstacles.normals[:, 0], obstacles.offsets[:, 0] = obstacle.padded(8)
+        obstacles.n_faces[:, 0] = obstacle.n_faces
     rec = np.zeros((n, 4))
-    D.advance(state, np.atleast_2d(np.asarray(cmd, float)), np.tile(dist, (n, 1)).astype(float),
-              P, n_sub, DT, normals, offsets, nf, np.full(3, -1e3), np.full(3, 1e3), rec)
+    D.advance(D.vehicles(state, P), np.atleast_2d(np.asarray(cmd, float)),
+              np.tile(dist, (n, 1)).astype(float), obstacles, _world(n_sub), rec)
     return rec
+
+
+def _open_loop(state, cmd, n_sub, dt=DT, params=P):
+    D.advance_open_loop(D.vehicles(state, params), cmd, np.zeros((state.shape[0], 3)), n_sub, dt)
 
 
 def test_hover_speed_balances_weight():
     w = hover_rotor_speed(V)
     assert w * 60 / (2 * math.pi) == pytest.approx(2673, abs=1)  # hover: sqrt(m g / (4 kf)), about 2673 rpm
     s = D.hover_state(1, np.zeros(3), w)
-    D.advance_open_loop(s, np.full((1, 4), w), np.zeros((1, 3)), P, 2000, DT)
+    _open_loop(s, np.full((1, 4), w), 2000)
     assert np.abs(s[0, 0:6]).max() < 1e-9  # 2 s of hover: no drift
 
 
 def test_free_fall_with_rotors_stopped():
     s = D.hover_state(1, np.zeros(3), 0.0)
-    D.advance_open_loop(s, np.zeros((1, 4)), np.zeros((1, 3)), P, 1000, DT)
+    _open_loop(s, np.zeros((1, 4)), 1000)
     assert s[0, 2] == pytest.approx(-0.5 * V.gravity_m_s2, rel=1e-9)
     assert s[0, 5] == pytest.approx(-V.gravity_m_s2, rel=1e-9)
 
 
 def test_motor_lag_is_first_order_with_tau():
     s = D.hover_state(1, np.zeros(3), 0.0)
-    D.advance_open_loop(s, np.full((1, 4), 500.0), np.zeros((1, 3)), P, 10, DT)  # t = tau
+    _open_loop(s, np.full((1, 4), 500.0), 10)  # t = tau
     assert s[0, 13] == pytest.approx(500.0 * (1 - math.exp(-1)), rel=1e-12)
 
 
@@ -53,7 +62,7 @@ def test_constant_thrust_vector_is_realized_after_settling():
     s = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
     _advance(s, cmd, 3000)  # 3 s: the J-scaled PD loop (poles -4 +- 2j) has settled
     out = np.zeros((1, 3))
-    D.realized_thrust(s, P, out)
+    D.realized_thrust(D.vehicles(s, P), out)
     assert np.abs(out[0] - cmd).max() < 1e-3  # stated tolerance: 1 mN
 
 
@@ -85,7 +94,7 @@ def test_torque_free_rotation_conserves_angular_momentum():
         return R @ (J * st[10:13])
 
     h0 = h_ground(s[0])
-    D.advance_open_loop(s, np.zeros((1, 4)), np.zeros((1, 3)), P, 5000, DT)
+    _open_loop(s, np.zeros((1, 4)), 5000)
     assert np.linalg.norm(h_ground(s[0]) - h0) / np.linalg.norm(h0) < 1e-8
     assert not np.allclose(s[0, 10:13], [3.0, -2.0, 5.0])  # it did tumble
 
@@ -153,7 +162,7 @@ def _open_loop_case(dt, commands, hold_s=0.01):
     s = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
     n = int(round(hold_s / dt))
     for c in commands:
-        D.advance_open_loop(s, c[None, :], np.zeros((1, 3)), P, n, dt)
+        _open_loop(s, c[None, :], n, dt)
     return s[0]
 
 
@@ -172,7 +181,7 @@ def test_rotor_commands_and_speeds_are_capped_at_w_max():
     w_max = V.max_rotor_speed_rpm * 2 * math.pi / 60
     s = D.hover_state(1, np.zeros(3), hover_rotor_speed(V))
     s[0, 13] = 2 * w_max  # a state beyond the motor's limit is brought back to it
-    D.advance_open_loop(s, np.array([[3 * w_max, -50.0, w_max, 0.0]]), np.zeros((1, 3)), P, 200, DT)
+    _open_loop(s, np.array([[3 * w_max, -50.0, w_max, 0.0]]), 200)
     assert s[0, 13] == pytest.approx(w_max, rel=1e-9) and s[0, 13] <= w_max
     assert 0.0 <= s[0, 14] < 1e-3 * w_max  # negative command -> 0 (rotors do not reverse)
     assert s[0, 15] <= w_max
@@ -219,17 +228,16 @@ def test_batched_kernel_is_bitwise_independent_of_batch_size_position_and_thread
     cmd = rng.uniform([-1, -1, 2], [1, 1, 20], (n, 3))
     fd = rng.uniform(-0.5, 0.5, (n, 3))
     wall = Polytope.box([0.0, -5, -5], [0.3, 5, 5])
-    normals, offsets = np.zeros((n, 8, 3)), np.ones((n, 8))
-    normals[:], offsets[:] = wall.padded(8)
-    nf = np.where(np.arange(n) % 2 == 0, wall.n_faces, 0)
-    args = (P, 100, DT, normals, offsets, nf, np.full(3, -1e3), np.full(3, 1e3))
+    obstacles = empty_obstacles(n, 1, 8)
+    obstacles.normals[:, 0], obstacles.offsets[:, 0] = wall.padded(8)
+    obstacles.n_faces[:, 0] = np.where(np.arange(n) % 2 == 0, wall.n_faces, 0)
     big, rec = s0.copy(), np.zeros((n, 4))
-    D.advance(big, cmd, fd, *args, rec)
+    D.advance(D.vehicles(big, P), cmd, fd, obstacles, _world(100), rec)
     serial, rec_s = s0.copy(), np.zeros((n, 4))
-    D._advance_serial(serial, cmd, fd, *args, rec_s)
+    D._advance_serial(D.vehicles(serial, P), cmd, fd, obstacles, _world(100), rec_s)
     assert np.array_equal(big, serial) and np.array_equal(rec, rec_s)
     for i in (0, 13, n - 1):  # each vehicle alone gives the same bits
         one, rec1 = s0[i:i + 1].copy(), np.zeros((1, 4))
-        D.advance(one, cmd[i:i + 1], fd[i:i + 1], P, 100, DT, normals[i:i + 1], offsets[i:i + 1],
-                  nf[i:i + 1], np.full(3, -1e3), np.full(3, 1e3), rec1)
+        alone = ObstacleSet(*(a[i:i + 1] for a in obstacles))
+        D.advance(D.vehicles(one, P), cmd[i:i + 1], fd[i:i + 1], alone, _world(100), rec1)
         assert np.array_equal(one[0], big[i]) and np.array_equal(rec1[0], rec[i])

@@ -9,6 +9,10 @@ share every line of the physics and logic.
 Everything after the physics (tracking errors, eq. (35), the nearest obstacle point, the reward,
 episode ends, the paper observation, the realized thrust) is one compiled pass over the vehicles,
 ``_after_physics``: a control step costs the physics plus a few microseconds of Python.
+
+The batch's data are the named records of ``records.py`` (vehicles, obstacle set, world, routes,
+progress, rules, outputs), built once here and updated in place; each vehicle has its own
+parameter row (``reset_vehicle(..., params=...)``) and K obstacle slots.
 """
 
 from __future__ import annotations
@@ -19,120 +23,154 @@ import numba
 import numpy as np
 
 from . import dynamics
-from .actions import hover_thrust
 from .config import MAX_WAYPOINTS, EnvConfig
 from .mission import Mission, segment_distance, switch_step
 from .observation import fill_face_rows, fill_paper_row, obs_dim, rl_observation
-from .obstacle import nearest_into, to_nearest_batch
-from .reward import step_reward, weight_vector
-from .vehicle import hover_rotor_speed, param_vector
+from .obstacle import to_nearest_of_set
+from .records import (
+    REC_INSIDE_STEPS,
+    REC_LEFT_BOX,
+    REC_MAX_PENETRATION,
+    REC_MIN_SIGNED_DIST,
+    STATE_DIM,
+    Progress,
+    Routes,
+    StepRules,
+    Vehicles,
+    World,
+    empty_obstacles,
+    step_outputs,
+)
+from .reward import (
+    T_ACTION_CHANGE,
+    T_CLEARANCE,
+    T_COMPLETED,
+    T_EN_ROUTE,
+    T_FIRST_ENTRY,
+    T_HOLD_DISTANCE,
+    T_HOLDING,
+    T_INSIDE_FRACTION,
+    T_LEFT_BOX,
+    T_LEG_ERROR,
+    T_NEWLY_REACHED,
+    T_PENETRATION,
+    T_POTENTIAL_GAIN,
+    T_SPEED_ERROR,
+    T_STEPS_LEFT,
+    T_TERMINATED,
+    TERMS_DIM,
+    step_reward,
+    weight_vector,
+)
+from .vehicle import P_G, P_MASS, hover_speeds, param_table
 
 
 class QuadBatch:
-    """n vehicles sharing one vehicle model, physics rate and boxes, each with its own mission."""
+    """n vehicles sharing one physics rate, boxes and rules, each with its own mission,
+    obstacles and vehicle parameters.
+
+    Records (``records.py``): ``vehicles`` (state, params, hover thrust), ``obstacles`` (K slots),
+    ``world``, ``routes``, ``progress``, ``rules``, ``out``; ``obs`` the paper observations.
+    """
 
     def __init__(self, cfg: EnvConfig, n: int):
         self.cfg = cfg
         self.n = n
-        self.params = param_vector(cfg.vehicle)
-        self.dt = 1.0 / cfg.physics_rate_hz
-        self.n_sub = cfg.substeps
         self.T = cfg.control_period_s
         self.max_steps = int(round(cfg.time_limit_s / cfg.control_period_s))
-        self.box_lo = np.array(cfg.position_min_m, dtype=float)
-        self.box_hi = np.array(cfg.position_max_m, dtype=float)
         self.f_min = np.array(cfg.thrust_min_n, dtype=float)
         self.f_max = np.array(cfg.thrust_max_n, dtype=float)
-        self.hover_speed = hover_rotor_speed(cfg.vehicle)
         F = cfg.max_obstacle_faces
-        self.state = np.zeros((n, dynamics.STATE_DIM))
-        self.prev_thrust = np.zeros((n, 3))
-        self.prev_action = np.zeros((n, 3))  # prev_thrust in hover-centred normalized units
-        self.prev_velocity = np.zeros((n, 3))  # v_G one control step ago (RL_VELOCITY_CHANGE)
-        self.reached_last_at = np.zeros(n, dtype=np.int64)  # step at which w(q) was reached
+        #: the config's vehicle as a parameter row: what a reset without ``params`` flies
+        self.default_params = param_table(cfg.vehicle, 1)[0]
+        self.vehicles = Vehicles(np.zeros((n, STATE_DIM)), param_table(cfg.vehicle, n), np.zeros((n, 3)))
+        self.vehicles.hover_thrust[:, 2] = self.vehicles.params[:, P_MASS] * self.vehicles.params[:, P_G]
+        self.obstacles = empty_obstacles(n, 1, F)
+        self.world = World(1.0 / cfg.physics_rate_hz, cfg.substeps,
+                           np.array(cfg.position_min_m, dtype=float), np.array(cfg.position_max_m, dtype=float))
+        self.routes = Routes(np.zeros((n, MAX_WAYPOINTS, 3)), np.ones(n, dtype=np.int64),
+                             np.zeros((n, MAX_WAYPOINTS)), np.ones(n), np.ones(n), np.zeros((n, 3)))
+        self.progress = Progress(
+            wp_index=np.zeros(n, dtype=np.int64), last_reached=np.zeros(n, dtype=bool),
+            reached_count=np.zeros(n, dtype=np.int64), steps=np.zeros(n, dtype=np.int64),
+            reached_last_at=np.zeros(n, dtype=np.int64), collided=np.zeros(n, dtype=bool),
+            potential=np.zeros(n), prev_thrust=np.zeros((n, 3)), prev_action=np.zeros((n, 3)),
+            prev_velocity=np.zeros((n, 3)), to_obstacle=np.zeros((n, 3)))
         # hold_time_s as control steps (0: episodes end at the time limit only)
-        self.hold_steps = 0 if cfg.hold_time_s is None else \
+        hold_steps = 0 if cfg.hold_time_s is None else \
             max(1, int(round(cfg.hold_time_s / cfg.control_period_s)))
-        self.waypoints = np.zeros((n, MAX_WAYPOINTS, 3))
-        self.n_waypoints = np.ones(n, dtype=np.int64)
-        self.wp_index = np.zeros(n, dtype=np.int64)
-        self.last_reached = np.zeros(n, dtype=bool)
-        self.reached_count = np.zeros(n, dtype=np.int64)
-        self.ref_speed = np.ones(n)
-        self.radius = np.ones(n)
-        self.disturbance = np.zeros((n, 3))
-        self.normals = np.zeros((n, F, 3))
-        self.offsets = np.ones((n, F))
-        self.n_faces = np.zeros(n, dtype=np.int64)
-        self.steps = np.zeros(n, dtype=np.int64)
+        self.rules = StepRules(self.T, self.max_steps, hold_steps, cfg.hold_radius_m,
+                               cfg.terminate_on_collision, self.f_min, self.f_max,
+                               weight_vector(cfg.reward))
+        self.out = step_outputs(n)
         self.missions: list[Mission | None] = [None] * n
-        self._record = np.zeros((n, dynamics.REC_DIM))
-        self.to_obstacle = np.zeros((n, 3))  # r_G -> nearest obstacle point, refreshed per step
-        self.route_after = np.zeros((n, MAX_WAYPOINTS))  # route length from w(j) to w(q), m
-        self.potential = np.zeros(n)  # the reward's potential Phi (wpmpc_gym.reward)
-        self.collided = np.zeros(n, dtype=bool)  # entered the obstacle earlier in the episode
-        self.f_hover = hover_thrust(cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2)
-        self.weights = weight_vector(cfg.reward)
         self.obs = np.zeros((n, obs_dim(F)))  # paper observations, kept current
-        # per-step outputs of _after_physics (copied into the info dict)
-        self._cross_track = np.zeros(n)
-        self._realized = np.zeros((n, 3))
-        self._reward = np.zeros(n)
-        self._terminated = np.zeros(n, dtype=bool)
-        self._truncated = np.zeros(n, dtype=bool)
-        self._newly = np.zeros(n, dtype=bool)
-        self._clearance = np.zeros(n)
-        self._speed = np.zeros(n)
         self._cmd = np.zeros((n, 3))
         self._clipped = np.zeros(n, dtype=bool)
-        self._inside_steps = np.zeros(n, dtype=np.int64)
-        self._left_box = np.zeros(n, dtype=bool)
+
+    @property
+    def state(self) -> np.ndarray:
+        """(n, 17) vehicle states (``records.Vehicles.state``)."""
+        return self.vehicles.state
+
+    @property
+    def f_hover(self) -> np.ndarray:
+        """(n, 3) hover thrust (0, 0, m g) of each vehicle, N, frame G: the action map's centre."""
+        return self.vehicles.hover_thrust
 
     # ------------------------------------------------------------------ reset
-    def reset_vehicle(self, i: int, mission: Mission, start_noise: np.ndarray) -> None:
-        """Put vehicle i at rest, level, at w(1) + start_noise, with mission's data; apply eq. (35)."""
+    def reset_vehicle(self, i: int, mission: Mission, start_noise: np.ndarray,
+                      params: np.ndarray | None = None) -> None:
+        """Put vehicle i at rest, level, at w(1) + start_noise, with mission's data; apply eq. (35).
+
+        ``params``: the vehicle's (P,) parameter row for this episode (``vehicle.param_table``);
+        None flies the config's vehicle.
+        """
         q = len(mission.waypoints)
         if q > MAX_WAYPOINTS:
             raise ValueError(f"mission has {q} waypoints, more than MAX_WAYPOINTS={MAX_WAYPOINTS}")
+        veh, obst, rt, pg = self.vehicles, self.obstacles, self.routes, self.progress
+        veh.params[i] = self.default_params if params is None else params
+        veh.hover_thrust[i] = (0.0, 0.0, veh.params[i, P_MASS] * veh.params[i, P_G])
         self.missions[i] = mission
-        self.waypoints[i] = mission.waypoints[-1]
-        self.waypoints[i, :q] = mission.waypoints
-        self.n_waypoints[i] = q
-        self.wp_index[i] = 0
-        self.last_reached[i] = False
-        self.reached_count[i] = 0
-        self.ref_speed[i] = mission.reference_speed
-        self.radius[i] = mission.detection_radius
-        self.disturbance[i] = mission.disturbance
-        if mission.obstacle is None:
-            self.n_faces[i] = 0
-            self.normals[i] = 0.0
-            self.offsets[i] = 1.0
-        else:
-            self.normals[i], self.offsets[i] = mission.obstacle.padded(self.cfg.max_obstacle_faces)
-            self.n_faces[i] = mission.obstacle.n_faces
-        self.state[i] = dynamics.hover_state(1, mission.waypoints[0] + start_noise, self.hover_speed)[0]
-        self.prev_thrust[i] = self.f_hover
-        self.prev_action[i] = 0.0  # hover
-        self.prev_velocity[i] = self.state[i, 3:6]
-        self.steps[i] = 0
-        self.reached_last_at[i] = 0
-        self.collided[i] = False
+        rt.waypoints[i] = mission.waypoints[-1]
+        rt.waypoints[i, :q] = mission.waypoints
+        rt.n_waypoints[i] = q
+        rt.ref_speed[i] = mission.reference_speed
+        rt.radius[i] = mission.detection_radius
+        rt.disturbance[i] = mission.disturbance
         legs = np.linalg.norm(np.diff(mission.waypoints, axis=0), axis=1)
-        self.route_after[i] = 0.0
-        self.route_after[i, :q - 1] = np.cumsum(legs[::-1])[::-1]
-        p = self.state[i]
-        newly, self.wp_index[i], self.last_reached[i] = switch_step(
-            p[0], p[1], p[2], self.waypoints[i], q, self.wp_index[i], self.radius[i], False)
-        self.reached_count[i] += int(newly)
-        to_nearest_batch(self.state[i:i + 1, 0:3], self.normals[i:i + 1], self.offsets[i:i + 1],
-                         self.n_faces[i:i + 1], self.to_obstacle[i:i + 1])
-        self.potential[i] = route_potential(p, self.waypoints[i], self.wp_index[i], self.route_after[i],
-                                      self.ref_speed[i], self.T)
-        fill_face_rows(self.obs[i], self.normals[i], self.offsets[i])
-        fill_paper_row(self.obs[i], self.state[i], self.waypoints[i], q, self.wp_index[i],
-                       self.last_reached[i], self.ref_speed[i], self.prev_thrust[i],
-                       self.to_obstacle[i], self.n_faces[i])
+        rt.route_after[i] = 0.0
+        rt.route_after[i, :q - 1] = np.cumsum(legs[::-1])[::-1]
+        shapes = [] if mission.obstacle is None else [mission.obstacle]
+        if len(shapes) > obst.n_faces.shape[1]:
+            raise ValueError(f"mission has {len(shapes)} obstacles, more than the batch's "
+                             f"{obst.n_faces.shape[1]} slots")
+        obst.normals[i], obst.offsets[i], obst.n_faces[i] = 0.0, 1.0, 0
+        for k, shape in enumerate(shapes):
+            obst.normals[i, k], obst.offsets[i, k] = shape.padded(self.cfg.max_obstacle_faces)
+            obst.n_faces[i, k] = shape.n_faces
+        veh.state[i] = dynamics.hover_state(1, mission.waypoints[0] + start_noise,
+                                            hover_speeds(veh.params[i:i + 1]))[0]
+        pg.prev_thrust[i] = veh.hover_thrust[i]
+        pg.prev_action[i] = 0.0  # hover
+        pg.prev_velocity[i] = veh.state[i, 3:6]
+        pg.steps[i] = 0
+        pg.reached_last_at[i] = 0
+        pg.collided[i] = False
+        pg.last_reached[i] = False
+        pg.reached_count[i] = 0
+        s = veh.state[i]
+        newly, pg.wp_index[i], pg.last_reached[i] = switch_step(
+            s[0], s[1], s[2], rt.waypoints[i], q, 0, rt.radius[i], False)
+        pg.reached_count[i] += int(newly)
+        to_nearest_of_set(s[0], s[1], s[2], obst.normals[i], obst.offsets[i], obst.n_faces[i],
+                          np.empty(3), pg.to_obstacle[i])
+        pg.potential[i] = route_potential(s, rt.waypoints[i], pg.wp_index[i], rt.route_after[i],
+                                          rt.ref_speed[i], self.T)
+        fill_face_rows(self.obs[i], obst.normals[i, 0], obst.offsets[i, 0])
+        fill_paper_row(self.obs[i], s, rt.waypoints[i], q, pg.wp_index[i], pg.last_reached[i],
+                       rt.ref_speed[i], pg.prev_thrust[i], pg.to_obstacle[i], obst.n_faces[i, 0])
 
     # ------------------------------------------------------------------ step
     def step(self, thrust_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -141,45 +179,36 @@ class QuadBatch:
         The command must be finite (checked by the callers); it is clipped to the thrust box.
         Returns rewards (n,), terminated (n,), truncated (n,), info dict of (n, ...) arrays.
         """
-        cmd, clipped = self._cmd, self._clipped
+        cmd, clipped, out, pg = self._cmd, self._clipped, self.out, self.progress
         _clip_to_box(thrust_cmd, self.f_min, self.f_max, cmd, clipped)
-        self.prev_velocity[:] = self.state[:, 3:6]
-        dynamics.advance(self.state, cmd, self.disturbance, self.params, self.n_sub, self.dt,
-                         self.normals, self.offsets, self.n_faces, self.box_lo, self.box_hi,
-                         self._record)
-        self.steps += 1
-        _after_physics(self.state, self._record, cmd, self.waypoints, self.n_waypoints,
-                       self.wp_index, self.last_reached, self.reached_count, self.radius,
-                       self.ref_speed, self.route_after, self.potential, self.collided, self.steps,
-                       self.max_steps, self.hold_steps, self.reached_last_at, self.normals,
-                       self.offsets, self.n_faces, self.to_obstacle,
-                       self.prev_thrust, self.prev_action, self.f_min, self.f_max, self.f_hover,
-                       self.weights, self.cfg.hold_radius_m, self.cfg.terminate_on_collision,
-                       self.n_sub, self.T, self.params, self.obs, self._reward, self._terminated,
-                       self._truncated, self._newly, self._cross_track, self._clearance,
-                       self._speed, self._realized, self._inside_steps, self._left_box)
-        rec = self._record
+        pg.prev_velocity[:] = self.vehicles.state[:, 3:6]
+        dynamics.advance(self.vehicles, cmd, self.routes.disturbance, self.obstacles, self.world,
+                         out.record)
+        pg.steps[:] += 1
+        _after_physics(self.vehicles, self.obstacles, self.world, self.routes, pg, self.rules, cmd,
+                       out, self.obs)
+        state, rec = self.vehicles.state, out.record
         info = {
-            "position": self.state[:, 0:3].copy(),
-            "velocity": self.state[:, 3:6].copy(),
-            "speed": self._speed.copy(),
-            "waypoint_index": self.wp_index.copy(),
-            "waypoints_reached": self.reached_count.copy(),
-            "reached_waypoint": self._newly.copy(),
-            "last_waypoint_reached": self.last_reached.copy(),
-            "inside_obstacle": self._inside_steps > 0,
-            "inside_obstacle_steps": self._inside_steps.copy(),
-            "penetration_m": rec[:, dynamics.REC_MAX_PENETRATION].copy(),
-            "min_signed_distance_m": rec[:, dynamics.REC_MIN_SIGNED_DIST].copy(),
-            "clearance_m": self._clearance.copy(),
-            "cross_track_error_m": self._cross_track.copy(),
+            "position": state[:, 0:3].copy(),
+            "velocity": state[:, 3:6].copy(),
+            "speed": out.speed.copy(),
+            "waypoint_index": pg.wp_index.copy(),
+            "waypoints_reached": pg.reached_count.copy(),
+            "reached_waypoint": out.newly.copy(),
+            "last_waypoint_reached": pg.last_reached.copy(),
+            "inside_obstacle": out.inside_steps > 0,
+            "inside_obstacle_steps": out.inside_steps.copy(),
+            "penetration_m": rec[:, REC_MAX_PENETRATION].copy(),
+            "min_signed_distance_m": rec[:, REC_MIN_SIGNED_DIST].copy(),
+            "clearance_m": out.clearance.copy(),
+            "cross_track_error_m": out.cross_track.copy(),
             "thrust_commanded_n": cmd.copy(),
-            "thrust_realized_n": self._realized.copy(),
+            "thrust_realized_n": out.realized.copy(),
             "action_clipped": clipped.copy(),
-            "out_of_bounds": self._left_box.copy(),
-            "time_s": self.steps * self.T,
+            "out_of_bounds": out.left_box.copy(),
+            "time_s": pg.steps * self.T,
         }
-        return self._reward.copy(), self._terminated.copy(), self._truncated.copy(), info
+        return out.reward.copy(), out.terminated.copy(), out.truncated.copy(), info
 
     # ------------------------------------------------------------------ views
     def observations(self) -> np.ndarray:
@@ -188,7 +217,7 @@ class QuadBatch:
         which copies (the envs do)."""
         if self.cfg.observation == "paper":
             return self.obs
-        return rl_observation(self, self.obs, self.prev_action)
+        return rl_observation(self)
 
 
 @numba.njit(cache=True)
@@ -219,82 +248,84 @@ def _normalized(f, f_lo, f_hi, f_h):
 
 
 @numba.njit(cache=True)
-def _after_physics(state, record, cmd, waypoints, n_waypoints, wp_index, last_reached,
-                   reached_count, radius, ref_speed, route_after, potential, collided, steps,
-                   max_steps, hold_steps, reached_last_at, normals, offsets, n_faces, to_obstacle,
-                   prev_thrust, prev_action,
-                   f_min, f_max, f_hover, weights, hold_radius, terminate_on_collision, n_sub, T,
-                   params, obs, reward, terminated, truncated, newly, cross_track, clearance, speed,
-                   realized, inside_steps_out, left_box_out):
+def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out, obs):
     """Everything a control step does after the physics, per vehicle, in place.
 
-    ``hold_steps`` > 0 truncates an episode that many steps after w(q) was reached
-    (``EnvConfig.hold_time_s``; ``reached_last_at`` keeps the step).
+    ``rules.hold_steps`` > 0 truncates an episode that many steps after w(q) was reached
+    (``EnvConfig.hold_time_s``; ``progress.reached_last_at`` keeps the step).
 
-    Updates the episode state (wp_index, last_reached, reached_count, potential, collided,
-    prev_thrust, prev_action, to_obstacle, the paper observation rows obs) and writes the step's
-    outputs (reward, terminated, truncated, newly, cross_track, clearance, speed, realized,
-    inside_steps_out, left_box_out).
+    Updates the episode state (``progress``: wp_index, last_reached, reached_count, potential,
+    collided, prev_thrust, prev_action, to_obstacle; the paper observation rows ``obs``) and
+    writes the step's outputs (``out``: reward, terminated, truncated, newly, cross_track,
+    clearance, speed, realized, inside_steps, left_box).
     """
-    nearest = np.empty(3)
+    state, hover = vehicles.state, vehicles.hover_thrust
+    rt, pg, record = routes, progress, out.record
+    scratch = np.empty(3)
+    terms = np.zeros(TERMS_DIM)
     for v in range(state.shape[0]):
         s = state[v]
         px, py, pz = s[0], s[1], s[2]
-        j = wp_index[v]
-        q = n_waypoints[v]
-        wv = waypoints[v]
-        holding0 = last_reached[v]
+        j = pg.wp_index[v]
+        q = rt.n_waypoints[v]
+        wv = rt.waypoints[v]
+        holding0 = pg.last_reached[v]
         # cross-track to the polyline w(1)..w(q) (w(1) alone counts), and to the leg flown
         best = segment_distance(s, wv[0], wv[0])
         for k in range(q - 1):
             best = min(best, segment_distance(s, wv[k], wv[k + 1]))
-        cross_track[v] = best
+        out.cross_track[v] = best
         leg_error = segment_distance(s, wv[max(j - 1, 0)], wv[j])
         # eq. (35)
-        newly[v], j, last_reached[v] = switch_step(px, py, pz, wv, q, j, radius[v], holding0)
-        wp_index[v] = j
-        if newly[v]:
-            reached_count[v] += 1
-        if last_reached[v] and not holding0:
-            reached_last_at[v] = steps[v]
+        out.newly[v], j, pg.last_reached[v] = switch_step(px, py, pz, wv, q, j, rt.radius[v], holding0)
+        pg.wp_index[v] = j
+        if out.newly[v]:
+            pg.reached_count[v] += 1
+        if pg.last_reached[v] and not holding0:
+            pg.reached_last_at[v] = pg.steps[v]
         # episode ends
-        inside_steps = record[v, dynamics.REC_INSIDE_STEPS]
+        inside_steps = record[v, REC_INSIDE_STEPS]
         inside = inside_steps > 0
-        left_box = record[v, dynamics.REC_LEFT_BOX] > 0
-        inside_steps_out[v] = int(inside_steps)
-        left_box_out[v] = left_box
-        terminated[v] = left_box or (terminate_on_collision and inside)
-        hold_over = hold_steps > 0 and last_reached[v] and steps[v] - reached_last_at[v] >= hold_steps
-        truncated[v] = (steps[v] >= max_steps or hold_over) and not terminated[v]
-        # nearest obstacle point
-        if n_faces[v] > 0:
-            nearest_into(px, py, pz, normals[v], offsets[v], n_faces[v], nearest)
-            for c in range(3):
-                to_obstacle[v, c] = nearest[c] - s[c]
-            clearance[v] = math.sqrt(to_obstacle[v, 0] ** 2 + to_obstacle[v, 1] ** 2
-                                     + to_obstacle[v, 2] ** 2)
-        else:
-            to_obstacle[v, 0] = to_obstacle[v, 1] = to_obstacle[v, 2] = 0.0
-            clearance[v] = np.inf
-        phi = route_potential(s, wv, j, route_after[v], ref_speed[v], T)
+        left_box = record[v, REC_LEFT_BOX] > 0
+        out.inside_steps[v] = int(inside_steps)
+        out.left_box[v] = left_box
+        out.terminated[v] = left_box or (rules.terminate_on_collision and inside)
+        hold_over = (rules.hold_steps > 0 and pg.last_reached[v]
+                     and pg.steps[v] - pg.reached_last_at[v] >= rules.hold_steps)
+        out.truncated[v] = (pg.steps[v] >= rules.max_steps or hold_over) and not out.terminated[v]
+        # nearest point of the nearest obstacle
+        _, out.clearance[v] = to_nearest_of_set(px, py, pz, obstacles.normals[v], obstacles.offsets[v],
+                                                obstacles.n_faces[v], scratch, pg.to_obstacle[v])
+        phi = route_potential(s, wv, j, rt.route_after[v], rt.ref_speed[v], rules.control_period_s)
         sp = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
-        speed[v] = sp
+        out.speed[v] = sp
         du2 = 0.0
         for c in range(3):
-            a = _normalized(cmd[v, c], f_min[c], f_max[c], f_hover[c])
-            du2 += (a - prev_action[v, c]) ** 2
-            prev_action[v, c] = a
-            prev_thrust[v, c] = cmd[v, c]
+            a = _normalized(cmd[v, c], rules.thrust_min[c], rules.thrust_max[c], hover[v, c])
+            du2 += (a - pg.prev_action[v, c]) ** 2
+            pg.prev_action[v, c] = a
+            pg.prev_thrust[v, c] = cmd[v, c]
         wq = wv[q - 1]
-        hold_distance = math.sqrt((px - wq[0]) ** 2 + (py - wq[1]) ** 2 + (pz - wq[2]) ** 2)
-        reward[v] = step_reward(
-            weights, phi - potential[v], not holding0, abs(sp - ref_speed[v]) / ref_speed[v],
-            leg_error, clearance[v], newly[v], last_reached[v] and not holding0, holding0,
-            hold_distance, hold_radius, inside_steps / n_sub, record[v, dynamics.REC_MAX_PENETRATION],
-            inside and not collided[v], left_box, terminated[v], max_steps - steps[v], du2)
-        potential[v] = phi
+        terms[T_POTENTIAL_GAIN] = phi - pg.potential[v]
+        terms[T_EN_ROUTE] = not holding0
+        terms[T_SPEED_ERROR] = abs(sp - rt.ref_speed[v]) / rt.ref_speed[v]
+        terms[T_LEG_ERROR] = leg_error
+        terms[T_CLEARANCE] = out.clearance[v]
+        terms[T_NEWLY_REACHED] = out.newly[v]
+        terms[T_COMPLETED] = pg.last_reached[v] and not holding0
+        terms[T_HOLDING] = holding0
+        terms[T_HOLD_DISTANCE] = math.sqrt((px - wq[0]) ** 2 + (py - wq[1]) ** 2 + (pz - wq[2]) ** 2)
+        terms[T_INSIDE_FRACTION] = inside_steps / world.n_sub
+        terms[T_PENETRATION] = record[v, REC_MAX_PENETRATION]
+        terms[T_FIRST_ENTRY] = inside and not pg.collided[v]
+        terms[T_LEFT_BOX] = left_box
+        terms[T_TERMINATED] = out.terminated[v]
+        terms[T_STEPS_LEFT] = rules.max_steps - pg.steps[v]
+        terms[T_ACTION_CHANGE] = du2
+        out.reward[v] = step_reward(rules.weights, terms, rules.hold_radius_m)
+        pg.potential[v] = phi
         if inside:
-            collided[v] = True
-        fill_paper_row(obs[v], s, wv, q, j, last_reached[v], ref_speed[v], prev_thrust[v],
-                       to_obstacle[v], n_faces[v])
-    dynamics.realized_thrust(state, params, realized)
+            pg.collided[v] = True
+        fill_paper_row(obs[v], s, wv, q, j, pg.last_reached[v], rt.ref_speed[v], pg.prev_thrust[v],
+                       pg.to_obstacle[v], obstacles.n_faces[v, 0])
+    dynamics.realized_thrust(vehicles, out.realized)

@@ -27,13 +27,19 @@ Integration, one physics step of length dt (1 ms by default):
   command (measured order 4.0 through motor transients: ``benchmarks.physics``). Holding the
   end-of-step wrench over the step instead, as wpmpc-gym 0.2 did, makes thrust changes act half a
   step early and the integrator first order (``benchmarks/legacy_kernel.py``).
-* The quaternion is renormalized after each step. Collision with the polytope and the position
-  box are checked after every physics step, so a thin obstacle crossed between two control
+* The quaternion is renormalized after each step. Collision with every obstacle of the vehicle's
+  set and the position box are checked after every physics step, so a thin obstacle crossed between two control
   samples is still caught.
+
+Data: the kernels take the batch's named records (``records.py``): ``Vehicles`` (the states
+and each vehicle's own parameter row, so one batch can fly different vehicles), ``ObstacleSet``
+(K padded obstacles per vehicle), ``World`` (step and box) and the per-period collision record.
 
 Layout of the kernel: vehicles are processed in blocks of ``BLOCK``; inside a block the state is
 transposed to structure-of-arrays (vehicle index innermost) and every physics step is one
-branch-free loop over the block's vehicles, which LLVM vectorizes across vehicles (SIMD lanes).
+branch-free loop over the block's vehicles, which LLVM vectorizes across vehicles (SIMD lanes);
+each lane reads its own vehicle's parameters (and their inverses, computed once) from the
+block's copy of them.
 Blocks are spread over the cores with ``numba.prange`` when there are at least
 ``PARALLEL_MIN_VEHICLES`` vehicles (``NUMBA_NUM_THREADS`` caps the threads). No fast-math: every
 lane computes exactly what a scalar evaluation would, so the results do not depend on the number
@@ -51,12 +57,40 @@ import numpy as np
 
 from . import threads
 from .attitude import attitude_command, attitude_torque_xyz
-from .vehicle import P_ARM, P_G, P_JX, P_JY, P_JZ, P_KF, P_KT, P_MASS, P_TAU, P_WMAX, mix4, param_tuple
+from .records import (  # noqa: F401
+    REC_DIM,
+    REC_INSIDE_STEPS,
+    REC_LEFT_BOX,
+    REC_MAX_PENETRATION,
+    REC_MIN_SIGNED_DIST,
+    S_ROTORS,
+    STATE_DIM,
+    ObstacleSet,
+    Vehicles,
+    World,
+)
+from .vehicle import (
+    D_INV_JX,
+    D_INV_JY,
+    D_INV_JZ,
+    D_INV_MASS,
+    D_KT_OVER_KF,
+    LANE_DIM,
+    N_PARAMS,
+    P_ARM,
+    P_G,
+    P_JX,
+    P_JY,
+    P_JZ,
+    P_KF,
+    P_MASS,
+    P_TAU,
+    P_WMAX,
+    lane_params,
+    mix4,
+    param_tuple,
+)
 
-STATE_DIM = 17
-# Columns of the per-step collision record written by ``advance``.
-REC_MIN_SIGNED_DIST, REC_INSIDE_STEPS, REC_MAX_PENETRATION, REC_LEFT_BOX = range(4)
-REC_DIM = 4
 #: Vehicles per SIMD block (8 float64 lanes of an AVX-512 register, two of AVX2).
 BLOCK = 8
 #: From this many vehicles on, blocks are stepped on all of numba's threads.
@@ -64,23 +98,25 @@ PARALLEL_MIN_VEHICLES = 32
 
 
 @numba.njit(cache=True, inline="always")
-def _deriv(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, thrust, tx, ty, tz, fdx, fdy, fdz, p):
-    """Time derivative of the 13 rigid-body states (position derivative = v, not repeated).
+def _deriv(y, wrench, fd, p):
+    """Time derivative of the rigid body: y = (v_G, q, w_B) as a 10-tuple (m/s, 1, rad/s).
 
-    Returns (v', q', w_B') as 10 scalars for the state (v, q, w_B) under the rotor wrench
-    (thrust along z_B in N, torques tau_B in N m) and the disturbance f_d in G (N).
+    wrench = (T along z_B in N, tau_B in N m), fd = f_d in G (N), p the vehicle's parameters.
+    Returns (v', q', w_B') as a 10-tuple (the position derivative is v, not repeated).
     """
-    # multiplications by inverses (hoisted out of the loops): divisions would dominate the step
-    inv_m = 1.0 / p[P_MASS]
+    vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = y
+    thrust, tx, ty, tz = wrench
+    # multiplications by inverses computed once per vehicle: divisions would dominate the step
+    inv_m = p[D_INV_MASS]
     jx, jy, jz = p[P_JX], p[P_JY], p[P_JZ]
-    ijx, ijy, ijz = 1.0 / jx, 1.0 / jy, 1.0 / jz
+    ijx, ijy, ijz = p[D_INV_JX], p[D_INV_JY], p[D_INV_JZ]
     # R(q) e_z * thrust: the third column of the rotation matrix
     ax = 2.0 * (qx * qz + qw * qy) * thrust
     ay = 2.0 * (qy * qz - qw * qx) * thrust
     az = (1.0 - 2.0 * (qx * qx + qy * qy)) * thrust
-    dvx = (ax + fdx) * inv_m
-    dvy = (ay + fdy) * inv_m
-    dvz = (az + fdz) * inv_m - p[P_G]
+    dvx = (ax + fd[0]) * inv_m
+    dvy = (ay + fd[1]) * inv_m
+    dvz = (az + fd[2]) * inv_m - p[P_G]
     dqw = 0.5 * (-qx * wx - qy * wy - qz * wz)
     dqx = 0.5 * (qw * wx + qy * wz - qz * wy)
     dqy = 0.5 * (qw * wy - qx * wz + qz * wx)
@@ -93,96 +129,127 @@ def _deriv(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, thrust, tx, ty, tz, fdx, fdy,
 
 
 @numba.njit(cache=True, inline="always")
-def _wrench(w1, w2, w3, w4, p):
-    """Rotor wrench (T in N along z_B; tau_B in N m) of rotor speeds (rad/s): vehicle.rotor_wrench."""
+def _stage(y, a, k):
+    """y + a k for the 10-tuples of ``_deriv``."""
+    return (y[0] + a * k[0], y[1] + a * k[1], y[2] + a * k[2], y[3] + a * k[3], y[4] + a * k[4],
+            y[5] + a * k[5], y[6] + a * k[6], y[7] + a * k[7], y[8] + a * k[8], y[9] + a * k[9])
+
+
+@numba.njit(cache=True, inline="always")
+def _wrench(w, p):
+    """Rotor wrench (T in N along z_B; tau_B in N m) of rotor speeds w (4-tuple, rad/s):
+    vehicle.rotor_wrench."""
     kf = p[P_KF]
-    f1 = kf * w1 * w1
-    f2 = kf * w2 * w2
-    f3 = kf * w3 * w3
-    f4 = kf * w4 * w4
+    f1 = kf * w[0] * w[0]
+    f2 = kf * w[1] * w[1]
+    f3 = kf * w[2] * w[2]
+    f4 = kf * w[3] * w[3]
     l = p[P_ARM]
-    c = p[P_KT] / kf
+    c = p[D_KT_OVER_KF]
     return f1 + f2 + f3 + f4, l * (f2 - f4), l * (f3 - f1), c * (-f1 + f2 - f3 + f4)
 
 
+@numba.njit(cache=True, inline="always")
+def _lag(c, o, lag):
+    """Rotor speeds after the exact motor lag: c + (o - c) lag, for 4-tuples."""
+    return (c[0] + (o[0] - c[0]) * lag, c[1] + (o[1] - c[1]) * lag,
+            c[2] + (o[2] - c[2]) * lag, c[3] + (o[3] - c[3]) * lag)
+
+
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _rk4_step(rx, ry, rz, vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, o1, o2, o3, o4,
-              c1, c2, c3, c4, fdx, fdy, fdz, p, dt, lag_half, lag_full):
-    """One fourth-order step of the 17 states under held rotor commands c1..c4 (rad/s).
+def _rk4_step(x, cmd, fd, p, dt, lag_half, lag_full):
+    """One fourth-order step of the 17 states x (tuple, columns S_*) under held rotor commands
+    cmd (4-tuple, rad/s) and the disturbance fd (3-tuple, N, G).
 
     The rotor speeds at t, t + dt/2 and t + dt are the motor lag's exact solution; each RK4 stage
     uses the wrench of its own time. Returns the 17 new states, the quaternion renormalized.
     """
-    h1, h2, h3, h4 = (c1 + (o1 - c1) * lag_half, c2 + (o2 - c2) * lag_half,
-                      c3 + (o3 - c3) * lag_half, c4 + (o4 - c4) * lag_half)
-    e1, e2, e3, e4 = (c1 + (o1 - c1) * lag_full, c2 + (o2 - c2) * lag_full,
-                      c3 + (o3 - c3) * lag_full, c4 + (o4 - c4) * lag_full)
-    t0, x0, y0, z0 = _wrench(o1, o2, o3, o4, p)
-    th, xh, yh, zh = _wrench(h1, h2, h3, h4, p)
-    t1, x1, y1, z1 = _wrench(e1, e2, e3, e4, p)
+    rx, ry, rz = x[0], x[1], x[2]
+    y = (x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12])
+    o = (x[13], x[14], x[15], x[16])
+    half = _lag(cmd, o, lag_half)
+    end = _lag(cmd, o, lag_full)
+    w0, wh, w1 = _wrench(o, p), _wrench(half, p), _wrench(end, p)
     a = 0.5 * dt
-    # stage 1 at t
-    k1 = _deriv(vx, vy, vz, qw, qx, qy, qz, wx, wy, wz, t0, x0, y0, z0, fdx, fdy, fdz, p)
-    # stage 2 at t + dt/2
-    v2x, v2y, v2z = vx + a * k1[0], vy + a * k1[1], vz + a * k1[2]
-    k2 = _deriv(v2x, v2y, v2z, qw + a * k1[3], qx + a * k1[4], qy + a * k1[5], qz + a * k1[6],
-                wx + a * k1[7], wy + a * k1[8], wz + a * k1[9], th, xh, yh, zh, fdx, fdy, fdz, p)
-    # stage 3 at t + dt/2
-    v3x, v3y, v3z = vx + a * k2[0], vy + a * k2[1], vz + a * k2[2]
-    k3 = _deriv(v3x, v3y, v3z, qw + a * k2[3], qx + a * k2[4], qy + a * k2[5], qz + a * k2[6],
-                wx + a * k2[7], wy + a * k2[8], wz + a * k2[9], th, xh, yh, zh, fdx, fdy, fdz, p)
-    # stage 4 at t + dt
-    v4x, v4y, v4z = vx + dt * k3[0], vy + dt * k3[1], vz + dt * k3[2]
-    k4 = _deriv(v4x, v4y, v4z, qw + dt * k3[3], qx + dt * k3[4], qy + dt * k3[5], qz + dt * k3[6],
-                wx + dt * k3[7], wy + dt * k3[8], wz + dt * k3[9], t1, x1, y1, z1, fdx, fdy, fdz, p)
+    k1 = _deriv(y, w0, fd, p)             # at t
+    y2 = _stage(y, a, k1)
+    k2 = _deriv(y2, wh, fd, p)            # at t + dt/2
+    y3 = _stage(y, a, k2)
+    k3 = _deriv(y3, wh, fd, p)            # at t + dt/2
+    y4 = _stage(y, dt, k3)
+    k4 = _deriv(y4, w1, fd, p)            # at t + dt
     b = dt / 6.0
     # the position's stage derivatives are the stage velocities
-    rx += b * (vx + 2.0 * v2x + 2.0 * v3x + v4x)
-    ry += b * (vy + 2.0 * v2y + 2.0 * v3y + v4y)
-    rz += b * (vz + 2.0 * v2z + 2.0 * v3z + v4z)
-    vx += b * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-    vy += b * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-    vz += b * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
-    qw += b * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
-    qx += b * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
-    qy += b * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
-    qz += b * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6])
-    wx += b * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7])
-    wy += b * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8])
-    wz += b * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9])
+    rx += b * (y[0] + 2.0 * y2[0] + 2.0 * y3[0] + y4[0])
+    ry += b * (y[1] + 2.0 * y2[1] + 2.0 * y3[1] + y4[1])
+    rz += b * (y[2] + 2.0 * y2[2] + 2.0 * y3[2] + y4[2])
+    vx = y[0] + b * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+    vy = y[1] + b * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+    vz = y[2] + b * (k1[2] + 2.0 * k2[2] + 2.0 * k3[2] + k4[2])
+    qw = y[3] + b * (k1[3] + 2.0 * k2[3] + 2.0 * k3[3] + k4[3])
+    qx = y[4] + b * (k1[4] + 2.0 * k2[4] + 2.0 * k3[4] + k4[4])
+    qy = y[5] + b * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5])
+    qz = y[6] + b * (k1[6] + 2.0 * k2[6] + 2.0 * k3[6] + k4[6])
+    wx = y[7] + b * (k1[7] + 2.0 * k2[7] + 2.0 * k3[7] + k4[7])
+    wy = y[8] + b * (k1[8] + 2.0 * k2[8] + 2.0 * k3[8] + k4[8])
+    wz = y[9] + b * (k1[9] + 2.0 * k2[9] + 2.0 * k3[9] + k4[9])
     inv_n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
     return (rx, ry, rz, vx, vy, vz, qw * inv_n, qx * inv_n, qy * inv_n, qz * inv_n, wx, wy, wz,
-            e1, e2, e3, e4)
+            end[0], end[1], end[2], end[3])
+
+
+@numba.njit(cache=True, inline="always")
+def _load(x, j):
+    """Lane j of a (17, BLOCK) structure-of-arrays state block as a tuple."""
+    return (x[0, j], x[1, j], x[2, j], x[3, j], x[4, j], x[5, j], x[6, j], x[7, j], x[8, j],
+            x[9, j], x[10, j], x[11, j], x[12, j], x[13, j], x[14, j], x[15, j], x[16, j])
+
+
+@numba.njit(cache=True, inline="always")
+def _store(x, j, s):
+    # unrolled: a loop over the tuple would keep LLVM from vectorizing the loop over lanes
+    x[0, j], x[1, j], x[2, j], x[3, j], x[4, j], x[5, j] = s[0], s[1], s[2], s[3], s[4], s[5]
+    x[6, j], x[7, j], x[8, j], x[9, j] = s[6], s[7], s[8], s[9]
+    x[10, j], x[11, j], x[12, j] = s[10], s[11], s[12]
+    x[13, j], x[14, j], x[15, j], x[16, j] = s[13], s[14], s[15], s[16]
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _advance_block(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_faces,
-                   box_lo, box_hi, record, v0, v1):
+def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v0, v1):
     """``advance`` for vehicles v0 <= v < v1 (at most BLOCK), in structure-of-arrays form."""
+    state, params = vehicles.state, vehicles.params
     m = v1 - v0
-    p = param_tuple(p)  # registers, not memory: see vehicle.param_tuple
-    n_face_max = normals.shape[1]
-    w_max = p[P_WMAX]
-    lag_half = math.exp(-0.5 * dt / p[P_TAU])
-    lag_full = math.exp(-dt / p[P_TAU])
+    dt = world.dt
+    n_slots, n_face_max = obstacles.normals.shape[1], obstacles.normals.shape[2]
     x = np.empty((STATE_DIM, BLOCK))  # the block's states, vehicle index innermost
+    pb = np.empty((LANE_DIM, BLOCK))  # the block's param_tuple columns, one per lane
+    lag_half = np.empty(BLOCK)        # exp(-h / tau_rot) of each lane at h = dt/2, dt
+    lag_full = np.empty(BLOCK)
     qd = np.empty((4, BLOCK))         # desired attitude, held over the control period
     t_cmd = np.empty(BLOCK)           # thrust magnitude command (N)
     fd = np.empty((3, BLOCK))
-    nrm = np.zeros((n_face_max, 3, BLOCK))
-    off = np.zeros((n_face_max, BLOCK))
-    nf = np.empty(BLOCK, dtype=np.int64)
+    nrm = np.zeros((n_slots, n_face_max, 3, BLOCK))
+    off = np.zeros((n_slots, n_face_max, BLOCK))
+    nf = np.empty((n_slots, BLOCK), dtype=np.int64)
     min_sd = np.full(BLOCK, np.inf)
     inside = np.zeros(BLOCK)
     pen = np.zeros(BLOCK)
     left = np.zeros(BLOCK)
     sd = np.empty(BLOCK)
+    sd_step = np.empty(BLOCK)   # min over the obstacles of their signed distances
+    depth = np.empty(BLOCK)     # deepest penetration over the obstacles (0 outside all)
     q_tmp = np.empty(4)
     for j in range(m):
         v = v0 + j
+        pt = param_tuple(params[v])
+        for k in range(LANE_DIM):
+            pb[k, j] = pt[k]
+        w_max = pb[P_WMAX, j]
+        lag_half[j] = math.exp(-0.5 * dt / pb[P_TAU, j])
+        lag_full[j] = math.exp(-dt / pb[P_TAU, j])
         for k in range(STATE_DIM):
             x[k, j] = state[v, k]
-        for k in range(13, 17):  # rotor speeds live in [0, w_max]
+        for k in range(S_ROTORS, STATE_DIM):  # rotor speeds live in [0, w_max]
             x[k, j] = min(max(x[k, j], 0.0), w_max)
         f = thrust_cmd[v]
         t_cmd[j] = attitude_command(f[0], f[1], f[2], q_tmp)
@@ -190,43 +257,46 @@ def _advance_block(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets
             qd[k, j] = q_tmp[k]
         for k in range(3):
             fd[k, j] = dist_force[v, k]
-        nf[j] = n_faces[v]
-        for i in range(n_face_max):
-            off[i, j] = offsets[v, i]
-            for k in range(3):
-                nrm[i, k, j] = normals[v, i, k]
-    for _ in range(n_sub):
+        for o in range(n_slots):
+            nf[o, j] = obstacles.n_faces[v, o]
+            for i in range(n_face_max):
+                off[o, i, j] = obstacles.offsets[v, o, i]
+                for k in range(3):
+                    nrm[o, i, k, j] = obstacles.normals[v, o, i, k]
+    for _ in range(world.n_sub):
         # the physics step: one branch-free loop over the block's vehicles (SIMD across them)
         for j in range(m):
-            qw, qx, qy, qz = x[6, j], x[7, j], x[8, j], x[9, j]
-            wx, wy, wz = x[10, j], x[11, j], x[12, j]
-            tx, ty, tz = attitude_torque_xyz(qw, qx, qy, qz, wx, wy, wz,
+            p = lane_params(pb, j)
+            s = _load(x, j)
+            tx, ty, tz = attitude_torque_xyz(s[6], s[7], s[8], s[9], s[10], s[11], s[12],
                                              qd[0, j], qd[1, j], qd[2, j], qd[3, j], p)
-            c1, c2, c3, c4 = mix4(t_cmd[j], tx, ty, tz, p)
-            s = _rk4_step(x[0, j], x[1, j], x[2, j], x[3, j], x[4, j], x[5, j],
-                          qw, qx, qy, qz, wx, wy, wz, x[13, j], x[14, j], x[15, j], x[16, j],
-                          c1, c2, c3, c4, fd[0, j], fd[1, j], fd[2, j], p, dt, lag_half, lag_full)
-            # unrolled: a loop over the tuple would keep LLVM from vectorizing the loop over j
-            x[0, j], x[1, j], x[2, j], x[3, j], x[4, j], x[5, j] = s[0], s[1], s[2], s[3], s[4], s[5]
-            x[6, j], x[7, j], x[8, j], x[9, j] = s[6], s[7], s[8], s[9]
-            x[10, j], x[11, j], x[12, j] = s[10], s[11], s[12]
-            x[13, j], x[14, j], x[15, j], x[16, j] = s[13], s[14], s[15], s[16]
-        # collision record: signed distance max_i(Theta_i r - theta_i) over the vehicle's faces
+            cmd = mix4(t_cmd[j], tx, ty, tz, p)
+            _store(x, j, _rk4_step(s, cmd, (fd[0, j], fd[1, j], fd[2, j]), p, dt,
+                                   lag_half[j], lag_full[j]))
+        # collision record: signed distance max_i(Theta_i r - theta_i) of each obstacle
         for j in range(m):
-            sd[j] = -np.inf
-        for i in range(n_face_max):
+            sd_step[j] = np.inf
+            depth[j] = 0.0
+        for o in range(n_slots):
             for j in range(m):
-                val = nrm[i, 0, j] * x[0, j] + nrm[i, 1, j] * x[1, j] + nrm[i, 2, j] * x[2, j] - off[i, j]
-                if i < nf[j] and val > sd[j]:
-                    sd[j] = val
+                sd[j] = -np.inf
+            for i in range(n_face_max):
+                for j in range(m):
+                    val = (nrm[o, i, 0, j] * x[0, j] + nrm[o, i, 1, j] * x[1, j]
+                           + nrm[o, i, 2, j] * x[2, j] - off[o, i, j])
+                    if i < nf[o, j] and val > sd[j]:
+                        sd[j] = val
+            for j in range(m):
+                if nf[o, j] > 0:
+                    sd_step[j] = min(sd_step[j], sd[j])
+                    depth[j] = max(depth[j], -sd[j])
         for j in range(m):
-            if nf[j] > 0:
-                min_sd[j] = min(min_sd[j], sd[j])
-                if sd[j] < 0.0:
-                    inside[j] += 1.0
-                    pen[j] = max(pen[j], -sd[j])
+            min_sd[j] = min(min_sd[j], sd_step[j])
+            if sd_step[j] < 0.0:
+                inside[j] += 1.0
+                pen[j] = max(pen[j], depth[j])
             for k in range(3):
-                if x[k, j] < box_lo[k] or x[k, j] > box_hi[k]:
+                if x[k, j] < world.box_lo[k] or x[k, j] > world.box_hi[k]:
                     left[j] = 1.0
     for j in range(m):
         v = v0 + j
@@ -239,92 +309,99 @@ def _advance_block(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets
 
 
 @numba.njit(cache=True)
-def _advance_serial(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_faces,
-                    box_lo, box_hi, record):
-    n = state.shape[0]
+def _advance_serial(vehicles, thrust_cmd, dist_force, obstacles, world, record):
+    n = vehicles.state.shape[0]
     for b in range((n + BLOCK - 1) // BLOCK):
-        _advance_block(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_faces,
-                       box_lo, box_hi, record, b * BLOCK, min(n, (b + 1) * BLOCK))
+        _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record,
+                       b * BLOCK, min(n, (b + 1) * BLOCK))
 
 
 @numba.njit(cache=True, parallel=True)
-def _advance_parallel(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_faces,
-                      box_lo, box_hi, record):
-    n = state.shape[0]
+def _advance_parallel(vehicles, thrust_cmd, dist_force, obstacles, world, record):
+    n = vehicles.state.shape[0]
     for b in numba.prange((n + BLOCK - 1) // BLOCK):
-        _advance_block(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_faces,
-                       box_lo, box_hi, record, b * BLOCK, min(n, (b + 1) * BLOCK))
+        _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record,
+                       b * BLOCK, min(n, (b + 1) * BLOCK))
 
 
-def advance(state: np.ndarray, thrust_cmd: np.ndarray, dist_force: np.ndarray, p: np.ndarray,
-            n_sub: int, dt: float, normals: np.ndarray, offsets: np.ndarray, n_faces: np.ndarray,
-            box_lo: np.ndarray, box_hi: np.ndarray, record: np.ndarray) -> None:
-    """Advance every vehicle by ``n_sub`` physics steps of ``dt`` s under the inner loop.
+def advance(vehicles: Vehicles, thrust_cmd: np.ndarray, dist_force: np.ndarray,
+            obstacles: ObstacleSet, world: World, record: np.ndarray) -> None:
+    """Advance every vehicle by ``world.n_sub`` physics steps of ``world.dt`` s under the inner loop.
 
     Args:
-        state: (n, 17) float64 states, updated in place.
+        vehicles: the states (n, 17), updated in place, and each vehicle's parameters (n, P).
         thrust_cmd: (n, 3) commanded thrust vectors f_bar in G (N), held over the n_sub steps;
             f_bar must be non-zero (the env clips it to a box with f_z >= f_min,z > 0).
         dist_force: (n, 3) disturbance forces f_d in G (N).
-        p: (13,) vehicle parameter vector (vehicle.param_vector).
-        normals, offsets, n_faces: (n, F, 3), (n, F), (n,) padded unit-normal obstacle
-            half-spaces; n_faces[i] = 0 means no obstacle for vehicle i.
-        box_lo, box_hi: (3,) position box (m).
-        record: (n, 4) output: min over the steps of the obstacle signed distance (m), number of
-            steps inside the obstacle, max penetration depth (m), 1 if the box was left.
+        obstacles: each vehicle's K padded obstacles; a slot with n_faces 0 is empty.
+        world: physics step, steps per call and the position box.
+        record: (n, REC_DIM) output: min over the steps of the signed distance to the nearest
+            obstacle (m), number of steps inside any obstacle, max penetration depth (m), 1 if the
+            box was left.
     """
-    if state.shape[0] >= PARALLEL_MIN_VEHICLES:
+    if vehicles.state.shape[0] >= PARALLEL_MIN_VEHICLES:
         threads.ensure()  # numba's pool with the package's wait policy, before its first region
         kernel = _advance_parallel
     else:
         kernel = _advance_serial
-    kernel(state, thrust_cmd, dist_force, p, n_sub, dt, normals, offsets, n_faces, box_lo, box_hi,
-           record)
+    kernel(vehicles, thrust_cmd, dist_force, obstacles, world, record)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def advance_open_loop(state, rotor_cmd, dist_force, p, n_sub, dt):
+def advance_open_loop(vehicles, rotor_cmd, dist_force, n_sub, dt):
     """Advance by n_sub physics steps with rotor speed commands (n, 4) (rad/s), no inner loop.
 
     The entry point of the bare rigid body and motors (hover, free fall, torque-free rotation,
     the convergence order and external cross-checks). Commands and rotor speeds are capped to
     [0, w_max], as the mixer caps them in closed loop.
     """
-    p = param_tuple(p)
-    w_max = p[P_WMAX]
-    lag_half = math.exp(-0.5 * dt / p[P_TAU])
-    lag_full = math.exp(-dt / p[P_TAU])
-    for v in range(state.shape[0]):
-        s = state[v]
-        c1, c2, c3, c4 = (min(max(rotor_cmd[v, 0], 0.0), w_max), min(max(rotor_cmd[v, 1], 0.0), w_max),
-                          min(max(rotor_cmd[v, 2], 0.0), w_max), min(max(rotor_cmd[v, 3], 0.0), w_max))
-        for k in range(13, 17):
+    for v in range(vehicles.state.shape[0]):
+        s = vehicles.state[v]
+        p = param_tuple(vehicles.params[v])
+        w_max = p[P_WMAX]
+        lag_half = math.exp(-0.5 * dt / p[P_TAU])
+        lag_full = math.exp(-dt / p[P_TAU])
+        cmd = (min(max(rotor_cmd[v, 0], 0.0), w_max), min(max(rotor_cmd[v, 1], 0.0), w_max),
+               min(max(rotor_cmd[v, 2], 0.0), w_max), min(max(rotor_cmd[v, 3], 0.0), w_max))
+        for k in range(S_ROTORS, STATE_DIM):
             s[k] = min(max(s[k], 0.0), w_max)
-        fdx, fdy, fdz = dist_force[v, 0], dist_force[v, 1], dist_force[v, 2]
+        fd = (dist_force[v, 0], dist_force[v, 1], dist_force[v, 2])
         for _ in range(n_sub):
-            out = _rk4_step(s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10],
-                            s[11], s[12], s[13], s[14], s[15], s[16], c1, c2, c3, c4,
-                            fdx, fdy, fdz, p, dt, lag_half, lag_full)
+            out = _rk4_step((s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10],
+                             s[11], s[12], s[13], s[14], s[15], s[16]), cmd, fd, p, dt,
+                            lag_half, lag_full)
             for k in range(STATE_DIM):
                 s[k] = out[k]
 
 
 @numba.njit(cache=True)
-def realized_thrust(state, p, out):
+def realized_thrust(vehicles, out):
     """(n, 3) thrust vector R(q) [0, 0, T]^T in G (N) produced by the current rotor speeds."""
-    for v in range(state.shape[0]):
-        s = state[v]
-        thrust, _, _, _ = _wrench(s[13], s[14], s[15], s[16], p)
+    for v in range(vehicles.state.shape[0]):
+        s = vehicles.state[v]
+        p = param_tuple(vehicles.params[v])
+        thrust, _, _, _ = _wrench((s[13], s[14], s[15], s[16]), p)
         qw, qx, qy, qz = s[6], s[7], s[8], s[9]
         out[v, 0] = 2.0 * (qx * qz + qw * qy) * thrust
         out[v, 1] = 2.0 * (qy * qz - qw * qx) * thrust
         out[v, 2] = (1.0 - 2.0 * (qx * qx + qy * qy)) * thrust
 
 
-def hover_state(n: int, position: np.ndarray, hover_speed: float) -> np.ndarray:
-    """(n, 17) states at rest, level, rotors at the hover speed, at ``position`` (n, 3) or (3,)."""
+def hover_state(n: int, position: np.ndarray, hover_speed: float | np.ndarray) -> np.ndarray:
+    """(n, 17) states at rest, level, rotors at the hover speed ((), or (n,) rad/s), at
+    ``position`` (n, 3) or (3,)."""
     s = np.zeros((n, STATE_DIM))
     s[:, 0:3] = position
     s[:, 6] = 1.0
-    s[:, 13:17] = hover_speed
+    s[:, 13:17] = np.reshape(hover_speed, (-1, 1))
     return s
+
+
+def vehicles(state: np.ndarray, params: np.ndarray) -> Vehicles:
+    """A ``Vehicles`` record over ``state`` (n, 17) (the same array, updated in place by the
+    kernels) with parameter rows ``params`` (n, P), or one (P,) row for every vehicle."""
+    n = state.shape[0]
+    table = np.ascontiguousarray(np.broadcast_to(np.asarray(params, dtype=float), (n, N_PARAMS)))
+    hover = np.zeros((n, 3))
+    hover[:, 2] = table[:, P_MASS] * table[:, P_G]
+    return Vehicles(state, table, hover)

@@ -254,7 +254,7 @@ class WaypointQuadEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return obs, {"position": pos.copy(), "velocity": self._core.state[0, 3:6].copy(),
-                     "waypoint_index": int(self._core.wp_index[0])}
+                     "waypoint_index": int(self._core.progress.wp_index[0])}
 
     def step(self, action):
         if self.mission is None:
@@ -264,15 +264,15 @@ class WaypointQuadEnv(gym.Env):
                                         "reset() before step()")
         core = self._core
         f = action_to_thrust(action, self.action_space, self.config.normalize_actions,
-                             core.f_min, core.f_max, core.f_hover)
+                             core.f_min, core.f_max, core.f_hover[0])
         if f.shape != (3,):
             raise ValueError(f"action must have shape (3,), got {f.shape}")
         reward, terminated, truncated, info = core.step(f[None, :])
         obs = core.observations()[0].astype(self._dtype)
         info = {k: v[0] for k, v in info.items()}
-        q = core.n_waypoints[0]
-        flags = np.arange(q) < core.wp_index[0]
-        flags[q - 1] = bool(core.last_reached[0])
+        q = core.routes.n_waypoints[0]
+        flags = np.arange(q) < core.progress.wp_index[0]
+        flags[q - 1] = bool(core.progress.last_reached[0])
         info["reached_flags"] = flags
         if self.render_mode is not None:
             self._path.append(info["position"].copy())
@@ -291,12 +291,13 @@ class WaypointQuadEnv(gym.Env):
         if self._renderer is None:
             self._renderer = SceneRenderer(self.mission, self.episode_config)
         core, info = self._core, self._last_info
+        pg = core.progress
         return self._renderer.draw(Frame(
             trail=np.array(self._path), quaternion=core.state[0, 6:10].copy(),
-            thrust_n=info.get("thrust_realized_n", core.f_hover),
-            time_s=float(core.steps[0] * core.T), speed_m_s=float(np.linalg.norm(core.state[0, 3:6])),
-            waypoint_index=int(core.wp_index[0]), last_reached=bool(core.last_reached[0]),
-            clearance_m=float(np.linalg.norm(core.to_obstacle[0])) if core.n_faces[0] else math.inf,
+            thrust_n=info.get("thrust_realized_n", core.f_hover[0]),
+            time_s=float(pg.steps[0] * core.T), speed_m_s=float(np.linalg.norm(core.state[0, 3:6])),
+            waypoint_index=int(pg.wp_index[0]), last_reached=bool(pg.last_reached[0]),
+            clearance_m=float(np.linalg.norm(pg.to_obstacle[0])) if core.obstacles.n_faces[0].any() else math.inf,
             clipped=bool(info.get("action_clipped", False))))
 
     def render(self):

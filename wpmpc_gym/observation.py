@@ -217,19 +217,20 @@ def paper_observation(core: Any) -> np.ndarray:
     return core.obs.copy()
 
 
-def rl_observation(core: Any, paper: np.ndarray, prev_action: np.ndarray) -> np.ndarray:
-    """(n, 46 + 5F) RL features of a ``QuadBatch`` from its paper observation ``paper``.
+def rl_observation(core: Any) -> np.ndarray:
+    """(n, 46 + 5F) RL features of a ``QuadBatch`` from its paper observation ``core.obs``.
 
     Reads from the core only what the paper observation lacks and the MPC could know as well:
-    the start of the current leg (mission data), the step count (for the time left) and the
-    previous step's velocity (the MPC's x_{k-1}).
-    ``prev_action`` (n, 3): the previous thrust in hover-centred normalized units.
+    the start of the current leg (mission data), the step count (for the time left), the
+    previous step's velocity (the MPC's x_{k-1}) and the previous thrust in hover-centred
+    normalized units.
     One compiled pass per vehicle (``_rl_rows``); the plain-numpy statement of the same features
     is ``tests/reference_observation.py``, which a test holds it to.
     """
     out = np.zeros((core.n, obs_dim(core.cfg.max_obstacle_faces, "rl")))
-    _rl_rows(paper, core.waypoints, core.wp_index, core.steps, core.max_steps, core.prev_velocity,
-             prev_action, core.cfg.max_obstacle_faces, out)
+    pg = core.progress
+    _rl_rows(core.obs, core.routes.waypoints, pg.wp_index, pg.steps, core.max_steps,
+             pg.prev_velocity, pg.prev_action, core.cfg.max_obstacle_faces, out)
     return out
 
 

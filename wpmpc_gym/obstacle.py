@@ -31,6 +31,7 @@ boundary, ``-max_i(Theta_i r - theta_i)`` (exact for a convex polytope).
 from __future__ import annotations
 
 import importlib
+import math
 from collections.abc import Mapping
 from itertools import combinations
 from typing import Any, ClassVar
@@ -512,16 +513,23 @@ def nearest_point(r, normals, offsets, n_faces):
 
 
 @numba.njit(cache=True)
-def to_nearest_batch(pos, normals, offsets, n_faces, out):
-    """out[i] = nearest point of vehicle i's obstacle minus pos[i] (0 without obstacle or inside)."""
-    p = np.empty(3)
-    for v in range(pos.shape[0]):
-        if n_faces[v] == 0:
-            out[v, 0] = out[v, 1] = out[v, 2] = 0.0
+def to_nearest_of_set(r0, r1, r2, normals, offsets, n_faces, scratch, out):
+    """Vector from r = (r0, r1, r2) to the nearest point of the nearest obstacle of a set,
+    written to out (3,) (0 inside an obstacle or without any); returns (its slot, the distance),
+    (-1, inf) for an empty set. normals (K, F, 3), offsets (K, F), n_faces (K,) (0 = empty
+    slot); scratch (3,) workspace. Ties go to the lower slot."""
+    best, best_d = -1, np.inf
+    out[0] = out[1] = out[2] = 0.0
+    for k in range(n_faces.shape[0]):
+        if n_faces[k] == 0:
             continue
-        nearest_into(pos[v, 0], pos[v, 1], pos[v, 2], normals[v], offsets[v], n_faces[v], p)
-        for c in range(3):
-            out[v, c] = p[c] - pos[v, c]
+        nearest_into(r0, r1, r2, normals[k], offsets[k], n_faces[k], scratch)
+        d0, d1, d2 = scratch[0] - r0, scratch[1] - r1, scratch[2] - r2
+        d = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
+        if d < best_d:
+            best, best_d = k, d
+            out[0], out[1], out[2] = d0, d1, d2
+    return best, best_d
 
 
 @numba.njit(cache=True)

@@ -82,33 +82,42 @@ def per_step_cost_bound(wt: Any) -> float:
     return float(wt.time + SPEED_ERROR_CAP * wt.speed + 2.0 * wt.cross_track + wt.clearance)
 
 
+# Columns of the per-step terms row ``step_reward`` reads (flags as 0/1).
+(T_POTENTIAL_GAIN, T_EN_ROUTE, T_SPEED_ERROR, T_LEG_ERROR, T_CLEARANCE, T_NEWLY_REACHED,
+ T_COMPLETED, T_HOLDING, T_HOLD_DISTANCE, T_INSIDE_FRACTION, T_PENETRATION, T_FIRST_ENTRY,
+ T_LEFT_BOX, T_TERMINATED, T_STEPS_LEFT, T_ACTION_CHANGE) = range(16)
+TERMS_DIM = 16
+
+
 @numba.njit(cache=True)
-def step_reward(wt, potential_gain, en_route, speed_error, leg_error_m, clearance_m, newly_reached,
-                completed, holding, hold_distance_m, hold_radius_m, inside_fraction, penetration_m,
-                first_entry, left_box, terminated, steps_left, action_change_sq):
+def step_reward(wt, t, hold_radius_m):
     """The reward of one vehicle for one control step (terms: module docstring).
 
-    ``wt``: the weights, ``weight_vector``. Flags are booleans; ``speed_error`` = abs(speed - v_ref) / v_ref;
-    ``clearance_m`` inf without obstacle; ``terminated`` ends the episode before the time limit;
-    ``action_change_sq`` = sum of squared changes of the normalized thrust.
+    ``wt``: the weights, ``weight_vector``. ``t``: the step's (TERMS_DIM,) terms row, columns T_*:
+    the potential gain Phi(s') - Phi(s); flags en route, newly reached, completed (w(q) reached
+    at this step), holding, first entry into an obstacle, left box, terminated (before the time
+    limit); the speed error abs(speed - v_ref) / v_ref; the distance to the leg flown (m); the
+    clearance (m, inf without obstacle); the distance to w(q) (m); the fraction of the step's
+    physics steps inside an obstacle; the deepest penetration (m); the control steps left; the
+    sum of squared changes of the normalized thrust. ``hold_radius_m``: EnvConfig.hold_radius_m.
     """
     bound = wt[W_TIME] + SPEED_ERROR_CAP * wt[W_SPEED] + 2.0 * wt[W_CROSS_TRACK] + wt[W_CLEARANCE]  # per_step_cost_bound
-    r = wt[W_PROGRESS] * potential_gain
-    if en_route:
-        r -= wt[W_TIME] + wt[W_SPEED] * min(speed_error, SPEED_ERROR_CAP)
-    r -= wt[W_CROSS_TRACK] * min(leg_error_m, 2.0)
-    r -= wt[W_CLEARANCE] * max(0.0, 1.0 - clearance_m / wt[W_CLEARANCE_SCALE])
-    if newly_reached:
+    r = wt[W_PROGRESS] * t[T_POTENTIAL_GAIN]
+    if t[T_EN_ROUTE]:
+        r -= wt[W_TIME] + wt[W_SPEED] * min(t[T_SPEED_ERROR], SPEED_ERROR_CAP)
+    r -= wt[W_CROSS_TRACK] * min(t[T_LEG_ERROR], 2.0)
+    r -= wt[W_CLEARANCE] * max(0.0, 1.0 - t[T_CLEARANCE] / wt[W_CLEARANCE_SCALE])
+    if t[T_NEWLY_REACHED]:
         r += wt[W_WAYPOINT_BONUS]
-    if completed:
+    if t[T_COMPLETED]:
         r += wt[W_SUCCESS_BONUS]
-    if holding:
-        r += wt[W_HOLD] * max(0.0, 1.0 - hold_distance_m / hold_radius_m)
-    r -= wt[W_COLLISION] * inside_fraction + wt[W_PENETRATION] * penetration_m
-    if first_entry:
+    if t[T_HOLDING]:
+        r += wt[W_HOLD] * max(0.0, 1.0 - t[T_HOLD_DISTANCE] / hold_radius_m)
+    r -= wt[W_COLLISION] * t[T_INSIDE_FRACTION] + wt[W_PENETRATION] * t[T_PENETRATION]
+    if t[T_FIRST_ENTRY]:
         r -= wt[W_COLLISION_ENTRY]
-    if left_box:
+    if t[T_LEFT_BOX]:
         r -= wt[W_OUT_OF_BOUNDS]
-    if terminated:
-        r -= bound * steps_left
-    return r - wt[W_EFFORT] * action_change_sq
+    if t[T_TERMINATED]:
+        r -= bound * t[T_STEPS_LEFT]
+    return r - wt[W_EFFORT] * t[T_ACTION_CHANGE]

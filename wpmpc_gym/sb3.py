@@ -88,7 +88,7 @@ class WaypointQuadSB3VecEnv(VecEnv):
         obs = self._b.observations()
         if not self.privileged:
             return obs
-        return np.concatenate([obs, self._b.core.disturbance.astype(obs.dtype)], axis=1)
+        return np.concatenate([obs, self._b.core.routes.disturbance.astype(obs.dtype)], axis=1)
 
     def reset(self):
         opts = self._b.check_env_options(list(self._options))  # set_options' entries, checked first
@@ -124,7 +124,7 @@ class WaypointQuadSB3VecEnv(VecEnv):
         obs = self._observations()  # before the resets: a terminal observation keeps its f_d
         infos = [{k: info[k][i] for k in self.info_keys} for i in range(self.num_envs)]
         # failed episodes (replay only): no last waypoint, or terminated; read before the resets
-        failed = term | ~core.last_reached if self.replay_failures else term
+        failed = term | ~core.progress.last_reached if self.replay_failures else term
         for i in np.nonzero(done)[0]:
             infos[i]["terminal_observation"] = obs[i].copy()
             infos[i]["TimeLimit.truncated"] = bool(trunc[i] and not term[i])

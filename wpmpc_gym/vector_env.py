@@ -139,7 +139,7 @@ class EpisodeBatch:
     def reset_infos(self) -> dict[str, np.ndarray]:
         """The reset info of every env, batched: the single env's keys, (n, ...) arrays."""
         return {"position": self.core.state[:, 0:3].copy(), "velocity": self.core.state[:, 3:6].copy(),
-                "waypoint_index": self.core.wp_index.copy()}
+                "waypoint_index": self.core.progress.wp_index.copy()}
 
     def thrust(self, actions: Any) -> np.ndarray:
         if not self.started.all():

@@ -22,6 +22,21 @@ from .config import VehicleConfig
 # Index of each parameter in the flat vector the compiled physics reads.
 P_MASS, P_JX, P_JY, P_JZ, P_ARM, P_TAU, P_WMAX, P_KF, P_KT, P_KP, P_KD, P_EMAX, P_G = range(13)
 N_PARAMS = 13
+# Derived constants appended to the parameters in the compiled kernels' tuples (param_tuple,
+# lane_params): computed once per vehicle, so that no physics step divides by a parameter.
+(D_INV_MASS, D_INV_JX, D_INV_JY, D_INV_JZ, D_HALF_INV_ARM, D_QUARTER_INV_C, D_INV_KF,
+ D_KT_OVER_KF) = range(13, 21)
+LANE_DIM = 21
+
+
+def param_table(v: VehicleConfig, n: int) -> np.ndarray:
+    """(n, 13) rows of ``param_vector``: n vehicles of the same model (the batch's ``params``)."""
+    return np.tile(param_vector(v), (n, 1))
+
+
+def hover_speeds(params: np.ndarray) -> np.ndarray:
+    """(n,) rotor speeds (rad/s) at which the rotors of each parameter row balance m g."""
+    return np.sqrt(params[:, P_MASS] * params[:, P_G] / (4.0 * params[:, P_KF]))
 
 
 def param_vector(v: VehicleConfig) -> np.ndarray:
@@ -43,13 +58,26 @@ def param_vector(v: VehicleConfig) -> np.ndarray:
 
 @numba.njit(cache=True, inline="always")
 def param_tuple(p):
-    """The parameter vector as a tuple, indexed with the same P_* constants.
+    """The (13,) parameter vector as a (21,) tuple: the parameters, indexed with the P_*
+    constants, then the derived constants D_* (inverses of the mass and inertia, the mixer's
+    1 / 2l, 1 / 4c and 1 / kf, c = kt / kf).
 
     Compiled kernels read the parameters from this tuple rather than from the array: tuple
     elements are registers, so LLVM needs no alias checks against the state arrays and can
     vectorize the physics loop across vehicles.
     """
-    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12])
+    return (p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11], p[12],
+            1.0 / p[P_MASS], 1.0 / p[P_JX], 1.0 / p[P_JY], 1.0 / p[P_JZ], 0.5 / p[P_ARM],
+            0.25 * p[P_KF] / p[P_KT], 1.0 / p[P_KF], p[P_KT] / p[P_KF])
+
+
+@numba.njit(cache=True, inline="always")
+def lane_params(pb, j):
+    """Column j of a (LANE_DIM, lanes) block of :func:`param_tuple` columns, as that tuple: each
+    SIMD lane of the physics kernel reads its own vehicle's parameters (contiguous across lanes)."""
+    return (pb[0, j], pb[1, j], pb[2, j], pb[3, j], pb[4, j], pb[5, j], pb[6, j], pb[7, j],
+            pb[8, j], pb[9, j], pb[10, j], pb[11, j], pb[12, j], pb[13, j], pb[14, j], pb[15, j],
+            pb[16, j], pb[17, j], pb[18, j], pb[19, j], pb[20, j])
 
 
 def hover_rotor_speed(v: VehicleConfig) -> float:
@@ -62,11 +90,11 @@ def mix4(thrust, tx, ty, tz, p):
     """Rotor speed commands (rad/s) for total thrust (N) and body torques (N m), M^-1 above.
 
     Rotor thrusts are clipped at 0 (rotors do not reverse) and speeds at w_max. Scalar and
-    branch-free: the physics kernel vectorizes it across vehicles.
+    branch-free: the physics kernel vectorizes it across vehicles. ``p``: a :func:`param_tuple`.
     """
-    half_inv_l = 0.5 / p[P_ARM]
-    quarter_inv_c = 0.25 * p[P_KF] / p[P_KT]  # 1 / (4 c), c = kt / kf
-    inv_kf = 1.0 / p[P_KF]
+    half_inv_l = p[D_HALF_INV_ARM]
+    quarter_inv_c = p[D_QUARTER_INV_C]  # 1 / (4 c), c = kt / kf
+    inv_kf = p[D_INV_KF]
     w_max = p[P_WMAX]
     f0 = 0.25 * thrust
     f1 = f0 - ty * half_inv_l - tz * quarter_inv_c
@@ -79,8 +107,9 @@ def mix4(thrust, tx, ty, tz, p):
 
 @numba.njit(cache=True, inline="always")
 def mix(thrust, tx, ty, tz, p, out):
-    """Array form of :func:`mix4`: writes the four rotor speed commands (rad/s) to out (4,)."""
-    out[0], out[1], out[2], out[3] = mix4(thrust, tx, ty, tz, p)
+    """Array form of :func:`mix4` for a (13,) parameter vector p: writes the four rotor speed
+    commands (rad/s) to out (4,)."""
+    out[0], out[1], out[2], out[3] = mix4(thrust, tx, ty, tz, param_tuple(p))
 
 
 @numba.njit(cache=True, inline="always")
