@@ -1,7 +1,7 @@
 """A trained Stable-Baselines3 policy as an agent: the model with the observation normalization
 and the env conventions it was trained with.
 
-A run folder (written by ``experiments.train``) holds ``model.zip`` (the SB3 model kept on
+A run folder (written by ``experiments.training.train``) holds ``model.zip`` (the SB3 model kept on
 validation; ``ppo_model.zip`` in runs of wpmpc-gym <= 0.3), ``vecnormalize.pkl`` (SB3
 ``VecNormalize`` statistics) and ``run.yaml``: the algorithm (``algorithm: PPO`` or ``SAC``), the
 env overrides the policy needs (e.g. ``observation: rl``, ``normalize_actions: true``), the
@@ -139,7 +139,7 @@ class LearnedAgent:
         self.clip_obs, self.epsilon = clip_obs, epsilon
         self.env_overrides = dict(env_overrides)
         #: observation entries the model has that an env does not: a privileged critic's f_d
-        #: (wpmpc_gym.sb3.PrivilegedCriticPolicy), which its actor never reads; filled with 0
+        #: (experiments.training.policies.PrivilegedCriticPolicy), which its actor never reads; filled with 0
         self.privileged_dim = int(getattr(getattr(model, "policy", None), "privileged_dim", 0))
 
     @classmethod
@@ -157,7 +157,7 @@ class LearnedAgent:
         meta_path = run / "run.yaml"
         if p.is_dir() and not meta_path.is_file():
             raise ConfigError(f"learned agent: {str(meta_path)!r} is missing; a run folder records its env "
-                              "conventions and observation layout there (experiments.train writes it); give "
+                              "conventions and observation layout there (experiments.training.train writes it); give "
                               f"the model zip itself ({str(model_path)!r}) to load it without them")
         meta: dict = {}
         if meta_path.is_file():

@@ -1,6 +1,6 @@
 """What every agent is: SB3's ``predict()`` plus ``reset()``, and optional diagnostics.
 
-The evaluation (``experiments.runner``) flies any object with this shape; nothing in it knows an
+The evaluation (``experiments.evaluation.runner``) flies any object with this shape; nothing in it knows an
 agent's kind. An agent may also expose
 
 * ``diagnostics(i)``: named per-episode counters of env i (ints or floats, e.g. the MPC's QP

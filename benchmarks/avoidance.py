@@ -17,8 +17,8 @@ import numpy as np
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
 from experiments import CONFIGS
-from experiments.cli import add_report_arguments, parse_report_args
-from experiments.runner import run_episode
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.runner import run_episode
 from wpmpc_gym.files import write_atomic
 
 

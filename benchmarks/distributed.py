@@ -3,7 +3,7 @@
 Each variant is the evaluation CLI as a user runs it (a subprocess, timed end to end, interpreter
 start and imports included), on seeded random missions (seeds 500000+); the deterministic
 outputs of every variant of an agent must be byte-identical. Ray runs in a loopback-only network
-namespace (``experiments.netns``); its start-up cost (``ray.init`` + ``ray.shutdown`` there) is
+namespace (``experiments.studies.netns``); its start-up cost (``ray.init`` + ``ray.shutdown`` there) is
 timed apart.
 
     python -m benchmarks.distributed                    # 1,000 missions for the headline rows
@@ -29,8 +29,9 @@ from pathlib import Path
 
 import yaml
 
-from experiments import CONFIGS, netns
-from experiments.cli import add_report_arguments, parse_report_args
+from experiments import CONFIGS
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
+from experiments.studies import netns
 from wpmpc_gym.files import write_atomic
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
     env = {**os.environ, "RAY_USAGE_STATS_ENABLED": "0"}
 
     def cli(scen: Path, out: str, *extra: str) -> list[str]:
-        return [sys.executable, "-m", "experiments.evaluate", "--scenarios", str(scen), "--quiet",
+        return [sys.executable, "-m", "experiments.evaluation.evaluate", "--scenarios", str(scen), "--quiet",
                 "--no-figures", "--overwrite", "--out", str(tmp / out), *extra]
 
     rows: list[tuple[str, str, int, float, int]] = []  # agent, variant, processes, wall, missions

@@ -17,7 +17,7 @@ import argparse
 
 import numpy as np
 
-from experiments.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
 from wpmpc_gym import dynamics as D
 from wpmpc_gym.config import VehicleConfig
 from wpmpc_gym.files import write_atomic

@@ -20,8 +20,8 @@ import numpy as np
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
 from agents.qp import INF, make_backend
-from experiments.cli import add_report_arguments, parse_report_args
-from experiments.scenarios import paper_trajectories
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.scenarios import paper_trajectories
 from wpmpc_gym.files import write_atomic
 
 

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
 from wpmpc_gym.files import write_atomic
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -10,7 +10,7 @@ of a trained policy. Measured, alternating, ``--repeats`` times each:
 
 * plain PPO (SB3), torch on 2 threads and on 1: the rollout (``collect_rollouts``) and the
   update (``train``) timed apart, their sum the iteration;
-* ``experiments.pipelined.PipelinedPPO`` on 1 torch thread (the rollout in a worker process on
+* ``experiments.training.pipelined.PipelinedPPO`` on 1 torch thread (the rollout in a worker process on
   the other core): the time between consecutive updates' starts, and the update alone.
 
 Medians over the iterations after a warm-up, then over repeats. The learning-rate schedule and
@@ -28,7 +28,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from experiments.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
 from wpmpc_gym.files import write_atomic
 
 WARMUP = 3
@@ -39,7 +39,7 @@ def _env(run: str, seed: int) -> Any:
     """The shipped file's training env (seeded) under the run's VecNormalize statistics."""
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from experiments.train import _training_env, load_config
+    from experiments.training.train import _training_env, load_config
 
     zoo, _, _ = load_config(CONFIG)
     kw = dict(zoo["env_kwargs"])
@@ -49,7 +49,7 @@ def _env(run: str, seed: int) -> Any:
 
 
 def _kwargs() -> dict:
-    from experiments.train import load_config
+    from experiments.training.train import load_config
 
     zoo, _, _ = load_config(CONFIG)
     return {"device": "cpu", "n_steps": int(zoo["n_steps"]), "batch_size": int(zoo["batch_size"]),
@@ -71,7 +71,7 @@ def plain(run: str, threads: int, iterations: int) -> dict:
     for k in range(WARMUP + iterations):
         t = time.perf_counter()
         model.collect_rollouts(venv, cb, model.rollout_buffer, model.n_steps)
-        torch.set_num_threads(threads)  # the physics' OpenMP region resets it (experiments.train)
+        torch.set_num_threads(threads)  # the physics' OpenMP region resets it (experiments.training.train)
         t1 = time.perf_counter()
         model.train()
         t2 = time.perf_counter()
@@ -85,7 +85,7 @@ def plain(run: str, threads: int, iterations: int) -> dict:
 def pipelined(run: str, iterations: int) -> dict:
     import torch
 
-    from experiments.pipelined import PipelinedPPO
+    from experiments.training.pipelined import PipelinedPPO
 
     torch.set_num_threads(1)
     factory = functools.partial(_env, run, 5)

@@ -35,8 +35,8 @@ import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
 from agents.qp import RaisingBackend, make_backend
 from experiments import CONFIGS
-from experiments.cli import add_report_arguments, parse_report_args
-from experiments.runner import EvaluationError, evaluate, run_episode
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.runner import EvaluationError, evaluate, run_episode
 from wpmpc_gym.files import load_yaml_file, write_atomic
 from wpmpc_gym.observation import OBS_POSITION, OBS_QUATERNION, OBS_VELOCITY, OBS_WAYPOINT
 from wpmpc_gym.vector_env import WaypointQuadVectorEnv
@@ -152,7 +152,7 @@ def faults() -> list[tuple[str, str, bool]]:
         rows.append((name, what, finite and c["steps"] == len(run["infos"])))
     with tempfile.TemporaryDirectory() as d:
         (Path(d) / "ppo_model.zip").write_bytes(b"PK\x03\x04 truncated")
-        r = subprocess.run([sys.executable, "-m", "experiments.evaluate", "--scenarios",
+        r = subprocess.run([sys.executable, "-m", "experiments.evaluation.evaluate", "--scenarios",
                             str(CONFIGS / "scenarios/ci.yaml"), "--agent", f"ppo:{d}", "--out",
                             str(Path(d) / "out"), "--quiet"], capture_output=True, text=True)
         last = r.stderr.strip().splitlines()[-1] if r.stderr.strip() else ""

@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401
-from experiments.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
 from wpmpc_gym.files import write_atomic
 
 

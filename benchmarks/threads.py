@@ -27,7 +27,7 @@ import tempfile
 import time
 from collections.abc import Callable
 
-from experiments.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
 from wpmpc_gym.files import write_atomic
 
 #: setting name -> environment variables of the child (``WPMPC_BENCH_TORCH1`` makes the child
@@ -107,7 +107,7 @@ def _batched(n: int, seconds: float) -> float:
 
 def _trainer(seconds: float) -> float:
     _torch()
-    from experiments.train import train_seed
+    from experiments.training.train import train_seed
 
     torch1 = bool(os.environ.get("WPMPC_BENCH_TORCH1"))
     with tempfile.TemporaryDirectory() as d:
@@ -118,7 +118,7 @@ def _trainer(seconds: float) -> float:
 
 def _evaluate(quick: bool) -> float:
     with tempfile.TemporaryDirectory() as d:
-        cmd = [sys.executable, "-m", "experiments.evaluate", "--scenarios",
+        cmd = [sys.executable, "-m", "experiments.evaluation.evaluate", "--scenarios",
                "ci" if quick else "random_fresh_300", "--agent", "mpc", "--workers", "2",
                "--no-figures", "--quiet", "--out", os.path.join(d, "out")]
         t = time.perf_counter()

@@ -4,7 +4,7 @@
     python -m benchmarks.training --config configs/sac/sac.yaml --minutes 1 --out /tmp/sac.md
     python -m benchmarks.training --busy-core --out results/benchmarks_training_busy.md   # beside another job
 
-Runs ``experiments.train`` with a shipped config (its seed 99 into a temporary folder, never a
+Runs ``experiments.training.train`` with a shipped config (its seed 99 into a temporary folder, never a
 shipped run) for ``--minutes`` and reports what the run measured: env steps per second and the
 split of the wall time between collecting rollouts (the batched env and the policy's forward
 passes), updating the networks, and validating. Run it on an otherwise idle machine.
@@ -19,7 +19,7 @@ import subprocess
 import sys
 import tempfile
 
-from experiments.cli import add_report_arguments, parse_report_args
+from experiments.evaluation.cli import add_report_arguments, parse_report_args
 from wpmpc_gym.files import write_atomic
 
 
@@ -37,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--minutes must be > 0, got {args.minutes}")
     if args.torch_threads is not None and args.torch_threads < 1:
         ap.error(f"--torch-threads must be >= 1, got {args.torch_threads}")
-    from experiments.train import train_seed
+    from experiments.training.train import train_seed
 
     busy = subprocess.Popen([sys.executable, "-c", "while True: pass"]) if args.busy_core else None
     try:

@@ -7,7 +7,7 @@ import pytest
 import wpmpc_gym  # noqa: F401
 from agents import avoidance as av
 from agents.mpc import MPCAgent
-from experiments.runner import run_episode
+from experiments.evaluation.runner import run_episode
 from wpmpc_gym.obstacle import Polytope, segment_entry
 
 BOX = Polytope.box([9.0, 1.5, 4.5], [10.5, 3.0, 6.0])

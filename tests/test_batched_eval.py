@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.runner import batch_key, evaluate
-from experiments.scenarios import load_scenarios
+from experiments.evaluation.runner import batch_key, evaluate
+from experiments.evaluation.scenarios import load_scenarios
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -76,7 +76,7 @@ def test_a_mission_that_cannot_start_is_named_and_the_rest_of_its_batch_flies(tm
                  "    - {label: ok, env: {time_limit_s: 2.0}}\n"
                  "    - {label: inside, env: {time_limit_s: 2.0, waypoints_m: [[0, 0, 0], [10, 2.5, 5]]}}\n"
                  "    - {label: ok2, env: {time_limit_s: 2.0, reference_speed_m_s: 4.0}}\n")
-    from experiments.runner import EvaluationError
+    from experiments.evaluation.runner import EvaluationError
 
     with pytest.raises(EvaluationError) as err:
         evaluate(f, progress=False, batch=16)
@@ -86,8 +86,8 @@ def test_a_mission_that_cannot_start_is_named_and_the_rest_of_its_batch_flies(tm
 
 
 def test_a_failure_names_where_it_was_raised():
-    from experiments.runner import failure
-    from experiments.scenarios import Scenario
+    from experiments.evaluation.runner import failure
+    from experiments.evaluation.scenarios import Scenario
 
     try:
         raise ValueError("boom")

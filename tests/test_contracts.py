@@ -23,6 +23,24 @@ def test_make_vec_imports_neither_sb3_nor_torch():
     assert out.stdout.strip() == "False"
 
 
+def test_config_is_data_at_the_bottom_importing_no_module_built_on_it() -> None:
+    import ast
+    from pathlib import Path
+
+    src = Path(wpmpc_gym.__file__).with_name("config.py").read_text()
+    imported = {n.module for n in ast.walk(ast.parse(src)) if isinstance(n, ast.ImportFrom) and n.level == 1}
+    assert imported <= {"files"}, imported  # files.py imports nothing of the package
+    fsrc = Path(wpmpc_gym.__file__).with_name("files.py").read_text()
+    assert not [n for n in ast.walk(ast.parse(fsrc)) if isinstance(n, ast.ImportFrom) and n.level >= 1]
+    # and the checks that need the layers above still run
+    import pytest
+
+    with pytest.raises(wpmpc_gym.ConfigError, match="mission_options"):
+        wpmpc_gym.EnvConfig(mission_options={"no_such_key": 1}).validate()
+    with pytest.raises(wpmpc_gym.ConfigError, match="obstacle"):
+        wpmpc_gym.env_config(obstacle={"kind": "no_such_kind"})
+
+
 def test_render_leaves_the_callers_matplotlib_backend_alone() -> None:
     code = ("import matplotlib; matplotlib.use('svg')\n"
             "import gymnasium as gym, wpmpc_gym\n"

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments import netns
-from experiments.evaluate import main
+from experiments.evaluation.evaluate import main
+from experiments.studies import netns
 
 ROOT = Path(__file__).resolve().parents[1]
 CI = str(ROOT / "configs/scenarios/ci.yaml")
@@ -42,7 +42,7 @@ def test_workers_give_the_serial_results_byte_for_byte(tmp_path):
 
 @pytest.mark.slow
 def test_local_ray_in_a_loopback_namespace_gives_the_serial_results(tmp_path):
-    cmd, env, logs = ray_in_netns(["-m", "experiments.evaluate", "--scenarios", CI, "--out",
+    cmd, env, logs = ray_in_netns(["-m", "experiments.evaluation.evaluate", "--scenarios", CI, "--out",
                                    str(tmp_path / "ray"), "--ray", "--quiet"])
     r = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-2000:]

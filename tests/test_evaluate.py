@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.evaluate import main
-from experiments.scenarios import load_scenarios
+from experiments.evaluation.evaluate import main
+from experiments.evaluation.scenarios import load_scenarios
 from wpmpc_gym.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,8 +26,8 @@ def test_outcome_table_matches_measurements_against_the_stated_claims():
     measured cause. Synthetic episodes: trajectory 1, beta = 0.1 (paper: avoids at 3, collides at 4)."""
     from types import SimpleNamespace
 
-    from experiments.outcome import outcome_markdown
-    from experiments.scenarios import Scenario
+    from experiments.evaluation.scenarios import Scenario
+    from experiments.studies.outcome import outcome_markdown
 
     def episode(speed, collided):
         m = {"collision": collided, "max_penetration_m": 0.01 if collided else 0.0,
@@ -82,7 +82,7 @@ def test_cli_mistakes_print_one_line_and_exit_2(tmp_path, capsys):
 
 
 def test_first_sight_stopping_distance():
-    from experiments.metrics import first_sight
+    from experiments.evaluation.metrics import first_sight
     from wpmpc_gym.mission import Mission
     from wpmpc_gym.obstacle import Polytope
 
@@ -111,7 +111,7 @@ def test_any_object_with_predict_can_be_evaluated(tmp_path):
 def test_paper_cubes_follow_the_placement_rule():
     """configs/README.md: a face plane separates each cube from every straight leg, and the
     no-avoidance flight (paper gains) passes through it."""
-    from experiments.cube_placement import CORNERS, fly_without_obstacle, separating_faces
+    from experiments.studies.cube_placement import CORNERS, fly_without_obstacle, separating_faces
     from wpmpc_gym.obstacle import Polytope
 
     base, _, raw = load_scenarios(ROOT / "configs/scenarios/paper.yaml")
@@ -162,7 +162,7 @@ def test_an_agent_defined_outside_the_package_flies_through_the_cli_by_module_an
         tmp_path, monkeypatch):
     from importlib.metadata import EntryPoint
 
-    import experiments.runner as runner
+    import experiments.evaluation.agent_spec as runner
     from agents.protocol import Agent
 
     (tmp_path / "outside_agents.py").write_text(AGENT_MODULE)
@@ -188,7 +188,7 @@ def test_compare_reuses_cached_episodes_only_when_their_fingerprint_matches(tmp_
     import json
     import pickle
 
-    from experiments import compare
+    from experiments.studies import compare
 
     compare.PROGRESS["on"] = False
     ci = str(ROOT / "configs/scenarios/ci.yaml")
@@ -232,7 +232,7 @@ def test_the_seed_spread_counts_every_set_per_seed():
     count and the adversarial family's collision rate, from the episodes it is given."""
     from types import SimpleNamespace
 
-    from experiments.compare import seed_spread
+    from experiments.studies.compare import seed_spread
 
     def eps(n: int, ok: int, crashed: int = 0) -> list:
         m = [{"waypoints_reached": 4 if i < ok else 2, "n_waypoints": 4,
@@ -250,7 +250,7 @@ def test_the_seed_spread_counts_every_set_per_seed():
 
 
 def test_compare_videos_remove_an_earlier_runs_videos_that_this_run_does_not_write(tmp_path, monkeypatch):
-    from experiments import compare
+    from experiments.studies import compare
 
     monkeypatch.setattr(compare, "most_different", lambda runs, k: [])
     v = tmp_path / "videos"
@@ -264,7 +264,7 @@ def test_compare_videos_remove_an_earlier_runs_videos_that_this_run_does_not_wri
 def test_compare_removes_agent_folders_an_earlier_run_wrote_and_this_one_did_not(tmp_path):
     """A seed that is no longer the chosen one leaves no summary behind; folders that are not
     the script's own (no episodes.json) are kept."""
-    from experiments.compare import remove_stale_agents
+    from experiments.studies.compare import remove_stale_agents
 
     for d in ("sac__seed_1__chosen_on_validation/random_heldout", "sac__seed_2__chosen_on_validation/random_heldout",
               "ppo_seed0/random_heldout"):
@@ -278,9 +278,9 @@ def test_compare_removes_agent_folders_an_earlier_run_wrote_and_this_one_did_not
 
 
 def test_the_hold_split_of_the_cross_track_error(tmp_path):
-    """experiments.hold: per mission the whole-episode RMS lies between the route's and the hold's
+    """experiments.studies.hold: per mission the whole-episode RMS lies between the route's and the hold's
     (an RMS over the union of two step sets), the hold share is a fraction, and the table is written."""
-    from experiments.hold import WINDOWS_S, hold_metrics, main
+    from experiments.studies.hold import WINDOWS_S, hold_metrics, main
 
     m = hold_metrics(str(ROOT / "configs/scenarios/ci.yaml"), "velocity", limit=1)
     assert min(m["route"], m["hold"]) - 1e-12 <= m["all"] <= max(m["route"], m["hold"]) + 1e-12

@@ -86,7 +86,7 @@ def test_bad_replay_arguments_are_named(kw, match):
 
 
 def test_the_replay_key_of_a_training_config_is_checked(tmp_path):
-    from experiments.train import load_config
+    from experiments.training.train import load_config
     from tests.test_ppo import _tiny_config
 
     for value, match in (({"probability": 1.5}, "probability must be in"),
@@ -102,9 +102,9 @@ def test_the_replay_key_of_a_training_config_is_checked(tmp_path):
 
 @pytest.mark.slow
 def test_a_training_run_with_replay_and_a_curriculum_switches_stage_and_counts_replays(tmp_path):
-    """Through experiments.train: the curriculum reaches its second stage (the stage switch goes
+    """Through experiments.training.train: the curriculum reaches its second stage (the stage switch goes
     through the wrappers to the batch) and run.yaml counts the replays of the batch."""
-    from experiments.train import train_seed
+    from experiments.training.train import train_seed
     from tests.test_ppo import _tiny_config
 
     cfg = yaml.safe_load(_tiny_config(tmp_path).read_text())

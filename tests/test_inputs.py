@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import wpmpc_gym  # noqa: F401
-from experiments.evaluate import main as evaluate_main
-from experiments.scenarios import load_scenarios
-from experiments.train import main as train_main
+from experiments.evaluation.evaluate import main as evaluate_main
+from experiments.evaluation.scenarios import load_scenarios
+from experiments.training.train import main as train_main
 from wpmpc_gym.config import ConfigError, env_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -157,13 +157,14 @@ def test_the_readme_training_command_leaves_a_shipped_run_untouched(tmp_path, ca
         assert match in _err(capsys)
 
 
+#: the commands users type (the experiments ones are the aliases of experiments/*.py)
 ENTRY_POINTS = ["experiments.evaluate", "experiments.train", "experiments.compare",
                 "experiments.adversarial", "experiments.cube_placement", "experiments.diff_results",
-                "experiments.netns", "benchmarks.run", "benchmarks.physics", "benchmarks.avoidance",
+                "experiments.netns", "experiments.hold", "experiments.learning_speed",
+                "experiments.fingerprint", "experiments.videos", "experiments.tune",
+                "benchmarks.run", "benchmarks.physics", "benchmarks.avoidance",
                 "benchmarks.distributed", "benchmarks.inner_loop", "benchmarks.mpc_accuracy",
-                "benchmarks.reliability", "benchmarks.render", "benchmarks.training", "benchmarks.pipelined",
-                "experiments.videos",
-                "experiments.tune"]
+                "benchmarks.reliability", "benchmarks.render", "benchmarks.training", "benchmarks.pipelined"]
 
 
 @pytest.mark.slow

@@ -22,7 +22,7 @@ def test_a_wheel_installed_elsewhere_finds_the_shipped_configs_by_name(tmp_path)
     names = zipfile.ZipFile(wheel).namelist()
     for f in ("wpmpc_gym/configs/paper.yaml", "wpmpc_gym/configs/scenarios/ci.yaml",
               "wpmpc_gym/configs/ppo/ppo.yaml", "wpmpc_gym/configs/sac/sac.yaml",
-              "experiments/report_page.html", "experiments/vendor/plotly-gl3d.min.js"):
+              "experiments/evaluation/report_page.html", "experiments/evaluation/vendor/plotly-gl3d.min.js"):
         assert f in names, f
     site = tmp_path / "site"
     r = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site),

@@ -18,8 +18,8 @@ import pytest
 import yaml
 
 import wpmpc_gym  # noqa: F401
-from experiments.cli import INTERRUPTED
-from experiments.evaluate import main as evaluate_main
+from experiments.evaluation.cli import INTERRUPTED
+from experiments.evaluation.evaluate import main as evaluate_main
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -141,7 +141,7 @@ def test_ctrl_c_stops_a_worker_evaluation_at_once(tmp_path):
 def test_training_keeps_a_resumable_checkpoint_and_resumes(tmp_path):
     from test_ppo import _tiny_config
 
-    from experiments.train import Trainer, load_config, train_seed
+    from experiments.training.train import Trainer, load_config, train_seed
 
     cfg = _tiny_config(tmp_path)
     zoo, ours, path = load_config(cfg)
@@ -161,7 +161,7 @@ def test_training_keeps_a_resumable_checkpoint_and_resumes(tmp_path):
     assert rec["env_steps"] >= 1024 and rec["model"] == "interrupted_model.zip"
     assert (run / "interrupted_model.zip").is_file() and (run / "interrupted_vecnormalize.pkl").is_file()
     assert "--resume" in rec["resume"] and set(meta["files"]) >= {"interrupted_model.zip", "model.zip"}
-    from experiments.train import choose
+    from experiments.training.train import choose
 
     with pytest.raises(Exception, match="no finished runs"):
         choose(tmp_path)  # an interrupted run is not chosen
@@ -177,7 +177,7 @@ def test_training_keeps_a_resumable_checkpoint_and_resumes(tmp_path):
 def test_ctrl_c_stops_a_ray_evaluation(tmp_path):
     from test_distributed import ray_in_netns
 
-    cmd, env, _ = ray_in_netns(["-m", "experiments.evaluate", "--scenarios", str(_set(tmp_path, 400, 40.0)),
+    cmd, env, _ = ray_in_netns(["-m", "experiments.evaluation.evaluate", "--scenarios", str(_set(tmp_path, 400, 40.0)),
                                 "--agent", "mpc", "--out", str(tmp_path / "out"), "--ray", "--quiet", "--no-figures"])
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)

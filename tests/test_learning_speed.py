@@ -1,4 +1,4 @@
-"""experiments.learning_speed: the learning-speed marks read from a run's progress.csv."""
+"""experiments.training.learning_speed: the learning-speed marks read from a run's progress.csv."""
 
 from pathlib import Path
 
@@ -25,7 +25,7 @@ def test_learning_speed_reads_the_marks_from_progress_csv(tmp_path):
 
     import torch
 
-    from experiments.learning_speed import summarize, table
+    from experiments.training.learning_speed import summarize, table
 
     a = tmp_path / "a"
     a.mkdir()

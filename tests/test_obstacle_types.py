@@ -120,8 +120,8 @@ def test_bad_obstacle_specs_name_the_problem(spec, message):
 
 def test_a_shape_defined_outside_the_package_flies_env_mpc_and_metrics(outside):
     from agents.mpc import MPCAgent
-    from experiments.metrics import episode_metrics, route_crosses
-    from experiments.runner import run_episode
+    from experiments.evaluation.metrics import episode_metrics, route_crosses
+    from experiments.evaluation.runner import run_episode
 
     def fly(env, agent, seed):
         run = run_episode(env, agent, seed=seed)
@@ -149,7 +149,7 @@ def test_a_shape_defined_outside_the_package_flies_env_mpc_and_metrics(outside):
 
 
 def test_a_shape_defined_outside_the_package_flies_through_the_cli(outside, tmp_path):
-    from experiments.evaluate import main
+    from experiments.evaluation.evaluate import main
 
     text = (ROOT / "configs/scenarios/ci.yaml").read_text()
     old = "obstacle: {box_min_m: [9.7, 1.8, 4.25], box_max_m: [11.2, 3.3, 5.75]}"

@@ -8,8 +8,8 @@ import pytest
 import torch as th
 import yaml
 
-from experiments.pipelined import PipelinedPPO
-from experiments.train import _training_env
+from experiments.training.pipelined import PipelinedPPO
+from experiments.training.train import _training_env
 from wpmpc_gym.config import ConfigError
 
 N_ENVS, N_STEPS = 8, 16
@@ -126,7 +126,7 @@ def test_pipelined_needs_an_env_factory_and_refuses_sde():
 
 
 def test_the_pipelined_key_is_checked(tmp_path):
-    from experiments.train import load_config
+    from experiments.training.train import load_config
     from tests.test_ppo import _tiny_config
 
     for algo, value, match in (("ppo", "yes", "pipelined must be true or false"),

@@ -10,8 +10,9 @@ import yaml
 
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent
-from experiments.runner import fly, make_agent_factory
-from experiments.scenarios import Scenario, load_scenarios
+from experiments.evaluation.agent_spec import make_agent_factory
+from experiments.evaluation.runner import fly
+from experiments.evaluation.scenarios import Scenario, load_scenarios
 from wpmpc_gym.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -134,7 +135,7 @@ def _tiny_config(tmp_path: Path, algo: str = "ppo") -> Path:
 @pytest.mark.slow
 @pytest.mark.parametrize("algo", ["ppo", "sac"])
 def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
-    from experiments.train import train_seed
+    from experiments.training.train import train_seed
 
     meta = train_seed(str(_tiny_config(tmp_path, algo)), 0, str(tmp_path / "seed0"), total_steps=2048)
     assert meta["env_steps"] >= 2048 and meta["env"]["observation"] == "rl"
@@ -175,7 +176,7 @@ def test_the_update_runs_with_the_configs_torch_threads(tmp_path, monkeypatch):
     import stable_baselines3
     import torch
 
-    from experiments.train import train_seed
+    from experiments.training.train import train_seed
 
     seen: list[int] = []
     original = stable_baselines3.PPO.train
@@ -236,7 +237,7 @@ def test_the_privileged_critic_policy_hides_the_disturbance_from_the_actor(tmp_p
     import torch
     from stable_baselines3 import PPO
 
-    from wpmpc_gym.sb3 import PrivilegedCriticPolicy
+    from experiments.training.policies import PrivilegedCriticPolicy
 
     _, priv = _privileged_envs()
     priv.seed(3)
@@ -264,7 +265,7 @@ def test_a_privileged_critic_run_flies_an_env_without_the_disturbance(tmp_path):
     """Trained with wpmpc.privileged_critic (and the std cap), evaluated on the ordinary env (86
     entries for the model's 89): the learned agent fills the critic's entries, which the actor
     never reads (the test above)."""
-    from experiments.train import train_seed
+    from experiments.training.train import train_seed
 
     cfg = yaml.safe_load(_tiny_config(tmp_path).read_text())
     cfg["wpmpc"].update(privileged_critic=True, max_action_std=0.3)
@@ -285,7 +286,7 @@ def test_a_privileged_critic_run_flies_an_env_without_the_disturbance(tmp_path):
 
 
 def test_training_config_keys_of_the_std_cap_and_the_privileged_critic_are_checked(tmp_path):
-    from experiments.train import load_config
+    from experiments.training.train import load_config
 
     for key, value, match in (("max_action_std", 0.0, "max_action_std must be > 0"),
                               ("privileged_critic", "yes", "privileged_critic must be true or false")):

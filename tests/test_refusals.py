@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 import wpmpc_gym  # noqa: F401
-from experiments.evaluate import main as evaluate_main
-from experiments.runner import make_agent_factory
+from experiments.evaluation.agent_spec import make_agent_factory
+from experiments.evaluation.evaluate import main as evaluate_main
 from wpmpc_gym.config import ConfigError, env_config
 from wpmpc_gym.files import LOCK_NAME, FileFormatError, claim_folder, load_yaml_file
 from wpmpc_gym.vector_env import WaypointQuadVectorEnv
@@ -142,7 +142,7 @@ def test_another_runs_normalization_or_model_is_refused_by_fingerprint(tmp_path)
     (run2 / "run.yaml").write_text(text[: text.index("\nfiles:") + 1])
     with pytest.raises(ConfigError, match="records no fingerprints"):
         make_agent_factory(str(run2))
-    from experiments.fingerprint import main as fp_main
+    from experiments.training.fingerprint import main as fp_main
 
     assert fp_main([str(run2)]) == 0  # vouched for again
     make_agent_factory(str(run2))
@@ -222,7 +222,7 @@ def test_a_claimed_output_folder_refuses_a_second_run_and_a_stale_lock_is_taken_
 
 
 def test_one_evaluation_reads_its_scenario_file_once(tmp_path, monkeypatch):
-    from experiments import scenarios
+    from experiments.evaluation import scenarios
 
     reads: list[str] = []
     real = scenarios.load_yaml_file
@@ -234,6 +234,25 @@ def test_one_evaluation_reads_its_scenario_file_once(tmp_path, monkeypatch):
     monkeypatch.setattr(scenarios, "load_yaml_file", counting)
     assert evaluate_main(["--scenarios", "ci", "--out", str(tmp_path / "o"), "--quiet", "--no-figures"]) == 0
     assert reads.count("ci.yaml") == 1, reads
+
+
+@pytest.mark.parametrize("agent", ["mpc", "results/ppo/seed3"])
+def test_one_evaluation_parses_its_agent_spec_once(tmp_path, monkeypatch, agent):
+    from experiments.evaluation.agent_spec import AgentSpec
+
+    parsed: list[str] = []
+    real = AgentSpec.parse.__func__
+
+    def counting(cls, spec):
+        if not isinstance(spec, AgentSpec):
+            parsed.append(spec)
+        return real(cls, spec)
+
+    monkeypatch.setattr(AgentSpec, "parse", classmethod(counting))
+    ci = str(ROOT / "configs/scenarios/ci.yaml")
+    assert evaluate_main(["--scenarios", ci, "--agent", str(ROOT / agent) if "/" in agent else agent,
+                          "--out", str(tmp_path / "o"), "--quiet", "--no-figures"]) == 0
+    assert len(parsed) == 1, parsed
 
 
 def test_an_agent_factory_declares_the_env_conventions_it_needs(tmp_path, monkeypatch):
@@ -295,7 +314,7 @@ def test_a_read_only_checkout_and_home_move_the_kernel_cache_to_the_temporary_fo
 
 
 def test_train_names_a_dangling_out_symlink(tmp_path, capsys):
-    from experiments.train import main as train_main
+    from experiments.training.train import main as train_main
 
     link = tmp_path / "runs"
     link.symlink_to(tmp_path / "gone")

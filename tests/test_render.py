@@ -111,9 +111,10 @@ def test_the_render_benchmark_runs_quick(tmp_path):
 
 @pytest.mark.slow
 def test_side_by_side_video_and_failure_gallery(tmp_path):
-    from experiments.runner import evaluate, make_agent_factory
-    from experiments.scenarios import load_scenarios
-    from experiments.videos import failure_gallery, record, side_by_side, write_video
+    from experiments.evaluation.agent_spec import make_agent_factory
+    from experiments.evaluation.runner import evaluate
+    from experiments.evaluation.scenarios import load_scenarios
+    from experiments.studies.videos import failure_gallery, record, side_by_side, write_video
 
     base, scenarios, _ = load_scenarios("configs/scenarios/ci.yaml")
     sc = scenarios[0]
@@ -125,7 +126,7 @@ def test_side_by_side_video_and_failure_gallery(tmp_path):
     assert write_video(frames[:20], tmp_path / "v.mp4").stat().st_size > 1000
     assert write_video(frames[:20], tmp_path / "v.gif").stat().st_size > 1000
     eps = evaluate("configs/scenarios/ci.yaml", "mpc", "daqp", progress=False)
-    from experiments.html_report import outcome
+    from experiments.evaluation.html_report import outcome
 
     g = failure_gallery(eps, tmp_path / "g.png", "mpc")
     failed = [e for e in eps if outcome(e.metrics) != "success"]

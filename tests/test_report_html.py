@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from experiments.evaluate import main as evaluate_main
-from experiments.html_report import MAX_POINTS, report_data, write_report
-from experiments.runner import evaluate
+from experiments.evaluation.evaluate import main as evaluate_main
+from experiments.evaluation.html_report import MAX_POINTS, report_data, write_report
+from experiments.evaluation.runner import evaluate
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")

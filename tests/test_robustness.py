@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 import wpmpc_gym  # noqa: F401
 from agents.mpc import MPCAgent, MPCConfig
 from agents.qp import RaisingBackend, make_backend
-from experiments.runner import run_episode
+from experiments.evaluation.runner import run_episode
 from wpmpc_gym.config import ConfigError, env_config
 from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
 from wpmpc_gym.vector_env import WaypointQuadVectorEnv

@@ -15,7 +15,7 @@ from agents.mpc import (
     prediction_matrices,
     realized_acceleration,
 )
-from experiments.metrics import overshoot
+from experiments.evaluation.metrics import overshoot
 from wpmpc_gym.config import ConfigError, env_config
 
 OLD = {"terminal_braking": False, "speed_governor": False, "lag_model": False}  # the 0.2 mode

@@ -149,7 +149,7 @@ def test_free_cores_sees_another_process_and_not_its_own_work():
 def test_the_training_config_checks_adapt_torch_threads(tmp_path):
     import yaml
 
-    from experiments.train import load_config
+    from experiments.training.train import load_config
     from wpmpc_gym.config import ConfigError
 
     cfg = yaml.safe_load((ROOT / "configs/ppo/ppo.yaml").read_text())

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import wpmpc_gym  # noqa: F401
-from experiments.seeds import overlap
-from experiments.train import TRAIN_SEED_BASE, load_config
+from experiments.evaluation.seeds import overlap
+from experiments.training.train import TRAIN_SEED_BASE, load_config
 from wpmpc_gym.config import EnvConfig
 from wpmpc_gym.families import PAPER_TRAJECTORIES, near_paper_cell, sample_paper_like
 from wpmpc_gym.mission import Mission, sample_mission

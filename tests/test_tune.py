@@ -1,4 +1,4 @@
-"""The hyperparameter search (experiments.tune): a two-trial study of a few thousand steps."""
+"""The hyperparameter search (experiments.training.tune): a two-trial study of a few thousand steps."""
 
 import pytest
 import yaml
@@ -7,8 +7,8 @@ import yaml
 @pytest.mark.slow
 def test_a_short_study_writes_its_outputs_and_starts_from_the_files_values(tmp_path):
     optuna = pytest.importorskip("optuna")
-    from experiments.train import load_config
-    from experiments.tune import file_values, main, resummarize
+    from experiments.training.train import load_config
+    from experiments.training.tune import file_values, main, resummarize
 
     out = tmp_path / "study"
     assert main(["--trials", "2", "--steps", "20000", "--budget-min", "5", "--out", str(out)]) == 0
@@ -36,9 +36,9 @@ def test_a_short_study_writes_its_outputs_and_starts_from_the_files_values(tmp_p
 @pytest.mark.slow
 def test_ctrl_c_in_a_study_writes_the_finished_trials(tmp_path, monkeypatch, capsys):
     optuna = pytest.importorskip("optuna")
-    from experiments import train
-    from experiments.cli import INTERRUPTED
-    from experiments.tune import main
+    from experiments.evaluation.cli import INTERRUPTED
+    from experiments.training import train
+    from experiments.training.tune import main
 
     real = train.Trainer.run
     calls = []

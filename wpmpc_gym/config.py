@@ -21,6 +21,32 @@ from typing import Any
 
 import numpy as np
 
+# ---------------------------------------------------------------- what the layers above provide
+# config.py is data at the bottom of the package: it imports none of the modules built on it.
+# The few checks that need one of them (the obstacle parser and kinds of ``obstacle.py``, the
+# mission sampler's keywords of ``mission.py``) call what that module registers here when it is
+# imported; ``wpmpc_gym/__init__`` imports both before any config can be built.
+_PROVIDED: dict[str, Any] = {}
+
+
+def provide(name: str, value: Any) -> None:
+    """Register ``value`` under ``name`` for the checks above (called by the providing module)."""
+    _PROVIDED[name] = value
+
+
+def provided(name: str) -> Any:
+    """What the module above registered under ``name``."""
+    try:
+        return _PROVIDED[name]
+    except KeyError:
+        raise RuntimeError(f"wpmpc_gym.config needs {name!r}, registered by a module of the package "
+                           "on import: import wpmpc_gym first") from None
+
+
+#: Version of each observation layout (``wpmpc_gym.observation``): bumped whenever an entry's
+#: meaning, order or scale changes. Here, as data, so that the config can check a layout name.
+LAYOUT_VERSIONS = {"paper": 1, "rl": 3}
+
 #: Sections a config file may hold. The env reads the first three; agents read ``mpc``.
 KNOWN_SECTIONS = ("vehicle", "env", "reward", "mpc")
 
@@ -159,10 +185,9 @@ class EnvConfig:
         self._check_inner_loop()
         lo, hi = self._check_boxes()
         self._check_waypoints(lo, hi)
-        from .obstacle import parse_obstacle  # the obstacle's own checks (shape, size, numbers)
-
-        # parsed once, here; missions read it (obstacle_shape) instead of parsing it again
-        object.__setattr__(self, "_obstacle_shape", parse_obstacle(self.obstacle))
+        # the obstacle's own checks (shape, size, numbers); parsed once, here: missions read it
+        # (obstacle_shape) instead of parsing it again
+        object.__setattr__(self, "_obstacle_shape", provided("parse_obstacle")(self.obstacle))
 
     def _check_flags_and_choices(self) -> None:
         """Positive quantities, flags, the observation layout, dtype and the mission options."""
@@ -173,8 +198,6 @@ class EnvConfig:
                   "control_period_s", "time_limit_s", "hold_radius_m")
         for flag in ("terminate_on_collision", "normalize_actions", "random_mission"):
             check_bool(getattr(self, flag), flag)
-        from .observation import LAYOUT_VERSIONS
-
         check_choice(self.observation, "observation", tuple(LAYOUT_VERSIONS))
         _check_mission_options(self.mission_options)
         check_choice(self.dtype, "dtype", ("float32", "float64"))
@@ -301,9 +324,7 @@ class EnvConfig:
         try:
             return self.__dict__["_obstacle_shape"]
         except KeyError:  # a config built without validation
-            from .obstacle import parse_obstacle
-
-            return parse_obstacle(self.obstacle)
+            return provided("parse_obstacle")(self.obstacle)
 
     def replace(self, **changes: Any) -> EnvConfig:
         """A copy with ``changes`` applied (aliases and nested dicts accepted), validated."""
@@ -346,9 +367,7 @@ def mission_option_keys() -> tuple[str, ...]:
     source; each is checked by its class above, and a test keeps the classes complete)."""
     import inspect
 
-    from .mission import sample_mission
-
-    return tuple(p.name for p in inspect.signature(sample_mission).parameters.values()
+    return tuple(p.name for p in inspect.signature(provided("sample_mission")).parameters.values()
                  if p.kind is inspect.Parameter.KEYWORD_ONLY)
 
 
@@ -372,9 +391,7 @@ def _check_mission_options(opts: Any) -> None:
             if not is_real(v) or not math.isfinite(v) or v <= 0:
                 raise ConfigError(f"mission_options.{k} must be a finite number > 0, got {v!r}")
         elif k == "obstacle_kind":
-            from .obstacle import obstacle_kind
-
-            if not callable(getattr(obstacle_kind(v), "sample", None)):
+            if not callable(getattr(provided("obstacle_kind")(v), "sample", None)):
                 raise ConfigError(f"mission_options.obstacle_kind {v!r} has no sample(rng, centre_m, "
                                   "half_m): the generator cannot draw it")
         else:

@@ -7,7 +7,7 @@ half the horizontal thrust authority. This family draws missions with those feat
 (``sample_paper_like``), so a learner can be trained on the world it is tested on without
 seeing the test missions: the paper's own cells are excluded by construction
 (``near_paper_cell``: a draw within 1 m of a paper trajectory is redrawn), and held-out sets are
-seed ranges the training generators never touch (``experiments.seeds``).
+seed ranges the training generators never touch (``experiments.evaluation.seeds``).
 
 What one draw holds:
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .config import ConfigError, EnvConfig
+from .config import ConfigError, EnvConfig, provide
 from .obstacle import Polytope
 from .obstacle import obstacle_kind as _obstacle_kind
 
@@ -195,3 +195,7 @@ def _sample_obstacle(rng: np.random.Generator, cfg: EnvConfig, route: np.ndarray
                 and np.all(poly.vertices.min(0) > lo - 5.0) and np.all(poly.vertices.max(0) < hi + 5.0):
             return poly.to_config()
     return None
+
+
+# the config's mission_options checks read the sampler's keywords (config.py imports no module above it)
+provide("sample_mission", sample_mission)

@@ -80,10 +80,8 @@ from typing import Any
 import numba
 import numpy as np
 
+from .config import LAYOUT_VERSIONS  # noqa: F401  (the versions, kept beside the config's checks)
 from .obstacle import segment_entry_one
-
-#: Version of each layout: bumped whenever an entry's meaning, order or scale changes.
-LAYOUT_VERSIONS = {"paper": 1, "rl": 3}
 
 
 def layout_id(observation: str) -> str:

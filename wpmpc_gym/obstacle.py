@@ -39,7 +39,7 @@ from typing import Any, ClassVar
 import numba
 import numpy as np
 
-from .config import ConfigError
+from .config import ConfigError, provide
 
 #: The thinnest obstacle whose collisions the 1 ms physics steps can count, and the farthest face.
 MIN_THICKNESS_M = 1e-3
@@ -572,3 +572,8 @@ def segment_entry(p0: np.ndarray, p1: np.ndarray, normals: np.ndarray, offsets: 
     parallel_out = np.any((a == 0) & (b < 0), axis=1)
     hit = (t_lo <= t_hi) & ~parallel_out
     return np.where(hit, t_lo, np.inf)
+
+
+# the config's obstacle checks (config.py imports no module above it)
+provide("parse_obstacle", parse_obstacle)
+provide("obstacle_kind", obstacle_kind)

@@ -5,8 +5,8 @@ dicts, so ``PPO("MlpPolicy", WaypointQuadSB3VecEnv(64))`` trains on the batched 
 This module imports SB3 (and so torch); ``wpmpc_gym.vector_env`` does not.
 
 For training with an asymmetric critic: ``privileged=True`` appends the disturbance force f_d
-(frame G, in N) to every observation, and :class:`PrivilegedCriticPolicy` feeds those entries to
-the value network only; the actor's network never receives them (the disturbance stays
+(frame G, in N) to every observation, and ``experiments.training.policies.PrivilegedCriticPolicy``
+feeds those entries to the value network only; the actor's network never receives them (the disturbance stays
 unobserved by the policy, Assumption 1 of the paper).
 """
 
@@ -19,8 +19,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.utils import seeding
-from stable_baselines3.common.policies import ActorCriticPolicy
-from stable_baselines3.common.torch_layers import MlpExtractor
 from stable_baselines3.common.vec_env import VecEnv
 
 from .vector_env import EpisodeBatch
@@ -45,7 +43,7 @@ class WaypointQuadSB3VecEnv(VecEnv):
         info_keys: per-step metrics of the core's info copied into each env's info dict
             (default none: building dicts is the costly part at 256 envs).
         privileged: append f_d (frame G, N; ``PRIVILEGED_DIM`` entries) to each observation, for
-            a critic that sees it (:class:`PrivilegedCriticPolicy`); training only.
+            a critic that sees it (``experiments.training.policies.PrivilegedCriticPolicy``); training only.
         replay_failures: probability in [0, 1) that an autoreset, instead of drawing a new
             mission, replays the mission of an episode that failed (ended without reaching the
             last waypoint, or terminated: a collision or a box exit), drawn uniformly from the
@@ -176,40 +174,3 @@ class WaypointQuadSB3VecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class, indices=None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]
-
-
-class _ActorWithoutPrivileged(MlpExtractor):
-    """SB3's MlpExtractor whose policy network reads the features minus their last
-    ``privileged_dim`` entries; the value network reads them all."""
-
-    def __init__(self, feature_dim: int, net_arch: Any, activation_fn: Any, device: Any,
-                 privileged_dim: int):
-        super().__init__(feature_dim, net_arch, activation_fn, device)
-        if not 0 < privileged_dim < feature_dim:
-            raise ValueError(f"privileged_dim must be in 1..{feature_dim - 1}, got {privileged_dim}")
-        self.privileged_dim = privileged_dim
-        self.policy_net = MlpExtractor(feature_dim - privileged_dim, net_arch, activation_fn, device).policy_net
-
-    def forward_actor(self, features: Any) -> Any:
-        return self.policy_net(features[..., : -self.privileged_dim])
-
-    def forward(self, features: Any) -> tuple[Any, Any]:
-        return self.forward_actor(features), self.forward_critic(features)
-
-
-class PrivilegedCriticPolicy(ActorCriticPolicy):
-    """An asymmetric actor-critic: SB3's MLP actor-critic on an observation whose last
-    ``privileged_dim`` entries (f_d, from ``WaypointQuadSB3VecEnv(privileged=True)``) only the
-    value network reads. Deterministic and stochastic actions do not depend on those entries
-    (tests/test_ppo.py), so a trained policy flies an env without them, given any filler."""
-
-    def __init__(self, *args: Any, privileged_dim: int = PRIVILEGED_DIM, **kwargs: Any):
-        self.privileged_dim = int(privileged_dim)  # read by _build_mlp_extractor during __init__
-        super().__init__(*args, **kwargs)
-
-    def _build_mlp_extractor(self) -> None:
-        self.mlp_extractor = _ActorWithoutPrivileged(self.features_dim, self.net_arch, self.activation_fn,
-                                                     self.device, self.privileged_dim)
-
-    def _get_constructor_parameters(self) -> dict[str, Any]:
-        return {**super()._get_constructor_parameters(), "privileged_dim": self.privileged_dim}

@@ -133,7 +133,7 @@ class FreeCores:
 
     ``free()`` = cores - (CPU time of the whole machine minus this process's own, per wall
     second, since the previous call). For a caller that sizes its own thread team to the machine
-    as it is now (``experiments.train``'s ``torch_threads: auto`` before each update). Where
+    as it is now (``experiments.training.train``'s ``torch_threads: auto`` before each update). Where
     ``/proc/stat`` cannot be read, every core counts as free.
     """
 

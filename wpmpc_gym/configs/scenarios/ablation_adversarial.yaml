@@ -1,5 +1,5 @@
 # Ablation of the predictive mode's braking-aware components on the adversarial overshoot
-# family's untuned range (experiments/adversarial.py, 200 missions), all with DAQP.
+# family's untuned range (experiments/studies/adversarial.py, 200 missions), all with DAQP.
 base_config: ../paper.yaml
 agent: mpc
 axes:

@@ -11,7 +11,7 @@
 * :class:`Checkpoints`: periodic checkpoints with their normalization;
 * :class:`Budget`: the wall-clock budget.
 
-:func:`training_callbacks` builds them for a ``Trainer`` (``experiments.train``) in the order in
+:func:`training_callbacks` builds them for a ``Trainer`` (``experiments.training.train``) in the order in
 which SB3 calls them: at each step validation, then the checkpoint, then the budget, as the one
 callback they replace did. A resumed run (``Trainer.resume``) starts them where the interrupted
 run left off.

@@ -2,7 +2,7 @@
 
 Random missions are seeds (``wpmpc_gym.mission.sample_mission`` draws from the episode's
 generator), so a held-out set is a seed range. Training and model selection must never touch an
-evaluation range: ``experiments.train`` refuses validation seeds that overlap one.
+evaluation range: ``experiments.training.train`` refuses validation seeds that overlap one.
 
 | range | job | file |
 |---|---|---|
@@ -15,7 +15,7 @@ evaluation range: ``experiments.train`` refuses validation seeds that overlap on
 | 700000-700999 | fresh range for the braking-aware predictive mode | configs/scenarios/random_fresh_1000.yaml |
 | 800000-800299 | fresh range for the 0.4 learned agents (random family) | configs/scenarios/random_fresh_300.yaml |
 | 810000-810299 | held-out paper-like missions (the training family) | configs/scenarios/paper_like_heldout.yaml |
-| >= 10000000 | training envs' generators (``experiments.train.TRAIN_SEED_BASE``) | - |
+| >= 10000000 | training envs' generators (``experiments.training.train.TRAIN_SEED_BASE``) | - |
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
     write_report(out / "report.html", {"MPC": episodes, "PPO": other_episodes}, title)
 
-The page needs no network: plotly.js's 3D bundle (``experiments/vendor/plotly-gl3d.min.js``,
+The page needs no network: plotly.js's 3D bundle (``experiments/evaluation/vendor/plotly-gl3d.min.js``,
 1.75 MB) is inlined, the data is one JSON block. It holds:
 
 * the summary table (``report.AGGREGATES`` per agent);
@@ -113,7 +113,7 @@ def report_data(agents: dict[str, list]) -> dict:
             "missions": list(missions.values())}
 
 
-#: plotly.js, its 3D partial bundle (vendored: experiments/vendor/README.md).
+#: plotly.js, its 3D partial bundle (vendored: experiments/evaluation/vendor/README.md).
 PLOTLY_JS = Path(__file__).with_name("vendor") / "plotly-gl3d.min.js"
 #: The page template (HTML, CSS and the script): __TITLE__, __PLOTLY__ and __DATA__ are filled in.
 PAGE = Path(__file__).with_name("report_page.html")

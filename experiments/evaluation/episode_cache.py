@@ -23,7 +23,8 @@ import numpy as np
 
 from wpmpc_gym.files import file_digest, write_atomic
 
-from .runner import AgentFactory, Episode
+from .agent_spec import AgentFactory
+from .runner import Episode
 from .scenarios import load_scenarios
 
 JSON_NAME, NPZ_NAME = "episodes.json", "episodes.npz"
@@ -35,7 +36,7 @@ def code_fingerprint() -> str:
     """sha256 of the ``.py`` files of the packages that fly and measure episodes."""
     from wpmpc_gym.kernel_cache import fingerprint
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     h = hashlib.sha256()
     for pkg in ("wpmpc_gym", "agents", "experiments"):
         h.update(fingerprint(root / pkg).encode())

@@ -118,7 +118,7 @@ def outcome_markdown(episodes: list) -> str:
                     f"{'yes' if match else '**no**'} | {cause} |")
     head = (f"# Outcome table: the paper's statements against this project's measurements\n\n"
             f"{n_match} of {n_all} cells match. Produced by `python -m experiments.evaluate` "
-            "(see the README); claims coded in `experiments/outcome.py`.\n\n")
+            "(see the README); claims coded in `experiments/studies/outcome.py`.\n\n")
     return head + "\n".join(rows) + "\n" + _beyond_markdown(extra)
 
 

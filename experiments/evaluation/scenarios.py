@@ -17,7 +17,7 @@ from typing import Any
 from wpmpc_gym.config import ConfigError
 from wpmpc_gym.files import FileFormatError, load_yaml_file
 
-from . import resolve_path
+from .. import resolve_path
 
 
 @dataclass

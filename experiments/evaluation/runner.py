@@ -9,17 +9,11 @@ step on the whole batch. Scenarios are batched together only when everything but
 (``wpmpc_gym.env.MISSION_KEYS``) is equal: vehicle, boxes, rates, MPC settings. Per episode the
 two paths give the same metrics (tests/test_batched_eval.py), compute times aside.
 
-Agent specs: ``mpc`` (the MPC, with the scenario's ``mpc`` overrides); ``velocity`` (the
-obstacle-blind baseline) or any name a package registers under the entry-point group
-``wpmpc_gym.agents``; a trained run's folder
-(it holds ``run.yaml``, which names the algorithm: PPO or SAC), also written ``ppo:<run folder
-or model zip>`` or ``sac:<...>`` (the run's normalization and conventions come with it); or
-``module:callable`` (called with the env, e.g. ``agents.baselines:make_velocity_agent``).
+Agent specs (``--agent``) and their factories: ``agent_spec.py``.
 """
 
 from __future__ import annotations
 
-import importlib
 import os
 import sys
 import time
@@ -32,42 +26,15 @@ import gymnasium as gym
 import numpy as np
 
 import wpmpc_gym  # noqa: F401  (registers the env)
-from agents.protocol import decision, declared_env_overrides, diagnostics
+from agents.protocol import decision, diagnostics
 from agents.protocol import reset as reset_agent
 from wpmpc_gym.config import ConfigError, canonical_fields
 from wpmpc_gym.env import MISSION_KEYS
 from wpmpc_gym.info import INFO_KEYS
 
+from .agent_spec import AgentFactory, AgentSpec, cached_agent_factory
 from .metrics import columns, entry_decision, episode_metrics, first_sight
 from .scenarios import Scenario, ScenarioSet, scenario_set
-
-AGENT_KINDS = ("'mpc', 'velocity', a run folder (or 'ppo:'/'sac:' + run folder or model.zip), an agent "
-               "name registered under the entry-point group 'wpmpc_gym.agents', or 'module:callable'")
-LEARNED_PREFIXES = ("ppo:", "sac:")
-#: Agents by name: the built-ins besides ``mpc``; packages outside this repository add theirs
-#: under the entry-point group ENTRY_POINT_GROUP (``name = "module:callable"``, the callable
-#: taking the env and returning an agent, ``agents.protocol.Agent``).
-NAMED_AGENTS = {"velocity": "agents.baselines:make_velocity_agent"}
-ENTRY_POINT_GROUP = "wpmpc_gym.agents"
-
-
-def named_agent(name: str) -> str | None:
-    """The ``module:callable`` an agent name stands for (built-in or entry point), or None."""
-    if name in NAMED_AGENTS:
-        return NAMED_AGENTS[name]
-    from importlib.metadata import entry_points
-
-    return next((ep.value for ep in entry_points(group=ENTRY_POINT_GROUP) if ep.name == name), None)
-
-
-def learned_run(spec: str) -> str | None:
-    """The run folder or model zip of a learned-agent spec, or None for other kinds."""
-    for p in LEARNED_PREFIXES:
-        if spec.startswith(p):
-            return spec[len(p):]
-    if ":" not in spec and spec != "mpc" and (Path(spec) / "run.yaml").is_file():
-        return spec
-    return None
 
 
 @dataclass
@@ -78,106 +45,6 @@ class Episode:
     inside: np.ndarray  # (k,) bool, step k -> k+1 had a physics step inside the obstacle
     mission: Any  # its waypoints are the reference polyline
     config: Any = None  # the episode's EnvConfig
-
-
-class AgentFactory:
-    """Builds the agent for one scenario's env; ``env_overrides`` are the env conventions the
-    agent needs (a learned agent's observation and action kinds), applied on top of the scenario.
-    """
-
-    def __init__(self, build: Callable[[gym.Env, Scenario], Any], env_overrides: dict | None = None):
-        self.build = build
-        self.env_overrides = dict(env_overrides or {})
-
-    def __call__(self, env: gym.Env, sc: Scenario) -> Any:
-        return self.build(env, sc)
-
-
-def make_agent_factory(spec: str, solver: str | None = None,
-                       mpc_overrides: dict | None = None) -> AgentFactory:
-    """The factory of an agent spec (module docstring); ConfigError names a bad one.
-    ``solver`` and ``mpc_overrides`` apply to the MPC on top of each scenario's ``mpc`` items."""
-    if spec == "mpc":
-        from agents.mpc import MPCAgent, MPCConfig
-
-        extra = {**(mpc_overrides or {}), **({"solver": solver} if solver else {})}
-        MPCConfig.from_dict(extra)  # refuse a bad override before flying anything
-        return AgentFactory(lambda env, sc: MPCAgent.from_env(env, **{**sc.mpc, **extra}))
-    run = learned_run(spec)
-    if run is not None:
-        from agents.learned import LearnedAgent
-
-        learned = LearnedAgent.load(run)
-        named = spec.split(":", 1)[0].upper() if ":" in spec else learned.algorithm
-        if named != learned.algorithm:
-            raise ConfigError(f"agent {spec!r}: the run is a {learned.algorithm} run, not {named}")
-        return AgentFactory(lambda env, sc: learned.for_env(env), learned.env_overrides)
-    if ":" not in spec:
-        spec = named_agent(spec) or spec
-    if ":" in spec:
-        mod, fn = spec.split(":", 1)
-        try:
-            f = getattr(importlib.import_module(mod), fn)
-        except (ImportError, AttributeError) as exc:
-            raise ConfigError(f"agent {spec!r}: cannot import {fn!r} from {mod!r} ({exc})") from None
-        except Exception as exc:  # the module itself fails on import
-            raise ConfigError(f"agent {spec!r}: importing module {mod!r} raised "
-                              f"{type(exc).__name__}: {exc}") from None
-        if not callable(f):
-            raise ConfigError(f"agent {spec!r}: {fn!r} in {mod!r} is not callable; an agent "
-                              "factory takes the env and returns an object with predict()")
-
-        def build(env: gym.Env, sc: Scenario) -> Any:
-            try:
-                agent = f(env)
-            except TypeError as exc:
-                raise ConfigError(f"agent {spec!r}: calling {fn}(env) failed ({exc}); an agent "
-                                  "factory takes the env and returns an object with predict()") from exc
-            if not callable(getattr(agent, "predict", None)):
-                raise ConfigError(f"agent {spec!r}: {fn}(env) returned {type(agent).__name__}, "
-                                  "which has no predict(observation, ...) method")
-            return agent
-
-        try:
-            declared = declared_env_overrides(f, f"agent {spec!r}")
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-        return AgentFactory(build, declared)
-    path = Path(spec)
-    if path.is_dir():
-        raise ConfigError(f"agent {spec!r}: the folder has no run.yaml, so it is not a run folder "
-                          "(experiments.train writes one beside the model); give the model zip itself "
-                          f"as ppo:{spec}/model.zip to load it without the run's conventions")
-    if "/" in spec or os.sep in spec or spec.endswith(".zip"):
-        raise ConfigError(f"agent {spec!r}: no such run folder or model file")
-    raise ConfigError(f"unknown agent {spec!r}: use {AGENT_KINDS}")
-
-
-def cached_agent_factory(spec: str, solver: str | None = None,
-                         mpc_overrides: dict | None = None) -> AgentFactory:
-    """``make_agent_factory``, built once per process for the same arguments (a learned model is
-    loaded once: by the CLI's check, then reused by the episodes it flies)."""
-    key = (spec, solver, repr(sorted((mpc_overrides or {}).items())))
-    if key not in _WORKER_FACTORY:
-        _WORKER_FACTORY[key] = make_agent_factory(spec, solver, mpc_overrides)
-    return _WORKER_FACTORY[key]
-
-
-def check_agent(scenario_file: str | Path | ScenarioSet, factory: AgentFactory) -> None:
-    """Build the agent once for the set's first scenario, so that a factory that fails or
-    returns no predict() is refused before any episode flies (ConfigError)."""
-    sset = scenario_set(scenario_file)
-    base, scenarios = sset.base, sset.scenarios
-    sc = scenarios[0]
-    try:
-        env = gym.make("WaypointQuad-v0", config=str(base) if base else None,
-                       **{**sc.env, **factory.env_overrides}, vehicle=sc.vehicle)
-    except ConfigError:
-        return  # the scenario itself is bad: reported per episode with its name
-    try:
-        factory(env, sc)
-    finally:
-        env.close()
 
 
 def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
@@ -431,10 +298,7 @@ def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
 
 # ------------------------------------------------------------------ distributing episodes
 
-_WORKER_FACTORY: dict[tuple, AgentFactory] = {}
-
-
-def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: str,
+def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: AgentSpec,
               solver: str | None, mpc_overrides: dict | None = None,
               batch: int = 1, physics_threads: int | None = None) -> list[tuple[int, Episode | str]]:
     """Worker task: fly a chunk of (index, scenario), ``batch`` > 1 vehicles at a time in one
@@ -446,7 +310,7 @@ def fly_chunk(base: Path | None, items: list[tuple[int, Scenario]], agent_spec: 
         import numba
 
         numba.set_num_threads(max(1, min(int(physics_threads), getattr(numba.config, "NUMBA_NUM_THREADS", 1))))
-    if learned_run(agent_spec) is not None:
+    if agent_spec.kind == "learned":
         import torch
 
         torch.set_num_threads(1)  # one small forward pass per step: threads only contend
@@ -518,11 +382,11 @@ BATCH = 16
 BATCH_LEARNED = 128
 
 
-def default_batch(agent_spec: str) -> int:
-    return BATCH_LEARNED if learned_run(agent_spec) is not None else BATCH
+def default_batch(agent_spec: str | AgentSpec) -> int:
+    return BATCH_LEARNED if AgentSpec.parse(agent_spec).kind == "learned" else BATCH
 
 
-def evaluate(scenario_file: str | Path | ScenarioSet, agent_spec: str = "mpc", solver: str | None = None,
+def evaluate(scenario_file: str | Path | ScenarioSet, agent_spec: str | AgentSpec = "mpc", solver: str | None = None,
              progress: bool = True, workers: int = 1, ray_address: str | None = None,
              use_ray: bool = False, chunk_size: int | None = None,
              mpc_overrides: dict | None = None, batch: int | None = None) -> list[Episode]:
@@ -534,6 +398,7 @@ def evaluate(scenario_file: str | Path | ScenarioSet, agent_spec: str = "mpc", s
     ``chunk_size``: missions per task (default: 4 per episode; batched, 4 batches' worth when
     distributed, a whole group when serial), each task flying its chunk ``batch`` at a time."""
     sset = scenario_set(scenario_file)  # parsed once (a ScenarioSet is used as given)
+    agent_spec = AgentSpec.parse(agent_spec)  # likewise
     base, scenarios = sset.base, sset.scenarios
     if not use_ray and workers == 1:
         cached_agent_factory(agent_spec, solver, mpc_overrides)  # fail early on a bad spec
@@ -625,7 +490,7 @@ def init_ray(address: str | None) -> bool:
         raise ConfigError('--ray needs Ray: pip install -e ".[ray]"') from exc
     if ray.is_initialized():
         return False
-    root = str(Path(__file__).resolve().parents[1])
+    root = str(Path(__file__).resolve().parents[2])
     if address:
         ray.init(address=address, runtime_env={"env_vars": {"PYTHONPATH": root}}, log_to_driver=False)
     else:
