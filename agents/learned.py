@@ -2,13 +2,13 @@
 and the env conventions it was trained with.
 
 A run folder (written by ``experiments.training.train``) holds ``model.zip`` (the SB3 model kept on
-validation; ``ppo_model.zip`` in runs of wpmpc-gym <= 0.3), ``vecnormalize.pkl`` (SB3
+validation), ``vecnormalize.pkl`` (SB3
 ``VecNormalize`` statistics) and ``run.yaml``: the algorithm (``algorithm: PPO`` or ``SAC``), the
 env overrides the policy needs (e.g. ``observation: rl``, ``normalize_actions: true``), the
 observation layout it was trained on (``observation_layout: rl@3``) and how it was trained.
 ``LearnedAgent.load(path)`` takes the folder or the model zip inside it, and reads the algorithm
-from the run; ``for_env`` refuses an env whose conventions or observation layout differ (a run
-without ``observation_layout`` and ``observation: rl`` was trained on rl@1).
+from the run; ``for_env`` refuses an env whose conventions or observation layout differ. An rl run
+that records no ``observation_layout`` (wpmpc-gym <= 0.3, layout rl@1) is refused at load.
 """
 
 from __future__ import annotations
@@ -26,8 +26,8 @@ from .protocol import CONVENTION_KEYS  # the env fields a run may fix (its conve
 
 #: SB3 algorithms a run may name (``run.yaml``'s ``algorithm``, its first word).
 ALGORITHMS = ("PPO", "SAC")
-#: Model file names of a run folder, newest convention first.
-MODEL_FILES = ("model.zip", "ppo_model.zip")
+#: Model file name of a run folder.
+MODEL_FILE = "model.zip"
 
 
 #: run.yaml's key of the files' fingerprints (``wpmpc_gym.files.file_digest``), by file name
@@ -35,10 +35,10 @@ FINGERPRINTS = "files"
 
 
 def norm_file(model_path: Path) -> Path:
-    """The normalization statistics of a model file: model.zip / ppo_model.zip ->
-    vecnormalize.pkl; <prefix>_model.zip -> <prefix>_vecnormalize.pkl."""
+    """The normalization statistics of a model file: model.zip -> vecnormalize.pkl;
+    <prefix>_model.zip -> <prefix>_vecnormalize.pkl."""
     name = model_path.name
-    prefix = name[: -len("_model.zip")] if name.endswith("_model.zip") and name != "ppo_model.zip" else ""
+    prefix = name[: -len("_model.zip")] if name.endswith("_model.zip") else ""
     return model_path.parent / (f"{prefix}_vecnormalize.pkl" if prefix else "vecnormalize.pkl")
 
 
@@ -72,12 +72,16 @@ def run_algorithm(meta: dict) -> str:
     return name
 
 
-def run_layout(meta: dict) -> str | None:
-    """The observation layout a run was trained on: recorded, or rl@1 for older rl runs."""
+def run_layout(meta: dict, meta_path: Path | str = "run.yaml") -> str | None:
+    """The observation layout a run records (None for runs on the paper observation that record
+    none); an rl run that records none was trained on rl@1 (wpmpc-gym <= 0.3): refused."""
     if "observation_layout" in meta:
         return str(meta["observation_layout"])
-    obs = (meta.get("env") or {}).get("observation")
-    return "rl@1" if obs == "rl" else None
+    if (meta.get("env") or {}).get("observation") == "rl":
+        raise ConfigError(f"learned agent: {str(meta_path)!r} records no observation_layout: a run of "
+                          "wpmpc-gym <= 0.3, trained on the layout rl@1, which no env offers any more "
+                          "(retrain it)")
+    return None
 
 
 #: The policy is evaluated on a multiple of this many rows (``LearnedAgent.predict``).
@@ -149,11 +153,10 @@ class LearnedAgent:
         if not p.exists():
             raise ConfigError(f"learned agent: no model at {str(p)!r} (no such run folder or file)")
         run = p if p.is_dir() else p.parent
-        model_path = p if p.is_file() else next((run / f for f in MODEL_FILES if (run / f).is_file()),
-                                                run / MODEL_FILES[0])
+        model_path = p if p.is_file() else run / MODEL_FILE
         if not model_path.is_file():
             raise ConfigError(f"learned agent: no model at {str(model_path)!r} (give a run folder "
-                              f"holding one of {list(MODEL_FILES)}, or the zip itself)")
+                              f"holding {MODEL_FILE}, or the zip itself)")
         meta_path = run / "run.yaml"
         if p.is_dir() and not meta_path.is_file():
             raise ConfigError(f"learned agent: {str(meta_path)!r} is missing; a run folder records its env "
@@ -174,6 +177,7 @@ class LearnedAgent:
             check_fingerprints(meta, meta_path, [model_path, norm_file(model_path)])
         overrides = {k: v for k, v in (meta.get("env") or {}).items() if k in CONVENTION_KEYS}
         algorithm = run_algorithm(meta)
+        layout = run_layout(meta, meta_path)
         import stable_baselines3
 
         try:
@@ -199,7 +203,7 @@ class LearnedAgent:
         elif meta.get("normalize", False):
             raise ConfigError(f"learned agent: {str(meta_path)!r} says the run normalized "
                               f"observations, but {str(norm_path)!r} is missing")
-        return cls(model, mean, var, clip, eps, overrides, run_layout(meta), algorithm)
+        return cls(model, mean, var, clip, eps, overrides, layout, algorithm)
 
     def for_env(self, env: Any) -> LearnedAgent:
         """This agent after checking that ``env``'s spaces match the model's; ConfigError if not."""

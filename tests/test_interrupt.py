@@ -145,7 +145,7 @@ def test_training_keeps_a_resumable_checkpoint_and_resumes(tmp_path):
 
     cfg = _tiny_config(tmp_path)
     zoo, ours, path = load_config(cfg)
-    ours = {**ours, "eval_freq_steps": 1024}
+    ours = ours.replace(eval_freq_steps=1024)
     seen = []
 
     def press_ctrl_c(steps, res):

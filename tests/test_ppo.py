@@ -321,7 +321,9 @@ def test_a_policy_trained_on_another_layout_version_is_refused_even_at_the_same_
         LearnedAgent(model, None, None, 10.0, 1e-8, {"observation": "rl"}, "rl@2").for_env(env)
     from agents.learned import run_layout
 
-    assert run_layout({"env": {"observation": "rl"}}) == "rl@1"  # runs of <= 0.3 recorded none
+    with pytest.raises(ConfigError, match="rl@1"):  # runs of <= 0.3 recorded none
+        run_layout({"env": {"observation": "rl"}})
+    assert run_layout({"env": {}}) is None
 
 
 def test_a_model_whose_spaces_do_not_match_is_refused(tmp_path):
@@ -337,9 +339,9 @@ def test_a_model_whose_spaces_do_not_match_is_refused(tmp_path):
 
 
 def test_a_truncated_model_gives_a_clear_error(tmp_path):
-    (tmp_path / "ppo_model.zip").write_bytes(b"PK\x03\x04 truncated")
+    (tmp_path / "model.zip").write_bytes(b"PK\x03\x04 truncated")
     with pytest.raises(ConfigError, match="cannot load"):
-        make_agent_factory(f"ppo:{tmp_path / 'ppo_model.zip'}")
+        make_agent_factory(f"ppo:{tmp_path / 'model.zip'}")
     with pytest.raises(ConfigError, match="run.yaml' is missing"):  # a folder is a run folder
         make_agent_factory(f"ppo:{tmp_path}")
     with pytest.raises(ConfigError, match="no model"):

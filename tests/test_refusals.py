@@ -236,6 +236,24 @@ def test_one_evaluation_reads_its_scenario_file_once(tmp_path, monkeypatch):
     assert reads.count("ci.yaml") == 1, reads
 
 
+def test_one_evaluation_merges_each_mpc_config_once(tmp_path, monkeypatch):
+    import agents.mpc.config as mpc_config
+
+    reads: list[str] = []
+    real = mpc_config.load_yaml
+
+    def counting(path):
+        reads.append(Path(path).name)
+        return real(path)
+
+    monkeypatch.setattr(mpc_config, "load_yaml", counting)
+    monkeypatch.setattr(mpc_config, "_LAYERED", {})
+    # one agent per episode (--batch 1): 4 missions on one base file
+    assert evaluate_main(["--scenarios", "ci", "--out", str(tmp_path / "o"), "--quiet", "--no-figures",
+                          "--batch", "1"]) == 0
+    assert len(reads) == 1, reads
+
+
 @pytest.mark.parametrize("agent", ["mpc", "results/ppo/seed3"])
 def test_one_evaluation_parses_its_agent_spec_once(tmp_path, monkeypatch, agent):
     from experiments.evaluation.agent_spec import AgentSpec

@@ -73,7 +73,7 @@ def test_the_mix_leaves_the_random_family_of_a_seed_unchanged():
 def test_training_seeds_and_validation_stay_out_of_every_evaluation_range():
     for path in ("configs/ppo/ppo.yaml", "configs/sac/sac.yaml"):
         zoo, ours, _ = load_config(path)
-        v = ours["validation_seeds"]
+        v = ours.validation_seeds
         assert overlap(v["start"], v["count"]) is None
         for seed in range(10):  # the training envs' generators: seed base + sub-env index
             assert overlap(TRAIN_SEED_BASE * (seed + 1), int(zoo["n_envs"])) is None

@@ -10,12 +10,12 @@ import numpy as np
 
 from wpmpc_gym import observation as ob
 from wpmpc_gym.actions import hover_thrust, to_normalized
-from wpmpc_gym.config import ConfigError, EnvConfig, load_yaml
+from wpmpc_gym.config import ConfigError, EnvConfig
 
 from .. import avoidance as av
 from ..envinfo import config_path_of, env_config_of
 from .condensed import BackendFactory, CondensedMPC, Guidance, Plan
-from .config import TERMINAL_SPEED_HEADROOM_M_S, MPCConfig
+from .config import TERMINAL_SPEED_HEADROOM_M_S, MPCConfig, layered_config
 from .faces import FACE_CODES, select_face_kernel
 from .model import lag_decay, lag_time_constants, velocity_form_state
 from .reference import reference, reference_kernel
@@ -81,10 +81,8 @@ class MPCAgent:
         """An agent for ``env`` (a gym env, wrapper or VecEnv): vehicle, boxes, T and action space
         from the env's config; MPC parameters from the ``mpc`` section of ``config`` (default: the
         file the env was built from, if any), then ``overrides``, all validated here."""
-        env_cfg = env_config_of(env)
         path = config if config is not None else config_path_of(env)
-        section = load_yaml(path).get("mpc", {}) if path is not None else {}
-        return cls(env_cfg, MPCConfig.from_dict({**section, **overrides}), backend_factory)
+        return cls(env_config_of(env), layered_config(path, overrides), backend_factory)
 
     def setup(self, n: int) -> None:
         """Build the QPs for n envs (done by the first predict() of a batch of n)."""

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from wpmpc_gym.config import ConfigError, build_section, check_bool, check_choice, is_real
+from wpmpc_gym.config import ConfigError, build_section, check_bool, check_choice, is_real, load_yaml
 
 from ..qp import validate_settings
 
@@ -113,3 +113,19 @@ class MPCConfig:
 
 def _finite(v: Any) -> bool:
     return is_real(v) and math.isfinite(v)
+
+
+#: The configs built in this process by ``layered_config``, by their inputs.
+_LAYERED: dict[tuple, MPCConfig] = {}
+
+
+def layered_config(path: str | None, overrides: dict | None = None) -> MPCConfig:
+    """The MPC config of its layers, in order: the paper defaults, the ``mpc`` section of the
+    YAML file at ``path`` (the env's file; None: none), then ``overrides`` (a scenario's ``mpc``
+    items, the command line's ``--mpc`` and ``--solver``), validated. Built once per process for
+    the same inputs: the file is read and the layers merged once, not once per agent built."""
+    key = (path, repr(sorted((overrides or {}).items())))
+    if key not in _LAYERED:
+        section = load_yaml(path).get("mpc", {}) if path is not None else {}
+        _LAYERED[key] = MPCConfig.from_dict({**section, **(overrides or {})})
+    return _LAYERED[key]

@@ -292,7 +292,7 @@ def chosen_seed(runs_dir: Path) -> int | None:
 
 def trained_seeds(runs_dir: Path) -> list[int]:
     return sorted(int(p.name[4:]) for p in runs_dir.glob("seed*") if (p / "run.yaml").is_file()
-                  and any((p / f).is_file() for f in ("model.zip", "ppo_model.zip")))
+                  and (p / "model.zip").is_file())
 
 
 @interruptible("wpmpc-compare")

@@ -233,11 +233,11 @@ class TrainingCallbacks:
         t0 = time.perf_counter() - (float(resume["wall_time_s"]) if resume is not None else 0.0)
         self.timing = Timing(t0)
         self.threads = UpdateThreads(trainer.torch_threads, trainer.free_cores)
-        self.curriculum = Curriculum(ours.get("curriculum", []),
+        self.curriculum = Curriculum(list(ours.curriculum),
                                      dict(trainer.env_overrides.get("mission_options", {})))
         self.validation = Validation(trainer, self.timing, self.curriculum,
-                                     int(float(ours.get("eval_freq_steps", 1e6))), validate, resume)
-        self.checkpoints = Checkpoints(trainer.out, int(float(ours.get("checkpoint_freq_steps", 5e6))),
+                                     int(float(ours.eval_freq_steps)), validate, resume)
+        self.checkpoints = Checkpoints(trainer.out, int(float(ours.checkpoint_freq_steps)),
                                        self.curriculum, resume)
         cap = [StdCap(trainer.log_std_max)] if trainer.log_std_max is not None else []
         self.list = CallbackList([self.timing, *cap, self.threads, self.curriculum, self.validation,

@@ -52,9 +52,10 @@ from wpmpc_gym.sb3 import unwrap
 
 from .. import resolve_path
 from ..evaluation.cli import interruptible
-from ..evaluation.seeds import overlap
 from .callbacks import training_callbacks
 from .fingerprint import FINGERPRINTS, run_fingerprints
+from .options import TrainingOptions
+from .options import number as _number
 
 ENV_ID = "WaypointQuad-v0"
 #: Algorithm keyword arguments each SB3 algorithm accepts from the hyperparameter section.
@@ -66,9 +67,6 @@ ALGO_KEYS = {
 }
 #: Keys RL Zoo reads itself (not algorithm arguments).
 ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")
-WPMPC_KEYS = ("algorithm", "curriculum", "wall_clock_budget_min", "torch_threads",
-              "validation_seeds", "eval_freq_steps", "checkpoint_freq_steps", "tensorboard",
-              "max_action_std", "privileged_critic", "pipelined", "replay_failures", "adapt_torch_threads")
 #: Numbers that may be written as RL Zoo's linear schedule "lin_<initial value>".
 SCHEDULE_KEYS = ("learning_rate", "clip_range")
 #: Seeds of the training envs' generators: far from the evaluation seed ranges.
@@ -107,7 +105,7 @@ def normalize_kwargs(zoo: dict) -> dict | None:
     return {} if norm is True else dict(norm)
 
 
-def load_config(path: str | Path) -> tuple[dict, dict, Path]:
+def load_config(path: str | Path) -> tuple[dict, TrainingOptions, Path]:
     """(hyperparameter section, wpmpc section, resolved path), validated.
 
     The file is an RL Zoo hyperparameter file (``python -m rl_zoo3.train -conf <file>`` reads
@@ -128,13 +126,31 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
     where = f"training config {str(p)!r}"
     if not isinstance(zoo, dict) or not isinstance(ours, dict):
         raise ConfigError(f"{where}: the {ENV_ID!r} and 'wpmpc' sections must be mappings")
-    algorithm = ours.get("algorithm", "PPO")
-    if algorithm not in ALGO_KEYS:
-        raise ConfigError(f"{where}: wpmpc.algorithm must be one of {list(ALGO_KEYS)}, got {algorithm!r}")
-    bad = sorted(set(zoo) - set(ZOO_KEYS) - set(ALGO_KEYS[algorithm])) + sorted(set(ours) - set(WPMPC_KEYS))
+    opts = TrainingOptions.from_dict(ours, where)  # the package's schema loader (build_section)
+    algorithm = opts.algorithm
+    bad = sorted(set(zoo) - set(ZOO_KEYS) - set(ALGO_KEYS[algorithm]))
     if bad or set(data) - {ENV_ID, "wpmpc"}:
         raise ConfigError(f"{where}: unknown key(s) {bad + sorted(set(data) - {ENV_ID, 'wpmpc'})} "
                           f"(a {algorithm} section takes {sorted(ZOO_KEYS + ALGO_KEYS[algorithm])})")
+    _check_zoo(zoo, where)
+    env_kwargs = zoo.get("env_kwargs", {})
+    if not isinstance(env_kwargs, dict):
+        raise ConfigError(f"{where}: {ENV_ID}.env_kwargs must be a mapping of env fields")
+    try:  # the training env, validated like any env config (names the field)
+        from wpmpc_gym.config import env_config
+
+        base = env_kwargs.get("config")
+        cfg = env_config(base, **{k: v for k, v in env_kwargs.items() if k != "config"})
+        for st in opts.curriculum:
+            cfg.replace(mission_options=st["mission_options"])
+    except ConfigError as exc:
+        raise ConfigError(f"{where}, section {ENV_ID}.env_kwargs or wpmpc.curriculum: {exc}") from exc
+    return zoo, opts, p
+
+
+def _check_zoo(zoo: dict, where: str) -> None:
+    """The RL Zoo section's values (RL Zoo's format, read by RL Zoo itself: not a config
+    dataclass of the package, so checked here key by key)."""
     if zoo.get("policy", "MlpPolicy") != "MlpPolicy":
         raise ConfigError(f"{where}: policy must be MlpPolicy, got {zoo['policy']!r}")
     for k in ("n_envs", "n_steps", "batch_size", "n_epochs", "buffer_size", "learning_starts",
@@ -154,77 +170,12 @@ def load_config(path: str | Path) -> tuple[dict, dict, Path]:
     if not isinstance(zoo.get("normalize", False), (bool, dict)):
         raise ConfigError(f"{where}: {ENV_ID}.normalize must be true/false or a mapping of "
                           f"VecNormalize arguments, got {zoo['normalize']!r}")
-    for k in ("wall_clock_budget_min", "eval_freq_steps", "checkpoint_freq_steps", "torch_threads",
-              "max_action_std"):
-        if k in ours and _number(ours[k], f"{where}: wpmpc.{k}") <= 0:
-            raise ConfigError(f"{where}: wpmpc.{k} must be > 0, got {ours[k]!r}")
-    if "max_action_std" in ours and ours.get("algorithm", "PPO") != "PPO":
-        raise ConfigError(f"{where}: wpmpc.max_action_std applies to PPO's state-independent std only")
-    if "adapt_torch_threads" in ours and not isinstance(ours["adapt_torch_threads"], bool):
-        raise ConfigError(f"{where}: wpmpc.adapt_torch_threads must be true or false, "
-                          f"got {ours['adapt_torch_threads']!r}")
-    if "privileged_critic" in ours:
-        if not isinstance(ours["privileged_critic"], bool):
-            raise ConfigError(f"{where}: wpmpc.privileged_critic must be true or false, "
-                              f"got {ours['privileged_critic']!r}")
-        if ours["privileged_critic"] and ours.get("algorithm", "PPO") != "PPO":
-            raise ConfigError(f"{where}: wpmpc.privileged_critic is built for PPO's actor-critic only")
-    if "replay_failures" in ours:
-        rf = ours["replay_failures"]
-        if not isinstance(rf, dict) or not set(rf) <= {"probability", "capacity"} or "probability" not in rf:
-            raise ConfigError(f"{where}: wpmpc.replay_failures must be {{probability: p, capacity: n}} "
-                              f"(capacity optional), got {rf!r}")
-        p_replay = _number(rf["probability"], f"{where}: wpmpc.replay_failures.probability")
-        if not 0.0 <= p_replay < 1.0:
-            raise ConfigError(f"{where}: wpmpc.replay_failures.probability must be in [0, 1), got {p_replay}")
-        cap = rf.get("capacity", 1)
-        if isinstance(cap, bool) or not isinstance(cap, int) or cap < 1:
-            raise ConfigError(f"{where}: wpmpc.replay_failures.capacity must be an int >= 1, got {cap!r}")
-    if "pipelined" in ours:
-        if not isinstance(ours["pipelined"], bool):
-            raise ConfigError(f"{where}: wpmpc.pipelined must be true or false, got {ours['pipelined']!r}")
-        if ours["pipelined"] and ours.get("algorithm", "PPO") != "PPO":
-            raise ConfigError(f"{where}: wpmpc.pipelined overlaps PPO's rollouts with its updates; "
-                              f"it does not apply to {ours.get('algorithm')}")
-    start, count = validation_range(ours)
-    hit = overlap(start, count)
-    if hit:
-        raise ConfigError(f"{where}: wpmpc.validation_seeds {start}-{start + count - 1} overlap the "
-                          f"evaluation range {hit}: model selection would see test missions")
-    env_kwargs = zoo.get("env_kwargs", {})
-    if not isinstance(env_kwargs, dict):
-        raise ConfigError(f"{where}: {ENV_ID}.env_kwargs must be a mapping of env fields")
-    for n, st in enumerate(ours.get("curriculum", [])):
-        if not isinstance(st, dict) or set(st) != {"until_steps", "mission_options"}:
-            raise ConfigError(f"{where}: wpmpc.curriculum[{n}] must be {{until_steps: n, "
-                              f"mission_options: {{...}}}}, got {st!r}")
-        _number(st["until_steps"], f"{where}: wpmpc.curriculum[{n}].until_steps")
-    try:  # the training env, validated like any env config (names the field)
-        from wpmpc_gym.config import env_config
-
-        base = env_kwargs.get("config")
-        cfg = env_config(base, **{k: v for k, v in env_kwargs.items() if k != "config"})
-        for st in ours.get("curriculum", []):
-            cfg.replace(mission_options=st["mission_options"])
-    except ConfigError as exc:
-        raise ConfigError(f"{where}, section {ENV_ID}.env_kwargs or wpmpc.curriculum: {exc}") from exc
-    return zoo, ours, p
-
-
-def _number(v: Any, name: str) -> float:
-    """A real number from a YAML value (YAML 1.1 reads 1e-4 as a string: accepted here)."""
-    if isinstance(v, bool):
-        raise ConfigError(f"{name} must be a number, got {v!r}")
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a number, got {v!r}") from None
 
 
 class Trainer:
     """One seed's run: envs, model, callbacks, outputs."""
 
-    def __init__(self, zoo: dict, ours: dict, cfg_path: Path, seed: int, out: Path,
+    def __init__(self, zoo: dict, ours: TrainingOptions, cfg_path: Path, seed: int, out: Path,
                  budget_min: float | None, total_steps: int | None,
                  on_validation: Any = None, resume: bool = False):
         self.zoo, self.ours, self.seed, self.out = zoo, ours, seed, out
@@ -234,14 +185,14 @@ class Trainer:
         #: pruning hook; it may raise to stop the run)
         self.on_validation = on_validation
         self.cfg_path = cfg_path
-        self.algorithm = str(ours.get("algorithm", "PPO"))
+        self.algorithm = ours.algorithm
         #: torch threads of the network updates (the rollout's physics uses numba's own)
-        self.torch_threads = int(ours.get("torch_threads", 1))
+        self.torch_threads = int(ours.torch_threads)
         #: cap the update's torch threads before each update to the cores other processes left
         #: free during the rollout (wpmpc_gym.threads.FreeCores): beside another job, a team of
         #: torch threads larger than the free cores waits on a thread with no core
         self.free_cores = None
-        if ours.get("adapt_torch_threads", False):
+        if ours.adapt_torch_threads:
             from wpmpc_gym.threads import FreeCores
 
             self.free_cores = FreeCores()
@@ -249,14 +200,14 @@ class Trainer:
         env_kwargs = dict(zoo.get("env_kwargs", {}))
         self.base = env_kwargs.pop("config", None)
         self.budget_s = 60.0 * (budget_min if budget_min is not None
-                                else float(ours.get("wall_clock_budget_min", 60)))
+                                else float(ours.wall_clock_budget_min))
         self.total = int(total_steps if total_steps is not None else float(zoo.get("n_timesteps", 1e7)))
         self.env_overrides = env_kwargs
         #: an asymmetric critic: the training and validation envs append f_d, which only the
         #: value network reads (experiments.training.policies.PrivilegedCriticPolicy)
-        self.privileged = bool(ours.get("privileged_critic", False))
+        self.privileged = ours.privileged_critic
         #: log of the cap on PPO's action std after each update (None: no cap)
-        cap = ours.get("max_action_std")
+        cap = ours.max_action_std
         self.log_std_max = None if cap is None else float(np.log(float(cap)))
 
     def make_env(self, n: int, **extra: Any):
@@ -264,7 +215,7 @@ class Trainer:
 
     def training_env(self) -> Any:
         """A picklable builder of the training env stack (a pipelined run's worker builds its own)."""
-        rf = self.ours.get("replay_failures")
+        rf = self.ours.replay_failures
         replay = {} if rf is None else {"replay_failures": float(rf["probability"]),
                                         **({"replay_capacity": rf["capacity"]} if "capacity" in rf else {})}
         return functools.partial(_training_env, self.base, self.privileged, self.env_overrides,
@@ -293,9 +244,9 @@ class Trainer:
         norm = normalize_kwargs(self.zoo)
         venv: Any = self.training_env()()
         kwargs = algorithm_kwargs(self.zoo, self.algorithm)
-        tb = str(self.out / "tb") if self.ours.get("tensorboard", False) else None
+        tb = str(self.out / "tb") if self.ours.tensorboard else None
         algo: Any = getattr(stable_baselines3, self.algorithm)
-        if self.ours.get("pipelined", False):  # rollouts in a worker process, beside the update
+        if self.ours.pipelined:  # rollouts in a worker process, beside the update
             from .pipelined import PipelinedPPO
 
             algo = PipelinedPPO
@@ -304,13 +255,13 @@ class Trainer:
 
         policy: Any = PrivilegedCriticPolicy if self.privileged else "MlpPolicy"
         if self.resume is not None:
-            if self.ours.get("pipelined", False):
+            if self.ours.pipelined:
                 raise ConfigError("--resume does not support a pipelined run (wpmpc.pipelined)")
             model = self._resumed_model(algo, venv, tb)
         else:
             model = algo(policy, venv, seed=self.seed, device="cpu", verbose=0,
                          policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
-        start, count = validation_range(self.ours)
+        start, count = self.ours.validation_range()
         callback = training_callbacks(
             self, lambda m, env: validate_policy(m, env, self.make_env, start, count))
         t0 = time.perf_counter() - (self.resume or {}).get("wall_time_s", 0.0)
@@ -331,7 +282,7 @@ class Trainer:
         meta = self._meta(model, callback, wall, norm, split)
         meta["last_validation_success"], meta["last_validation_collided"] = last["success"], last["collided"]
         batch = unwrap(venv)
-        if batch.replay_failures > 0 and not self.ours.get("pipelined", False):  # a worker's counts stay there
+        if batch.replay_failures > 0 and not self.ours.pipelined:  # a worker's counts stay there
             meta["failure_replay"] = {"replays": batch.replays, "failures_seen": batch.failures_seen}
         # fingerprints of the model files: loading checks them (agents.learned.check_fingerprints)
         meta[FINGERPRINTS] = run_fingerprints(self.out)
@@ -356,7 +307,7 @@ class Trainer:
             "algorithm": self.algorithm, "library": f"stable-baselines3 {stable_baselines3.__version__}",
             "seed": self.seed,
             "config_file": os.path.relpath(self.cfg_path, Path(__file__).resolve().parents[2]),
-            "hyperparameters": self.zoo, "wpmpc": self.ours,
+            "hyperparameters": self.zoo, "wpmpc": self.ours.as_dict(),
             "env": {**self.env_overrides, **({"config": self.base} if self.base else {})},
             "observation_layout": layout_id(env_cfg.observation),
             "wpmpc_gym_version": wpmpc_gym.__version__, "commit": _commit(),
@@ -367,7 +318,7 @@ class Trainer:
             "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
             "last_validation_success": None, "last_validation_collided": None,
             "first_at_97_percent": callback.first_97,
-            "validation_seeds": dict(zip(("start", "count"), validation_range(self.ours))),
+            "validation_seeds": dict(zip(("start", "count"), self.ours.validation_range())),
             "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
                         "cpus": os.cpu_count(), "python": platform.python_version(),
@@ -457,20 +408,9 @@ def _commit() -> str | None:
 
 #: The validation missions when a file's ``wpmpc`` section names none (disjoint from every
 #: evaluation range, ``experiments.evaluation.seeds``).
-DEFAULT_VALIDATION_SEEDS = {"start": 200000, "count": 256}
-
-
-def validation_range(ours: dict) -> tuple[int, int]:
-    """(first seed, count) of the validation missions of a file's ``wpmpc`` section, checked."""
-    return _validation_seeds(ours.get("validation_seeds", DEFAULT_VALIDATION_SEEDS))
-
-
-def _validation_seeds(spec: Any) -> tuple[int, int]:
-    if isinstance(spec, dict) and set(spec) == {"start", "count"}:
-        a, n = spec["start"], spec["count"]
-        if all(isinstance(x, int) and not isinstance(x, bool) for x in (a, n)) and a >= 0 and n >= 1:
-            return a, n
-    raise ConfigError(f"wpmpc.validation_seeds must be {{start: int >= 0, count: int >= 1}}, got {spec!r}")
+def validation_range(ours: TrainingOptions) -> tuple[int, int]:
+    """(first seed, count) of the validation missions of a file's ``wpmpc`` section."""
+    return ours.validation_range()
 
 
 def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count: int) -> dict:
@@ -566,7 +506,7 @@ def train_seed(config: str, seed: int, out: str, budget_min: float | None = None
     """One seed's run (also the Ray task); ``resume``: continue the interrupted run in ``out``."""
     zoo, ours, path = load_config(config)
     if torch_threads is not None:
-        ours = {**ours, "torch_threads": torch_threads}
+        ours = ours.replace(torch_threads=torch_threads)
     return Trainer(zoo, ours, path, seed, Path(out), budget_min, total_steps, resume=resume).run()
 
 
@@ -606,7 +546,7 @@ def choose(runs: Path) -> str:
     return "\n".join(lines)
 
 
-RUN_FILES = ("run.yaml", "model.zip", "ppo_model.zip", "last_model.zip", "progress.csv")
+RUN_FILES = ("run.yaml", "model.zip", "last_model.zip", "progress.csv")
 
 
 def check_outputs(out: Path, seeds: list[int], overwrite: bool) -> None:
@@ -666,7 +606,7 @@ def main(argv: list[str] | None = None) -> int:
             _, ours, _ = load_config(args.config)
         except ConfigError as exc:
             ap.error(str(exc))
-        args.out = f"runs/{str(ours.get('algorithm', 'PPO')).lower()}"
+        args.out = f"runs/{ours.algorithm.lower()}"
     if args.choose:
         try:
             print(choose(Path(args.out)))

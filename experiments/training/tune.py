@@ -37,6 +37,7 @@ from wpmpc_gym.config import ConfigError
 from wpmpc_gym.files import FileFormatError, check_new_file
 
 from ..evaluation.cli import INTERRUPTED, interruptible
+from .options import TrainingOptions
 from .train import ENV_ID, Trainer, load_config
 
 #: The searched space: name -> (kind, choices or (low, high)).
@@ -109,8 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--trials and --steps must be >= 1 and --budget-min > 0")
     try:
         zoo, ours, path = load_config(args.config)
-        if str(ours.get("algorithm", "PPO")) != "PPO":
-            raise ConfigError(f"{args.config}: the search space is PPO's; got {ours.get('algorithm')}")
+        if ours.algorithm != "PPO":
+            raise ConfigError(f"{args.config}: the search space is PPO's; got {ours.algorithm}")
         out = Path(args.out)
         check_new_file(str(out / "summary.md"), args.overwrite)
     except (ConfigError, FileFormatError) as exc:
@@ -129,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     # the study records its own arguments, so that its outputs can be rewritten from study.db alone
     study.set_user_attr("arguments", {k: v for k, v in vars(args).items() if k != "overwrite"})
     # no validation overhead beyond the file's: periodic validations are the pruning points
-    ours = {**ours, "checkpoint_freq_steps": 10 ** 12, "tensorboard": False}
+    ours = ours.replace(checkpoint_freq_steps=10 ** 12, tensorboard=False)
 
     def objective(trial: Any) -> float:
         values = suggest(trial)
@@ -200,11 +201,9 @@ def resummarize(out: str, config: str | None = None) -> None:
                   _validation_count(ours))
 
 
-def _validation_count(ours: dict) -> int:
+def _validation_count(ours: TrainingOptions) -> int:
     """How many validation missions the training file's ``wpmpc`` section scores a policy on."""
-    from .train import validation_range
-
-    return validation_range(ours)[1]
+    return ours.validation_range()[1]
 
 
 def write_outputs(study: Any, zoo: dict, out: Path, args: argparse.Namespace, wall_s: float,
