@@ -189,111 +189,131 @@ def fly_one(base: Path | None, item: tuple[int, Scenario], factory: AgentFactory
         return k, failure(sc, exc)
 
 
-def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
-               ) -> tuple[list[tuple[int, Episode | str]], list[tuple[int, Scenario]]]:
-    """Keep n slots busy with the queue's missions until it is empty (consumes ``queue``).
+class _Slots:
+    """n slots of a batched env flying a queue of missions, with per-slot column buffers.
 
-    Each step's info is written into per-slot column buffers (one vectorized copy per key for
-    the whole batch); an episode's columns are sliced out when it ends and its metrics computed
-    from them. Returns (finished episodes or start errors, the missions in flight when a step
-    raised)."""
-    cfg = venv.unwrapped.config if hasattr(venv, "unwrapped") else venv.config
-    missions = getattr(venv, "unwrapped", venv)
-    max_steps = int(round(cfg.time_limit_s / cfg.control_period_s))
-    out: list[tuple[int, Episode | str]] = []
-    slot: list[tuple[int, Scenario] | None] = [None] * n
-    decisions: list[list[dict | None]] = [[] for _ in range(n)]
-    step = np.zeros(n, dtype=np.int64)  # steps flown in each slot's episode
-    start = np.zeros(n, dtype=bool)
-    cols: dict[str, np.ndarray] = {}  # key -> (n, max_steps, ...) per-slot columns
-    times = np.zeros((n, max_steps))
-    path = np.zeros((n, max_steps + 1, 3))  # positions at the control instants, reset included
-    vel = np.zeros((n, max_steps + 1, 3))
-    decide = getattr(agent, "decision", None)  # agents.protocol: optional, looked up once
-    decide = decide if callable(decide) else None
-    obs = None
+    Each step's info is written into the buffers (one vectorized copy per key for the whole
+    batch); an episode's columns are sliced out when it ends and its metrics computed from them.
+    """
 
-    def start_slots(slots: list[int]) -> None:
+    def __init__(self, venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int):
+        self.venv, self.agent, self.queue, self.n = venv, agent, queue, n
+        self.cfg = venv.unwrapped.config if hasattr(venv, "unwrapped") else venv.config
+        self.missions = getattr(venv, "unwrapped", venv)
+        max_steps = int(round(self.cfg.time_limit_s / self.cfg.control_period_s))
+        self.max_steps = max_steps
+        self.out: list[tuple[int, Episode | str]] = []  # finished episodes or start errors
+        self.slot: list[tuple[int, Scenario] | None] = [None] * n
+        self.decisions: list[list[dict | None]] = [[] for _ in range(n)]
+        self.step = np.zeros(n, dtype=np.int64)  # steps flown in each slot's episode
+        self.start = np.zeros(n, dtype=bool)
+        self.cols: dict[str, np.ndarray] = {}  # key -> (n, max_steps, ...) per-slot columns
+        self.times = np.zeros((n, max_steps))
+        self.path = np.zeros((n, max_steps + 1, 3))  # positions at the control instants, reset included
+        self.vel = np.zeros((n, max_steps + 1, 3))
+        decide = getattr(agent, "decision", None)  # agents.protocol: optional, looked up once
+        self.decide = decide if callable(decide) else None
+        self.obs: Any = None
+
+    def start_slots(self, slots: list[int]) -> None:
         """Start the queue's next missions in the given slots, in one reset when all start
         (a mission that cannot start is reported and its slot tries the next one)."""
-        nonlocal obs
         pending = list(slots)
-        while pending and queue:
-            take = [(i, queue.pop(0)) for i in pending[:len(queue)]]
-            mask = np.zeros(n, dtype=bool)
-            seeds: list[int | None] = [None] * n
-            per_env: list[dict | None] = [None] * n
+        while pending and self.queue:
+            take = [(i, self.queue.pop(0)) for i in pending[:len(self.queue)]]
+            mask = np.zeros(self.n, dtype=bool)
+            seeds: list[int | None] = [None] * self.n
+            per_env: list[dict | None] = [None] * self.n
             for i, (_, sc) in take:
                 mask[i] = True
                 seeds[i] = sc.seed
                 per_env[i] = _mission_options(sc)
             try:
-                obs, info0 = venv.reset(seed=seeds, options={"reset_mask": mask, "env_options": per_env})
+                self.obs, info0 = self.venv.reset(seed=seeds, options={"reset_mask": mask, "env_options": per_env})
             except Exception:
                 if len(take) == 1:
                     (i, (k, sc)), = take
-                    out.append((k, failure(sc, sys.exc_info()[1])))
+                    self.out.append((k, failure(sc, sys.exc_info()[1])))
                     continue
                 for it in reversed(take):  # find the bad one: start them one by one
-                    queue.insert(0, it[1])
+                    self.queue.insert(0, it[1])
                 for i in pending:
-                    start_slots([i])
+                    self.start_slots([i])
                 return
             for i, (k, sc) in take:
-                slot[i] = (k, sc)
-                decisions[i] = []
-                step[i] = 0
-                path[i, 0] = info0["position"][i]
-                vel[i, 0] = info0["velocity"][i]
-                start[i] = True
+                self.slot[i] = (k, sc)
+                self.decisions[i] = []
+                self.step[i] = 0
+                self.path[i, 0] = info0["position"][i]
+                self.vel[i, 0] = info0["velocity"][i]
+                self.start[i] = True
             pending = pending[len(take):]
         for i in pending:
-            slot[i] = None
+            self.slot[i] = None
 
+    def record(self, idx: np.ndarray, info: dict, dt: float, row_t: Any) -> None:
+        """Write one step's info of the active slots ``idx`` into the buffers; ``dt`` the batch's
+        predict() time, ``row_t`` the agent's per-row times if it reports them."""
+        at = self.step[idx]
+        if not self.cols:
+            self.cols = {key: np.zeros((self.n, self.max_steps) + np.shape(info[key][0]),
+                                       dtype=np.asarray(info[key]).dtype) for key in INFO_KEYS}
+        for key in INFO_KEYS:
+            self.cols[key][idx, at] = info[key][idx]
+        per_row = row_t is not None and len(row_t) == self.n
+        self.times[idx, at] = row_t[idx] if per_row and row_t is not None else dt / len(idx)
+        self.path[idx, at + 1] = info["position"][idx]
+        self.vel[idx, at + 1] = info["velocity"][idx]
+        self.step[idx] += 1
+
+    def finish(self, i: int) -> None:
+        """Slot i's episode ended: slice its columns out into an Episode."""
+        k, sc = self.slot[i]  # type: ignore[misc]
+        m = int(self.step[i])
+        run = {"infos": {key: self.cols[key][i, :m].copy() for key in INFO_KEYS},
+               "times": self.times[i, :m].copy(), "decisions": self.decisions[i],
+               "path": self.path[i, :m + 1].copy(), "velocity": self.vel[i, :m + 1].copy()}
+        counters = diagnostics(self.agent, i)
+        self.out.append((k, _episode(sc, run, self.missions.missions[i], self.cfg, counters)))
+
+    def in_flight(self) -> list[tuple[int, Scenario]]:
+        return [s for s in self.slot if s is not None]
+
+
+def _fly_slots(venv: Any, agent: Any, queue: list[tuple[int, Scenario]], n: int
+               ) -> tuple[list[tuple[int, Episode | str]], list[tuple[int, Scenario]]]:
+    """Keep n slots busy with the queue's missions until it is empty (consumes ``queue``).
+
+    Returns (finished episodes or start errors, the missions in flight when a step raised)."""
+    s = _Slots(venv, agent, queue, n)
     try:  # Ctrl-C anywhere in the loop: the finished episodes are kept, those in flight dropped
-        start_slots(list(range(n)))
-        while any(s is not None for s in slot):
-            active = np.array([s is not None for s in slot])
+        s.start_slots(list(range(n)))
+        while s.in_flight():
+            active = np.array([sl is not None for sl in s.slot])
             try:
                 t0 = time.perf_counter()
-                actions, _ = agent.predict(obs, episode_start=start.copy(), deterministic=True)
+                actions, _ = agent.predict(s.obs, episode_start=s.start.copy(), deterministic=True)
                 dt = time.perf_counter() - t0
                 row_t = getattr(agent, "last_row_times_s", None)
-                start[:] = False
+                s.start[:] = False
                 actions = np.asarray(actions)
                 # idle slots fly on with whatever the agent said for them (their results are ignored)
-                obs, _, term, trunc, info = venv.step(actions)
+                s.obs, _, term, trunc, info = venv.step(actions)
             except Exception:
-                return out, [s for s in slot if s is not None]  # the caller retries them alone
+                return s.out, s.in_flight()  # the caller retries them alone
             idx = np.nonzero(active)[0]
-            at = step[idx]
-            if not cols:
-                cols = {key: np.zeros((n, max_steps) + np.shape(info[key][0]), dtype=np.asarray(info[key]).dtype)
-                        for key in INFO_KEYS}
-            for key in INFO_KEYS:
-                cols[key][idx, at] = info[key][idx]
-            per_row = row_t is not None and len(row_t) == n
-            times[idx, at] = row_t[idx] if per_row and row_t is not None else dt / len(idx)
-            path[idx, at + 1] = info["position"][idx]
-            vel[idx, at + 1] = info["velocity"][idx]
-            step[idx] += 1
+            s.record(idx, info, dt, row_t)
             ended = []
             for i in idx.tolist():
-                decisions[i].append(decide(int(i)) if decide is not None else None)
+                s.decisions[i].append(s.decide(int(i)) if s.decide is not None else None)
                 if term[i] or trunc[i]:
-                    k, sc = slot[i]  # type: ignore[misc]
-                    m = int(step[i])
-                    run = {"infos": {key: cols[key][i, :m].copy() for key in INFO_KEYS},
-                           "times": times[i, :m].copy(), "decisions": decisions[i],
-                           "path": path[i, :m + 1].copy(), "velocity": vel[i, :m + 1].copy()}
-                    counters = diagnostics(agent, i)
-                    out.append((k, _episode(sc, run, missions.missions[i], cfg, counters)))
+                    s.finish(i)
                     ended.append(i)
             if ended:
-                start_slots(ended)
+                s.start_slots(ended)
     except KeyboardInterrupt:
-        raise Interrupted(out) from None
-    return out, []
+        raise Interrupted(s.out) from None
+    return s.out, []
 
 
 # ------------------------------------------------------------------ distributing episodes
