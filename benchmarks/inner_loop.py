@@ -31,7 +31,7 @@ def step_response(v: VehicleConfig, seconds: float = 4.0, dt: float = 1e-3) -> n
     cmd = np.array([[1.0, 0.0, v.mass_kg * v.gravity_m_s2]])
     veh, none = D.vehicles(s, p), empty_obstacles(1, 1, 8)
     world = World(dt, 1, np.full(3, -1e9), np.full(3, 1e9))
-    out, rec, fx = np.zeros((1, 3)), np.zeros((1, 4)), []
+    out, rec, fx = np.zeros((1, 3)), np.zeros((1, D.REC_DIM)), []
     for _ in range(int(seconds / dt)):
         D.advance(veh, cmd, np.zeros((1, 3)), none, world, rec)
         D.realized_thrust(veh, out)

@@ -97,7 +97,7 @@ def _kernel_calls(n: int) -> dict:
     normals_1, offsets_1 = Polytope.box([9, 1, 1], [10, 2, 2]).padded(8)
     cmd, fd = np.tile([0.2, 0.1, 9.9], (n, 1)), np.zeros((n, 3))
     normals, offsets, nf = np.tile(normals_1, (n, 1, 1)), np.tile(offsets_1, (n, 1)), np.full(n, 6)
-    lo, hi, rec = np.full(3, -1e3), np.full(3, 1e3), np.zeros((n, 4))
+    lo, hi, rec = np.full(3, -1e3), np.full(3, 1e3), np.zeros((n, 5))
     obstacles = empty_obstacles(n, 1, 8)
     obstacles.normals[:, 0], obstacles.offsets[:, 0], obstacles.n_faces[:, 0] = normals, offsets, nf
     world = World(1e-3, 100, lo, hi)
@@ -134,6 +134,51 @@ def kernel_rates(ns: tuple[int, ...], repeats: int) -> list[tuple[int, dict[str,
                 times[k].append(time.perf_counter() - t0)
         rows.append((n, {k: n * 100 / float(np.median(t)) for k, t in times.items()}))
     return rows
+
+
+def obstacle_set_rates(n: int, k: int, repeats: int) -> dict[str, float]:
+    """Today's kernel at n vehicles with one obstacle and with ``k`` obstacles each (vehicle-
+    steps/s), and the batched env's control steps/s (``QuadBatch.step``: the kernel plus the
+    nearest point of every obstacle and the observation's slots) with one and with k, each pair
+    interleaved in rounds."""
+    from wpmpc_gym import dynamics
+    from wpmpc_gym.config import env_config
+    from wpmpc_gym.core import QuadBatch
+    from wpmpc_gym.mission import Mission
+    from wpmpc_gym.records import World, empty_obstacles
+    from wpmpc_gym.vehicle import hover_rotor_speed, param_vector
+
+    boxes = [{"box_min_m": [3.0 + 2.5 * i, 3.0 + (i % 3), 2.0 + (i % 2)],
+              "box_max_m": [4.0 + 2.5 * i, 4.0 + (i % 3), 3.0 + (i % 2)]} for i in range(k)]
+    cfgs = {1: env_config(), k: env_config(obstacles=boxes, max_obstacles=k)}
+    calls = {}
+    for kk, cfg in cfgs.items():
+        shapes = cfg.obstacle_shapes
+        obstacles = empty_obstacles(n, kk, 8)
+        for o, s in enumerate(shapes):
+            obstacles.normals[:, o], obstacles.offsets[:, o] = s.padded(8)
+            obstacles.n_faces[:, o] = s.n_faces
+        s0 = dynamics.hover_state(n, np.random.default_rng(0).uniform(0, 5, (n, 3)), hover_rotor_speed(cfg.vehicle))
+        veh = dynamics.vehicles(s0, param_vector(cfg.vehicle))
+        cmd, fd, rec = np.tile([0.2, 0.1, 9.9], (n, 1)), np.zeros((n, 3)), np.zeros((n, 5))
+        world = World(1e-3, 100, np.full(3, -1e3), np.full(3, 1e3))
+        calls[f"kernel {kk}"] = (lambda veh=veh, cmd=cmd, fd=fd, o=obstacles, w=world, r=rec:
+                                 dynamics.advance(veh, cmd, fd, o, w, r))
+        core = QuadBatch(cfg.replace(position_min_m=(-1e3,) * 3, position_max_m=(1e3,) * 3), n)
+        mission = Mission.from_config(cfg)
+        for i in range(n):
+            core.reset_vehicle(i, mission, np.zeros(3))
+        calls[f"env {kk}"] = lambda core=core, cmd=cmd: core.step(cmd)
+    times: dict[str, list[float]] = {key: [] for key in calls}
+    for f in calls.values():
+        f(), f()
+    for _ in range(repeats):
+        for key, f in calls.items():
+            t0 = time.perf_counter()
+            f()
+            times[key].append(time.perf_counter() - t0)
+    rate = {key: n / float(np.median(t)) for key, t in times.items()}  # control steps of vehicles / s
+    return {"k": k, "n": n, **rate}
 
 
 # ---------------------------------------------------------------- 3. env
@@ -265,6 +310,7 @@ def main(argv=None) -> None:
     ns = (1, 16, 256)
     acc = accuracy(0.1 if args.quick else 0.5)
     kern = kernel_rates(ns, repeats)
+    sets = obstacle_set_rates(256, 8, repeats)
     today = env_rates(sec, ns, ROOT)
     base = None
     tmp = None
@@ -324,6 +370,23 @@ def main(argv=None) -> None:
         lines.append(f"| {n} | {r['0.2 kernel']:,.0f} | {r['126e0c9 kernel']:,.0f} | {new:,.0f} | "
                      f"{r['today, own masses']:,.0f} | **{new / r['0.2 kernel']:.1f}x** | "
                      f"**{new / r['126e0c9 kernel']:.2f}x** | {new / 1000:,.0f} |")
+    k = sets["k"]
+    lines += [
+        "",
+        f"### Obstacle sets: {sets['n']} vehicles, one obstacle and {k} each",
+        "",
+        "Today's kernel (collision checked against every obstacle at every physics step) and the "
+        "batched core's control step (`QuadBatch.step`: the kernel plus the nearest point of every "
+        "obstacle, the reward and the observation's slots), each pair interleaved in rounds; "
+        "vehicle control steps per second.",
+        "",
+        f"| path | 1 obstacle | {k} obstacles | ratio |",
+        "|---|---|---|---|",
+        f"| kernel | {sets['kernel 1']:,.0f} | {sets[f'kernel {k}']:,.0f} | "
+        f"**{sets[f'kernel {k}'] / sets['kernel 1']:.2f}x** |",
+        f"| batched core step | {sets['env 1']:,.0f} | {sets[f'env {k}']:,.0f} | "
+        f"**{sets[f'env {k}'] / sets['env 1']:.2f}x** |",
+    ]
     lines += [
         "",
         "## 3. Env through the public APIs",

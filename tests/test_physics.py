@@ -8,7 +8,7 @@ import pytest
 from wpmpc_gym import dynamics as D
 from wpmpc_gym.config import VehicleConfig
 from wpmpc_gym.obstacle import Polytope
-from wpmpc_gym.records import ObstacleSet, World, empty_obstacles
+from wpmpc_gym.records import REC_DIM, ObstacleSet, World, empty_obstacles
 from wpmpc_gym.vehicle import hover_rotor_speed, mix, param_vector, rotor_wrench
 
 V = VehicleConfig()
@@ -26,7 +26,7 @@ def _advance(state, cmd, n_sub, obstacle=None, dist=(0, 0, 0)):
     if obstacle is not None:
         obstacles.normals[:, 0], obstacles.offsets[:, 0] = obstacle.padded(8)
         obstacles.n_faces[:, 0] = obstacle.n_faces
-    rec = np.zeros((n, 4))
+    rec = np.zeros((n, REC_DIM))
     D.advance(D.vehicles(state, P), np.atleast_2d(np.asarray(cmd, float)),
               np.tile(dist, (n, 1)).astype(float), obstacles, _world(n_sub), rec)
     return rec
@@ -231,13 +231,13 @@ def test_batched_kernel_is_bitwise_independent_of_batch_size_position_and_thread
     obstacles = empty_obstacles(n, 1, 8)
     obstacles.normals[:, 0], obstacles.offsets[:, 0] = wall.padded(8)
     obstacles.n_faces[:, 0] = np.where(np.arange(n) % 2 == 0, wall.n_faces, 0)
-    big, rec = s0.copy(), np.zeros((n, 4))
+    big, rec = s0.copy(), np.zeros((n, D.REC_DIM))
     D.advance(D.vehicles(big, P), cmd, fd, obstacles, _world(100), rec)
-    serial, rec_s = s0.copy(), np.zeros((n, 4))
+    serial, rec_s = s0.copy(), np.zeros((n, D.REC_DIM))
     D._advance_serial(D.vehicles(serial, P), cmd, fd, obstacles, _world(100), rec_s)
     assert np.array_equal(big, serial) and np.array_equal(rec, rec_s)
     for i in (0, 13, n - 1):  # each vehicle alone gives the same bits
-        one, rec1 = s0[i:i + 1].copy(), np.zeros((1, 4))
+        one, rec1 = s0[i:i + 1].copy(), np.zeros((1, D.REC_DIM))
         alone = ObstacleSet(*(a[i:i + 1] for a in obstacles))
         D.advance(D.vehicles(one, P), cmd[i:i + 1], fd[i:i + 1], alone, _world(100), rec1)
         assert np.array_equal(one[0], big[i]) and np.array_equal(rec1[0], rec[i])

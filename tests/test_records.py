@@ -14,7 +14,7 @@ from wpmpc_gym.config import EnvConfig
 from wpmpc_gym.core import QuadBatch
 from wpmpc_gym.mission import Mission
 from wpmpc_gym.obstacle import Polytope
-from wpmpc_gym.records import REC_INSIDE_STEPS, REC_MIN_SIGNED_DIST, World, empty_obstacles
+from wpmpc_gym.records import REC_DIM, REC_INSIDE_STEPS, REC_MIN_SIGNED_DIST, World, empty_obstacles
 from wpmpc_gym.vehicle import P_JZ, P_MASS, P_TAU, hover_rotor_speed, param_vector
 
 
@@ -80,7 +80,7 @@ def test_a_second_obstacle_per_vehicle_is_caught_like_a_plain_reference_says():
     params = param_vector(EnvConfig().vehicle)
     params[P_TAU] = 0.01
     start = state.copy()
-    rec = np.zeros((n, 4))
+    rec = np.zeros((n, REC_DIM))
     D.advance(D.vehicles(state, params), np.tile([0.0, 0.0, 9.81], (n, 1)), np.zeros((n, 3)),
               obstacles, World(1e-3, 500, np.full(3, -1e3), np.full(3, 1e3)), rec)
     # reference: the straight-ish drift sampled densely, signed distance min over real obstacles

@@ -28,7 +28,7 @@ def test_the_page_data_holds_every_mission_and_agent_with_thinned_paths(episodes
     assert set(m["agents"]) == {"A", "B"}
     path = m["agents"]["A"]["path"]
     assert 2 <= len(path) <= MAX_POINTS and path[0] == np.round(episodes[0].path[0], 2).tolist()
-    assert m["obstacle"] is None or len(m["obstacle"]["i"]) >= 12  # a box: 6 faces, 2 triangles each
+    assert all(len(o["i"]) >= 12 for o in m["obstacles"])  # a box: 6 faces, 2 triangles each
 
 
 def test_the_page_is_self_contained(episodes, tmp_path):

@@ -70,6 +70,8 @@ CUBE_2_M = {"box_min_m": [11.2, 10.25, 8.8], "box_max_m": [12.7, 11.75, 10.3]}
 
 #: Most waypoints one mission may hold (the simulation core's padded arrays).
 MAX_WAYPOINTS = 16
+#: Most obstacles one mission may hold (``max_obstacles``).
+MAX_OBSTACLES = 64
 
 
 class ConfigError(ValueError):
@@ -143,6 +145,7 @@ class EnvConfig:
     reference_speed_m_s: float = 3.0  # v_ref
     detection_radius_m: float = 0.5  # lambda of eq. (35); the paper gives no value
     obstacle: Any = dataclasses.field(default_factory=lambda: dict(CUBE_1_M))  # box, polytope or None
+    obstacles: Any = None  # several: a list of what obstacle takes (then obstacle is None); None: obstacle
     disturbance_force_n: tuple[float, float, float] = (0.0, 0.0, 0.0)  # f_d in G, constant
     position_min_m: tuple[float, float, float] = (-5.0, -5.0, -5.0)  # r_min, eq. (3)
     position_max_m: tuple[float, float, float] = (50.0, 50.0, 50.0)  # r_max, eq. (3)
@@ -156,6 +159,8 @@ class EnvConfig:
     terminate_on_collision: bool = False
     normalize_actions: bool = False  # action in [-1, 1]^3, 0 = hover (wpmpc_gym.actions)
     max_obstacle_faces: int = 8  # padding of the obstacle half-spaces in the observation
+    max_obstacles: int = 1  # K, the most obstacles a mission may hold (sizes the arrays)
+    observed_obstacles: int = 1  # M, obstacle slots of the paper observation, nearest first
     observation: str = "paper"  # "paper" or "rl" (wpmpc_gym.observation)
     dtype: str = "float32"  # of the observation and action spaces: "float32" or "float64"
     # Starting state and random missions
@@ -185,9 +190,49 @@ class EnvConfig:
         self._check_inner_loop()
         lo, hi = self._check_boxes()
         self._check_waypoints(lo, hi)
-        # the obstacle's own checks (shape, size, numbers); parsed once, here: missions read it
-        # (obstacle_shape) instead of parsing it again
-        object.__setattr__(self, "_obstacle_shape", provided("parse_obstacle")(self.obstacle))
+        # the obstacles' own checks (shape, size, numbers); parsed once, here: missions read them
+        # (obstacle_shapes) instead of parsing them again
+        object.__setattr__(self, "_obstacle_shapes", self._parse_obstacles())
+
+    def _parse_obstacles(self) -> tuple:
+        """The obstacles of ``obstacle`` or ``obstacles``, parsed, checked against the limits."""
+        parse = provided("parse_obstacle")
+        if self.obstacles is None:
+            one = parse(self.obstacle)
+            shapes: tuple = () if one is None else (one,)
+        else:
+            if self.obstacle is not None:
+                raise ConfigError("give obstacle (one) or obstacles (a list), not both: obstacle="
+                                  f"{self.obstacle!r}, obstacles={self.obstacles!r} (EnvConfig's obstacle "
+                                  "defaults to the paper's cube: pass obstacle=None with obstacles; "
+                                  "env_config, gym.make and reset options clear it themselves)")
+            if isinstance(self.obstacles, (str, bytes, Mapping)) or not hasattr(self.obstacles, "__len__"):
+                raise ConfigError(f"obstacles must be a list of obstacles, got {self.obstacles!r}")
+            parsed = []
+            for k, spec in enumerate(self.obstacles):
+                if spec is None:
+                    raise ConfigError(f"obstacles[{k}] is null: drop it from the list")
+                try:
+                    parsed.append(parse(spec))
+                except ConfigError as exc:
+                    raise ConfigError(f"obstacles[{k}]: {exc}") from None
+            shapes = tuple(parsed)
+        for name in ("max_obstacles", "observed_obstacles"):
+            v = getattr(self, name)
+            if not _is_int(v) or v < 1:
+                raise ConfigError(f"{name} must be an int >= 1, got {v!r}")
+        if self.max_obstacles > MAX_OBSTACLES:
+            raise ConfigError(f"max_obstacles must be <= {MAX_OBSTACLES}, got {self.max_obstacles}")
+        if self.observed_obstacles > self.max_obstacles:
+            raise ConfigError(f"observed_obstacles={self.observed_obstacles} exceeds max_obstacles="
+                              f"{self.max_obstacles}: a slot would never hold an obstacle")
+        if self.observation == "rl" and self.observed_obstacles > 1:
+            raise ConfigError("observation 'rl' (layout rl@3) observes one obstacle, the nearest: "
+                              "observed_obstacles must be 1 with it")
+        if len(shapes) > self.max_obstacles:
+            raise ConfigError(f"the mission has {len(shapes)} obstacles, more than max_obstacles="
+                              f"{self.max_obstacles} (raise it at construction)")
+        return shapes
 
     def _check_flags_and_choices(self) -> None:
         """Positive quantities, flags, the observation layout, dtype and the mission options."""
@@ -319,16 +364,24 @@ class EnvConfig:
                               f"Kd dt < 2 (Kd < {2.0 / dt:.4g})")
 
     @property
-    def obstacle_shape(self) -> Any:
-        """The parsed obstacle (a ``wpmpc_gym.obstacle.Polytope`` of any kind) or None."""
+    def obstacle_shapes(self) -> tuple:
+        """The parsed obstacles (``wpmpc_gym.obstacle.Polytope`` of any kind), () for none."""
         try:
-            return self.__dict__["_obstacle_shape"]
+            return self.__dict__["_obstacle_shapes"]
         except KeyError:  # a config built without validation
-            return provided("parse_obstacle")(self.obstacle)
+            return self._parse_obstacles()
+
+    @property
+    def obstacle_shape(self) -> Any:
+        """The first parsed obstacle, or None (the one of ``obstacle``)."""
+        shapes = self.obstacle_shapes
+        return shapes[0] if shapes else None
 
     def replace(self, **changes: Any) -> EnvConfig:
-        """A copy with ``changes`` applied (aliases and nested dicts accepted), validated."""
-        return from_dict({**_as_dict(self), **_canonical(changes)})
+        """A copy with ``changes`` applied (aliases and nested dicts accepted), validated. Setting
+        ``obstacle`` clears ``obstacles`` and the reverse (both in one change: refused)."""
+        changes = _canonical(changes)
+        return from_dict({**_one_obstacle_form(_as_dict(self), changes), **changes})
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -452,6 +505,18 @@ def _as_dict(cfg: Any) -> dict:
     return {f.name: getattr(cfg, f.name) for f in fields(cfg)}
 
 
+def _one_obstacle_form(base: dict, changes: Mapping[str, Any]) -> dict:
+    """``base`` with the obstacle form ``changes`` does not set cleared: a later layer's
+    ``obstacle`` replaces an earlier ``obstacles`` and the reverse; both in ``changes`` (not
+    None) are refused by the config's check."""
+    out = dict(base)
+    if changes.get("obstacles") is not None and "obstacle" not in changes:
+        out["obstacle"] = None
+    if "obstacle" in changes and "obstacles" not in changes:
+        out["obstacles"] = None
+    return out
+
+
 def build_section(cls: type, d: Mapping[str, Any], section: str) -> Any:
     """``cls(**d)`` for a config dataclass, refusing keys it does not have (ConfigError naming
     the section); YAML lists become tuples (hashable, immutable), except the obstacle's."""
@@ -538,4 +603,6 @@ def env_config(path: str | Path | None = None, **overrides: Any) -> EnvConfig:
     for sect in ("vehicle", "reward"):
         if sect in ov and isinstance(ov[sect], Mapping):
             ov[sect] = {**base.get(sect, {}), **ov[sect]}
-    return from_dict({**base, **ov})
+    if base.get("obstacles") is not None and "obstacle" not in base:
+        base["obstacle"] = None  # the file's list replaces the default obstacle
+    return from_dict({**_one_obstacle_form(base, ov), **ov})

@@ -25,9 +25,10 @@ import numpy as np
 from . import dynamics
 from .config import MAX_WAYPOINTS, EnvConfig
 from .mission import Mission, segment_distance, switch_step
-from .observation import fill_face_rows, fill_paper_row, obs_dim, rl_observation
-from .obstacle import to_nearest_of_set
+from .observation import fill_face_rows, fill_obstacle_slots, fill_paper_row, obs_dim, rl_observation
+from .obstacle import to_each_of_set, to_nearest_of_set
 from .records import (
+    REC_HIT_OBSTACLE,
     REC_INSIDE_STEPS,
     REC_LEFT_BOX,
     REC_MAX_PENETRATION,
@@ -85,7 +86,7 @@ class QuadBatch:
         self.default_params = param_table(cfg.vehicle, 1)[0]
         self.vehicles = Vehicles(np.zeros((n, STATE_DIM)), param_table(cfg.vehicle, n), np.zeros((n, 3)))
         self.vehicles.hover_thrust[:, 2] = self.vehicles.params[:, P_MASS] * self.vehicles.params[:, P_G]
-        self.obstacles = empty_obstacles(n, 1, F)
+        self.obstacles = empty_obstacles(n, cfg.max_obstacles, F)
         self.world = World(1.0 / cfg.physics_rate_hz, cfg.substeps,
                            np.array(cfg.position_min_m, dtype=float), np.array(cfg.position_max_m, dtype=float))
         self.routes = Routes(np.zeros((n, MAX_WAYPOINTS, 3)), np.ones(n, dtype=np.int64),
@@ -100,11 +101,11 @@ class QuadBatch:
         hold_steps = 0 if cfg.hold_time_s is None else \
             max(1, int(round(cfg.hold_time_s / cfg.control_period_s)))
         self.rules = StepRules(self.T, self.max_steps, hold_steps, cfg.hold_radius_m,
-                               cfg.terminate_on_collision, self.f_min, self.f_max,
+                               cfg.terminate_on_collision, cfg.observed_obstacles, self.f_min, self.f_max,
                                weight_vector(cfg.reward))
         self.out = step_outputs(n)
         self.missions: list[Mission | None] = [None] * n
-        self.obs = np.zeros((n, obs_dim(F)))  # paper observations, kept current
+        self.obs = np.zeros((n, obs_dim(F, "paper", cfg.observed_obstacles)))  # paper observations, kept current
         self._cmd = np.zeros((n, 3))
         self._clipped = np.zeros(n, dtype=bool)
 
@@ -142,7 +143,7 @@ class QuadBatch:
         legs = np.linalg.norm(np.diff(mission.waypoints, axis=0), axis=1)
         rt.route_after[i] = 0.0
         rt.route_after[i, :q - 1] = np.cumsum(legs[::-1])[::-1]
-        shapes = [] if mission.obstacle is None else [mission.obstacle]
+        shapes = mission.obstacles
         if len(shapes) > obst.n_faces.shape[1]:
             raise ValueError(f"mission has {len(shapes)} obstacles, more than the batch's "
                              f"{obst.n_faces.shape[1]} slots")
@@ -164,13 +165,14 @@ class QuadBatch:
         newly, pg.wp_index[i], pg.last_reached[i] = switch_step(
             s[0], s[1], s[2], rt.waypoints[i], q, 0, rt.radius[i], False)
         pg.reached_count[i] += int(newly)
-        to_nearest_of_set(s[0], s[1], s[2], obst.normals[i], obst.offsets[i], obst.n_faces[i],
-                          np.empty(3), pg.to_obstacle[i])
+        nearest, _ = observe_obstacles(self.obs[i], s[0], s[1], s[2], obst.normals[i], obst.offsets[i],
+                                       obst.n_faces[i], self.cfg.observed_obstacles, pg.to_obstacle[i])
         pg.potential[i] = route_potential(s, rt.waypoints[i], pg.wp_index[i], rt.route_after[i],
                                           rt.ref_speed[i], self.T)
-        fill_face_rows(self.obs[i], obst.normals[i, 0], obst.offsets[i, 0])
+        if obst.n_faces.shape[1] == 1:  # one slot: its face rows are the episode's, written once
+            fill_face_rows(self.obs[i], obst.normals[i, 0], obst.offsets[i, 0])
         fill_paper_row(self.obs[i], s, rt.waypoints[i], q, pg.wp_index[i], pg.last_reached[i],
-                       rt.ref_speed[i], pg.prev_thrust[i], pg.to_obstacle[i], obst.n_faces[i, 0])
+                       rt.ref_speed[i], pg.prev_thrust[i], pg.to_obstacle[i], nearest >= 0)
 
     # ------------------------------------------------------------------ step
     def step(self, thrust_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -198,6 +200,8 @@ class QuadBatch:
             "last_waypoint_reached": pg.last_reached.copy(),
             "inside_obstacle": out.inside_steps > 0,
             "inside_obstacle_steps": out.inside_steps.copy(),
+            "obstacle_hit": rec[:, REC_HIT_OBSTACLE].astype(np.int64),
+            "nearest_obstacle": out.nearest.copy(),
             "penetration_m": rec[:, REC_MAX_PENETRATION].copy(),
             "min_signed_distance_m": rec[:, REC_MIN_SIGNED_DIST].copy(),
             "clearance_m": out.clearance.copy(),
@@ -248,6 +252,28 @@ def _normalized(f, f_lo, f_hi, f_h):
 
 
 @numba.njit(cache=True)
+def observe_obstacles(obs_row, px, py, pz, normals, offsets, n_faces, n_slots, to_obstacle):
+    """The vehicle's nearest obstacle at (px, py, pz): writes ``to_obstacle`` (3,) (r_G to its
+    nearest point) and, with several obstacle slots in the set, the paper observation's
+    ``n_slots`` obstacle slots of ``obs_row``, nearest first (a set of one slot: its face rows are
+    written at reset). Returns (the nearest slot or -1, the clearance in m; inf without obstacle)."""
+    K = n_faces.shape[0]
+    scratch = np.empty(3)
+    if K == 1:
+        return to_nearest_of_set(px, py, pz, normals, offsets, n_faces, scratch, to_obstacle)
+    to_all = np.empty((K, 3))
+    dist_all = np.empty(K)
+    best = to_each_of_set(px, py, pz, normals, offsets, n_faces, scratch, to_all, dist_all)
+    fill_obstacle_slots(obs_row, to_all, dist_all, normals, offsets, n_slots)
+    if best < 0:
+        to_obstacle[0] = to_obstacle[1] = to_obstacle[2] = 0.0
+        return best, np.inf
+    for c in range(3):
+        to_obstacle[c] = to_all[best, c]
+    return best, dist_all[best]
+
+
+@numba.njit(cache=True)
 def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out, obs):
     """Everything a control step does after the physics, per vehicle, in place.
 
@@ -261,8 +287,8 @@ def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out
     """
     state, hover = vehicles.state, vehicles.hover_thrust
     rt, pg, record = routes, progress, out.record
-    scratch = np.empty(3)
     terms = np.zeros(TERMS_DIM)
+    n_slots = rules.observed_obstacles
     for v in range(state.shape[0]):
         s = state[v]
         px, py, pz = s[0], s[1], s[2]
@@ -293,9 +319,10 @@ def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out
         hold_over = (rules.hold_steps > 0 and pg.last_reached[v]
                      and pg.steps[v] - pg.reached_last_at[v] >= rules.hold_steps)
         out.truncated[v] = (pg.steps[v] >= rules.max_steps or hold_over) and not out.terminated[v]
-        # nearest point of the nearest obstacle
-        _, out.clearance[v] = to_nearest_of_set(px, py, pz, obstacles.normals[v], obstacles.offsets[v],
-                                                obstacles.n_faces[v], scratch, pg.to_obstacle[v])
+        # nearest point of the nearest obstacle (and, with several, the observation's slots)
+        out.nearest[v], out.clearance[v] = observe_obstacles(
+            obs[v], px, py, pz, obstacles.normals[v], obstacles.offsets[v], obstacles.n_faces[v],
+            n_slots, pg.to_obstacle[v])
         phi = route_potential(s, wv, j, rt.route_after[v], rt.ref_speed[v], rules.control_period_s)
         sp = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
         out.speed[v] = sp
@@ -327,5 +354,5 @@ def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out
         if inside:
             pg.collided[v] = True
         fill_paper_row(obs[v], s, wv, q, j, pg.last_reached[v], rt.ref_speed[v], pg.prev_thrust[v],
-                       pg.to_obstacle[v], obstacles.n_faces[v, 0])
+                       pg.to_obstacle[v], out.nearest[v] >= 0)
     dynamics.realized_thrust(vehicles, out.realized)

@@ -59,6 +59,7 @@ from . import threads
 from .attitude import attitude_command, attitude_torque_xyz
 from .records import (  # noqa: F401
     REC_DIM,
+    REC_HIT_OBSTACLE,
     REC_INSIDE_STEPS,
     REC_LEFT_BOX,
     REC_MAX_PENETRATION,
@@ -238,6 +239,8 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
     sd = np.empty(BLOCK)
     sd_step = np.empty(BLOCK)   # min over the obstacles of their signed distances
     depth = np.empty(BLOCK)     # deepest penetration over the obstacles (0 outside all)
+    deepest = np.empty(BLOCK)   # ... and the slot of that obstacle
+    hit = np.full(BLOCK, -1.0)  # slot of the deepest penetration over the period
     q_tmp = np.empty(4)
     for j in range(m):
         v = v0 + j
@@ -277,6 +280,7 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
         for j in range(m):
             sd_step[j] = np.inf
             depth[j] = 0.0
+            deepest[j] = -1.0
         for o in range(n_slots):
             for j in range(m):
                 sd[j] = -np.inf
@@ -289,12 +293,16 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
             for j in range(m):
                 if nf[o, j] > 0:
                     sd_step[j] = min(sd_step[j], sd[j])
-                    depth[j] = max(depth[j], -sd[j])
+                    if -sd[j] > depth[j]:
+                        depth[j] = -sd[j]
+                        deepest[j] = o
         for j in range(m):
             min_sd[j] = min(min_sd[j], sd_step[j])
             if sd_step[j] < 0.0:
                 inside[j] += 1.0
-                pen[j] = max(pen[j], depth[j])
+                if depth[j] > pen[j]:
+                    pen[j] = depth[j]
+                    hit[j] = deepest[j]
             for k in range(3):
                 if x[k, j] < world.box_lo[k] or x[k, j] > world.box_hi[k]:
                     left[j] = 1.0
@@ -306,6 +314,7 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
         record[v, REC_INSIDE_STEPS] = inside[j]
         record[v, REC_MAX_PENETRATION] = pen[j]
         record[v, REC_LEFT_BOX] = left[j]
+        record[v, REC_HIT_OBSTACLE] = hit[j]
 
 
 @numba.njit(cache=True)
@@ -335,9 +344,10 @@ def advance(vehicles: Vehicles, thrust_cmd: np.ndarray, dist_force: np.ndarray,
         dist_force: (n, 3) disturbance forces f_d in G (N).
         obstacles: each vehicle's K padded obstacles; a slot with n_faces 0 is empty.
         world: physics step, steps per call and the position box.
-        record: (n, REC_DIM) output: min over the steps of the signed distance to the nearest
-            obstacle (m), number of steps inside any obstacle, max penetration depth (m), 1 if the
-            box was left.
+        record: (n, REC_DIM) output (``records.REC_*``): min over the steps of the signed
+            distance to the nearest obstacle (m), number of steps inside any obstacle, max
+            penetration depth (m), 1 if the box was left, the slot of the obstacle of the deepest
+            penetration (-1: none entered).
     """
     if vehicles.state.shape[0] >= PARALLEL_MIN_VEHICLES:
         threads.ensure()  # numba's pool with the package's wait policy, before its first region

@@ -22,10 +22,10 @@ _HAS_PYGAME = importlib.util.find_spec("pygame") is not None
 
 #: Keys that change the spaces (gym.make only; like every non-mission key, refused in reset options).
 SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust_max_n",
-              "observation", "dtype")
+              "observation", "dtype", "max_obstacles", "observed_obstacles")
 #: Keys that only change the mission: the only ones ``reset(options=...)`` takes, in the single
 #: and the batched envs alike (the rest is the simulation, fixed at construction).
-MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle",
+MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle", "obstacles",
                 "disturbance_force_n", "random_mission", "initial_position_noise_m",
                 "mission_options")
 
@@ -40,7 +40,7 @@ def action_space(cfg: EnvConfig) -> gym.spaces.Box:
 
 def observation_space(cfg: EnvConfig) -> gym.spaces.Box:
     lo, hi = paper_bounds(cfg) if cfg.observation == "paper" else rl_bounds(cfg)
-    assert lo.shape == (obs_dim(cfg.max_obstacle_faces, cfg.observation),)
+    assert lo.shape == (obs_dim(cfg.max_obstacle_faces, cfg.observation, cfg.observed_obstacles),)
     return gym.spaces.Box(lo.astype(cfg.dtype), hi.astype(cfg.dtype), dtype=np.dtype(cfg.dtype))
 
 
@@ -99,9 +99,11 @@ class WaypointQuadEnv(gym.Env):
     action, or a wrong shape raises ``ValueError``.
 
     ## Observation Space
-    ``observation="paper"`` (default): the 29 + 4F quantities the paper's MPC reads, physical units;
-    ``observation="rl"``: 46 + 5F features scaled to order one, derived from the same information.
-    Layouts with Min/Max per entry: ``wpmpc_gym.observation`` (F = ``max_obstacle_faces`` = 8).
+    ``observation="paper"`` (default): the 29 + 4F quantities the paper's MPC reads, physical units,
+    plus 4 + 4F per obstacle slot beyond the first (``observed_obstacles`` = M, nearest first);
+    ``observation="rl"``: 46 + 5F features scaled to order one, derived from the same information
+    (with several obstacles, those of the nearest). Layouts with Min/Max per entry:
+    ``wpmpc_gym.observation`` (F = ``max_obstacle_faces`` = 8).
     The disturbance force is never observed (Assumption 1 of the paper).
 
     ## Rewards
@@ -120,7 +122,7 @@ class WaypointQuadEnv(gym.Env):
 
     ## Episode End
     1. Termination: the vehicle leaves the position box at any physics step (``out_of_bounds``).
-    2. Termination: with ``terminate_on_collision=True``, the vehicle enters the obstacle (by default
+    2. Termination: with ``terminate_on_collision=True``, the vehicle enters an obstacle (by default
        collisions are recorded, ``inside_obstacle``, and flight goes on, as in the paper's figures).
     3. Truncation: ``time_limit_s`` (40 s, 400 steps) is reached, or, with ``hold_time_s`` set
        (training), that long after the last waypoint was reached.
@@ -143,6 +145,7 @@ class WaypointQuadEnv(gym.Env):
     | reference_speed_m_s (reference_speed) | 3.0 | m/s | v_ref of eq. (33) |
     | detection_radius_m (detection_radius) | 0.5 | m | lambda of eq. (35) |
     | obstacle | the trajectory-1 cube | m | ``{box_min_m, box_max_m}``, ``{normals, offsets}``, ``{kind: ..., ...}`` (``wpmpc_gym.obstacle``), a ``Polytope`` or None |
+    | obstacles | None | m | several obstacles: a list of what ``obstacle`` takes (``obstacle`` is then None; giving both is refused, a later layer's form replaces the other's) |
     | disturbance_force_n (disturbance_force) | (0, 0, 0) | N | constant f_d in G, within the thrust authority |
     | position_min_m / position_max_m | (-5,)*3 / (50,)*3 | m | position box, eq. (3) |
     | thrust_min_n / thrust_max_n | (-1, -1, 2) / (1, 1, 20) | N | thrust box, eq. (5), must contain hover |
@@ -153,6 +156,8 @@ class WaypointQuadEnv(gym.Env):
     | terminate_on_collision | False | - | end the episode on entering the obstacle |
     | normalize_actions | False | - | [-1, 1]^3 actions, 0 = hover |
     | max_obstacle_faces | 8 | - | F, padding of the face rows |
+    | max_obstacles | 1 | - | K, the most obstacles a mission may hold (sizes the arrays; construction only) |
+    | observed_obstacles | 1 | - | M, obstacle slots of the paper observation, nearest first (``wpmpc_gym.observation``) |
     | observation | "paper" | - | "paper" or "rl" |
     | dtype | "float32" | - | dtype of both spaces ("float64" for the paper evaluation) |
     | initial_position_noise_m | 0 | m | uniform start noise per axis |

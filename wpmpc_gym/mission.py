@@ -20,7 +20,8 @@ class Mission:
     """One episode's task, all in frame G, SI units.
 
     waypoints: (q, 3) sequence w(1..q), m. reference_speed: v_ref, m/s. detection_radius: lambda,
-    m. obstacle: the polytope or None. disturbance: constant f_d, N.
+    m. obstacle: the (first) polytope or None. disturbance: constant f_d, N. obstacles: every
+    obstacle of the mission (``obstacle`` is its first; given either way, the other is filled).
     """
 
     waypoints: np.ndarray
@@ -28,24 +29,36 @@ class Mission:
     detection_radius: float
     obstacle: Polytope | None
     disturbance: np.ndarray
+    obstacles: tuple = ()
+
+    def __post_init__(self) -> None:
+        if self.obstacles and self.obstacle is None:
+            object.__setattr__(self, "obstacle", self.obstacles[0])
+        elif not self.obstacles and self.obstacle is not None:
+            object.__setattr__(self, "obstacles", (self.obstacle,))
+        elif self.obstacles and self.obstacles[0] is not self.obstacle:
+            raise ValueError("Mission: obstacle must be the first of obstacles")
+        object.__setattr__(self, "obstacles", tuple(self.obstacles))
 
     @classmethod
     def from_config(cls, cfg: EnvConfig) -> Mission:
         """Build the mission of a validated config, checking the waypoints against the obstacle."""
-        obstacle = cfg.obstacle_shape
+        shapes = cfg.obstacle_shapes
         w = np.array(cfg.waypoints_m, dtype=float).reshape(-1, 3)
-        if obstacle is not None:
+        lo, hi = np.array(cfg.position_min_m), np.array(cfg.position_max_m)
+        for k, obstacle in enumerate(shapes):
+            name = "the obstacle" if len(shapes) == 1 else f"obstacle {k}"
             obstacle.padded(cfg.max_obstacle_faces)  # raises when it has too many faces
             inside = obstacle.contains(w)
             if np.any(inside):
                 j = int(np.argmax(inside))
-                raise ConfigError(f"waypoint {j} {w[j].tolist()} lies inside the obstacle")
-            lo, hi = np.array(cfg.position_min_m), np.array(cfg.position_max_m)
+                raise ConfigError(f"waypoint {j} {w[j].tolist()} lies inside {name}")
             if np.any(obstacle.vertices.min(0) < lo) or np.any(obstacle.vertices.max(0) > hi):
-                raise ConfigError("obstacle reaches outside the position box "
-                                  f"[{lo.tolist()}, {hi.tolist()}]")
-        return cls(w, float(cfg.reference_speed_m_s), float(cfg.detection_radius_m), obstacle,
-                   np.array(cfg.disturbance_force_n, dtype=float))
+                raise ConfigError(f"{'obstacle' if len(shapes) == 1 else name} reaches outside the "
+                                  f"position box [{lo.tolist()}, {hi.tolist()}]")
+        return cls(w, float(cfg.reference_speed_m_s), float(cfg.detection_radius_m),
+                   shapes[0] if shapes else None, np.array(cfg.disturbance_force_n, dtype=float),
+                   tuple(shapes))
 
 
 @numba.njit(cache=True)

@@ -30,6 +30,13 @@ F = ``max_obstacle_faces`` (8 by default). Frames: ground G (z up), body B.
 | 28 | OBS_HAS_OBSTACLE | 1 when there is an obstacle | 1 | 0 | 1 |
 | 29: | OBS_FACES | F rows [Theta_i (unit), theta_i]; padding rows [0, 0, 0, 1] | 1, m | -1 / -inf | 1 / inf |
 
+### Several obstacles (``max_obstacles`` K > 1)
+Slot 0 above (OBS_TO_OBSTACLE, OBS_HAS_OBSTACLE, OBS_FACES) holds the nearest obstacle, refreshed
+every step; ``observed_obstacles`` = M > 1 appends M - 1 slots of 4 + 4 F entries each, the
+second nearest first: [vector to its nearest point (3, m), flag (1), F face rows (4 F)]
+(``obstacle_slot``); a slot without an obstacle holds zeros and padding rows. With K = M = 1 the
+layout is the one above, entry for entry (its face rows written once per episode).
+
 ## RL observation (layout rl@3), 46 + 5 F entries (86 by default)
 
 | index | name | content | scale |
@@ -57,6 +64,9 @@ F = ``max_obstacle_faces`` (8 by default). Frames: ground G (z up), body B.
 | 42 | RL_LEG_BLOCKED | 1 when the segment r -> w(j) meets the obstacle inflated by 0.3 m | 1 |
 | 43:46 | RL_VELOCITY_CHANGE | v_G(t) - v_G(t - T), the velocity change over the last control step, clipped to +-3 (0 at reset) | 1 / 1 m/s |
 | 46: | RL_FACES | F rows [Theta_i, tanh((Theta_i r - theta_i)/2 m), tanh((Theta_i w(j) - theta_i)/2 m)]; padding rows 0 | 1 |
+
+With several obstacles the obstacle features (RL_HAS_OBSTACLE to RL_LEG_BLOCKED, RL_FACES) are
+those of the nearest (the paper layout's slot 0); rl@3 takes M = 1 only.
 
 RL_VELOCITY_CHANGE is the one step of history the MPC's velocity form has (it reads x_{k-1}):
 with the previous thrust it carries the disturbance's effect, never f_d itself.
@@ -140,26 +150,42 @@ HOLD_TIME_CONSTANT_S = 1.0
 DIRECTION_FADE_M = 1.0
 
 
-def obs_dim(max_faces: int, observation: str = "paper") -> int:
-    """Number of entries of the observation kind for F = ``max_faces``."""
-    return OBS_FACES + 4 * max_faces if observation == "paper" else RL_FACES + 5 * max_faces
+def obs_dim(max_faces: int, observation: str = "paper", slots: int = 1) -> int:
+    """Number of entries of the observation kind for F = ``max_faces`` and M = ``slots``
+    obstacle slots (the paper layout's; the RL layout has one)."""
+    if observation == "paper":
+        return OBS_FACES + 4 * max_faces + (slots - 1) * (4 + 4 * max_faces)
+    return RL_FACES + 5 * max_faces
+
+
+def obstacle_slot(s: int, max_faces: int) -> tuple[int, int, int]:
+    """(first index of the vector to the nearest point, index of the flag, first index of the
+    face rows) of the paper layout's obstacle slot s (slot 0: OBS_TO_OBSTACLE,
+    OBS_HAS_OBSTACLE, OBS_FACES)."""
+    if s == 0:
+        return _TO_OBSTACLE0, OBS_HAS_OBSTACLE, OBS_FACES
+    base = OBS_FACES + 4 * max_faces + (s - 1) * (4 + 4 * max_faces)
+    return base, base + 3, base + 4
 
 
 def paper_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of the paper observation for an EnvConfig (the table above)."""
-    F = cfg.max_obstacle_faces
-    lo = np.full(obs_dim(F), -np.inf)
-    hi = np.full(obs_dim(F), np.inf)
+    F, M = cfg.max_obstacle_faces, cfg.observed_obstacles
+    lo = np.full(obs_dim(F, "paper", M), -np.inf)
+    hi = np.full(obs_dim(F, "paper", M), np.inf)
     for s in (OBS_WAYPOINT, OBS_NEXT_WAYPOINT):
         lo[s], hi[s] = cfg.position_min_m, cfg.position_max_m
     lo[OBS_QUATERNION], hi[OBS_QUATERNION] = -1.0, 1.0
-    for k in (OBS_IS_LAST, OBS_LAST_REACHED, OBS_HAS_OBSTACLE):
+    for k in (OBS_IS_LAST, OBS_LAST_REACHED):
         lo[k], hi[k] = 0.0, 1.0
     lo[OBS_REFERENCE_SPEED] = 0.0
     lo[OBS_PREV_THRUST], hi[OBS_PREV_THRUST] = cfg.thrust_min_n, cfg.thrust_max_n
-    faces_lo = lo[OBS_FACES:].reshape(F, 4)
-    faces_hi = hi[OBS_FACES:].reshape(F, 4)
-    faces_lo[:, :3], faces_hi[:, :3] = -1.0, 1.0
+    for slot in range(M):
+        _, has, faces = obstacle_slot(slot, F)
+        lo[has], hi[has] = 0.0, 1.0
+        faces_lo = lo[faces:faces + 4 * F].reshape(F, 4)
+        faces_hi = hi[faces:faces + 4 * F].reshape(F, 4)
+        faces_lo[:, :3], faces_hi[:, :3] = -1.0, 1.0
     # Positions can leave the box within the step that ends the episode: left unbounded.
     return lo, hi
 
@@ -182,7 +208,7 @@ def rl_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
 
 @numba.njit(cache=True)
 def fill_paper_row(out, state, waypoints, n_waypoints, index, last_reached, ref_speed, prev_thrust,
-                   to_obstacle, n_faces):
+                   to_obstacle, has_obstacle):
     """Write the per-step entries of one vehicle's paper observation into ``out`` (layout above).
 
     ``out``: its (29 + 4F,) row; state (17,); waypoints (Q, 3) padded; index j of the current
@@ -200,14 +226,40 @@ def fill_paper_row(out, state, waypoints, n_waypoints, index, last_reached, ref_
     out[OBS_IS_LAST] = 1.0 if index >= n_waypoints - 1 else 0.0
     out[OBS_LAST_REACHED] = 1.0 if last_reached else 0.0
     out[OBS_REFERENCE_SPEED] = ref_speed
-    out[OBS_HAS_OBSTACLE] = 1.0 if n_faces > 0 else 0.0
+    out[OBS_HAS_OBSTACLE] = 1.0 if has_obstacle else 0.0
 
 
 def fill_face_rows(out: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> None:
-    """Write the F padded face rows [Theta_i, theta_i] into one observation row ``out``."""
-    faces = out[OBS_FACES:].reshape(-1, 4)
+    """Write the F padded face rows [Theta_i, theta_i] of slot 0 into one observation row ``out``."""
+    F = normals.shape[0]
+    faces = out[OBS_FACES:OBS_FACES + 4 * F].reshape(-1, 4)
     faces[:, 0:3] = normals
     faces[:, 3] = offsets
+
+
+@numba.njit(cache=True)
+def fill_obstacle_slots(out, to_all, dist_all, normals, offsets, n_slots):
+    """Write the paper layout's ``n_slots`` obstacle slots of one row ``out``, nearest first:
+    slot s holds the s-th nearest obstacle's vector to its nearest point, the flag and its face
+    rows; slots beyond the obstacles hold zeros and padding rows [0, 0, 0 | 1]. to_all (K, 3),
+    dist_all (K,) (inf: empty slot of the set), normals (K, F, 3), offsets (K, F)."""
+    F = normals.shape[1]
+    order = np.argsort(dist_all, kind="mergesort")  # stable: ties keep the lower slot first
+    for s in range(n_slots):
+        if s == 0:
+            to0, has, faces = _TO_OBSTACLE0, OBS_HAS_OBSTACLE, OBS_FACES
+        else:
+            to0 = OBS_FACES + 4 * F + (s - 1) * (4 + 4 * F)
+            has, faces = to0 + 3, to0 + 4
+        real = s < order.shape[0] and np.isfinite(dist_all[order[s]])
+        k = order[s] if real else 0
+        for c in range(3):
+            out[to0 + c] = to_all[k, c] if real else 0.0
+        out[has] = 1.0 if real else 0.0
+        for i in range(F):
+            for c in range(3):
+                out[faces + 4 * i + c] = normals[k, i, c] if real else 0.0
+            out[faces + 4 * i + 3] = offsets[k, i] if real else 1.0
 
 
 def paper_observation(core: Any) -> np.ndarray:

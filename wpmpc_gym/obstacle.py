@@ -533,6 +533,26 @@ def to_nearest_of_set(r0, r1, r2, normals, offsets, n_faces, scratch, out):
 
 
 @numba.njit(cache=True)
+def to_each_of_set(r0, r1, r2, normals, offsets, n_faces, scratch, to_all, dist_all):
+    """For each obstacle k of a set, the vector from r to its nearest point (to_all (K, 3); 0
+    inside it) and its length (dist_all (K,); inf for an empty slot). Returns the nearest slot
+    (-1 for an empty set; ties go to the lower slot). Arguments as :func:`to_nearest_of_set`."""
+    best, best_d = -1, np.inf
+    for k in range(n_faces.shape[0]):
+        if n_faces[k] == 0:
+            to_all[k, 0] = to_all[k, 1] = to_all[k, 2] = 0.0
+            dist_all[k] = np.inf
+            continue
+        nearest_into(r0, r1, r2, normals[k], offsets[k], n_faces[k], scratch)
+        d0, d1, d2 = scratch[0] - r0, scratch[1] - r1, scratch[2] - r2
+        to_all[k, 0], to_all[k, 1], to_all[k, 2] = d0, d1, d2
+        dist_all[k] = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
+        if dist_all[k] < best_d:
+            best, best_d = k, dist_all[k]
+    return best
+
+
+@numba.njit(cache=True)
 def segment_entry_one(p0, p1, normals, offsets, n_faces, margin):
     """:func:`segment_entry` for one segment p0 -> p1 (3,) and one polytope (compiled):
     t_in in [0, 1] where it meets the polytope inflated by ``margin``, else inf."""

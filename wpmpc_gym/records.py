@@ -28,6 +28,7 @@ in place; nothing outside the core writes them.
 | | to_obstacle | (n, 3) | r_G -> nearest point of the nearest obstacle | m |
 | StepRules | scalars and (3,), (14,) | | control period, limits, thrust box, reward weights | SI |
 | StepOutputs | record | (n, REC_DIM) | per-control-period collision record: columns REC_* | m, 1 |
+| | nearest | (n,) int | slot of the nearest obstacle (-1: none) | 1 |
 | | reward ... left_box | (n,) / (n, 3) | the step's outputs (``QuadBatch.step``'s info) | SI |
 
 K = ``ObstacleSet`` slots per vehicle (1 in ``WaypointQuad-v0``), F = ``max_obstacle_faces``.
@@ -43,9 +44,12 @@ import numpy as np
 S_POSITION, S_VELOCITY, S_QUATERNION, S_BODY_RATES, S_ROTORS = 0, 3, 6, 10, 13
 STATE_DIM = 17
 
-# Columns of StepOutputs.record, the per-control-period collision record of dynamics.advance.
-REC_MIN_SIGNED_DIST, REC_INSIDE_STEPS, REC_MAX_PENETRATION, REC_LEFT_BOX = range(4)
-REC_DIM = 4
+# Columns of StepOutputs.record, the per-control-period collision record of dynamics.advance:
+# min over the physics steps of the signed distance to the nearest obstacle (m), physics steps
+# inside any obstacle, deepest penetration (m), 1 if the box was left, the slot of the obstacle
+# of the deepest penetration (-1: none entered).
+REC_MIN_SIGNED_DIST, REC_INSIDE_STEPS, REC_MAX_PENETRATION, REC_LEFT_BOX, REC_HIT_OBSTACLE = range(5)
+REC_DIM = 5
 
 
 class Vehicles(NamedTuple):
@@ -108,6 +112,7 @@ class StepRules(NamedTuple):
     hold_steps: int
     hold_radius_m: float
     terminate_on_collision: bool
+    observed_obstacles: int
     thrust_min: np.ndarray
     thrust_max: np.ndarray
     weights: np.ndarray
@@ -117,6 +122,7 @@ class StepOutputs(NamedTuple):
     """What one control step writes per vehicle (copied into the info dict by ``QuadBatch``)."""
 
     record: np.ndarray
+    nearest: np.ndarray
     reward: np.ndarray
     terminated: np.ndarray
     truncated: np.ndarray
@@ -137,7 +143,7 @@ def empty_obstacles(n: int, slots: int, max_faces: int) -> ObstacleSet:
 
 def step_outputs(n: int) -> StepOutputs:
     """Zeroed outputs for n vehicles."""
-    return StepOutputs(np.zeros((n, REC_DIM)), np.zeros(n), np.zeros(n, dtype=bool),
+    return StepOutputs(np.zeros((n, REC_DIM)), np.full(n, -1, dtype=np.int64), np.zeros(n), np.zeros(n, dtype=bool),
                        np.zeros(n, dtype=bool), np.zeros(n, dtype=bool), np.zeros(n), np.zeros(n),
                        np.zeros(n), np.zeros((n, 3)), np.zeros(n, dtype=np.int64),
                        np.zeros(n, dtype=bool))

@@ -76,11 +76,14 @@ class SceneRenderer:
         pts = [w]
         self.faces: list[np.ndarray] = []
         self.face_normals = np.zeros((0, 3))
-        if mission.obstacle is not None:
-            ob = mission.obstacle
+        shapes = getattr(mission, "obstacles", ()) or (() if mission.obstacle is None else (mission.obstacle,))
+        for ob in shapes:  # every obstacle of the mission
             pts.append(ob.vertices)
-            self.faces, self.face_normals = ob.face_polygons()
-            self.obstacle_centre = ob.vertices.mean(axis=0)
+            polys, normals = ob.face_polygons()
+            self.faces += list(polys)
+            self.face_normals = np.vstack([self.face_normals, normals])
+        if shapes:
+            self.obstacle_centre = np.vstack([ob.vertices for ob in shapes]).mean(axis=0)
         allp = np.vstack(pts)
         lo, hi = allp.min(0) - 1.0, allp.max(0) + 1.0
         self.centre = 0.5 * (lo + hi)
@@ -186,11 +189,10 @@ class SceneRenderer:
             q = np.atleast_2d(xy)[:, :2]
             return [(x0 + 6 + (a - self.lo[0]) * s, y0 + h_px - 6 - (b - self.lo[1]) * s) for a, b in q]
 
-        if self.mission.obstacle is not None:
-            from .render import obstacle_outline
+        from .render import obstacle_outline
 
-            hull = obstacle_outline(self.mission.obstacle.vertices, (0, 1))
-            d.polygon(to_px(hull), fill=(235, 150, 140), outline=OBSTACLE)
+        for ob in getattr(self.mission, "obstacles", ()) or ((self.mission.obstacle,) if self.mission.obstacle else ()):
+            d.polygon(to_px(obstacle_outline(ob.vertices, (0, 1))), fill=(235, 150, 140), outline=OBSTACLE)
         d.line(to_px(self.mission.waypoints), fill=(120, 120, 120), width=1)
         if len(f.trail) >= 2:
             d.line(to_px(f.trail), fill=TRAIL, width=2)

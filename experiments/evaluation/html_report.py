@@ -105,7 +105,7 @@ def report_data(agents: dict[str, list]) -> dict:
                 w = np.asarray(e.mission.waypoints, dtype=float)
                 rec = missions[k] = {"key": k, "labels": dict(e.scenario.labels), "seed": e.scenario.seed,
                                      "waypoints": np.round(w, 3).tolist(),
-                                     "obstacle": _obstacle_mesh(e.mission.obstacle),
+                                     "obstacles": [_obstacle_mesh(o) for o in e.mission.obstacles],
                                      "speed": _number(e.mission.reference_speed, 2), "agents": {}}
             rec["agents"][a] = {"outcome": outcome(e.metrics), "path": _thin(e.path),
                                 **{key: _number(e.metrics.get(key), d) for _, key, d in MISSION_COLUMNS}}

@@ -81,11 +81,11 @@ def entry_decision(infos: Infos, decisions: list[dict | None], velocity: np.ndar
 
 
 def route_crosses(mission: Mission) -> bool:
-    """Whether a straight leg of the route passes through the obstacle's interior."""
-    if mission.obstacle is None or len(mission.waypoints) < 2:
+    """Whether a straight leg of the route passes through an obstacle's interior."""
+    if not mission.obstacles or len(mission.waypoints) < 2:
         return False
     w = mission.waypoints
-    return bool(np.any(np.isfinite(mission.obstacle.segment_entry(w[:-1], w[1:], -1e-9))))
+    return any(bool(np.any(np.isfinite(o.segment_entry(w[:-1], w[1:], -1e-9)))) for o in mission.obstacles)
 
 
 def overshoot(pos: np.ndarray, index: np.ndarray, last: np.ndarray, waypoints: np.ndarray
@@ -154,8 +154,8 @@ def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold
         "compute_median_ms": float(np.median(ms)),
         "compute_p95_ms": float(np.percentile(ms, 95)),
         "compute_max_ms": float(ms.max()),
-        "samples_inside": int(np.sum(mission.obstacle.contains(path)))
-        if (mission.obstacle is not None and path is not None) else 0,
+        "samples_inside": int(np.sum(np.any([o.contains(path) for o in mission.obstacles], axis=0)))
+        if (mission.obstacles and path is not None) else 0,
         "overshoot_max_m": over,
         "final_overshoot_m": over_final,
         "route_crosses_obstacle": route_crosses(mission),

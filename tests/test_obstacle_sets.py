@@ -1,0 +1,142 @@
+"""Several obstacles per mission: config forms and refusals, collision and clearance over all of
+them, the paper observation's slots (nearest first), the batched env per vehicle, and the
+compiled clearance against a plain reference."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wpmpc_gym  # noqa: F401
+from wpmpc_gym.config import ConfigError, EnvConfig, env_config
+from wpmpc_gym.core import observe_obstacles
+from wpmpc_gym.observation import OBS_FACES, OBS_HAS_OBSTACLE, OBS_TO_OBSTACLE, obs_dim, obstacle_slot
+from wpmpc_gym.obstacle import Polytope
+
+A = {"box_min_m": [9.7, 1.8, 4.25], "box_max_m": [11.2, 3.3, 5.75]}  # the paper's cube 1
+B = {"box_min_m": [3.0, -1.0, 1.0], "box_max_m": [4.0, 0.0, 2.0]}
+C = {"kind": "hull", "vertices_m": [[14, 4, 4], [15, 4, 4], [14, 6, 4], [14.5, 5, 6.5]]}
+
+
+def test_one_obstacle_form_or_the_other():
+    cfg = env_config(obstacles=[A, B], max_obstacles=2)
+    assert cfg.obstacle is None and len(cfg.obstacle_shapes) == 2
+    assert env_config("paper", obstacles=[B], max_obstacles=2).obstacle is None  # the file's cube cleared
+    back = cfg.replace(obstacle=A)  # a later layer's form replaces the other
+    assert back.obstacles is None and len(back.obstacle_shapes) == 1
+    assert cfg.replace(obstacles=[B]).obstacle_shape == Polytope.box(B["box_min_m"], B["box_max_m"])
+    assert env_config(obstacles=[]).obstacle_shapes == ()
+    for bad, match in (({"obstacle": A, "obstacles": [B]}, "not both"),
+                       ({"obstacles": [A, B]}, "more than max_obstacles=1"),
+                       ({"obstacles": [A, None], "max_obstacles": 2}, r"obstacles\[1\] is null"),
+                       ({"obstacles": [A, {"box_min_m": [1, 1]}], "max_obstacles": 2}, r"obstacles\[1\]"),
+                       ({"obstacles": A}, "must be a list"),
+                       ({"max_obstacles": 0}, "max_obstacles must be an int >= 1"),
+                       ({"observed_obstacles": 2}, "exceeds max_obstacles"),
+                       ({"observation": "rl", "max_obstacles": 2, "observed_obstacles": 2}, "observes one")):
+        with pytest.raises(ConfigError, match=match):
+            env_config(**bad)
+    with pytest.raises(ConfigError, match="pass obstacle=None"):
+        EnvConfig(obstacles=[A]).validate()
+    with pytest.raises(ConfigError, match="waypoint 2 .* inside obstacle 1"):
+        gym.make("WaypointQuad-v0", max_obstacles=2, obstacles=[A, {"box_min_m": [7, 4, 4], "box_max_m": [9, 6, 6]}]
+                 ).reset(seed=0)
+
+
+def test_the_default_env_keeps_its_spaces():
+    env = gym.make("WaypointQuad-v0")
+    assert env.observation_space.shape == (obs_dim(8),) == (61,)
+    assert obstacle_slot(0, 8) == (OBS_TO_OBSTACLE.start, OBS_HAS_OBSTACLE, OBS_FACES)
+
+
+def _fly(env, action, steps):
+    infos = []
+    for _ in range(steps):
+        obs, _, term, trunc, info = env.step(action)
+        infos.append(info)
+        if term or trunc:
+            break
+    return obs, infos
+
+
+def test_the_second_obstacle_is_hit_and_named_and_can_end_the_episode():
+    # the route starts at the origin; B lies on the way of a push along +x at z ~ 1.5
+    kw = dict(max_obstacles=2, obstacles=[A, B], waypoints_m=[[0, -0.5, 1.5], [20, -0.5, 1.5]])
+    env = gym.make("WaypointQuad-v0", **kw)
+    env.reset(seed=0)
+    _, infos = _fly(env, np.array([1.0, 0.0, 9.81]), 60)
+    hit = [i for i in infos if i["inside_obstacle"]]
+    assert hit and all(i["obstacle_hit"] == 1 for i in hit)
+    assert all(i["nearest_obstacle"] == 1 for i in infos[:10])  # B is the nearer one at the start
+    assert any(i["clearance_m"] == 0.0 for i in hit)  # inside at the end of a step: clearance 0
+    stop = gym.make("WaypointQuad-v0", terminate_on_collision=True, **kw)
+    stop.reset(seed=0)
+    _, infos = _fly(stop, np.array([1.0, 0.0, 9.81]), 60)
+    assert infos[-1]["inside_obstacle"] and sum(i["inside_obstacle"] for i in infos) == 1  # ended there
+
+
+def test_the_paper_slots_hold_the_nearest_obstacles_first():
+    env = gym.make("WaypointQuad-v0", max_obstacles=3, observed_obstacles=3, obstacles=[A, B, C],
+                   dtype="float64")
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (obs_dim(8, "paper", 3),) == (29 + 32 + 2 * 36,)
+    shapes = env.unwrapped.mission.obstacles
+    r = obs[:3]
+    dist = [s.distance(r) for s in shapes]
+    for s, k in enumerate(np.argsort(dist)):
+        to, has, faces = obstacle_slot(s, 8)
+        assert obs[has] == 1.0
+        np.testing.assert_allclose(np.linalg.norm(obs[to:to + 3]), dist[k], atol=1e-9)
+        rows = obs[faces:faces + 32].reshape(8, 4)
+        normals, offsets = shapes[k].padded(8)
+        np.testing.assert_array_equal(rows[:, :3], normals)
+        np.testing.assert_array_equal(rows[:, 3], offsets)
+    two = gym.make("WaypointQuad-v0", max_obstacles=3, observed_obstacles=3, obstacles=[B])
+    obs, _ = two.reset(seed=0)
+    for s in (1, 2):  # slots without an obstacle: zeros and padding rows
+        to, has, faces = obstacle_slot(s, 8)
+        assert obs[has] == 0.0 and not obs[to:to + 3].any()
+        rows = obs[faces:faces + 32].reshape(8, 4)
+        assert not rows[:, :3].any() and np.all(rows[:, 3] == 1.0)
+    assert two.observation_space.contains(obs)
+
+
+def test_the_batched_env_flies_several_obstacles_as_the_single_env_does():
+    kw = dict(max_obstacles=3, observed_obstacles=2, obstacles=[A, B, C], random_mission=False)
+    n = 3
+    venv = gym.make_vec("WaypointQuad-v0", num_envs=n, vectorization_mode="vector_entry_point", **kw)
+    singles = [gym.make("WaypointQuad-v0", **kw) for _ in range(n)]
+    per_env = [None, {"obstacles": [C, A]}, {"obstacle": B}]
+    obs, _ = venv.reset(seed=[1, 2, 3], options={"env_options": per_env})
+    for i, env in enumerate(singles):
+        o, _ = env.reset(seed=i + 1, options=per_env[i])
+        assert np.array_equal(o, obs[i])
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        a = rng.uniform([-1, -1, 8], [1, 1, 12], (n, 3)).astype(np.float32)
+        obs, r, term, trunc, info = venv.step(a)
+        for i, env in enumerate(singles):
+            o, r1, t1, tr1, info1 = env.step(a[i])
+            assert np.array_equal(o, obs[i]) and r1 == r[i]
+            assert info1["nearest_obstacle"] == info["nearest_obstacle"][i]
+            assert info1["clearance_m"] == info["clearance_m"][i]
+
+
+def test_the_compiled_clearance_equals_a_plain_reference_for_several_obstacles():
+    rng = np.random.default_rng(11)
+    shapes = [Polytope.box(A["box_min_m"], A["box_max_m"]), Polytope.box(B["box_min_m"], B["box_max_m"]),
+              wpmpc_gym.obstacle.parse_obstacle(C)]
+    K, F = 4, 8  # one empty slot
+    normals, offsets, nf = np.zeros((K, F, 3)), np.ones((K, F)), np.zeros(K, np.int64)
+    for k, s in enumerate(shapes):
+        normals[k], offsets[k] = s.padded(F)
+        nf[k] = s.n_faces
+    row = np.zeros(obs_dim(F, "paper", K))
+    to = np.zeros(3)
+    for r in rng.uniform([0, -3, 0], [17, 7, 8], (300, 3)):
+        nearest, clearance = observe_obstacles(row, r[0], r[1], r[2], normals, offsets, nf, K, to)
+        dist = [s.distance(r) for s in shapes]
+        assert nearest == int(np.argmin(dist))
+        np.testing.assert_allclose(clearance, min(dist), atol=1e-9)
+        np.testing.assert_allclose(np.linalg.norm(to), min(dist), atol=1e-9)
+        if clearance > 0:  # outside every obstacle: r + to lies on the nearest one's surface
+            assert abs(shapes[nearest].signed_distance(r + to)) < 1e-9
