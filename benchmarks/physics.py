@@ -375,9 +375,10 @@ def main(argv=None) -> None:
         "",
         f"### Obstacle sets: {sets['n']} vehicles, one obstacle and {k} each",
         "",
-        "Today's kernel (collision checked against every obstacle at every physics step) and the "
-        "batched core's control step (`QuadBatch.step`: the kernel plus the nearest point of every "
-        "obstacle, the reward and the observation's slots), each pair interleaved in rounds; "
+        "Today's kernel (collision checked at every physics step against every obstacle within "
+        "the period's reach, `dynamics.py`) and the batched core's control step (`QuadBatch.step`: "
+        "the kernel plus the nearest point of every obstacle, the reward and the observation's "
+        "slots), each pair interleaved in rounds; "
         "vehicle control steps per second.",
         "",
         f"| path | 1 obstacle | {k} obstacles | ratio |",

@@ -162,6 +162,7 @@ ENTRY_POINTS = ["experiments.evaluate", "experiments.train", "experiments.compar
                 "experiments.adversarial", "experiments.cube_placement", "experiments.diff_results",
                 "experiments.netns", "experiments.hold", "experiments.learning_speed",
                 "experiments.fingerprint", "experiments.videos", "experiments.tune",
+                "experiments.studies.courses",
                 "benchmarks.run", "benchmarks.physics", "benchmarks.avoidance",
                 "benchmarks.distributed", "benchmarks.inner_loop", "benchmarks.mpc_accuracy",
                 "benchmarks.reliability", "benchmarks.render", "benchmarks.training", "benchmarks.pipelined"]

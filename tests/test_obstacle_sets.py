@@ -140,3 +140,6 @@ def test_the_compiled_clearance_equals_a_plain_reference_for_several_obstacles()
         np.testing.assert_allclose(np.linalg.norm(to), min(dist), atol=1e-9)
         if clearance > 0:  # outside every obstacle: r + to lies on the nearest one's surface
             assert abs(shapes[nearest].signed_distance(r + to)) < 1e-9
+        # one slot wanted: only the obstacles whose face bound may beat the nearest are projected
+        one = np.zeros(obs_dim(F, "paper", 1))
+        assert observe_obstacles(one, r[0], r[1], r[2], normals, offsets, nf, 1, to) == (nearest, clearance)

@@ -56,6 +56,7 @@ ALIASES = {
     "reference_speed": "reference_speed_m_s",
     "disturbance_force": "disturbance_force_n",
     "detection_radius": "detection_radius_m",
+    "difficulty": "course_difficulty",
 }
 
 #: The default mission: the paper's trajectory 1 (Section 4.2), ground frame, metres. Both
@@ -166,6 +167,7 @@ class EnvConfig:
     # Starting state and random missions
     initial_position_noise_m: float = 0.0  # uniform +- noise on the start at w(1)
     random_mission: bool = False  # draw a new mission from the generator at every reset
+    course_difficulty: str | None = None  # draw a course of this tier at every reset (courses.py)
     mission_options: dict = field(default_factory=dict)  # kwargs of mission.sample_mission
     hold_radius_m: float = 1.0  # metric: "held the last waypoint" means staying inside it
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
@@ -229,6 +231,16 @@ class EnvConfig:
         if self.observation == "rl" and self.observed_obstacles > 1:
             raise ConfigError("observation 'rl' (layout rl@3) observes one obstacle, the nearest: "
                               "observed_obstacles must be 1 with it")
+        if self.course_difficulty is not None:
+            tiers = provided("course_tiers")
+            check_choice(self.course_difficulty, "course_difficulty (difficulty)", tuple(tiers))
+            most = tiers[self.course_difficulty][0][1]
+            if self.max_obstacles < most:
+                raise ConfigError(f"a {self.course_difficulty} course holds up to {most} obstacles: "
+                                  f"max_obstacles={self.max_obstacles} is too few")
+            if self.random_mission:
+                raise ConfigError("course_difficulty draws a course at every reset: it excludes "
+                                  "random_mission")
         if len(shapes) > self.max_obstacles:
             raise ConfigError(f"the mission has {len(shapes)} obstacles, more than max_obstacles="
                               f"{self.max_obstacles} (raise it at construction)")

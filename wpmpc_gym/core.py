@@ -263,7 +263,7 @@ def observe_obstacles(obs_row, px, py, pz, normals, offsets, n_faces, n_slots, t
         return to_nearest_of_set(px, py, pz, normals, offsets, n_faces, scratch, to_obstacle)
     to_all = np.empty((K, 3))
     dist_all = np.empty(K)
-    best = to_each_of_set(px, py, pz, normals, offsets, n_faces, scratch, to_all, dist_all)
+    best = to_each_of_set(px, py, pz, normals, offsets, n_faces, scratch, to_all, dist_all, n_slots)
     fill_obstacle_slots(obs_row, to_all, dist_all, normals, offsets, n_slots)
     if best < 0:
         to_obstacle[0] = to_obstacle[1] = to_obstacle[2] = 0.0

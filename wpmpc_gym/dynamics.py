@@ -241,6 +241,13 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
     depth = np.empty(BLOCK)     # deepest penetration over the obstacles (0 outside all)
     deepest = np.empty(BLOCK)   # ... and the slot of that obstacle
     hit = np.full(BLOCK, -1.0)  # slot of the deepest penetration over the period
+    # With several obstacles, only those within reach of the period are checked at every physics
+    # step: an obstacle whose signed distance at the start exceeds the most the vehicle can move
+    # in the period (|v| T + a_max T^2 / 2, a_max = (4 kf w_max^2 + |f_d|) / m + g; the signed
+    # distance of unit-normal faces is 1-Lipschitz) cannot be entered in it, and contributes its
+    # start distance to the record's minimum. One obstacle: always checked (the record exact).
+    active = np.ones((n_slots, BLOCK), dtype=np.bool_)
+    block_active = np.ones(n_slots, dtype=np.bool_)
     q_tmp = np.empty(4)
     for j in range(m):
         v = v0 + j
@@ -266,6 +273,25 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
                 off[o, i, j] = obstacles.offsets[v, o, i]
                 for k in range(3):
                     nrm[o, i, k, j] = obstacles.normals[v, o, i, k]
+    if n_slots > 1:
+        period = world.n_sub * dt
+        for o in range(n_slots):
+            block_active[o] = False
+        for j in range(m):
+            speed = math.sqrt(x[3, j] ** 2 + x[4, j] ** 2 + x[5, j] ** 2)
+            push = math.sqrt(fd[0, j] ** 2 + fd[1, j] ** 2 + fd[2, j] ** 2)
+            w_max = pb[P_WMAX, j]
+            a_max = (4.0 * pb[P_KF, j] * w_max * w_max + push) * pb[D_INV_MASS, j] + pb[P_G, j]
+            reach = speed * period + 0.5 * a_max * period * period + 1e-6
+            for o in range(n_slots):
+                sd0 = -np.inf
+                for i in range(nf[o, j]):
+                    sd0 = max(sd0, nrm[o, i, 0, j] * x[0, j] + nrm[o, i, 1, j] * x[1, j]
+                              + nrm[o, i, 2, j] * x[2, j] - off[o, i, j])
+                active[o, j] = nf[o, j] > 0 and sd0 <= reach
+                if nf[o, j] > 0 and not active[o, j]:
+                    min_sd[j] = min(min_sd[j], sd0)
+                block_active[o] = block_active[o] or active[o, j]
     for _ in range(world.n_sub):
         # the physics step: one branch-free loop over the block's vehicles (SIMD across them)
         for j in range(m):
@@ -282,6 +308,8 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
             depth[j] = 0.0
             deepest[j] = -1.0
         for o in range(n_slots):
+            if not block_active[o]:
+                continue  # out of every lane's reach this period
             for j in range(m):
                 sd[j] = -np.inf
             for i in range(n_face_max):
@@ -291,7 +319,7 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
                     if i < nf[o, j] and val > sd[j]:
                         sd[j] = val
             for j in range(m):
-                if nf[o, j] > 0:
+                if active[o, j] and nf[o, j] > 0:
                     sd_step[j] = min(sd_step[j], sd[j])
                     if -sd[j] > depth[j]:
                         depth[j] = -sd[j]

@@ -14,6 +14,7 @@ import numpy as np
 from .actions import action_to_thrust
 from .config import ConfigError, EnvConfig, canonical_fields, env_config
 from .core import QuadBatch
+from .courses import sample_course
 from .mission import Mission, sample_mission
 from .observation import obs_dim, paper_bounds, rl_bounds
 
@@ -27,7 +28,7 @@ SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust
 #: and the batched envs alike (the rest is the simulation, fixed at construction).
 MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle", "obstacles",
                 "disturbance_force_n", "random_mission", "initial_position_noise_m",
-                "mission_options")
+                "mission_options", "course_difficulty")
 
 
 def action_space(cfg: EnvConfig) -> gym.spaces.Box:
@@ -63,6 +64,8 @@ def episode_config(cfg: EnvConfig, rng: np.random.Generator, options: Any) -> En
         cfg = cfg.replace(**opts)
     if cfg.random_mission:
         cfg = cfg.replace(**sample_mission(rng, cfg, **cfg.mission_options))
+    elif cfg.course_difficulty is not None:
+        cfg = cfg.replace(**sample_course(rng, cfg, cfg.course_difficulty))
     return cfg
 
 
@@ -157,6 +160,7 @@ class WaypointQuadEnv(gym.Env):
     | normalize_actions | False | - | [-1, 1]^3 actions, 0 = hover |
     | max_obstacle_faces | 8 | - | F, padding of the face rows |
     | max_obstacles | 1 | - | K, the most obstacles a mission may hold (sizes the arrays; construction only) |
+    | course_difficulty (difficulty) | None | - | draw a certified course of this tier ("easy", "medium", "hard") at every reset (``wpmpc_gym.courses``; ``WaypointQuadCourse-v0``) |
     | observed_obstacles | 1 | - | M, obstacle slots of the paper observation, nearest first (``wpmpc_gym.observation``) |
     | observation | "paper" | - | "paper" or "rl" |
     | dtype | "float32" | - | dtype of both spaces ("float64" for the paper evaluation) |

@@ -21,7 +21,8 @@ INFO_KEYS: dict[str, tuple[str, str]] = {
     "obstacle_hit": ("1", "index in the mission's obstacles of the deepest penetration in the step (-1: none entered)"),
     "penetration_m": ("m", "deepest penetration during the step (0 outside)"),
     "min_signed_distance_m": ("m", "minimum over the physics steps of the signed distance to the nearest "
-                              "obstacle (inf without one)"),
+                              "obstacle (inf without one; with several, one beyond the step's reach counts "
+                              "with its distance at the step's start)"),
     "clearance_m": ("m", "distance to the nearest obstacle at the end of the step (inf without one)"),
     "nearest_obstacle": ("1", "index in the mission's obstacles of the nearest at the end of the step (-1: none)"),
     "cross_track_error_m": ("m", "distance to the polyline w(1)..w(q)"),

@@ -533,21 +533,42 @@ def to_nearest_of_set(r0, r1, r2, normals, offsets, n_faces, scratch, out):
 
 
 @numba.njit(cache=True)
-def to_each_of_set(r0, r1, r2, normals, offsets, n_faces, scratch, to_all, dist_all):
-    """For each obstacle k of a set, the vector from r to its nearest point (to_all (K, 3); 0
-    inside it) and its length (dist_all (K,); inf for an empty slot). Returns the nearest slot
-    (-1 for an empty set; ties go to the lower slot). Arguments as :func:`to_nearest_of_set`."""
-    best, best_d = -1, np.inf
-    for k in range(n_faces.shape[0]):
-        if n_faces[k] == 0:
-            to_all[k, 0] = to_all[k, 1] = to_all[k, 2] = 0.0
-            dist_all[k] = np.inf
-            continue
+def to_each_of_set(r0, r1, r2, normals, offsets, n_faces, scratch, to_all, dist_all, wanted):
+    """For the ``wanted`` nearest obstacles of a set (at least), the vector from r to each one's
+    nearest point (to_all (K, 3); 0 inside it) and its length (dist_all (K,)); the others' (and
+    empty slots') dist_all is inf. Returns the nearest slot (-1 for an empty set; ties go to the
+    lower slot). Arguments as :func:`to_nearest_of_set`.
+
+    The face-plane violation max_i(Theta_i r - theta_i) is a lower bound of the distance, so the
+    obstacles are projected in the order of that bound until the next bound exceeds the
+    ``wanted``-th distance found: far obstacles cost a few dot products, not a projection.
+    """
+    K = n_faces.shape[0]
+    bound = np.empty(K)
+    for k in range(K):
+        dist_all[k] = np.inf
+        to_all[k, 0] = to_all[k, 1] = to_all[k, 2] = 0.0
+        bound[k] = np.inf
+        if n_faces[k] > 0:
+            bound[k] = max(signed_distance_xyz(r0, r1, r2, normals[k], offsets[k], n_faces[k]), 0.0)
+    order = np.argsort(bound, kind="mergesort")
+    found = np.empty(K)  # the distances found so far, to know the wanted-th smallest
+    best, best_d, n_found = -1, np.inf, 0
+    for t in range(K):
+        k = order[t]
+        if not np.isfinite(bound[k]):
+            break  # empty slots sort last
+        if n_found >= wanted:
+            srt = np.sort(found[:n_found])
+            if bound[k] > srt[wanted - 1]:
+                break  # this one and the rest are farther than the wanted nearest
         nearest_into(r0, r1, r2, normals[k], offsets[k], n_faces[k], scratch)
         d0, d1, d2 = scratch[0] - r0, scratch[1] - r1, scratch[2] - r2
         to_all[k, 0], to_all[k, 1], to_all[k, 2] = d0, d1, d2
         dist_all[k] = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2)
-        if dist_all[k] < best_d:
+        found[n_found] = dist_all[k]
+        n_found += 1
+        if dist_all[k] < best_d or dist_all[k] == best_d and k < best:
             best, best_d = k, dist_all[k]
     return best
 

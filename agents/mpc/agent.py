@@ -53,6 +53,8 @@ class MPCAgent:
         self.f_hover = hover_thrust(self.mass, env_cfg.vehicle.gravity_m_s2)
         self.T = env_cfg.control_period_s
         self.F = env_cfg.max_obstacle_faces
+        #: obstacle slots of the paper observation (the nearest, slot 0, is the one avoided)
+        self.slots = env_cfg.observed_obstacles
         self.braking = av.weakest_braking(self.f_min, self.f_max, self.mass,
                                           env_cfg.vehicle.gravity_m_s2)
         self.u_min = self.f_min / self.mass + self.g  # eq. (15): the input box, m/s^2
@@ -136,10 +138,10 @@ class MPCAgent:
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         obs = np.atleast_2d(obs)
-        dim = ob.obs_dim(self.F)
+        dim = ob.obs_dim(self.F, "paper", self.slots)
         if obs.ndim != 2 or obs.shape[1] != dim:
-            raise ValueError(f"observation must have {dim} entries (max_obstacle_faces={self.F}), "
-                             f"got shape {np.shape(observation)}")
+            raise ValueError(f"observation must have {dim} entries (max_obstacle_faces={self.F}, "
+                             f"observed_obstacles={self.slots}), got shape {np.shape(observation)}")
         if not math.isfinite(float(obs.sum())) and not np.all(np.isfinite(obs)):
             raise ValueError("observation holds NaN or inf")  # a finite sum: all finite
         n = obs.shape[0]
@@ -221,7 +223,7 @@ class MPCAgent:
     def _faces(self, i: int, o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The obstacle's real faces (unit normals (n_s, 3), offsets (n_s,)) from the padded face
         rows of the observation; parsed once per distinct obstacle of env i."""
-        block = o[ob.OBS_FACES:]
+        block = o[ob.OBS_FACES:ob.OBS_FACES + 4 * self.F]  # slot 0: the nearest obstacle
         key = block.tobytes()
         cached = self._face_cache[i]
         if cached is not None and cached[0] == key:
@@ -271,6 +273,36 @@ class MPCAgent:
         geometry demands it.
         """
         cfg = self.cfg
+        ybar, detour = self._predictive_reference(i, y, w, hold, v_ref, normals, offsets, dist, N)
+        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        if dist > self._activation_distance(speed):
+            return Guidance(ybar, -1, FaceReason.BEYOND_BETA, None, detour)
+        face = int(np.argmax(normals @ y - offsets))
+        prev = self._prev_plan[i]
+        if cfg.per_step_planes:
+            # the previous plan shifted by one step (its last point repeated); the reference
+            # before there is a plan
+            pts = ybar if prev is None else np.vstack([prev[1:], prev[-1:]])
+            n_i, c_i = av.separating_planes(pts, normals, offsets)
+        else:
+            n1, c1 = av.separating_planes(y[None], normals, offsets)
+            n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
+        c_i = c_i + cfg.safety_margin_m
+        terminal = None
+        if self.terminal:
+            n_t = n_i[-1]
+            a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
+            s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
+            terminal = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
+        return Guidance(ybar, face, FaceReason.PLANES, (n_i, c_i), detour, terminal)
+
+    def _predictive_reference(self, i: int, y: np.ndarray, w: np.ndarray, hold: bool, v_ref: float,
+                              normals: np.ndarray, offsets: np.ndarray, dist: float, N: int
+                              ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The predictive mode's reference (N, 3) and detour point (or None): eqs. (33)-(34)
+        towards w, through the detour point when the leg meets the obstacle, slowed by the
+        reference governor (``_predictive``'s docstring)."""
+        cfg = self.cfg
         detour = None
         through = True
         if cfg.detour and not hold:
@@ -292,37 +324,22 @@ class MPCAgent:
             ybar = reference(y, w, v_ref, self.T, N, hold)
         else:  # on to w only when that leg clears the obstacle; else stop at the detour point
             ybar = av.polyline_reference(y, targets, v_ref, self.T, N)
-        speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        return ybar, detour
+
+    def _activation_distance(self, speed: float) -> float:
+        """The predictive mode's perception distance at ``speed`` (m/s): beta, or, with
+        ``speed_activation``, the distance the braking needs (the terminal rows' braking plus
+        the lag when they are on)."""
+        cfg = self.cfg
         if not cfg.speed_activation:
-            beta = cfg.perception_radius_m
-        elif self.terminal:  # early enough for the terminal rows: their braking, plus the lag
+            return cfg.perception_radius_m
+        if self.terminal:  # early enough for the terminal rows: their braking, plus the lag
             lag = 0.0 if self.lag_s is None else float(self.lag_s[0])
-            beta = av.activation_distance(speed, cfg.activation_base_m,
+            return av.activation_distance(speed, cfg.activation_base_m,
                                           cfg.braking_fraction * self.braking,
                                           cfg.reaction_time_s + lag)
-        else:
-            beta = av.activation_distance(speed, cfg.activation_base_m, self.braking,
-                                          cfg.reaction_time_s)
-        if dist > beta:
-            return Guidance(ybar, -1, FaceReason.BEYOND_BETA, None, detour)
-        face = int(np.argmax(normals @ y - offsets))
-        prev = self._prev_plan[i]
-        if cfg.per_step_planes:
-            # the previous plan shifted by one step (its last point repeated); the reference
-            # before there is a plan
-            pts = ybar if prev is None else np.vstack([prev[1:], prev[-1:]])
-            n_i, c_i = av.separating_planes(pts, normals, offsets)
-        else:
-            n1, c1 = av.separating_planes(y[None], normals, offsets)
-            n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
-        c_i = c_i + cfg.safety_margin_m
-        terminal = None
-        if self.terminal:
-            n_t = n_i[-1]
-            a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
-            s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
-            terminal = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
-        return Guidance(ybar, face, FaceReason.PLANES, (n_i, c_i), detour, terminal)
+        return av.activation_distance(speed, cfg.activation_base_m, self.braking,
+                                      cfg.reaction_time_s)
 
     def _face_alternatives(self, y: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
                            N: int) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -36,8 +36,11 @@ from wpmpc_gym.mission import Mission
 
 def first_sight(path: np.ndarray, velocity: np.ndarray, faces: list[int], mission: Mission,
                 thrust_min: np.ndarray, thrust_max: np.ndarray, mass_kg: float,
-                gravity_m_s2: float) -> dict:
+                gravity_m_s2: float, observed: np.ndarray | None = None) -> dict:
     """Kinematics at the first instant an obstacle face was active in the agent's plan.
+
+    ``observed``: per decision, the index of the obstacle whose faces the agent saw (the paper
+    observation's slot 0, the nearest at the decision's instant); None: the mission's first.
 
     Stopping distance = approach^2 / (2 a), a = max over the thrust box of n.f / m + n.g_G: the
     best acceleration away from the face (1 m/s^2 for a horizontal normal with Table 1's box).
@@ -46,7 +49,8 @@ def first_sight(path: np.ndarray, velocity: np.ndarray, faces: list[int], missio
     k = next((i for i, f in enumerate(faces) if f >= 0), None)
     if k is None or mission.obstacle is None:
         return nan
-    n, th = mission.obstacle.normals[faces[k]], mission.obstacle.offsets[faces[k]]
+    seen = mission.obstacles[int(observed[k])] if observed is not None else mission.obstacle
+    n, th = seen.normals[faces[k]], seen.offsets[faces[k]]
     a = float(np.sum(np.maximum(n * thrust_min, n * thrust_max)) / mass_kg - n[2] * gravity_m_s2)
     approach = float(-n @ velocity[k])
     return {"sight_gap_m": float(n @ path[k] - th), "sight_approach_m_s": approach,

@@ -73,9 +73,13 @@ def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
 def _episode(sc: Scenario, run: dict, mission: Any, cfg: Any, counters: dict | None) -> Episode:
     """The Episode of one flown run (``run_episode``'s dict): metrics, path, collisions."""
     faces = [d["face"] if d else -1 for d in run["decisions"]]
+    observed = None
+    if len(mission.obstacles) > 1:  # the decision at step k saw the nearest obstacle after step k - 1
+        start = int(np.argmin([o.distance(run["path"][0]) for o in mission.obstacles]))
+        observed = np.r_[start, columns(run["infos"])["nearest_obstacle"][:-1]]
     sight = first_sight(run["path"], run["velocity"], faces, mission,
                         np.array(cfg.thrust_min_n), np.array(cfg.thrust_max_n),
-                        cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2)
+                        cfg.vehicle.mass_kg, cfg.vehicle.gravity_m_s2, observed)
     sight.update(entry_decision(run["infos"], run["decisions"], run["velocity"]))
     m = episode_metrics(run["infos"], mission, cfg.physics_rate_hz, cfg.hold_radius_m,
                         run["times"], counters, sight, run["path"])

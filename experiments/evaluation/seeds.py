@@ -15,6 +15,10 @@ evaluation range: ``experiments.training.train`` refuses validation seeds that o
 | 700000-700999 | fresh range for the braking-aware predictive mode | configs/scenarios/random_fresh_1000.yaml |
 | 800000-800299 | fresh range for the 0.4 learned agents (random family) | configs/scenarios/random_fresh_300.yaml |
 | 810000-810299 | held-out paper-like missions (the training family) | configs/scenarios/paper_like_heldout.yaml |
+| 900000-900099 | held-out courses, easy tier | configs/scenarios/course_easy_heldout.yaml |
+| 900100-900199 | held-out courses, medium tier | configs/scenarios/course_medium_heldout.yaml |
+| 900200-900299 | held-out courses, hard tier | configs/scenarios/course_hard_heldout.yaml |
+| 910000-910999 | validation of course-trained policies (reserved) | - |
 | >= 10000000 | training envs' generators (``experiments.training.train.TRAIN_SEED_BASE``) | - |
 """
 
@@ -29,6 +33,7 @@ EVALUATION_RANGES: tuple[tuple[int, int, str], ...] = (
     (700000, 700999, "the fresh evaluation range (random_fresh_1000)"),
     (800000, 800299, "the learned agents' fresh range (random_fresh_300)"),
     (810000, 810299, "the held-out paper-like missions (paper_like_heldout)"),
+    (900000, 900299, "the held-out course sets (course_<tier>_heldout)"),
 )
 
 

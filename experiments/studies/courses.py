@@ -1,0 +1,94 @@
+"""Today's agents on the held-out course sets (``WaypointQuadCourse-v0``'s tiers), before any of
+them was built or trained for several obstacles: where each one breaks.
+
+    python -m experiments.studies.courses --overwrite    # about 3 minutes on 2 cores
+
+Flies every agent below over ``configs/scenarios/course_<tier>_heldout.yaml`` (100 missions per
+tier) with ``experiments.evaluate`` into ``results/courses/<agent>/<tier>/`` and writes
+``results/courses/table.md``: success, collided and left-the-box rates with their 95 %
+bootstrap intervals (the evaluation's own aggregates, ``experiments.evaluation.report``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from ..evaluation.evaluate import main as evaluate_main
+from ..evaluation.report import AGGREGATES, bootstrap_ci
+
+TIERS = ("easy", "medium", "hard")
+#: (folder, label, evaluate arguments)
+AGENTS: tuple[tuple[str, str, list[str]], ...] = (
+    ("mpc_paper_rule", "MPC, paper rule, beta = 1.0 m (nearest obstacle observed)",
+     ["--mpc", "perception_radius_m=1.0"]),
+    ("mpc_predictive", "MPC, predictive avoidance (nearest obstacle observed)",
+     ["--mpc", "avoidance=predictive", "--mpc", "solver=daqp"]),
+    ("ppo_seed3", "PPO seed 3 (results/ppo, trained on one obstacle)", ["--agent", "results/ppo/seed3"]),
+    ("velocity", "velocity tracking (obstacle-blind)", ["--agent", "velocity"]),
+)
+ROWS = ("success", "collided", "left the box")
+
+
+def _rates(episodes_csv: Path) -> dict[str, tuple[float, float, float]]:
+    with open(episodes_csv, newline="") as fh:
+        rows = [{k: _value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+    out = {}
+    for a in AGGREGATES:
+        if a.short in ROWS:
+            out[a.short] = bootstrap_ci(np.array([a.fn(r) for r in rows]), a.stat)
+    return out
+
+
+def _value(v: str):
+    """A value of episodes.csv (booleans are written yes/no)."""
+    if v in ("yes", "no"):
+        return v == "yes"
+    try:
+        return int(v)
+    except ValueError:
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", default="results/courses", help="output folder")
+    ap.add_argument("--reuse", action="store_true", help="only rebuild the table from the folders")
+    ap.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    if not args.reuse and (out / "table.md").exists() and not args.overwrite:
+        ap.error(f"--out {str(out)!r} already holds results (table.md): pass --overwrite")
+    if not args.reuse:
+        for folder, _, extra in AGENTS:
+            for tier in TIERS:
+                code = evaluate_main(["--scenarios", f"course_{tier}_heldout", *extra, "--quiet",
+                                      "--no-figures", "--overwrite", "--out", str(out / folder / tier)])
+                if code != 0:
+                    return code
+    lines = ["# Today's agents on the held-out courses", "",
+             "Produced by `python -m experiments.studies.courses --overwrite`: 100 held-out courses per tier "
+             "(seeds 900000-900299, `configs/scenarios/course_<tier>_heldout.yaml`), collisions "
+             "recorded and flight going on. None of these agents was built or trained for several "
+             "obstacles: the MPC and PPO observe the nearest one only (the paper layout's slot 0, "
+             "rl@3's obstacle features), the velocity tracker none. Rates in %, 95 % bootstrap "
+             "intervals in brackets; per-mission rows in each folder's `summary.md`.", "",
+             "| agent | tier | success | collided | left the box |", "|---|---|---|---|---|"]
+    for folder, label, _ in AGENTS:
+        for tier in TIERS:
+            r = _rates(out / folder / tier / "episodes.csv")
+            cells = [f"{r[k][0]:.0f} [{r[k][1]:.0f}, {r[k][2]:.0f}]" for k in ROWS]
+            lines.append(f"| {label} | {tier} | " + " | ".join(cells) + " |")
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,114 @@
+"""Courses (WaypointQuadCourse-v0): tiers, shapes, placement rules and the flyability
+certificate, checked against plain distance computations."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wpmpc_gym  # noqa: F401
+from wpmpc_gym.config import ConfigError, env_config
+from wpmpc_gym.courses import (
+    CERTIFIED_CLEARANCE_M,
+    MAX_FACES,
+    SHAPES,
+    TIERS,
+    certified_path,
+    certify,
+    sample_course,
+    sample_shape,
+)
+from wpmpc_gym.obstacle import Box, Hull, Polytope, parse_obstacle
+
+CFG = env_config(max_obstacles=16)
+
+
+def _course(tier, seed):
+    c = sample_course(np.random.default_rng(seed), CFG, tier)
+    return np.array(c["waypoints_m"]), [parse_obstacle(o) for o in c["obstacles"]], c
+
+
+@pytest.mark.parametrize("tier", list(TIERS))
+def test_every_course_of_a_tier_keeps_its_rules_and_is_certified(tier):
+    (k_lo, k_hi), _ = TIERS[tier]
+    counts, classes = [], set()
+    lo, hi = np.array(CFG.position_min_m), np.array(CFG.position_max_m)
+    for seed in range(25):
+        w, shapes, c = _course(tier, seed)
+        counts.append(len(shapes))
+        assert k_lo <= len(shapes) <= k_hi
+        assert 3 <= len(w) <= 5
+        for s in shapes:
+            classes.add(type(s))
+            assert s.n_faces <= MAX_FACES
+            assert np.all(s.vertices >= lo) and np.all(s.vertices <= hi)
+            assert min(s.distance(p) for p in w) >= CFG.detection_radius_m + 0.5 - 1e-9
+        assert certify(w, shapes)
+        assert c == sample_course(np.random.default_rng(seed), CFG, tier)  # a seed is a course
+    assert classes == {Box, Hull, Polytope}  # boxes, hulls, turned boxes and prisms (planes)
+    assert len(set(counts)) > 1 or k_lo == k_hi
+
+
+@pytest.mark.parametrize("tier", list(TIERS))
+def test_the_certified_path_keeps_its_clearance_everywhere(tier):
+    for seed in (0, 1):
+        w, shapes, _ = _course(tier, seed)
+        path = certified_path(w, shapes)
+        assert path is not None
+        # it passes through the waypoints in order
+        idx = [int(np.flatnonzero(np.all(path == p, axis=1))[0]) for p in w]
+        assert idx == sorted(idx) and idx[0] == 0 and idx[-1] == len(path) - 1
+        steps = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        assert steps.max() <= 0.4 * np.sqrt(3) + 1e-9  # neighbouring voxels (or a waypoint in one)
+        dense = np.concatenate([np.linspace(path[i], path[i + 1], 8) for i in range(len(path) - 1)])
+        clearance = min(min(s.distance(p) for s in shapes) for p in dense)
+        assert clearance >= CERTIFIED_CLEARANCE_M - 1e-9
+
+
+def test_a_wall_across_the_route_is_not_certified():
+    w = np.array([[10.0, 10.0, 10.0], [20.0, 10.0, 10.0], [20.0, 20.0, 10.0]])
+    wall = Box([14.5, 0.0, 0.0], [15.5, 20.0, 20.0])  # spans the whole search tube of the first leg
+    assert not certify(w, [wall]) and certified_path(w, [wall]) is None
+    gap = Box([14.5, 0.0, 0.0], [15.5, 8.5, 20.0])  # leaves a gap beside the leg
+    assert certify(w, [gap])
+    assert not certify(w, [gap, Box([14.5, 8.4, 0.0], [15.5, 20.0, 20.0])])  # closed again
+
+
+@pytest.mark.parametrize("kind", SHAPES)
+def test_each_shape_is_a_closed_polytope_around_its_centre(kind):
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        centre, half = rng.uniform(5, 10, 3), rng.uniform(0.3, 1.0, 3)
+        s = sample_shape(rng, kind, centre, half)
+        assert 4 <= s.n_faces <= MAX_FACES
+        assert s.contains(centre) or kind == "hull"
+        assert np.all(np.abs(s.vertices - centre) <= np.linalg.norm(half) + 1e-9)
+    with pytest.raises(ConfigError, match="unknown course shape"):
+        sample_shape(rng, "sphere", np.zeros(3), np.ones(3))
+
+
+def test_the_course_env_flies_from_gym_make():
+    env = gym.make("WaypointQuadCourse-v0", difficulty="hard")
+    obs, _ = env.reset(seed=4)
+    u = env.unwrapped
+    assert u.config.course_difficulty == "hard" and u.config.terminate_on_collision
+    assert 8 <= len(u.mission.obstacles) <= 16 and env.observation_space.contains(obs)
+    for _ in range(5):
+        obs, r, term, trunc, info = env.step(np.array([0.0, 0.0, 9.81], dtype=np.float32))
+    assert 0 <= info["nearest_obstacle"] < len(u.mission.obstacles)
+    obs, _ = env.reset(seed=4, options={"course_difficulty": "easy"})
+    assert 2 <= len(env.unwrapped.mission.obstacles) <= 3
+    venv = gym.make_vec("WaypointQuadCourse-v0", num_envs=3, vectorization_mode="vector_entry_point",
+                        difficulty="medium")
+    venv.reset(seed=[4, 5, 6])
+    assert all(4 <= len(m.obstacles) <= 6 for m in venv.missions)
+    single = gym.make("WaypointQuadCourse-v0", difficulty="medium")
+    single.reset(seed=5)
+    assert single.unwrapped.mission.waypoints.tolist() == venv.missions[1].waypoints.tolist()
+
+
+def test_course_settings_are_checked():
+    for bad, match in (({"difficulty": "brutal"}, "course_difficulty"),
+                       ({"difficulty": "hard", "max_obstacles": 8}, "up to 16 obstacles"),
+                       ({"difficulty": "easy", "max_obstacles": 3, "random_mission": True}, "excludes random_mission")):
+        with pytest.raises(ConfigError, match=match):
+            env_config(**bad)

@@ -1,0 +1,11 @@
+# Held-out courses of the easy tier (wpmpc_gym.courses.sample_course; WaypointQuadCourse-v0):
+# seeds 900000-900099, reserved for evaluation (experiments/evaluation/seeds.py). Collisions are
+# recorded and flight goes on, as in the other evaluation sets (the course env itself ends an
+# episode at a collision). The MPC observes the nearest obstacle (one slot of the paper layout);
+# its avoidance mode is given on the command line (results/courses/README.md).
+base_config: ../paper.yaml
+agent: mpc
+seeds: {start: 900000, count: 100}
+axes:
+  mission:
+    - {label: "easy course", env: {course_difficulty: easy, max_obstacles: 16, initial_position_noise_m: 0.2}}
