@@ -221,17 +221,23 @@ def test_a_claimed_output_folder_refuses_a_second_run_and_a_stale_lock_is_taken_
 # ------------------------------------------------------------------ every input parsed once
 
 
-def test_one_evaluation_reads_its_scenario_file_once(tmp_path, monkeypatch):
-    from experiments.evaluation import scenarios
-
+def _count_reads(monkeypatch, module, name: str) -> list[str]:
+    """The file names ``module.name`` (a loader taking a path) is called with, from now on."""
     reads: list[str] = []
-    real = scenarios.load_yaml_file
+    real = getattr(module, name)
 
     def counting(path):
         reads.append(Path(path).name)
         return real(path)
 
-    monkeypatch.setattr(scenarios, "load_yaml_file", counting)
+    monkeypatch.setattr(module, name, counting)
+    return reads
+
+
+def test_one_evaluation_reads_its_scenario_file_once(tmp_path, monkeypatch):
+    import wpmpc_gym.files
+
+    reads = _count_reads(monkeypatch, wpmpc_gym.files, "load_yaml_file")
     assert evaluate_main(["--scenarios", "ci", "--out", str(tmp_path / "o"), "--quiet", "--no-figures"]) == 0
     assert reads.count("ci.yaml") == 1, reads
 
@@ -239,14 +245,7 @@ def test_one_evaluation_reads_its_scenario_file_once(tmp_path, monkeypatch):
 def test_one_evaluation_merges_each_mpc_config_once(tmp_path, monkeypatch):
     import agents.mpc.config as mpc_config
 
-    reads: list[str] = []
-    real = mpc_config.load_yaml
-
-    def counting(path):
-        reads.append(Path(path).name)
-        return real(path)
-
-    monkeypatch.setattr(mpc_config, "load_yaml", counting)
+    reads = _count_reads(monkeypatch, mpc_config, "load_yaml")
     monkeypatch.setattr(mpc_config, "_LAYERED", {})
     # one agent per episode (--batch 1): 4 missions on one base file
     assert evaluate_main(["--scenarios", "ci", "--out", str(tmp_path / "o"), "--quiet", "--no-figures",

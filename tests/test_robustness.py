@@ -74,7 +74,7 @@ def test_physically_meaningless_or_malformed_configs_are_refused(kwargs, match):
 
 
 def test_config_path_that_is_a_directory(tmp_path):
-    with pytest.raises(ConfigError, match="is a directory"):
+    with pytest.raises(ConfigError, match="is a folder; give a YAML file such as configs/paper.yaml"):
         env_config(tmp_path)
 
 

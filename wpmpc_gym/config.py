@@ -580,19 +580,7 @@ def load_yaml(path: str | Path) -> dict:
     from .files import shipped
 
     path = shipped(path)  # a path, or a shipped config by name ("paper")
-    if path.is_dir():
-        raise ConfigError(f"config file {str(path)!r} is a directory; give a YAML file such as "
-                          "configs/paper.yaml")
-    if not path.is_file():
-        raise ConfigError(f"config file {str(path)!r} does not exist")
-    from .files import FileFormatError, load_yaml_file
-
-    try:
-        data = load_yaml_file(path) or {}
-    except FileFormatError as exc:
-        raise ConfigError(f"config file {exc}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"config file {str(path)!r} must hold a mapping of sections")
+    data = load_mapping_file(path, "config file", " such as configs/paper.yaml")
     unknown = sorted(set(data) - set(KNOWN_SECTIONS))
     if unknown:
         raise ConfigError(f"config file {str(path)!r}: unknown section(s) {unknown}; "
@@ -600,6 +588,25 @@ def load_yaml(path: str | Path) -> dict:
     for k, v in data.items():
         if not isinstance(v, dict):
             raise ConfigError(f"config file {str(path)!r}: section {k!r} must be a mapping")
+    return data
+
+
+def load_mapping_file(path: Path, what: str, example: str = "") -> dict:
+    """The YAML mapping of the file at ``path`` (an empty file: {}), under the project's YAML
+    rules (``wpmpc_gym.files``); ConfigError names ``what`` it is ("scenario file", ...) and
+    the file: a folder, a missing file, a format error, or a document that is no mapping."""
+    from .files import FileFormatError, load_yaml_file
+
+    if path.is_dir():
+        raise ConfigError(f"{what} {str(path)!r} is a folder; give a YAML file{example or ' in it'}")
+    if not path.is_file():
+        raise ConfigError(f"{what} {str(path)!r} does not exist")
+    try:
+        data = load_yaml_file(path) or {}
+    except FileFormatError as exc:
+        raise ConfigError(f"{what} {exc}") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{what} {str(path)!r} must hold a mapping")
     return data
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from wpmpc_gym.config import ConfigError
+from wpmpc_gym.config import ConfigError, load_mapping_file
 from wpmpc_gym.files import FileFormatError, load_yaml_file
 
 from .. import resolve_path
@@ -36,16 +36,7 @@ class Scenario:
 def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]:
     """Expand a scenario file's grid. Returns (base config path, scenarios, raw file)."""
     path = resolve_path(path, "scenarios")
-    if path.is_dir():
-        raise ConfigError(f"scenario file {str(path)!r} is a folder; give a YAML file in it")
-    if not path.is_file():
-        raise ConfigError(f"scenario file {str(path)!r} does not exist")
-    try:
-        data = load_yaml_file(path) or {}
-    except FileFormatError as exc:
-        raise ConfigError(f"scenario file {exc}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"scenario file {str(path)!r} must hold a mapping")
+    data = load_mapping_file(path, "scenario file")
     unknown = sorted(set(data) - {"base_config", "axes", "agent", "seeds"})
     if unknown:
         raise ConfigError(f"scenario file {str(path)!r}: unknown key(s) {unknown}")

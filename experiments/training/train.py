@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from wpmpc_gym.config import ConfigError
+from wpmpc_gym.config import ConfigError, load_mapping_file
 from wpmpc_gym.files import FileFormatError, load_yaml_file
 from wpmpc_gym.sb3 import unwrap
 
@@ -112,15 +112,8 @@ def load_config(path: str | Path) -> tuple[dict, TrainingOptions, Path]:
     it unchanged: its ``WaypointQuad-v0`` section, with the training env in ``env_kwargs``)
     plus a ``wpmpc`` section RL Zoo ignores (algorithm, curriculum, budget, validation)."""
     p = resolve_path(path, "ppo")
-    if p.is_dir():
-        raise ConfigError(f"training config {str(p)!r} is a folder; give a YAML file in it")
-    if not p.is_file():
-        raise ConfigError(f"training config {str(p)!r} does not exist")
-    try:
-        data = load_yaml_file(p) or {}
-    except FileFormatError as exc:
-        raise ConfigError(f"training config {exc}") from None
-    if not isinstance(data, dict) or ENV_ID not in data:
+    data = load_mapping_file(p, "training config")
+    if ENV_ID not in data:
         raise ConfigError(f"training config {str(p)!r} needs a {ENV_ID!r} section (RL Zoo format)")
     zoo, ours = data[ENV_ID], data.get("wpmpc", {})
     where = f"training config {str(p)!r}"
