@@ -143,3 +143,26 @@ def test_the_compiled_clearance_equals_a_plain_reference_for_several_obstacles()
         # one slot wanted: only the obstacles whose face bound may beat the nearest are projected
         one = np.zeros(obs_dim(F, "paper", 1))
         assert observe_obstacles(one, r[0], r[1], r[2], normals, offsets, nf, 1, to) == (nearest, clearance)
+
+
+def test_a_turned_box_is_the_box_turned_about_z():
+    from wpmpc_gym.obstacle import TurnedBox, parse_obstacle
+
+    c, h = np.array([10.0, 5.0, 3.0]), np.array([1.0, 0.5, 0.25])
+    t = TurnedBox(c, h, 30.0)
+    a = np.radians(30.0)
+    rot = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    corners = c + np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h @ rot.T
+    np.testing.assert_allclose(np.sort(t.vertices, axis=0), np.sort(corners, axis=0), atol=1e-9)
+    assert t.contains(c) and not t.contains(c + rot @ np.array([1.05, 0, 0]))
+    assert t.contains(c + rot @ np.array([0.95, 0.45, 0.2]))
+    again = parse_obstacle(t.to_config())
+    assert isinstance(again, TurnedBox) and again == t
+    rng = np.random.default_rng(0)
+    yaws = [TurnedBox.sample(rng, c, h).params[2] for _ in range(50)]
+    assert 20.0 <= min(yaws) and max(yaws) <= 60.0
+    for bad, match in (({"half_m": [1, 0, 1]}, "half_m must be > 0"), ({"yaw_deg": "30"}, "yaw_deg"),
+                       ({"centre_m": [1, 2]}, "3-vectors")):
+        spec = {"kind": "turned_box", "centre_m": [0, 0, 0], "half_m": [1, 1, 1], "yaw_deg": 10.0, **bad}
+        with pytest.raises(ConfigError, match=match):
+            parse_obstacle(spec)

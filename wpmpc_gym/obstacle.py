@@ -10,8 +10,9 @@ its own parameters is a subclass that builds its planes in ``__init__`` and name
 * optionally ``sample(rng, centre_m, half_m)``: a random instance for the mission generator
   (``mission_options.obstacle_kind``).
 
-Shipped kinds: ``box`` (axis-aligned; keys ``box_min_m``, ``box_max_m``), ``polytope`` (``normals``,
-``offsets``) and ``hull`` (the convex hull of ``vertices_m``). For the first two ``kind`` may be
+Shipped kinds: ``box`` (axis-aligned; keys ``box_min_m``, ``box_max_m``), ``turned_box`` (a box
+turned about z: ``centre_m``, ``half_m``, ``yaw_deg``), ``polytope`` (``normals``, ``offsets``)
+and ``hull`` (the convex hull of ``vertices_m``). For the first two ``kind`` may be
 omitted (the keys name them). A kind outside the package is registered with
 :func:`register_obstacle`, found under the entry-point group ``wpmpc_gym.obstacles``, or named as
 ``"module:Class"`` in the config (so worker processes import it too).
@@ -267,6 +268,49 @@ class Box(Polytope):
         return Box(centre_m - half_m, centre_m + half_m)
 
 
+class TurnedBox(Polytope):
+    """A box of half-sizes ``half_m`` around ``centre_m`` (m, frame G) turned by ``yaw_deg``
+    about the vertical axis z_G: the paper's box, not aligned with the route's axes."""
+
+    kind: ClassVar[str] = "turned_box"
+    config_keys: ClassVar[tuple[str, ...]] = ("centre_m", "half_m", "yaw_deg")
+
+    def __init__(self, centre_m: Any, half_m: Any, yaw_deg: Any):
+        for name, v in (("centre_m", centre_m), ("half_m", half_m), ("yaw_deg", yaw_deg)):
+            _no_bools(v, name)
+        try:
+            c = np.asarray(centre_m, dtype=float)
+            h = np.asarray(half_m, dtype=float)
+            yaw = float(yaw_deg)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"obstacle turned_box needs centre_m and half_m 3-vectors and yaw_deg a "
+                              f"number, got {centre_m!r}, {half_m!r}, {yaw_deg!r}") from exc
+        if c.shape != (3,) or h.shape != (3,) or not np.all(np.isfinite(np.r_[c, h, yaw])):
+            raise ConfigError(f"obstacle turned_box needs finite 3-vectors centre_m, half_m and a finite "
+                              f"yaw_deg, got {centre_m!r}, {half_m!r}, {yaw_deg!r}")
+        if np.any(h <= 0):
+            raise ConfigError(f"obstacle turned_box: half_m must be > 0, got {h.tolist()}")
+        a = math.radians(yaw)
+        ex = np.array([math.cos(a), math.sin(a), 0.0])
+        ey = np.array([-math.sin(a), math.cos(a), 0.0])
+        axes = np.vstack([ex, ey, [0.0, 0.0, 1.0]])
+        super().__init__(np.vstack([axes, -axes]), np.r_[axes @ c + h, -(axes @ c) + h])
+        self.params = (c, h, yaw)
+
+    @classmethod
+    def from_config(cls, spec: Mapping[str, Any]) -> Polytope:
+        return cls(spec["centre_m"], spec["half_m"], spec["yaw_deg"])
+
+    def to_config(self) -> dict[str, Any]:
+        c, h, yaw = self.params
+        return {"kind": self.kind, "centre_m": c.tolist(), "half_m": h.tolist(), "yaw_deg": yaw}
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator, centre_m: np.ndarray, half_m: np.ndarray) -> Polytope:
+        """The box centre +- half turned by 20-60 degrees about z (one more draw than a box)."""
+        return TurnedBox(centre_m, half_m, float(rng.uniform(20.0, 60.0)))
+
+
 class Hull(Polytope):
     """The convex hull of points ``vertices_m`` ((k, 3), k >= 4, not coplanar; interior points allowed).
 
@@ -321,7 +365,8 @@ class Hull(Polytope):
 
 
 #: Obstacle kinds by config name (:func:`register_obstacle` adds to it).
-OBSTACLE_KINDS: dict[str, type[Polytope]] = {"polytope": Polytope, "box": Box, "hull": Hull}
+OBSTACLE_KINDS: dict[str, type[Polytope]] = {"polytope": Polytope, "box": Box, "turned_box": TurnedBox,
+                                             "hull": Hull}
 
 
 def register_obstacle(cls: type[Polytope]) -> type[Polytope]:

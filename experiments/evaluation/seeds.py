@@ -19,6 +19,7 @@ evaluation range: ``experiments.training.train`` refuses validation seeds that o
 | 900100-900199 | held-out courses, medium tier | configs/scenarios/course_medium_heldout.yaml |
 | 900200-900299 | held-out courses, hard tier | configs/scenarios/course_hard_heldout.yaml |
 | 910000-910999 | validation of course-trained policies (reserved) | - |
+| 920000-920099 | held-out random missions with a turned box | configs/scenarios/rotated_heldout.yaml |
 | >= 10000000 | training envs' generators (``experiments.training.train.TRAIN_SEED_BASE``) | - |
 """
 
@@ -34,6 +35,7 @@ EVALUATION_RANGES: tuple[tuple[int, int, str], ...] = (
     (800000, 800299, "the learned agents' fresh range (random_fresh_300)"),
     (810000, 810299, "the held-out paper-like missions (paper_like_heldout)"),
     (900000, 900299, "the held-out course sets (course_<tier>_heldout)"),
+    (920000, 920099, "the held-out turned-box missions (rotated_heldout)"),
 )
 
 

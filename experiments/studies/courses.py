@@ -1,10 +1,12 @@
 """Today's agents on the held-out course sets (``WaypointQuadCourse-v0``'s tiers), before any of
-them was built or trained for several obstacles: where each one breaks.
+them was built or trained for several obstacles, and on single boxes turned about z: where each
+one breaks.
 
     python -m experiments.studies.courses --overwrite    # about 3 minutes on 2 cores
 
 Flies every agent below over ``configs/scenarios/course_<tier>_heldout.yaml`` (100 missions per
-tier) with ``experiments.evaluate`` into ``results/courses/<agent>/<tier>/`` and writes
+tier) and ``rotated_heldout.yaml`` (100 random missions, each with a box turned 20-60 degrees
+about z) with ``experiments.evaluate`` into ``results/courses/<agent>/<set>/`` and writes
 ``results/courses/table.md``: success, collided and left-the-box rates with their 95 %
 bootstrap intervals (the evaluation's own aggregates, ``experiments.evaluation.report``).
 """
@@ -21,6 +23,9 @@ from ..evaluation.evaluate import main as evaluate_main
 from ..evaluation.report import AGGREGATES, bootstrap_ci
 
 TIERS = ("easy", "medium", "hard")
+#: (folder, scenario file, label) of every set
+SETS = tuple((t, f"course_{t}_heldout", f"{t} course") for t in TIERS) + \
+    (("rotated", "rotated_heldout", "one turned box"),)
 #: (folder, label, evaluate arguments)
 AGENTS: tuple[tuple[str, str, list[str]], ...] = (
     ("mpc_paper_rule", "MPC, paper rule, beta = 1.0 m (nearest obstacle observed)",
@@ -67,24 +72,26 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--out {str(out)!r} already holds results (table.md): pass --overwrite")
     if not args.reuse:
         for folder, _, extra in AGENTS:
-            for tier in TIERS:
-                code = evaluate_main(["--scenarios", f"course_{tier}_heldout", *extra, "--quiet",
-                                      "--no-figures", "--overwrite", "--out", str(out / folder / tier)])
+            for sub, scenarios, _ in SETS:
+                code = evaluate_main(["--scenarios", scenarios, *extra, "--quiet",
+                                      "--no-figures", "--overwrite", "--out", str(out / folder / sub)])
                 if code != 0:
                     return code
     lines = ["# Today's agents on the held-out courses", "",
              "Produced by `python -m experiments.studies.courses --overwrite`: 100 held-out courses per tier "
-             "(seeds 900000-900299, `configs/scenarios/course_<tier>_heldout.yaml`), collisions "
-             "recorded and flight going on. None of these agents was built or trained for several "
-             "obstacles: the MPC and PPO observe the nearest one only (the paper layout's slot 0, "
-             "rl@3's obstacle features), the velocity tracker none. Rates in %, 95 % bootstrap "
+             "(seeds 900000-900299, `configs/scenarios/course_<tier>_heldout.yaml`) and 100 random "
+             "missions each with one box turned 20-60 degrees about z (seeds 920000-920099, "
+             "`rotated_heldout.yaml`), collisions recorded and flight going on. None of these "
+             "agents was built or trained for several obstacles: the MPC and PPO observe the "
+             "nearest one only (the paper layout's slot 0, rl@3's obstacle features), the velocity "
+             "tracker none; PPO was trained on axis-aligned boxes. Rates in %, 95 % bootstrap "
              "intervals in brackets; per-mission rows in each folder's `summary.md`.", "",
-             "| agent | tier | success | collided | left the box |", "|---|---|---|---|---|"]
+             "| agent | set | success | collided | left the box |", "|---|---|---|---|---|"]
     for folder, label, _ in AGENTS:
-        for tier in TIERS:
-            r = _rates(out / folder / tier / "episodes.csv")
+        for sub, _, set_label in SETS:
+            r = _rates(out / folder / sub / "episodes.csv")
             cells = [f"{r[k][0]:.0f} [{r[k][1]:.0f}, {r[k][2]:.0f}]" for k in ROWS]
-            lines.append(f"| {label} | {tier} | " + " | ".join(cells) + " |")
+            lines.append(f"| {label} | {set_label} | " + " | ".join(cells) + " |")
     (out / "table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
