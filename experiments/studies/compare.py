@@ -268,8 +268,9 @@ def paper_figure(runs: dict[str, list[Episode]], path: Path) -> None:
                         continue
                     if not drawn:
                         w = e.mission.waypoints
-                        hull = obstacle_outline(e.mission.obstacle.vertices, plane)
-                        ax.fill(hull[:, 0], hull[:, 1], color="red", alpha=0.4)
+                        for obstacle in e.mission.obstacles:
+                            hull = obstacle_outline(obstacle.vertices, plane)
+                            ax.fill(hull[:, 0], hull[:, 1], color="red", alpha=0.4)
                         ax.plot(w[:, plane[0]], w[:, plane[1]], "k--", lw=0.8)
                         ax.plot(w[:, plane[0]], w[:, plane[1]], "k*", ms=8)
                         drawn = True

@@ -22,8 +22,8 @@ PLANES = {"traj1": ((0, 1), "Figure 2", "Y"), "traj2": ((0, 2), "Figure 3", "Z")
 
 def draw_episode(ax, ep, axes: tuple[int, int]) -> None:
     i, j = axes
-    if ep.mission.obstacle is not None:
-        hull = obstacle_outline(ep.mission.obstacle.vertices, axes)
+    for obstacle in ep.mission.obstacles:  # every obstacle of the mission
+        hull = obstacle_outline(obstacle.vertices, axes)
         ax.fill(hull[:, 0], hull[:, 1], color="red", alpha=0.6, lw=0)
     w = ep.mission.waypoints
     ax.plot(w[:, i], w[:, j], "k--", lw=0.8)
