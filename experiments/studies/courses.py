@@ -1,12 +1,14 @@
-"""Today's agents on the held-out course sets (``WaypointQuadCourse-v0``'s tiers), before any of
-them was built or trained for several obstacles, and on single boxes turned about z: where each
-one breaks.
+"""The agents on the held-out course sets (``WaypointQuadCourse-v0``'s tiers) and on single
+boxes turned about z: where each one breaks.
 
     python -m experiments.studies.courses --overwrite    # about 3 minutes on 2 cores
 
-Flies every agent below over ``configs/scenarios/course_<tier>_heldout.yaml`` (100 missions per
-tier) and ``rotated_heldout.yaml`` (100 random missions, each with a box turned 20-60 degrees
-about z) with ``experiments.evaluate`` into ``results/courses/<agent>/<set>/`` and writes
+Flies every agent below (the course-trained PPO once trained: ``python -m experiments.train
+--config configs/ppo/ppo_courses.yaml --seeds 0 --out results/courses/ppo``) over
+``configs/scenarios/course_<tier>_heldout.yaml`` (100 missions per tier) and
+``rotated_heldout.yaml`` (100 random missions, each with a box turned 20-60 degrees about z) and
+``random_heldout.yaml`` (the single-obstacle held-out set of the comparison) with
+``experiments.evaluate`` into ``results/courses/<agent>/<set>/`` and writes
 ``results/courses/table.md``: success, collided and left-the-box rates with their 95 %
 bootstrap intervals (the evaluation's own aggregates, ``experiments.evaluation.report``).
 """
@@ -25,7 +27,7 @@ from ..evaluation.report import AGGREGATES, bootstrap_ci
 TIERS = ("easy", "medium", "hard")
 #: (folder, scenario file, label) of every set
 SETS = tuple((t, f"course_{t}_heldout", f"{t} course") for t in TIERS) + \
-    (("rotated", "rotated_heldout", "one turned box"),)
+    (("rotated", "rotated_heldout", "one turned box"), ("random_heldout", "random_heldout", "one box (random_heldout)"))
 #: (folder, label, evaluate arguments)
 AGENTS: tuple[tuple[str, str, list[str]], ...] = (
     ("mpc_paper_rule", "MPC, paper rule, beta = 1.0 m (nearest obstacle observed)",
@@ -33,6 +35,8 @@ AGENTS: tuple[tuple[str, str, list[str]], ...] = (
     ("mpc_predictive", "MPC, predictive avoidance (nearest obstacle observed)",
      ["--mpc", "avoidance=predictive", "--mpc", "solver=daqp"]),
     ("ppo_seed3", "PPO seed 3 (results/ppo, trained on one obstacle)", ["--agent", "results/ppo/seed3"]),
+    ("ppo_courses_seed0", "PPO seed 0 trained on medium courses (results/courses/ppo)",
+     ["--agent", "results/courses/ppo/seed0"]),
     ("velocity", "velocity tracking (obstacle-blind)", ["--agent", "velocity"]),
 )
 ROWS = ("success", "collided", "left the box")
@@ -81,10 +85,12 @@ def main(argv: list[str] | None = None) -> int:
              "Produced by `python -m experiments.studies.courses --overwrite`: 100 held-out courses per tier "
              "(seeds 900000-900299, `configs/scenarios/course_<tier>_heldout.yaml`) and 100 random "
              "missions each with one box turned 20-60 degrees about z (seeds 920000-920099, "
-             "`rotated_heldout.yaml`), collisions recorded and flight going on. None of these "
-             "agents was built or trained for several obstacles: the MPC and PPO observe the "
-             "nearest one only (the paper layout's slot 0, rl@3's obstacle features), the velocity "
-             "tracker none; PPO was trained on axis-aligned boxes. Rates in %, 95 % bootstrap "
+             "`rotated_heldout.yaml`) and the comparison's single-obstacle `random_heldout` set, "
+             "collisions recorded and flight going on. No agent was "
+             "built for several obstacles: the MPC and PPO observe the nearest one only (the paper "
+             "layout's slot 0, rl@3's obstacle features), the velocity tracker none; the shipped "
+             "PPO was trained on one axis-aligned box, the course-trained PPO for 15 minutes on "
+             "medium courses (`configs/ppo/ppo_courses.yaml`). Rates in %, 95 % bootstrap "
              "intervals in brackets; per-mission rows in each folder's `summary.md`.", "",
              "| agent | set | success | collided | left the box |", "|---|---|---|---|---|"]
     for folder, label, _ in AGENTS:
