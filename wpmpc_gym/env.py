@@ -210,6 +210,11 @@ class WaypointQuadEnv(gym.Env):
       RL_WAYPOINT_DIR shrinks to 0 within 1 m of w(j) (``observation.py``: policies trained on rl@2
       circled w(q)); rl@2 runs are refused. The paper observation, the reward's defaults, the
       dynamics and every MPC episode are unchanged; the id is kept.
+    * v0, after 0.5 (unreleased): several obstacles per mission (``obstacles``, ``max_obstacles``,
+      ``observed_obstacles``; defaults keep one), two info keys (``obstacle_hit``,
+      ``nearest_obstacle``), each vehicle of a batch with its own parameters, and the course task
+      ``WaypointQuadCourse-v0`` (``wpmpc_gym/courses.py``). With the defaults the spaces,
+      observations, rewards, dynamics and every committed episode are unchanged; the id is kept.
 
     ## Example
     >>> import gymnasium as gym, wpmpc_gym
