@@ -8,7 +8,7 @@ import pytest
 
 import wpmpc_gym  # noqa: F401
 from wpmpc_gym.config import ConfigError, EnvConfig, env_config
-from wpmpc_gym.core import observe_obstacles
+from wpmpc_gym.core import observe_obstacles, obstacle_workspace
 from wpmpc_gym.observation import OBS_FACES, OBS_HAS_OBSTACLE, OBS_TO_OBSTACLE, obs_dim, obstacle_slot
 from wpmpc_gym.obstacle import Polytope
 
@@ -133,7 +133,8 @@ def test_the_compiled_clearance_equals_a_plain_reference_for_several_obstacles()
     row = np.zeros(obs_dim(F, "paper", K))
     to = np.zeros(3)
     for r in rng.uniform([0, -3, 0], [17, 7, 8], (300, 3)):
-        nearest, clearance = observe_obstacles(row, r[0], r[1], r[2], normals, offsets, nf, K, to)
+        nearest, clearance = observe_obstacles(row, r[0], r[1], r[2], normals, offsets, nf, K, to,
+                                               obstacle_workspace(K))
         dist = [s.distance(r) for s in shapes]
         assert nearest == int(np.argmin(dist))
         np.testing.assert_allclose(clearance, min(dist), atol=1e-9)
@@ -142,7 +143,8 @@ def test_the_compiled_clearance_equals_a_plain_reference_for_several_obstacles()
             assert abs(shapes[nearest].signed_distance(r + to)) < 1e-9
         # one slot wanted: only the obstacles whose face bound may beat the nearest are projected
         one = np.zeros(obs_dim(F, "paper", 1))
-        assert observe_obstacles(one, r[0], r[1], r[2], normals, offsets, nf, 1, to) == (nearest, clearance)
+        assert observe_obstacles(one, r[0], r[1], r[2], normals, offsets, nf, 1, to,
+                                 obstacle_workspace(K)) == (nearest, clearance)
 
 
 def test_a_turned_box_is_the_box_turned_about_z():

@@ -166,7 +166,8 @@ class QuadBatch:
             s[0], s[1], s[2], rt.waypoints[i], q, 0, rt.radius[i], False)
         pg.reached_count[i] += int(newly)
         nearest, _ = observe_obstacles(self.obs[i], s[0], s[1], s[2], obst.normals[i], obst.offsets[i],
-                                       obst.n_faces[i], self.cfg.observed_obstacles, pg.to_obstacle[i])
+                                       obst.n_faces[i], self.cfg.observed_obstacles, pg.to_obstacle[i],
+                                       obstacle_workspace(obst.n_faces.shape[1]))
         pg.potential[i] = route_potential(s, rt.waypoints[i], pg.wp_index[i], rt.route_after[i],
                                           rt.ref_speed[i], self.T)
         if obst.n_faces.shape[1] == 1:  # one slot: its face rows are the episode's, written once
@@ -252,17 +253,25 @@ def _normalized(f, f_lo, f_hi, f_h):
 
 
 @numba.njit(cache=True)
-def observe_obstacles(obs_row, px, py, pz, normals, offsets, n_faces, n_slots, to_obstacle):
+def obstacle_workspace(K):
+    """The (K + 1, 4) workspace of :func:`observe_obstacles` for a set of K slots."""
+    return np.empty((K + 1, 4))
+
+
+@numba.njit(cache=True)
+def observe_obstacles(obs_row, px, py, pz, normals, offsets, n_faces, n_slots, to_obstacle, work):
     """The vehicle's nearest obstacle at (px, py, pz): writes ``to_obstacle`` (3,) (r_G to its
     nearest point) and, with several obstacle slots in the set, the paper observation's
     ``n_slots`` obstacle slots of ``obs_row``, nearest first (a set of one slot: its face rows are
-    written at reset). Returns (the nearest slot or -1, the clearance in m; inf without obstacle)."""
+    written at reset). ``work``: (K + 1, 4) workspace (:func:`obstacle_workspace`), allocated once
+    per pass, not per vehicle. Returns (the nearest slot or -1, the clearance in m; inf without
+    obstacle)."""
     K = n_faces.shape[0]
-    scratch = np.empty(3)
+    scratch = work[K, :3]
     if K == 1:
         return to_nearest_of_set(px, py, pz, normals, offsets, n_faces, scratch, to_obstacle)
-    to_all = np.empty((K, 3))
-    dist_all = np.empty(K)
+    to_all = work[:K, :3]
+    dist_all = work[:K, 3]
     best = to_each_of_set(px, py, pz, normals, offsets, n_faces, scratch, to_all, dist_all, n_slots)
     fill_obstacle_slots(obs_row, to_all, dist_all, normals, offsets, n_slots)
     if best < 0:
@@ -289,6 +298,7 @@ def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out
     rt, pg, record = routes, progress, out.record
     terms = np.zeros(TERMS_DIM)
     n_slots = rules.observed_obstacles
+    work = obstacle_workspace(obstacles.n_faces.shape[1])
     for v in range(state.shape[0]):
         s = state[v]
         px, py, pz = s[0], s[1], s[2]
@@ -322,7 +332,7 @@ def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out
         # nearest point of the nearest obstacle (and, with several, the observation's slots)
         out.nearest[v], out.clearance[v] = observe_obstacles(
             obs[v], px, py, pz, obstacles.normals[v], obstacles.offsets[v], obstacles.n_faces[v],
-            n_slots, pg.to_obstacle[v])
+            n_slots, pg.to_obstacle[v], work)
         phi = route_potential(s, wv, j, rt.route_after[v], rt.ref_speed[v], rules.control_period_s)
         sp = math.sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5])
         out.speed[v] = sp
