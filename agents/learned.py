@@ -214,9 +214,10 @@ class LearnedAgent:
             if getattr(cfg, k) != v:
                 raise ConfigError(f"learned agent: the policy was trained with {k}={v!r}, the "
                                   f"env has {k}={getattr(cfg, k)!r}")
-        if self.layout is not None and self.layout != layout_id(cfg.observation):
+        env_layout = layout_id(cfg.observation, cfg.observed_obstacles)
+        if self.layout is not None and self.layout != env_layout:
             raise ConfigError(f"learned agent: the policy was trained on the observation layout "
-                              f"{self.layout}, the env has {layout_id(cfg.observation)} (retrain it, "
+                              f"{self.layout}, the env has {env_layout} (retrain it, "
                               "or use the wpmpc-gym version it was trained with)")
         ms, es = self.model.observation_space, getattr(env, "observation_space", None)
         if es is not None and getattr(env, "single_observation_space", None) is not None:

@@ -9,7 +9,8 @@ from typing import Any
 import numpy as np
 
 from wpmpc_gym.observation import *  # noqa: F403  (the layout's names)
-from wpmpc_gym.observation import DIRECTION_FADE_M, HOLD_TIME_CONSTANT_S, LEG_BLOCKED_MARGIN_M, obs_dim
+from wpmpc_gym.observation import (DIRECTION_FADE_M, HOLD_TIME_CONSTANT_S, LEG_BLOCKED_MARGIN_M,
+                                   RL_SLOT_FACES, obs_dim, obstacle_slot, rl_slot)
 from wpmpc_gym.obstacle import segment_entry
 
 
@@ -21,7 +22,8 @@ def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rl_observation_reference(core: Any) -> np.ndarray:
-    """(n, 46 + 5F) RL features of a ``QuadBatch`` from its paper observation ``core.obs``.
+    """(n, 46 + 5F + (M - 1)(8 + 5F)) RL features (rl@3, or rl@4 for M > 1 observed obstacles)
+    of a ``QuadBatch`` from its paper observation ``core.obs``.
 
     Reads from the core only what the paper observation lacks and the MPC could know as well:
     the start of the current leg (mission data), the step count (for the time left) and the
@@ -31,8 +33,8 @@ def rl_observation_reference(core: Any) -> np.ndarray:
     paper, prev_action = core.obs, core.progress.prev_action
     n = core.n
     rows = np.arange(n)
-    F = core.cfg.max_obstacle_faces
-    out = np.zeros((n, obs_dim(F, "rl")))
+    F, M = core.cfg.max_obstacle_faces, core.cfg.observed_obstacles
+    out = np.zeros((n, obs_dim(F, "rl", M)))
     r, v = paper[:, OBS_POSITION], paper[:, OBS_VELOCITY]
     w, w_next = paper[:, OBS_WAYPOINT], paper[:, OBS_NEXT_WAYPOINT]
     v_ref = paper[:, OBS_REFERENCE_SPEED]
@@ -67,26 +69,46 @@ def rl_observation_reference(core: Any) -> np.ndarray:
     out[:, RL_LAST_REACHED] = paper[:, OBS_LAST_REACHED]
     out[:, RL_TIME_LEFT] = 1.0 - core.progress.steps / core.max_steps
     out[:, RL_VELOCITY_CHANGE] = np.clip(v - core.progress.prev_velocity, -3.0, 3.0)
-    has = paper[:, OBS_HAS_OBSTACLE] > 0
-    out[:, RL_HAS_OBSTACLE] = has
-    if np.any(has):
-        u_o, clearance = _unit(paper[:, OBS_TO_OBSTACLE])
-        closing = np.einsum("ij,ij->i", v, u_o)
-        with np.errstate(divide="ignore"):
-            ttc = np.where(closing > 1e-6, clearance / np.maximum(closing, 1e-6), np.inf)
-        faces = paper[:, OBS_FACES:].reshape(n, F, 4)
-        normals, offsets = faces[:, :, :3], faces[:, :, 3]
-        real = np.abs(normals).sum(axis=2) > 0.5
-        t_in = segment_entry(r, w, normals, offsets, LEG_BLOCKED_MARGIN_M)
-        rl_faces = out[:, RL_FACES:].reshape(n, F, 5)
-        rl_faces[:, :, :3] = normals
-        rl_faces[:, :, 3] = np.tanh((np.einsum("nfc,nc->nf", normals, r) - offsets) / 2.0) * real
-        rl_faces[:, :, 4] = np.tanh((np.einsum("nfc,nc->nf", normals, w) - offsets) / 2.0) * real
-        hm = has[:, None]
-        out[:, RL_OBSTACLE_DIR] = u_o * hm
-        out[:, RL_PROXIMITY] = np.exp(-clearance) * has
-        out[:, RL_CLOSING_SPEED] = np.clip(closing / v_ref, -3.0, 3.0) * has
-        out[:, RL_CONTACT_SOON] = np.exp(-ttc) * has
-        out[:, RL_LEG_BLOCKED] = np.isfinite(t_in) & has
-        rl_faces *= hm[:, :, None]
+    # the nearest obstacle at rl@3's places; rl@4's further slots after the face rows
+    blocked = _obstacle_features(paper, r, v, w, v_ref, F, *obstacle_slot(0, F), out,
+                                 RL_HAS_OBSTACLE, RL_FACES)
+    out[:, RL_LEG_BLOCKED] = blocked
+    if M > 1:
+        for s in range(1, M):
+            b = rl_slot(s, F)
+            out[:, b + 7] = _obstacle_features(paper, r, v, w, v_ref, F, *obstacle_slot(s, F), out,
+                                               b, b + RL_SLOT_FACES)
+        ob = core.obstacles  # RL_LEG_BLOCKED over every obstacle of the set
+        any_blocked = np.zeros(n, dtype=bool)
+        for k in range(ob.n_faces.shape[1]):
+            real_k = ob.n_faces[:, k] > 0
+            t_k = segment_entry(r, w, ob.normals[:, k], ob.offsets[:, k], LEG_BLOCKED_MARGIN_M)
+            any_blocked |= real_k & np.isfinite(t_k)
+        out[:, RL_LEG_BLOCKED] = any_blocked
     return out
+
+
+def _obstacle_features(paper, r, v, w, v_ref, F, to0, has_i, faces0, out, out0, out_faces0):
+    """One obstacle slot's features [flag, direction, proximity, closing, contact] at ``out0``
+    and its face rows at ``out_faces0``; returns (n,) whether the leg r -> w meets it inflated."""
+    n = paper.shape[0]
+    has = paper[:, has_i] > 0
+    out[:, out0] = has
+    u_o, clearance = _unit(paper[:, to0:to0 + 3])
+    closing = np.einsum("ij,ij->i", v, u_o)
+    with np.errstate(divide="ignore"):
+        ttc = np.where(closing > 1e-6, clearance / np.maximum(closing, 1e-6), np.inf)
+    faces = paper[:, faces0:faces0 + 4 * F].reshape(n, F, 4)
+    normals, offsets = faces[:, :, :3], faces[:, :, 3]
+    real = np.abs(normals).sum(axis=2) > 0.5
+    t_in = segment_entry(r, w, normals, offsets, LEG_BLOCKED_MARGIN_M)
+    rl_faces = out[:, out_faces0:out_faces0 + 5 * F].reshape(n, F, 5)
+    hm = has[:, None]
+    rl_faces[:, :, :3] = normals * hm[:, :, None]
+    rl_faces[:, :, 3] = np.tanh((np.einsum("nfc,nc->nf", normals, r) - offsets) / 2.0) * real * hm
+    rl_faces[:, :, 4] = np.tanh((np.einsum("nfc,nc->nf", normals, w) - offsets) / 2.0) * real * hm
+    out[:, out0 + 1:out0 + 4] = u_o * hm
+    out[:, out0 + 4] = np.exp(-clearance) * has
+    out[:, out0 + 5] = np.clip(closing / v_ref, -3.0, 3.0) * has
+    out[:, out0 + 6] = np.exp(-ttc) * has
+    return np.isfinite(t_in) & has

@@ -112,3 +112,34 @@ def test_course_settings_are_checked():
                        ({"difficulty": "easy", "max_obstacles": 3, "random_mission": True}, "excludes random_mission")):
         with pytest.raises(ConfigError, match=match):
             env_config(**bad)
+
+
+def test_a_tier_curriculum_changes_the_courses_of_the_next_resets():
+    """The trainer's curriculum over tiers: a stage's course_difficulty reaches the batch (the
+    next resets draw that tier's obstacle count), the last stage returns to the env's own tier,
+    and a stage with an unknown field or tier is refused at load."""
+    from types import SimpleNamespace
+
+    from experiments.training.callbacks import Curriculum
+    from experiments.training.options import TrainingOptions
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    venv = WaypointQuadSB3VecEnv(8, config="paper", course_difficulty="hard", max_obstacles=16)
+    cur = Curriculum([{"until_steps": 100, "course_difficulty": "easy"},
+                      {"until_steps": 200, "course_difficulty": "medium"}],
+                     venv.episode_fields())
+    assert cur.final == {"course_difficulty": "hard"}
+    cur.model = SimpleNamespace(get_env=lambda: venv)  # what the callback reads of the model
+    for steps, lo, hi in ((0, 2, 3), (150, 4, 6), (250, 8, 16)):
+        cur.num_timesteps = steps
+        cur.update()
+        venv.seed(steps)
+        venv.reset()
+        counts = [len(m.obstacles) for m in venv.missions()]
+        assert all(lo <= c <= hi for c in counts), (steps, counts)
+    with pytest.raises(ValueError, match="set_episode_fields takes"):
+        venv.set_episode_fields(reference_speed=3.0)
+    with pytest.raises(ConfigError, match="course_difficulty"):
+        venv.set_episode_fields(course_difficulty="brutal")
+    with pytest.raises(ConfigError, match=r"curriculum\[0\]"):
+        TrainingOptions(curriculum=({"until_steps": 10, "difficulty": "easy"},)).validate()

@@ -31,8 +31,7 @@ def test_one_obstacle_form_or_the_other():
                        ({"obstacles": [A, {"box_min_m": [1, 1]}], "max_obstacles": 2}, r"obstacles\[1\]"),
                        ({"obstacles": A}, "must be a list"),
                        ({"max_obstacles": 0}, "max_obstacles must be an int >= 1"),
-                       ({"observed_obstacles": 2}, "exceeds max_obstacles"),
-                       ({"observation": "rl", "max_obstacles": 2, "observed_obstacles": 2}, "observes one")):
+                       ({"observed_obstacles": 2}, "exceeds max_obstacles")):
         with pytest.raises(ConfigError, match=match):
             env_config(**bad)
     with pytest.raises(ConfigError, match="pass obstacle=None"):
@@ -168,3 +167,44 @@ def test_a_turned_box_is_the_box_turned_about_z():
         spec = {"kind": "turned_box", "centre_m": [0, 0, 0], "half_m": [1, 1, 1], "yaw_deg": 10.0, **bad}
         with pytest.raises(ConfigError, match=match):
             parse_obstacle(spec)
+
+
+def test_rl4_observes_the_m_nearest_and_the_leg_blocked_flag_over_all():
+    """rl@4 (rl with observed_obstacles M > 1): the compiled rows equal the numpy statement
+    (tests/reference_observation.py) on 32 vehicles flying medium courses under random thrust;
+    slot 0 sits at rl@3's places, RL_LEG_BLOCKED is over every obstacle of the set (so never
+    below the nearest obstacle's own flag), and M = 1 keeps rl@3 (the layout shipped policies
+    record)."""
+    from reference_observation import rl_observation_reference
+
+    from wpmpc_gym.observation import RL_FACES, RL_LEG_BLOCKED, layout_id, rl_observation, rl_slot
+    from wpmpc_gym.vector_env import WaypointQuadVectorEnv
+
+    assert (layout_id("rl"), layout_id("rl", 4), layout_id("paper", 4)) == ("rl@3", "rl@4", "paper@1")
+    M, F = 4, 8
+    venv = WaypointQuadVectorEnv(32, config="paper", course_difficulty="medium", max_obstacles=6,
+                                 observation="rl", observed_obstacles=M, dtype="float64")
+    assert venv.single_observation_space.shape == (RL_FACES + 5 * F + (M - 1) * (8 + 5 * F),)
+    obs, _ = venv.reset(seed=5)
+    core = venv._b.core
+    rng = np.random.default_rng(5)
+    seen_slot3 = blocked = 0
+    for _ in range(80):
+        obs, *_ = venv.step(rng.uniform(-3, 3, (32, 3)) + [0.0, 0.0, 9.81])
+        new = rl_observation(core)
+        np.testing.assert_allclose(new, rl_observation_reference(core), rtol=0, atol=1e-13)
+        assert venv.single_observation_space.contains(obs[0])
+        seen_slot3 += int(new[:, rl_slot(3, F)].sum())
+        # the nearest obstacle's own flag, as rl@3 computes it (the same env with M = 1)
+        blocked += int((new[:, RL_LEG_BLOCKED] > 0).sum())
+    assert seen_slot3 > 0 and blocked > 0  # the far slots and the flag were exercised
+    one = WaypointQuadVectorEnv(32, config="paper", course_difficulty="medium", max_obstacles=6,
+                                observation="rl", dtype="float64")
+    o1, _ = one.reset(seed=5)
+    o4, _ = WaypointQuadVectorEnv(32, config="paper", course_difficulty="medium", max_obstacles=6,
+                                  observation="rl", observed_obstacles=M, dtype="float64").reset(seed=5)
+    assert o1.shape[1] == RL_FACES + 5 * F
+    head = slice(0, RL_FACES + 5 * F)
+    same = np.delete(np.arange(RL_FACES + 5 * F), RL_LEG_BLOCKED)
+    np.testing.assert_array_equal(o4[:, head][:, same], o1[:, same])  # slot 0 is rl@3's
+    assert np.all(o4[:, RL_LEG_BLOCKED] >= o1[:, RL_LEG_BLOCKED])

@@ -46,6 +46,8 @@ def provided(name: str) -> Any:
 #: Version of each observation layout (``wpmpc_gym.observation``): bumped whenever an entry's
 #: meaning, order or scale changes. Here, as data, so that the config can check a layout name.
 LAYOUT_VERSIONS = {"paper": 1, "rl": 3}
+#: the RL layout's version with several observed obstacles (observed_obstacles > 1)
+RL_SLOTS_VERSION = 4
 
 #: Sections a config file may hold. The env reads the first three; agents read ``mpc``.
 KNOWN_SECTIONS = ("vehicle", "env", "reward", "mpc")
@@ -228,9 +230,6 @@ class EnvConfig:
         if self.observed_obstacles > self.max_obstacles:
             raise ConfigError(f"observed_obstacles={self.observed_obstacles} exceeds max_obstacles="
                               f"{self.max_obstacles}: a slot would never hold an obstacle")
-        if self.observation == "rl" and self.observed_obstacles > 1:
-            raise ConfigError("observation 'rl' (layout rl@3) observes one obstacle, the nearest: "
-                              "observed_obstacles must be 1 with it")
         if self.course_difficulty is not None:
             tiers = provided("course_tiers")
             check_choice(self.course_difficulty, "course_difficulty (difficulty)", tuple(tiers))

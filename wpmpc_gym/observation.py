@@ -65,8 +65,25 @@ layout is the one above, entry for entry (its face rows written once per episode
 | 43:46 | RL_VELOCITY_CHANGE | v_G(t) - v_G(t - T), the velocity change over the last control step, clipped to +-3 (0 at reset) | 1 / 1 m/s |
 | 46: | RL_FACES | F rows [Theta_i, tanh((Theta_i r - theta_i)/2 m), tanh((Theta_i w(j) - theta_i)/2 m)]; padding rows 0 | 1 |
 
-With several obstacles the obstacle features (RL_HAS_OBSTACLE to RL_LEG_BLOCKED, RL_FACES) are
-those of the nearest (the paper layout's slot 0); rl@3 takes M = 1 only.
+With several obstacles and M = 1 the obstacle features (RL_HAS_OBSTACLE to RL_LEG_BLOCKED,
+RL_FACES) are those of the nearest (the paper layout's slot 0).
+
+### Several observed obstacles: layout rl@4 (``observed_obstacles`` = M > 1)
+The rl@3 entries above for the nearest obstacle, except that RL_LEG_BLOCKED is 1 when the segment
+r -> w(j) meets any obstacle of the mission (all K, inflated by 0.3 m), then M - 1 slots of
+8 + 5 F entries, the second nearest first (``rl_slot``):
+
+| offset | content |
+|---|---|
+| 0 | 1 when the slot holds an obstacle |
+| 1:4 | unit vector to its nearest point (as RL_OBSTACLE_DIR) |
+| 4 | exp(-clearance / 1 m) (as RL_PROXIMITY) |
+| 5 | closing speed / v_ref, clipped to +-3 (as RL_CLOSING_SPEED) |
+| 6 | exp(-time to contact / 1 s) (as RL_CONTACT_SOON) |
+| 7 | 1 when the segment r -> w(j) meets this obstacle inflated by 0.3 m |
+| 8: | its F face rows, as RL_FACES |
+
+An empty slot is all zeros. Layout size 46 + 5 F + (M - 1)(8 + 5 F).
 
 RL_VELOCITY_CHANGE is the one step of history the MPC's velocity form has (it reads x_{k-1}):
 with the previous thrust it carries the disturbance's effect, never f_d itself.
@@ -79,7 +96,8 @@ rl@2 (wpmpc-gym 0.4) had the unit vector to w(j) as RL_WAYPOINT_DIR and v_ref to
 the hold phase's reference velocity: a vehicle holding w(q) was told to fly at v_ref through it
 (discontinuous at w(q)), and PPO policies trained on it circled w(q) at about 0.5 m instead of
 settling (``results/ppo_trials/``). rl@3 holds w(q) with a reference that vanishes there, as the
-MPC's hold reference does.
+MPC's hold reference does. rl@4 (wpmpc-gym 0.7) is rl@3 for M > 1 observed obstacles (above):
+an env with M = 1 keeps rl@3, so policies trained on it load unchanged.
 """
 
 from __future__ import annotations
@@ -90,12 +108,15 @@ from typing import Any
 import numba
 import numpy as np
 
-from .config import LAYOUT_VERSIONS  # noqa: F401  (the versions, kept beside the config's checks)
+from .config import LAYOUT_VERSIONS, RL_SLOTS_VERSION  # the versions, kept beside the config's checks
 from .obstacle import segment_entry_one
 
 
-def layout_id(observation: str) -> str:
-    """``name@version`` of an observation layout (what a trained policy records)."""
+def layout_id(observation: str, slots: int = 1) -> str:
+    """``name@version`` of an observation layout with ``slots`` = M observed obstacles (what a
+    trained policy records): rl@4 for the RL layout with M > 1, else the name's version."""
+    if observation == "rl" and slots > 1:
+        return f"rl@{RL_SLOTS_VERSION}"
     return f"{observation}@{LAYOUT_VERSIONS[observation]}"
 
 
@@ -141,6 +162,8 @@ RL_CONTACT_SOON = 41
 RL_LEG_BLOCKED = 42
 RL_VELOCITY_CHANGE = slice(43, 46)
 RL_FACES = 46  # start of the F face rows of 5 entries
+#: rl@4's further obstacle slots: offset of the face rows within a slot (after 8 features)
+RL_SLOT_FACES = 8
 
 #: Inflation of the obstacle for RL_LEG_BLOCKED, m.
 LEG_BLOCKED_MARGIN_M = 0.3
@@ -152,10 +175,15 @@ DIRECTION_FADE_M = 1.0
 
 def obs_dim(max_faces: int, observation: str = "paper", slots: int = 1) -> int:
     """Number of entries of the observation kind for F = ``max_faces`` and M = ``slots``
-    obstacle slots (the paper layout's; the RL layout has one)."""
+    obstacle slots."""
     if observation == "paper":
         return OBS_FACES + 4 * max_faces + (slots - 1) * (4 + 4 * max_faces)
-    return RL_FACES + 5 * max_faces
+    return RL_FACES + 5 * max_faces + (slots - 1) * (RL_SLOT_FACES + 5 * max_faces)
+
+
+def rl_slot(s: int, max_faces: int) -> int:
+    """First index of the RL layout's obstacle slot s >= 1 (rl@4; table above)."""
+    return RL_FACES + 5 * max_faces + (s - 1) * (RL_SLOT_FACES + 5 * max_faces)
 
 
 def obstacle_slot(s: int, max_faces: int) -> tuple[int, int, int]:
@@ -192,8 +220,8 @@ def paper_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
 
 def rl_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     """(low, high) of the RL observation: every entry is clipped or bounded by construction."""
-    F = cfg.max_obstacle_faces
-    hi = np.ones(obs_dim(F, "rl"))
+    F, M = cfg.max_obstacle_faces, cfg.observed_obstacles
+    hi = np.ones(obs_dim(F, "rl", M))
     for s, v in ((RL_TO_WAYPOINT, 2.0), (RL_WAYPOINT_DIST, 2.0), (RL_NEXT_LEG, 2.0),
                  (RL_CROSS_TRACK, 2.0), (RL_VELOCITY_ERROR, 3.0), (RL_BODY_RATES, 3.0),
                  (RL_CLOSING_SPEED, 3.0), (RL_VELOCITY, np.inf), (RL_REFERENCE_SPEED, np.inf),
@@ -203,6 +231,11 @@ def rl_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     for k in (RL_WAYPOINT_DIST, RL_IS_LAST, RL_LAST_REACHED, RL_TIME_LEFT, RL_HAS_OBSTACLE,
               RL_PROXIMITY, RL_CONTACT_SOON, RL_LEG_BLOCKED, RL_REFERENCE_SPEED):
         lo[k] = 0.0
+    for slot in range(1, M):
+        b = rl_slot(slot, F)
+        hi[b + 5], lo[b + 5] = 3.0, -3.0  # closing speed
+        for k in (0, 4, 6, 7):  # flag, proximity, contact soon, leg blocked
+            lo[b + k] = 0.0
     return lo, hi
 
 
@@ -277,10 +310,11 @@ def rl_observation(core: Any) -> np.ndarray:
     One compiled pass per vehicle (``_rl_rows``); the plain-numpy statement of the same features
     is ``tests/reference_observation.py``, which a test holds it to.
     """
-    out = np.zeros((core.n, obs_dim(core.cfg.max_obstacle_faces, "rl")))
-    pg = core.progress
+    F, M = core.cfg.max_obstacle_faces, core.cfg.observed_obstacles
+    out = np.zeros((core.n, obs_dim(F, "rl", M)))
+    pg, ob = core.progress, core.obstacles
     _rl_rows(core.obs, core.routes.waypoints, pg.wp_index, pg.steps, core.max_steps,
-             pg.prev_velocity, pg.prev_action, core.cfg.max_obstacle_faces, out)
+             pg.prev_velocity, pg.prev_action, F, M, ob.normals, ob.offsets, ob.n_faces, out)
     return out
 
 
@@ -290,12 +324,14 @@ def _clip(x, lo, hi):
 
 
 @numba.njit(cache=True)
-def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_action, F, out):
-    """The RL features (layout above) of every vehicle, written into ``out`` (zeros on entry)."""
+def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_action, F, M,
+             set_normals, set_offsets, set_n_faces, out):
+    """The RL features (layout above) of every vehicle, written into ``out`` (zeros on entry):
+    rl@3 for M = 1 observed obstacle slots, rl@4 for M > 1 (RL_LEG_BLOCKED then over the whole
+    obstacle set ``set_*``: normals (n, K, F, 3), offsets (n, K, F), face counts (n, K))."""
     u_w = np.empty(3)
     v_d = np.empty(3)
     leg = np.empty(3)
-    u_o = np.empty(3)
     for v in range(paper.shape[0]):
         p, o = paper[v], out[v]
         v_ref = p[OBS_REFERENCE_SPEED] if p[OBS_REFERENCE_SPEED] > 0 else 1.0  # never-reset rows hold 0
@@ -343,32 +379,57 @@ def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_a
         o[32] = p[OBS_IS_LAST]
         o[33] = p[OBS_LAST_REACHED]
         o[34] = 1.0 - steps[v] / max_steps  # RL_TIME_LEFT
-        if not p[OBS_HAS_OBSTACLE] > 0:
-            continue  # the obstacle features stay 0
-        o[35] = 1.0  # RL_HAS_OBSTACLE
-        clearance = math.sqrt(p[_TO_OBSTACLE0] ** 2 + p[_TO_OBSTACLE0 + 1] ** 2 + p[_TO_OBSTACLE0 + 2] ** 2)
-        closing = 0.0
-        for c in range(3):
-            u_o[c] = p[_TO_OBSTACLE0 + c] / clearance if clearance > 1e-9 else 0.0
-            closing += p[3 + c] * u_o[c]
-            o[36 + c] = u_o[c]  # RL_OBSTACLE_DIR
-        ttc = clearance / max(closing, 1e-6) if closing > 1e-6 else np.inf
-        o[39] = math.exp(-clearance)  # RL_PROXIMITY
-        o[40] = _clip(closing / v_ref, -3.0, 3.0)  # RL_CLOSING_SPEED
-        o[41] = math.exp(-ttc)  # RL_CONTACT_SOON
-        # RL_LEG_BLOCKED: the segment r -> w meets the obstacle inflated by LEG_BLOCKED_MARGIN_M
-        # (padding rows [0, 0, 0 | 1] never bind)
-        faces = p[OBS_FACES:OBS_FACES + 4 * F].reshape(F, 4)
-        t_in = segment_entry_one(p[0:3], p[_WAYPOINT0:_WAYPOINT0 + 3], faces[:, :3], faces[:, 3], F,
-                                 LEG_BLOCKED_MARGIN_M)
-        for f in range(F):
-            b0 = OBS_FACES + 4 * f
-            n0, n1, n2, off = p[b0], p[b0 + 1], p[b0 + 2], p[b0 + 3]
-            real = abs(n0) + abs(n1) + abs(n2) > 0.5  # unit normals vs the [0, 0, 0 | 1] padding
-            r5 = RL_FACES + 5 * f
-            o[r5], o[r5 + 1], o[r5 + 2] = n0, n1, n2
-            if real:
-                o[r5 + 3] = math.tanh((n0 * p[0] + n1 * p[1] + n2 * p[2] - off) / 2.0)
-                o[r5 + 4] = math.tanh((n0 * p[_WAYPOINT0] + n1 * p[_WAYPOINT0 + 1]
-                                       + n2 * p[_WAYPOINT0 + 2] - off) / 2.0)
-        o[42] = 1.0 if np.isfinite(t_in) else 0.0
+        # the nearest obstacle (slot 0) at rl@3's places, then rl@4's further slots
+        blocked = _rl_obstacle(p, o, v_ref, F, _TO_OBSTACLE0, OBS_HAS_OBSTACLE, OBS_FACES, 35, RL_FACES)
+        if M == 1:
+            o[RL_LEG_BLOCKED] = 1.0 if blocked else 0.0
+            continue
+        for s in range(1, M):
+            to0 = OBS_FACES + 4 * F + (s - 1) * (4 + 4 * F)  # obstacle_slot(s, F)
+            b = RL_FACES + 5 * F + (s - 1) * (RL_SLOT_FACES + 5 * F)  # rl_slot(s, F)
+            if _rl_obstacle(p, o, v_ref, F, to0, to0 + 3, to0 + 4, b, b + RL_SLOT_FACES):
+                o[b + 7] = 1.0
+        for k in range(set_n_faces.shape[1]):
+            nf = set_n_faces[v, k]
+            if nf > 0 and np.isfinite(segment_entry_one(p[0:3], p[_WAYPOINT0:_WAYPOINT0 + 3],
+                                                        set_normals[v, k], set_offsets[v, k], nf,
+                                                        LEG_BLOCKED_MARGIN_M)):
+                o[RL_LEG_BLOCKED] = 1.0
+                break
+
+
+@numba.njit(cache=True)
+def _rl_obstacle(p, o, v_ref, F, to0, has, faces0, out0, out_faces0):
+    """One obstacle slot's RL features: from the paper row ``p``'s slot (vector to the nearest
+    point at ``to0``, flag at ``has``, face rows at ``faces0``) into ``o``: [flag, direction (3),
+    proximity, closing speed, contact soon] at ``out0`` and the F face rows at ``out_faces0``.
+    Returns whether the segment r -> w(j) meets the obstacle inflated by LEG_BLOCKED_MARGIN_M
+    (False for an empty slot, whose features stay 0)."""
+    if not p[has] > 0:
+        return False
+    o[out0] = 1.0  # RL_HAS_OBSTACLE
+    clearance = math.sqrt(p[to0] ** 2 + p[to0 + 1] ** 2 + p[to0 + 2] ** 2)
+    closing = 0.0
+    for c in range(3):
+        u = p[to0 + c] / clearance if clearance > 1e-9 else 0.0
+        closing += p[3 + c] * u
+        o[out0 + 1 + c] = u  # RL_OBSTACLE_DIR
+    ttc = clearance / max(closing, 1e-6) if closing > 1e-6 else np.inf
+    o[out0 + 4] = math.exp(-clearance)  # RL_PROXIMITY
+    o[out0 + 5] = _clip(closing / v_ref, -3.0, 3.0)  # RL_CLOSING_SPEED
+    o[out0 + 6] = math.exp(-ttc)  # RL_CONTACT_SOON
+    # padding rows [0, 0, 0 | 1] never bind
+    fr = p[faces0:faces0 + 4 * F].reshape(F, 4)
+    t_in = segment_entry_one(p[0:3], p[_WAYPOINT0:_WAYPOINT0 + 3], fr[:, :3], fr[:, 3], F,
+                             LEG_BLOCKED_MARGIN_M)
+    for f in range(F):
+        b0 = faces0 + 4 * f
+        n0, n1, n2, off = p[b0], p[b0 + 1], p[b0 + 2], p[b0 + 3]
+        real = abs(n0) + abs(n1) + abs(n2) > 0.5  # unit normals vs the [0, 0, 0 | 1] padding
+        r5 = out_faces0 + 5 * f
+        o[r5], o[r5 + 1], o[r5 + 2] = n0, n1, n2
+        if real:
+            o[r5 + 3] = math.tanh((n0 * p[0] + n1 * p[1] + n2 * p[2] - off) / 2.0)
+            o[r5 + 4] = math.tanh((n0 * p[_WAYPOINT0] + n1 * p[_WAYPOINT0 + 1]
+                                   + n2 * p[_WAYPOINT0 + 2] - off) / 2.0)
+    return bool(np.isfinite(t_in))

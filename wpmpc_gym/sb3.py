@@ -23,6 +23,9 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from .vector_env import EpisodeBatch
 
+#: The config fields a training curriculum may change between resets (``set_episode_fields``).
+EPISODE_FIELDS = ("mission_options", "course_difficulty")
+
 #: Entries ``privileged=True`` appends to an observation: f_d in frame G [N].
 PRIVILEGED_DIM = 3
 
@@ -147,8 +150,21 @@ class WaypointQuadSB3VecEnv(VecEnv):
     def set_mission_options(self, options: dict) -> None:
         """Change the random-mission distribution (``mission_options``) from the next resets on
         (a curriculum); validated like the config field."""
-        self._b.config = self._b.config.replace(mission_options=dict(options))
+        self.set_episode_fields(mission_options=dict(options))
+
+    def set_episode_fields(self, **fields: Any) -> None:
+        """Change the fields that shape the next resets' missions (``EPISODE_FIELDS``:
+        ``mission_options``, ``course_difficulty``), from the next resets on (a curriculum);
+        validated like the config's fields."""
+        unknown = set(fields) - set(EPISODE_FIELDS)
+        if unknown:
+            raise ValueError(f"set_episode_fields takes {list(EPISODE_FIELDS)}, got {sorted(unknown)}")
+        self._b.config = self._b.config.replace(**fields)
         self.config = self._b.config
+
+    def episode_fields(self) -> dict[str, Any]:
+        """The current values of ``EPISODE_FIELDS`` (what a curriculum stage sets)."""
+        return {k: getattr(self.config, k) for k in EPISODE_FIELDS}
 
     def missions(self) -> list:
         """The current ``Mission`` of every sub-env."""

@@ -106,14 +106,17 @@ class UpdateThreads(BaseCallback):
 
 
 class Curriculum(BaseCallback):
-    """Stage k's mission options hold until ``until_steps`` env steps; after the last stage the
-    env's own (``final``). The stage is brought up to date at the start and by :meth:`update`
-    (called at each validation and checkpoint)."""
+    """Stage k's episode fields (``mission_options`` and/or ``course_difficulty``) hold until
+    ``until_steps`` env steps; after the last stage the env's own (``final``: its values of
+    every field a stage sets). The stage is brought up to date at the start and by
+    :meth:`update` (called at each validation and checkpoint)."""
 
     def __init__(self, stages: list[dict], final: dict):
         super().__init__()
-        self.stages = [(float(st["until_steps"]), dict(st["mission_options"])) for st in stages]
-        self.final = dict(final)
+        self.stages = [(float(st["until_steps"]), {k: v for k, v in st.items() if k != "until_steps"})
+                       for st in stages]
+        keys = {k for _, fields in self.stages for k in fields}
+        self.final = {k: v for k, v in final.items() if k in keys}
         self.stage = -1
 
     def update(self) -> None:
@@ -121,8 +124,8 @@ class Curriculum(BaseCallback):
                      len(self.stages))
         if stage != self.stage and self.stages:
             self.stage = stage
-            opts = self.stages[stage][1] if stage < len(self.stages) else self.final
-            unwrap(self.training_env).set_mission_options(opts)
+            fields = self.stages[stage][1] if stage < len(self.stages) else self.final
+            unwrap(self.training_env).set_episode_fields(**fields)
 
     def _on_training_start(self) -> None:
         self.update()
@@ -233,8 +236,7 @@ class TrainingCallbacks:
         t0 = time.perf_counter() - (float(resume["wall_time_s"]) if resume is not None else 0.0)
         self.timing = Timing(t0)
         self.threads = UpdateThreads(trainer.torch_threads, trainer.free_cores)
-        self.curriculum = Curriculum(list(ours.curriculum),
-                                     dict(trainer.env_overrides.get("mission_options", {})))
+        self.curriculum = Curriculum(list(ours.curriculum), trainer.episode_fields)
         self.validation = Validation(trainer, self.timing, self.curriculum,
                                      int(float(ours.eval_freq_steps)), validate, resume)
         self.checkpoints = Checkpoints(trainer.out, int(float(ours.checkpoint_freq_steps)),

@@ -36,7 +36,7 @@ class TrainingOptions:
     """The ``wpmpc`` section; defaults in brackets.
 
     algorithm ["PPO"]: PPO or SAC. curriculum [()]: stages ``{until_steps: n, mission_options:
-    {...}}``. wall_clock_budget_min [60]: the run's budget. torch_threads [1];
+    {...}, course_difficulty: tier}`` (either field or both). wall_clock_budget_min [60]: the run's budget. torch_threads [1];
     adapt_torch_threads [false]: cap them to the cores other processes leave free, per update.
     validation_seeds [{start: 200000, count: 256}]: the model-selection missions (kept off the
     evaluation ranges). eval_freq_steps [1e6], checkpoint_freq_steps [5e6]: env steps.
@@ -109,9 +109,11 @@ class TrainingOptions:
             raise ConfigError(f"wpmpc.validation_seeds {start}-{start + count - 1} overlap the "
                               f"evaluation range {hit}: model selection would see test missions")
         for n, st in enumerate(self.curriculum):
-            if not isinstance(st, dict) or set(st) != {"until_steps", "mission_options"}:
+            if (not isinstance(st, dict) or "until_steps" not in st or len(st) < 2
+                    or not set(st) <= {"until_steps", "mission_options", "course_difficulty"}):
                 raise ConfigError(f"wpmpc.curriculum[{n}] must be {{until_steps: n, "
-                                  f"mission_options: {{...}}}}, got {st!r}")
+                                  f"mission_options: {{...}} and/or course_difficulty: tier}}, "
+                                  f"got {st!r}")
             number(st["until_steps"], f"wpmpc.curriculum[{n}].until_steps")
 
     @staticmethod

@@ -20,7 +20,7 @@ stepping, and the update beside it slowed from 0.25 to 0.42 s (37,500 env steps/
   statistics, so validation and saved ``vecnormalize.pkl`` files read what the rollouts saw;
 * callbacks run in the main process once per rollout, between the worker's rollouts: validation,
   checkpoints and the wall-clock budget see a consistent policy and statistics, and a change of
-  the main env's ``mission_options`` (the curriculum) reaches the worker with the next weights.
+  the main env's episode fields (the curriculum) reaches the worker with the next weights.
   Their step counts are rollout boundaries (multiples of n_steps x n_envs);
 * deterministic: the worker's torch generator is seeded from the model's seed and the two
   processes exchange data only at the iteration boundary, so a seed gives the same run however
@@ -127,8 +127,8 @@ def _worker(conn: Any, env_factory: Callable[[], VecEnv], policy_spec: tuple[typ
             state, options = msg
             policy.load_state_dict(state)
             base = unwrap(env)
-            if options is not None and dict(base.config.mission_options) != options:
-                base.set_mission_options(options)
+            if options is not None and base.episode_fields() != options:
+                base.set_episode_fields(**options)
             obs, starts, episodes = collect(policy, env, buffer, obs, starts, n_steps, gamma)
             stats = ({"obs_rms": env.obs_rms, "ret_rms": env.ret_rms, "returns": env.returns}
                      if isinstance(env, VecNormalize) else {})
@@ -186,8 +186,8 @@ class PipelinedPPO(PPO):
 
     def _start(self) -> None:
         """Send the learner's weights (and the main env's mission options): the next rollout."""
-        options = getattr(unwrap(self.env), "config", None)
-        options = None if options is None else dict(options.mission_options)
+        base = unwrap(self.env)
+        options = base.episode_fields() if hasattr(base, "episode_fields") else None
         self._conn.send(({k: v.detach().clone() for k, v in self.policy.state_dict().items()}, options))
         self._pending = True
 

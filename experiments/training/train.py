@@ -135,7 +135,7 @@ def load_config(path: str | Path) -> tuple[dict, TrainingOptions, Path]:
         base = env_kwargs.get("config")
         cfg = env_config(base, **{k: v for k, v in env_kwargs.items() if k != "config"})
         for st in opts.curriculum:
-            cfg.replace(mission_options=st["mission_options"])
+            cfg.replace(**{k: v for k, v in st.items() if k != "until_steps"})
     except ConfigError as exc:
         raise ConfigError(f"{where}, section {ENV_ID}.env_kwargs or wpmpc.curriculum: {exc}") from exc
     return zoo, opts, p
@@ -196,6 +196,12 @@ class Trainer:
                                 else float(ours.wall_clock_budget_min))
         self.total = int(total_steps if total_steps is not None else float(zoo.get("n_timesteps", 1e7)))
         self.env_overrides = env_kwargs
+        from wpmpc_gym.config import env_config
+        from wpmpc_gym.sb3 import EPISODE_FIELDS
+
+        own = env_config(self.base, **env_kwargs)
+        #: the training env's own episode fields (what a curriculum returns to after its stages)
+        self.episode_fields = {k: getattr(own, k) for k in EPISODE_FIELDS}
         #: an asymmetric critic: the training and validation envs append f_d, which only the
         #: value network reads (experiments.training.policies.PrivilegedCriticPolicy)
         self.privileged = ours.privileged_critic
@@ -302,7 +308,7 @@ class Trainer:
             "config_file": os.path.relpath(self.cfg_path, Path(__file__).resolve().parents[2]),
             "hyperparameters": self.zoo, "wpmpc": self.ours.as_dict(),
             "env": {**self.env_overrides, **({"config": self.base} if self.base else {})},
-            "observation_layout": layout_id(env_cfg.observation),
+            "observation_layout": layout_id(env_cfg.observation, env_cfg.observed_obstacles),
             "wpmpc_gym_version": wpmpc_gym.__version__, "commit": _commit(),
             "normalize": norm is not None,
             "env_steps": steps, "wall_time_s": round(wall, 1),
