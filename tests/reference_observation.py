@@ -9,8 +9,15 @@ from typing import Any
 import numpy as np
 
 from wpmpc_gym.observation import *  # noqa: F403  (the layout's names)
-from wpmpc_gym.observation import (DIRECTION_FADE_M, HOLD_TIME_CONSTANT_S, LEG_BLOCKED_MARGIN_M,
-                                   RL_SLOT_FACES, obs_dim, obstacle_slot, rl_slot)
+from wpmpc_gym.observation import (
+    DIRECTION_FADE_M,
+    HOLD_TIME_CONSTANT_S,
+    LEG_BLOCKED_MARGIN_M,
+    RL_SLOT_FACES,
+    obs_dim,
+    obstacle_slot,
+    rl_slot,
+)
 from wpmpc_gym.obstacle import segment_entry
 
 

@@ -36,7 +36,8 @@ class TrainingOptions:
     """The ``wpmpc`` section; defaults in brackets.
 
     algorithm ["PPO"]: PPO or SAC. curriculum [()]: stages ``{until_steps: n, mission_options:
-    {...}, course_difficulty: tier}`` (either field or both). wall_clock_budget_min [60]: the run's budget. torch_threads [1];
+    {...}, course_difficulty: tier}`` (either field or both). wall_clock_budget_min [60]: the
+    run's budget. torch_threads [1];
     adapt_torch_threads [false]: cap them to the cores other processes leave free, per update.
     validation_seeds [{start: 200000, count: 256}]: the model-selection missions (kept off the
     evaluation ranges). eval_freq_steps [1e6], checkpoint_freq_steps [5e6]: env steps.
