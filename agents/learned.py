@@ -178,6 +178,10 @@ class LearnedAgent:
         overrides = {k: v for k, v in (meta.get("env") or {}).items() if k in CONVENTION_KEYS}
         algorithm = run_algorithm(meta)
         layout = run_layout(meta, meta_path)
+        if meta_path.is_file():
+            # the obstacle slots it observed (1 unless its file set more: every run before rl@4),
+            # so that an evaluation set giving the MPC several slots gives this policy its own
+            overrides.setdefault("observed_obstacles", 1)
         import stable_baselines3
 
         try:

@@ -59,7 +59,7 @@ def reset(agent: Any) -> None:
 
 
 #: The env keys an agent factory may declare (its observation and action conventions).
-CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces")
+CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces", "observed_obstacles")
 
 
 def declared_env_overrides(factory: Any, name: str = "agent") -> dict:

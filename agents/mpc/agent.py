@@ -53,8 +53,11 @@ class MPCAgent:
         self.f_hover = hover_thrust(self.mass, env_cfg.vehicle.gravity_m_s2)
         self.T = env_cfg.control_period_s
         self.F = env_cfg.max_obstacle_faces
-        #: obstacle slots of the paper observation (the nearest, slot 0, is the one avoided)
-        self.slots = env_cfg.observed_obstacles
+        #: obstacle slots of the paper observation (nearest first) the MPC reads: each one an
+        #: obstacle block of the QP (the paper's rule or the predictive planes per obstacle)
+        self.slots = env_cfg.observed_obstacles if self.cfg.obstacles_used is None \
+            else min(env_cfg.observed_obstacles, self.cfg.obstacles_used)
+        self.obs_slots = env_cfg.observed_obstacles  # the slots the observation holds
         self.braking = av.weakest_braking(self.f_min, self.f_max, self.mass,
                                           env_cfg.vehicle.gravity_m_s2)
         self.u_min = self.f_min / self.mass + self.g  # eq. (15): the input box, m/s^2
@@ -70,8 +73,8 @@ class MPCAgent:
         self.qps: list[CondensedMPC] = []
         self._prev_x: list[np.ndarray | None] = []
         self._prev_plan: list[np.ndarray | None] = []
-        self._detour: list[np.ndarray | None] = []
-        self._face_cache: list[tuple[bytes, np.ndarray, np.ndarray] | None] = []
+        self._detour: list[tuple[bytes, np.ndarray] | None] = []  # (obstacle key, point)
+        self._face_cache: list[list[tuple[bytes, np.ndarray, np.ndarray] | None]] = []
         self.last_plans: list[Plan | None] = []
         self.counters: list[dict[str, int]] = []
         #: (n,) wall time (s) of each row of the last predict() call: its share of the batch
@@ -94,11 +97,11 @@ class MPCAgent:
         self.qps = [CondensedMPC(self.cfg, self.T, self.mass, e.vehicle.gravity_m_s2,
                                  np.array(e.position_min_m), np.array(e.position_max_m),
                                  self.f_min, self.f_max, self.backend_factory, self.lag_s,
-                                 self.terminal) for _ in range(n)]
+                                 self.terminal, self.slots) for _ in range(n)]
         self._prev_x = [None] * n
         self._prev_plan = [None] * n
         self._detour = [None] * n
-        self._face_cache = [None] * n
+        self._face_cache = [[None] * self.slots for _ in range(n)]
         self.last_plans = [None] * n
         self.counters = [_new_counter() for _ in range(n)]
 
@@ -138,10 +141,10 @@ class MPCAgent:
         obs = np.asarray(observation, dtype=np.float64)
         single = obs.ndim == 1
         obs = np.atleast_2d(obs)
-        dim = ob.obs_dim(self.F, "paper", self.slots)
+        dim = ob.obs_dim(self.F, "paper", self.obs_slots)
         if obs.ndim != 2 or obs.shape[1] != dim:
             raise ValueError(f"observation must have {dim} entries (max_obstacle_faces={self.F}, "
-                             f"observed_obstacles={self.slots}), got shape {np.shape(observation)}")
+                             f"observed_obstacles={self.obs_slots}), got shape {np.shape(observation)}")
         if not math.isfinite(float(obs.sum())) and not np.all(np.isfinite(obs)):
             raise ValueError("observation holds NaN or inf")  # a finite sum: all finite
         n = obs.shape[0]
@@ -197,50 +200,69 @@ class MPCAgent:
     def _guidance(self, i: int, o: np.ndarray, y: np.ndarray, w: np.ndarray, hold: bool,
                   v_ref: float, N: int) -> Guidance:
         """The reference and obstacle rows of this step: eqs. (33)-(34) and the paper's face
-        rule (Section 3.3), or the predictive mode's planes (``_predictive``)."""
-        has_obstacle = self.cfg.obstacle_avoidance and o[ob.OBS_HAS_OBSTACLE] > 0
-        if has_obstacle:
-            normals, offsets = self._faces(i, o)
-            to = o[ob.OBS_TO_OBSTACLE]
-            dist = math.sqrt(to[0] * to[0] + to[1] * to[1] + to[2] * to[2])
-        if has_obstacle and self.cfg.avoidance == "predictive":
-            g = self._predictive(i, y, o[ob.OBS_VELOCITY], w, hold, v_ref, normals, offsets, dist, N)
-            if g.planes is not None and self.cfg.face_alternatives:
+        rule (Section 3.3) applied to each observed obstacle, or the predictive mode's planes
+        (``_predictive``). Face and reason reported: the nearest obstacle's."""
+        obstacles = self._obstacles(i, o) if self.cfg.obstacle_avoidance else []
+        if obstacles and self.cfg.avoidance == "predictive":
+            g = self._predictive(i, y, o[ob.OBS_VELOCITY], w, hold, v_ref, obstacles, N)
+            if g.planes is not None and g.planes[0] is not None and self.cfg.face_alternatives:
                 # built only if the planned rows turn out infeasible (rarely: most steps solve)
+                normals, offsets, _ = obstacles[0]
                 g = g._replace(alternatives=lambda: self._face_alternatives(y, normals, offsets, N))
             return g
         ybar = np.empty((N, 3))
         reference_kernel(y, w, v_ref, self.T, hold, ybar)
-        if not has_obstacle:
+        if not obstacles:
             return Guidance(ybar, -1, FaceReason.OFF, None)
-        face, code = select_face_kernel(y, w, normals, offsets, dist, self.cfg.perception_radius_m,
-                                  self.cfg.face_rule == "max_margin",
-                                  self.cfg.no_face_rule == "vehicle_face")
-        planes = (np.broadcast_to(normals[face], (N, 3)), np.full(N, float(offsets[face]))) \
-            if face >= 0 else None
-        return Guidance(ybar, face, FACE_CODES[code], planes)
+        # Section 3.3 per obstacle: each one within beta contributes its selected face's row
+        planes: list = [None] * self.slots
+        face, reason = -1, FaceReason.BEYOND_BETA
+        for s, (normals, offsets, dist) in enumerate(obstacles):
+            f, code = select_face_kernel(y, w, normals, offsets, dist, self.cfg.perception_radius_m,
+                                         self.cfg.face_rule == "max_margin",
+                                         self.cfg.no_face_rule == "vehicle_face")
+            if s == 0:
+                face, reason = f, FACE_CODES[code]
+            if f >= 0:
+                planes[s] = (np.broadcast_to(normals[f], (N, 3)), np.full(N, float(offsets[f])))
+        return Guidance(ybar, face, reason, planes if any(p is not None for p in planes) else None)
 
-    def _faces(self, i: int, o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The obstacle's real faces (unit normals (n_s, 3), offsets (n_s,)) from the padded face
-        rows of the observation; parsed once per distinct obstacle of env i."""
-        block = o[ob.OBS_FACES:ob.OBS_FACES + 4 * self.F]  # slot 0: the nearest obstacle
+    def _obstacles(self, i: int, o: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
+        """The observed obstacles, nearest first: (unit normals (n_s, 3), offsets (n_s,),
+        distance to the vehicle (m)) of every occupied slot of the paper observation."""
+        out = []
+        for s in range(self.slots):
+            to0, has, faces0 = ob.obstacle_slot(s, self.F)
+            if not o[has] > 0:
+                break  # slots fill nearest first: the rest are empty
+            normals, offsets = self._faces(i, s, o[faces0:faces0 + 4 * self.F])
+            to = o[to0:to0 + 3]
+            out.append((normals, offsets, math.sqrt(to[0] * to[0] + to[1] * to[1] + to[2] * to[2])))
+        return out
+
+    def _faces(self, i: int, s: int, block: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """An obstacle's real faces (unit normals (n_s, 3), offsets (n_s,)) from the padded face
+        rows ``block`` (4F,) of slot s; parsed once per distinct obstacle in env i's slot s."""
         key = block.tobytes()
-        cached = self._face_cache[i]
+        cached = self._face_cache[i][s]
         if cached is not None and cached[0] == key:
             return cached[1], cached[2]
         fa = block.reshape(self.F, 4)
         real = np.abs(fa[:, :3]).sum(axis=1) > 0.5  # unit normals vs [0, 0, 0] padding
         normals = np.ascontiguousarray(fa[real, :3])
         offsets = np.ascontiguousarray(fa[real, 3])
-        self._face_cache[i] = (key, normals, offsets)
+        self._face_cache[i][s] = (key, normals, offsets)
         return normals, offsets
 
     def _predictive(self, i: int, y: np.ndarray, v: np.ndarray, w: np.ndarray, hold: bool,
-                    v_ref: float, normals: np.ndarray, offsets: np.ndarray, dist: float, N: int
+                    v_ref: float, obstacles: list[tuple[np.ndarray, np.ndarray, float]], N: int
                     ) -> Guidance:
         """Reference, obstacle rows and terminal condition of the predictive mode.
 
-        Returns (ybar, face, reason, planes or None, detour point or None, terminal or None).
+        ``obstacles``: the observed obstacles nearest first, (normals, offsets, distance). Each
+        one within the activation distance gets its own block of per-step separating planes and
+        its own terminal rows; the detour goes round the nearest obstacle that blocks the leg,
+        the governor slows for the nearest one the overshoot would reach.
 
         Terminal condition (``terminal_braking``), safe by construction under the design model:
         let the plan's last point y_N with velocity v_N face the plane n . y >= c (the per-step
@@ -259,7 +281,10 @@ class MPCAgent:
         define a subset of the safe set, conservative by at most (s_top / K)^2 / (8 a)
         (4 cm at s_top = 5 m/s, K = 8, a = 0.8 m/s^2). s_top = max(speed, v_ref) + 1 m/s
         (``TERMINAL_SPEED_HEADROOM_M_S``), so the last row binds only in a plan that speeds up.
-        The QP keeps its variables and its other rows; K + 1 dense rows are added.
+        The QP keeps its variables and its other rows; K + 1 dense rows are added per obstacle.
+        With several obstacles the rows of each hold at once; braking for one plane does not
+        certify the braking path against another (the path is straight along -n only for
+        braking straight away), so the guarantee is per obstacle.
         The guarantee is for a fixed plane and the model; the planes are re-derived from the
         previous plan each step and the vehicle lags its model, so collisions remain possible
         and are measured (results/adversarial/).
@@ -267,54 +292,70 @@ class MPCAgent:
         Reference governor (``speed_governor``): the reference of eqs. (33)-(34) runs at v_ref
         but slows into its end point p (the waypoint, or the detour point) to
         v_end = sqrt(2 a_g (D - 0.1 m)), D the distance from p along the approach direction to
-        the obstacle inflated by ``governor_margin_m`` (v_ref when that ray misses it), so the
+        the nearest obstacle inflated by ``governor_margin_m`` (v_ref when that ray misses them), so the
         overshoot past p at the governor's braking a_g (``governor_braking_fraction`` of the
         weakest braking) stays short of the obstacle: the slow-down happens only where the
         geometry demands it.
         """
         cfg = self.cfg
-        ybar, detour = self._predictive_reference(i, y, w, hold, v_ref, normals, offsets, dist, N)
+        ybar, detour = self._predictive_reference(i, y, w, hold, v_ref, obstacles, N)
         speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-        if dist > self._activation_distance(speed):
+        reach = self._activation_distance(speed)
+        if obstacles[0][2] > reach:  # the nearest is beyond: so are the others
             return Guidance(ybar, -1, FaceReason.BEYOND_BETA, None, detour)
-        face = int(np.argmax(normals @ y - offsets))
         prev = self._prev_plan[i]
-        if cfg.per_step_planes:
-            # the previous plan shifted by one step (its last point repeated); the reference
-            # before there is a plan
-            pts = ybar if prev is None else np.vstack([prev[1:], prev[-1:]])
-            n_i, c_i = av.separating_planes(pts, normals, offsets)
-        else:
-            n1, c1 = av.separating_planes(y[None], normals, offsets)
-            n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
-        c_i = c_i + cfg.safety_margin_m
-        terminal = None
-        if self.terminal:
-            n_t = n_i[-1]
-            a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
-            s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
-            terminal = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
-        return Guidance(ybar, face, FaceReason.PLANES, (n_i, c_i), detour, terminal)
+        # the previous plan shifted by one step (its last point repeated); the reference
+        # before there is a plan
+        pts = (ybar if prev is None else np.vstack([prev[1:], prev[-1:]])) if cfg.per_step_planes else None
+        planes: list = [None] * self.slots
+        terminal: list = [None] * self.slots
+        for s, (normals, offsets, dist) in enumerate(obstacles):
+            if dist > reach:
+                break  # nearest first: the rest are beyond too
+            if pts is not None:
+                n_i, c_i = av.separating_planes(pts, normals, offsets)
+            else:
+                n1, c1 = av.separating_planes(y[None], normals, offsets)
+                n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
+            c_i = c_i + cfg.safety_margin_m
+            planes[s] = (n_i, c_i)
+            if self.terminal:
+                n_t = n_i[-1]
+                a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
+                s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
+                terminal[s] = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
+        normals0, offsets0, _ = obstacles[0]
+        face = int(np.argmax(normals0 @ y - offsets0))
+        return Guidance(ybar, face, FaceReason.PLANES, planes, detour,
+                        terminal if self.terminal else None)
 
     def _predictive_reference(self, i: int, y: np.ndarray, w: np.ndarray, hold: bool, v_ref: float,
-                              normals: np.ndarray, offsets: np.ndarray, dist: float, N: int
+                              obstacles: list[tuple[np.ndarray, np.ndarray, float]], N: int
                               ) -> tuple[np.ndarray, np.ndarray | None]:
         """The predictive mode's reference (N, 3) and detour point (or None): eqs. (33)-(34)
-        towards w, through the detour point when the leg meets the obstacle, slowed by the
-        reference governor (``_predictive``'s docstring)."""
+        towards w, through the detour point round the nearest obstacle the leg meets, slowed
+        by the reference governor for every observed obstacle (``_predictive``'s docstring)."""
         cfg = self.cfg
         detour = None
         through = True
         if cfg.detour and not hold:
-            detour, through = av.detour_point(y, w, normals, offsets, cfg.detour_margin_m,
-                                              self._detour[i], dist)
-        self._detour[i] = detour
+            prev = self._detour[i]
+            for normals, offsets, dist in obstacles:  # nearest first: the nearest blocking one
+                key = normals.tobytes() + offsets.tobytes()
+                detour, through = av.detour_point(y, w, normals, offsets, cfg.detour_margin_m,
+                                                  prev[1] if prev is not None and prev[0] == key
+                                                  else None, dist)
+                if detour is not None:
+                    break
+            self._detour[i] = None if detour is None else (key, detour)
+        else:
+            self._detour[i] = None
         targets = [w] if detour is None else ([detour, w] if through else [detour])
         if cfg.speed_governor and not hold:
             a_g = cfg.governor_braking_fraction * self.braking
             start = y if len(targets) == 1 else targets[-2]
-            v_end = av.overshoot_speed(start, targets[-1], normals, offsets, cfg.governor_margin_m,
-                                       v_ref, a_g)
+            v_end = min(av.overshoot_speed(start, targets[-1], normals, offsets, cfg.governor_margin_m,
+                                           v_ref, a_g) for normals, offsets, _ in obstacles)
             if detour is None and v_end >= v_ref:  # nothing to slow for: eqs. (33)-(34) as is
                 ybar = np.empty((N, 3))
                 reference_kernel(y, w, v_ref, self.T, hold, ybar)

@@ -60,28 +60,43 @@ class Solution:
 #: (name, P, A, pattern, dynamic_rows, settings) -> QPBackend; the default is qp.make_backend.
 BackendFactory = Callable[[str, np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict], QPBackend]
 
+#: One obstacle block's planes: (N, 3) unit normals and (N,) offsets, n_i . y_{k+i} >= c_i.
+Planes = tuple[np.ndarray, np.ndarray]
+#: One obstacle block's terminal condition (n, c, a, s_top) (:meth:`CondensedMPC.terminal_rows`).
+Terminal = tuple[np.ndarray, float, float, float]
+
+
+def as_blocks(value: Any, n_blocks: int) -> list:
+    """A per-block list of length ``n_blocks`` from None (every block inactive), one block's
+    value (a tuple: block 0's, the rest inactive) or a list (one entry per block, None inactive)."""
+    if value is None:
+        return [None] * n_blocks
+    if isinstance(value, tuple):
+        return [value] + [None] * (n_blocks - 1)
+    if len(value) != n_blocks:
+        raise ValueError(f"{len(value)} obstacle blocks given, the QP has {n_blocks}")
+    return list(value)
+
 
 # ------------------------------------------------------------------ the QP
 
 
-_NO_PLANES = np.zeros((1, 3))
-_NO_OFFSETS = np.zeros(1)
-
-
 @numba.njit(cache=True)
-def _qp_vectors(Cz, qy, z, ybar, box, u_prev, normals, offsets, has_planes, out):
+def _qp_vectors(Cz, qy, z, ybar, box, u_prev, normals, offsets, active, out):
     """The QP's vectors at one step, in one pass (the per-step update of eqs. (18)-(30)).
 
     ``Cz`` = [calA | qz] (3N, 2 nz) with qz = 2 calB^T calA, ``qy`` = 2 calB^T (3N, 3N), ``box``
     = [rmin; rmax; umin; umax] tiled over the horizon (4, 3N). Writes ``out`` = [q; Az; lb; ub]:
     q = qz z - qy Ybar (3N), Az = calA z (3N), and the bounds of the rows [position box (3N);
-    obstacle (N): n_i . (calB dU)_i >= c_i - n_i . (Az)_i; input box (3N); any further rows
-    (left to the caller)]. ``normals`` (N, 3) or (1, 3) for one face on every step, ``offsets``
-    (N,) or (1,); ``has_planes`` False: obstacle rows inactive.
+    obstacle blocks (P N): block p's row i n_pi . (calB dU)_i >= c_pi - n_pi . (Az)_i; input box
+    (3N); any further rows (left to the caller)]. ``normals`` (P, N, 3) or (P, 1, 3) for one face
+    on every step, ``offsets`` (P, N) or (P, 1); ``active`` (P,): False leaves block p's rows
+    inactive.
     """
     m = Cz.shape[0]
     nz = Cz.shape[1] // 2
     N = m // 3
+    P = normals.shape[0]
     n_rows = (out.shape[0] - 2 * m) // 2
     lb0 = 2 * m
     ub0 = 2 * m + n_rows
@@ -97,36 +112,43 @@ def _qp_vectors(Cz, qy, z, ybar, box, u_prev, normals, offsets, has_planes, out)
         out[m + r] = a
         out[lb0 + r] = box[0, r] - a
         out[ub0 + r] = box[1, r] - a
-    one = normals.shape[0] == 1
-    for i in range(N):
-        if has_planes:
-            j = 0 if one else i
-            out[lb0 + m + i] = offsets[j] - (normals[j, 0] * out[m + 3 * i]
-                                             + normals[j, 1] * out[m + 3 * i + 1]
-                                             + normals[j, 2] * out[m + 3 * i + 2])
-        else:
-            out[lb0 + m + i] = -INF
-        out[ub0 + m + i] = INF
+    one = normals.shape[1] == 1
+    for p in range(P):
+        for i in range(N):
+            row = m + p * N + i
+            if active[p]:
+                j = 0 if one else i
+                out[lb0 + row] = offsets[p, j] - (normals[p, j, 0] * out[m + 3 * i]
+                                                  + normals[p, j, 1] * out[m + 3 * i + 1]
+                                                  + normals[p, j, 2] * out[m + 3 * i + 2])
+            else:
+                out[lb0 + row] = -INF
+            out[ub0 + row] = INF
     for r in range(m):
-        out[lb0 + m + N + r] = box[2, r] - u_prev[r % 3]
-        out[ub0 + m + N + r] = box[3, r] - u_prev[r % 3]
+        out[lb0 + m + P * N + r] = box[2, r] - u_prev[r % 3]
+        out[ub0 + m + P * N + r] = box[3, r] - u_prev[r % 3]
 
 
 class CondensedMPC:
     """The QP of eqs. (30), (36) for one vehicle, built once and updated in place each step.
 
-    Obstacle rows: one per predicted output, row i = n_i^T calB[3i:3i+3, :] with its own unit
-    normal n_i and bound n_i . y_{k+i} >= c_i (the paper's single face is n_i = Theta_f for all i).
-    Their sparsity (block lower triangular) is fixed; only values change.
+    Obstacle rows: ``n_obstacles`` = P blocks of one row per predicted output; block p's row i
+    = n_pi^T calB[3i:3i+3, :] with its own unit normal n_pi and bound n_pi . y_{k+i} >= c_pi (the
+    paper's single face is n_i = Theta_f for all i; several obstacles, one block each). Their
+    sparsity (block lower triangular) is fixed; only values change, and a block without an
+    obstacle has infinite bounds. The QP's variables never change with P: only rows grow.
     """
 
     def __init__(self, mpc: MPCConfig, T: float, mass_kg: float, gravity_m_s2: float,
                  position_min: np.ndarray, position_max: np.ndarray,
                  thrust_min: np.ndarray, thrust_max: np.ndarray,
                  backend_factory: BackendFactory | None = None,
-                 lag_s: np.ndarray | None = None, terminal: bool = False):
+                 lag_s: np.ndarray | None = None, terminal: bool = False, n_obstacles: int = 1):
         self.cfg = mpc
         N = self.N = mpc.horizon
+        P = self.P = int(n_obstacles)
+        if P < 1:
+            raise ValueError(f"n_obstacles must be >= 1, got {n_obstacles!r}")
         self.T, self.m = T, mass_kg
         self.g = np.array([0.0, 0.0, -gravity_m_s2])  # g_G
         M = prediction_matrices(T, N, lag_s)
@@ -134,7 +156,7 @@ class CondensedMPC:
         self.Vz, self.VB = M["Vz"], M["VB"]
         self.nz = self.calA.shape[1]
         self.terminal = terminal
-        n_term = mpc.terminal_segments + 1 if terminal else 0
+        nt = self.n_term = mpc.terminal_segments + 1 if terminal else 0  # terminal rows per block
         self._Bb = self.calB.reshape(N, 3, N, 3)
         self.H = 2.0 * (self.calB.T @ self.calB + mpc.control_weight * np.eye(3 * N))
         self._qz = 2.0 * self.calB.T @ self.calA  # q = _qz z - _qy Ybar
@@ -146,33 +168,39 @@ class CondensedMPC:
         self.umax_N = np.tile(np.asarray(thrust_max) / mass_kg + self.g, N)
         self._box = np.ascontiguousarray(np.vstack([self.rmin_N, self.rmax_N, self.umin_N, self.umax_N]))
         nv = 3 * N
-        # Hard QP rows: [position box (3N); obstacle (N); input box (3N); terminal (K + 1, if on)].
-        blocks_pattern = np.kron(np.tril(np.ones((N, N))), np.ones((1, 3))) > 0  # (N, 3N)
-        self.A_hard = np.vstack([self.calB, np.zeros((N, nv)), self.TN, np.zeros((n_term, nv))])
+        PN = P * N
+        #: first rows of the hard QP's parts: [position box (3N); obstacle blocks (P N);
+        #: input box (3N); terminal rows (P (K + 1), if on)]
+        self._obs0, self._inp0, self._term0 = nv, nv + PN, 2 * nv + PN
+        blocks_pattern = np.tile(np.kron(np.tril(np.ones((N, N))), np.ones((1, 3))) > 0, (P, 1))
+        self.A_hard = np.vstack([self.calB, np.zeros((PN, nv)), self.TN, np.zeros((P * nt, nv))])
         pat_hard = np.vstack([self.calB != 0, blocks_pattern, self.TN != 0,
-                              np.ones((n_term, nv), dtype=bool)])
+                              np.ones((P * nt, nv), dtype=bool)])
         # rows whose values change: the obstacle rows, then the terminal rows
-        self.obs_rows = np.r_[np.arange(3 * N, 4 * N), np.arange(7 * N, 7 * N + n_term)]
-        # Soft QP: variables [dU (3N); s_box (3N); s_obs (N); s_term (1, if terminal rows)], rows
-        # [calB dU - s_box <= rmax - calA z; calB dU + s_box >= rmin - calA z;
+        self.obs_rows = np.r_[np.arange(self._obs0, self._obs0 + PN),
+                              np.arange(self._term0, self._term0 + P * nt)]
+        # Soft QP: variables [dU (3N); s_box (3N); s_obs (P N); s_term (P, if terminal rows)],
+        # rows [calB dU - s_box <= rmax - calA z; calB dU + s_box >= rmin - calA z;
         #  O calB dU + s_obs >= theta - O calA z; T_N dU in input box; s >= 0;
-        #  terminal rows + s_term >= their bounds]. The terminal rows stay in, softened: the
-        # fallback must still brake for the obstacle, not drop the condition.
+        #  block p's terminal rows + s_term_p >= their bounds]. The terminal rows stay in,
+        # softened: the fallback must still brake for the obstacle, not drop the condition.
         I, Z = np.eye, np.zeros
-        ns = 4 * N + (1 if terminal else 0)  # slack variables
+        pt = P if terminal else 0  # terminal slacks
+        ns = nv + PN + pt  # slack variables
+        self._term_slack = np.kron(I(P), np.ones((nt, 1))) if terminal else Z((0, 0))
         self.A_soft = np.block([
             [self.calB, -I(nv), Z((nv, ns - nv))],
             [self.calB, I(nv), Z((nv, ns - nv))],
-            [Z((N, 2 * nv)), I(N), Z((N, ns - 4 * N))],
+            [Z((PN, 2 * nv)), I(PN), Z((PN, pt))],
             [self.TN, Z((nv, ns))],
             [Z((ns, nv)), I(ns)],
-            [Z((n_term, nv)), Z((n_term, ns - 1)), np.ones((n_term, 1))],
+            [Z((P * nt, nv)), Z((P * nt, ns - pt)), self._term_slack.reshape(P * nt, pt)],
         ])
         pat_soft = self.A_soft != 0
-        pat_soft[2 * nv:2 * nv + N, :nv] = blocks_pattern
-        term0 = 3 * nv + N + ns  # first terminal row of the soft QP
+        pat_soft[2 * nv:2 * nv + PN, :nv] = blocks_pattern
+        term0 = 3 * nv + PN + ns  # first terminal row of the soft QP
         pat_soft[term0:, :nv] = True
-        self.soft_obs_rows = np.r_[np.arange(2 * nv, 2 * nv + N), np.arange(term0, term0 + n_term)]
+        self.soft_obs_rows = np.r_[np.arange(2 * nv, 2 * nv + PN), np.arange(term0, term0 + P * nt)]
         self.H_soft = np.zeros((nv + ns, nv + ns))
         self.H_soft[:nv, :nv] = self.H
         self.H_soft[nv:, nv:] = 2.0 * mpc.soft_weight_quadratic * np.eye(ns)
@@ -185,19 +213,24 @@ class CondensedMPC:
         self.hard: QPBackend = self._factory(*self._hard_args)
         self.soft: QPBackend | None = None  # built on first need
         self.solver_errors = 0  # solver exceptions turned into failed solves
+        self._no_normals = np.zeros((P, 1, 3))
+        self._no_offsets = np.zeros((P, 1))
+        self._no_active = np.zeros(P, dtype=np.bool_)
         self._clear_rows()
 
     def _clear_rows(self) -> None:
-        self._obs_block = np.zeros((self.N, 3 * self.N))
-        self._obs_normals: np.ndarray | None = None
-        self._term_rows = np.zeros((self.cfg.terminal_segments + 1 if self.terminal else 0, 3 * self.N))
+        N, P, nt = self.N, self.P, self.n_term
+        self._obs_blocks = [np.zeros((N, 3 * N)) for _ in range(P)]
+        self._obs_normals: list[np.ndarray | None] = [None] * P
+        self._obs_stack = self._obs_blocks[0] if P == 1 else np.vstack(self._obs_blocks)
+        self._term_rows = np.zeros((P * nt, 3 * N))
         self._dyn_src: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self._term_off = np.full(self.cfg.terminal_segments + 1, -INF)  # inactive terminal rows
+        self._term_off = np.full(nt, -INF)  # inactive terminal rows (one block)
 
     def terminal_rows(self, z: np.ndarray, v_now: np.ndarray,
-                      terminal: tuple[np.ndarray, float, float, float] | None
-                      ) -> tuple[np.ndarray, np.ndarray]:
-        """The K + 1 terminal rows and their lower bounds for (n, c, a, s_top), or inactive.
+                      terminal: Terminal | None) -> tuple[np.ndarray, np.ndarray]:
+        """One block's K + 1 terminal rows and their lower bounds for (n, c, a, s_top), or the
+        inactive bounds (None).
 
         With y_N, v_N the predicted terminal position and velocity: K chords of the stopping
         distance s^2 / (2 a), s = -n . v_N, over the knots j s_top / K, and s <= s_top
@@ -205,7 +238,7 @@ class CondensedMPC:
         """
         K = self.cfg.terminal_segments
         if terminal is None:
-            return self._term_rows, self._term_off
+            return self._term_rows[:K + 1], self._term_off
         n, c, a, s_top = terminal
         N = self.N
         vB = n @ self.VB
@@ -215,9 +248,25 @@ class CondensedMPC:
         knots = np.linspace(0.0, s_top, K + 1)
         alpha = (knots[:-1] + knots[1:]) / (2.0 * a)
         beta = knots[:-1] * knots[1:] / (2.0 * a)
-        self._term_rows = np.vstack([yB[None, :] + alpha[:, None] * vB[None, :], vB[None, :]])
+        rows = np.vstack([yB[None, :] + alpha[:, None] * vB[None, :], vB[None, :]])
         lb = np.concatenate((c - beta - y_free - alpha * v_free, (-s_top - v_free,)))
-        return self._term_rows, lb
+        return rows, lb
+
+    def _terminal_blocks(self, z: np.ndarray, v_now: np.ndarray, terminal: list,
+                         lb_out: np.ndarray) -> None:
+        """Every block's terminal rows (into ``_term_rows``: a new array when any block is
+        active, rows of inactive blocks kept) and bounds (into ``lb_out``, (P (K + 1),))."""
+        nt = self.n_term
+        if all(t is None for t in terminal):
+            lb_out[:] = -INF
+            return
+        rows = self._term_rows.copy()
+        for p, t in enumerate(terminal):
+            if t is None:
+                lb_out[p * nt:(p + 1) * nt] = -INF
+                continue
+            rows[p * nt:(p + 1) * nt], lb_out[p * nt:(p + 1) * nt] = self.terminal_rows(z, v_now, t)
+        self._term_rows = rows
 
     def reset(self) -> None:
         """A fresh solver state, as after construction (OSQP's adapted rho included)."""
@@ -226,65 +275,74 @@ class CondensedMPC:
         self.solver_errors = 0
         self._clear_rows()
 
-    def _face_rows(self, normals: np.ndarray | None) -> np.ndarray:
-        """The obstacle rows n_i^T calB_i for (N, 3) unit normals (None: rows left inactive)."""
-        if normals is None:
-            return self._obs_block  # values kept as they are; bounds make the rows inactive
-        if self._obs_normals is not None and np.array_equal(normals, self._obs_normals):
-            return self._obs_block  # same planes as the last step: nothing to rebuild
-        self._obs_normals = normals.copy()
+    def _obstacle_rows(self, normals: list[np.ndarray | None]) -> np.ndarray:
+        """The obstacle rows (P N, 3N) for each block's (N, 3) unit normals (None: that block's
+        values kept as they are; its bounds make it inactive). The same array object while no
+        block changed (the backends then skip the matrix update)."""
+        changed = False
         N = self.N
-        if normals.strides[0] == 0:
-            # one face on every step (the paper): row i = Theta_f . calB[3i:3i+3, :]
-            rows = np.einsum("c,icjd->ijd", normals[0], self._Bb).reshape(N, 3 * N)
-        else:
-            rows = np.einsum("ic,icjd->ijd", normals, self._Bb).reshape(N, 3 * N)
-        self._obs_block = rows
-        return rows
+        for p, nrm in enumerate(normals):
+            old = self._obs_normals[p]
+            if nrm is None or (old is not None and np.array_equal(nrm, old)):
+                continue  # same planes as the last step: nothing to rebuild
+            self._obs_normals[p] = nrm.copy()
+            if nrm.strides[0] == 0:
+                # one face on every step (the paper): row i = Theta_f . calB[3i:3i+3, :]
+                rows = np.einsum("c,icjd->ijd", nrm[0], self._Bb).reshape(N, 3 * N)
+            else:
+                rows = np.einsum("ic,icjd->ijd", nrm, self._Bb).reshape(N, 3 * N)
+            self._obs_blocks[p] = rows
+            changed = True
+        if changed:
+            self._obs_stack = self._obs_blocks[0] if self.P == 1 else np.vstack(self._obs_blocks)
+        return self._obs_stack
 
     def solve(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
-              planes: tuple[np.ndarray, np.ndarray] | None,
-              alternatives: list[tuple[np.ndarray, np.ndarray]]
-              | Callable[[], list[tuple[np.ndarray, np.ndarray]]] | None = None,
-              terminal: tuple[np.ndarray, float, float, float] | None = None,
+              planes: Planes | list[Planes | None] | None,
+              alternatives: list[Planes] | Callable[[], list[Planes]] | None = None,
+              terminal: Terminal | list[Terminal | None] | None = None,
               v_now: np.ndarray | None = None) -> Solution:
-        """Solve at state z (nz,) with u_{k-1} (3,), reference (N, 3) and obstacle planes
-        ((N, 3) unit normals, (N,) offsets: n_i . y_{k+i} >= c_i) or None.
+        """Solve at state z (nz,) with u_{k-1} (3,), reference (N, 3) and obstacle planes: per
+        block ((N, 3) unit normals, (N,) offsets: n_i . y_{k+i} >= c_i) or None (a list of P; a
+        tuple: block 0's; None: no obstacle rows).
 
         ``alternatives`` (a list, or a function building it, called only when needed): other
-        plane sets tried, only when the hard QP with ``planes`` is
+        plane sets for block 0 tried, only when the hard QP with ``planes`` is
         infeasible; the feasible one with the lowest cost is used (status ``alternative``)
-        before the softened fallback. ``terminal``: (n, c, a, s_top) of the terminal rows
-        (:meth:`terminal_rows`, only when built with ``terminal=True``), ``v_now`` the current
-        velocity (m/s) they need."""
-        N = self.N
+        before the softened fallback. ``terminal``: per block (n, c, a, s_top) of the terminal
+        rows (:meth:`terminal_rows`, only when built with ``terminal=True``; a list of P, a tuple
+        for block 0, or None), ``v_now`` the current velocity (m/s) they need."""
+        N, P = self.N, self.P
+        blocks = as_blocks(planes, P)
         n_rows = self.A_hard.shape[0]
         buf = np.empty(6 * N + 2 * n_rows)  # [q (3N); Az (3N); lb; ub], filled in one call
-        if planes is None:
-            rows = self._face_rows(None)
+        if all(b is None for b in blocks):
+            normals_list: list[np.ndarray | None] = [None] * P
             _qp_vectors(self._Cz, self._qy, z, ybar.reshape(-1), self._box, u_prev,
-                        _NO_PLANES, _NO_OFFSETS, False, buf)
+                        self._no_normals, self._no_offsets, self._no_active, buf)
         else:
-            normals, offsets = planes
-            rows = self._face_rows(normals)
-            _qp_vectors(self._Cz, self._qy, z, ybar.reshape(-1), self._box, u_prev,
-                        np.ascontiguousarray(normals), np.ascontiguousarray(offsets, dtype=float),
-                        True, buf)
+            normals_list = [None if b is None else b[0] for b in blocks]
+            nrm, off, act = self._plane_arrays(blocks)
+            _qp_vectors(self._Cz, self._qy, z, ybar.reshape(-1), self._box, u_prev, nrm, off, act, buf)
+        rows = self._obstacle_rows(normals_list)
         q, Az = buf[:3 * N], buf[3 * N:6 * N]
         lb, ub = buf[6 * N:6 * N + n_rows], buf[6 * N + n_rows:]
         if self.terminal:
-            _, lb[7 * N:] = self.terminal_rows(z, np.zeros(3) if v_now is None else v_now, terminal)
-            ub[7 * N:] = INF
+            self._terminal_blocks(z, np.zeros(3) if v_now is None else v_now,
+                                  as_blocks(terminal, P), lb[self._term0:])
+            ub[self._term0:] = INF
             rows = self._dynamic(rows)
         res = self._guarded(self.hard, q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
         alts = (alternatives() if callable(alternatives) else alternatives) if res.x is None else None
         if alts:
             best = None
+            o0 = self._obs0
             for alt in alts:
                 lb_a = lb.copy()
-                lb_a[3 * N:4 * N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
-                r_a = self._guarded(self.hard, q, lb_a, ub, self._dynamic(self._face_rows(alt[0])))
+                lb_a[o0:o0 + N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
+                r_a = self._guarded(self.hard, q, lb_a, ub,
+                                    self._dynamic(self._obstacle_rows([alt[0]] + normals_list[1:])))
                 iters, t = iters + r_a.iterations, t + r_a.solve_time_s
                 if r_a.x is not None:
                     cost = 0.5 * r_a.x @ self.H @ r_a.x + q @ r_a.x
@@ -292,10 +350,11 @@ class CondensedMPC:
                         best = (cost, r_a.x, lb_a, alt)
             if best is not None:
                 if best[3] is not alts[-1]:  # leave the solver warm on the chosen rows
-                    self._guarded(self.hard, q, best[2], ub, self._dynamic(self._face_rows(best[3][0])))
+                    self._guarded(self.hard, q, best[2], ub,
+                                  self._dynamic(self._obstacle_rows([best[3][0]] + normals_list[1:])))
                 Y = (Az + self.calB @ best[1]).reshape(N, 3)
                 return Solution(best[1], Y, SolveStatus.ALTERNATIVE, res.status, iters, t)
-            rows = self._dynamic(self._face_rows(planes[0])) if planes is not None else rows
+            rows = self._dynamic(self._obstacle_rows(normals_list))
         if res.x is not None:
             dU = res.x
             status = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
@@ -304,6 +363,17 @@ class CondensedMPC:
             iters, t = iters + it2, t + t2
         Y = (Az + self.calB @ dU).reshape(N, 3)
         return Solution(dU, Y, status, res.status, iters, t)
+
+    def _plane_arrays(self, blocks: list[Planes | None]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(P, N, 3) normals, (P, N) offsets and (P,) active flags of the blocks, packed for
+        ``_qp_vectors``."""
+        nrm = np.zeros((self.P, self.N, 3))
+        off = np.zeros((self.P, self.N))
+        act = np.zeros(self.P, dtype=np.bool_)
+        for p, b in enumerate(blocks):
+            if b is not None:
+                nrm[p], off[p], act[p] = b[0], b[1], True
+        return nrm, off, act
 
     def _dynamic(self, obs_rows: np.ndarray) -> np.ndarray:
         """The values of all dynamic rows: the obstacle rows, then the terminal rows if on (the
@@ -334,24 +404,27 @@ class CondensedMPC:
     def _solve_soft(self, q, lb, ub, rows) -> tuple[np.ndarray, SolveStatus, int, float]:
         """Slack-softened re-solve: position box, obstacle and terminal rows soft, thrust box
         hard. ``lb``, ``ub``: the hard QP's bounds; ``rows``: its dynamic rows' values."""
-        N, nv = self.N, 3 * self.N
+        N, nv, P = self.N, 3 * self.N, self.P
+        PN = P * N
         if self.soft is None:
             self.soft = self._factory(*self._soft_args)
         m, n = self.A_soft.shape
         ns = n - nv
-        n_term = len(lb) - 7 * N
+        pt = P if self.terminal else 0
+        o0, i0, t0 = self._obs0, self._inp0, self._term0
         qs = np.concatenate([q, self._q_soft_tail])
         lo = np.empty(m)
         hi = np.empty(m)
         lo[:nv], hi[:nv] = -INF, ub[:nv]
         lo[nv:2 * nv], hi[nv:2 * nv] = lb[:nv], INF
-        lo[2 * nv:2 * nv + N], hi[2 * nv:2 * nv + N] = lb[nv:nv + N], INF
-        lo[2 * nv + N:3 * nv + N], hi[2 * nv + N:3 * nv + N] = lb[4 * N:7 * N], ub[4 * N:7 * N]
-        lo[3 * nv + N:3 * nv + N + ns], hi[3 * nv + N:3 * nv + N + ns] = 0.0, INF
-        lo[3 * nv + N + ns:], hi[3 * nv + N + ns:] = lb[7 * N:], INF
+        lo[2 * nv:2 * nv + PN], hi[2 * nv:2 * nv + PN] = lb[o0:o0 + PN], INF
+        lo[2 * nv + PN:3 * nv + PN], hi[2 * nv + PN:3 * nv + PN] = lb[i0:i0 + nv], ub[i0:i0 + nv]
+        lo[3 * nv + PN:3 * nv + PN + ns], hi[3 * nv + PN:3 * nv + PN + ns] = 0.0, INF
+        lo[3 * nv + PN + ns:], hi[3 * nv + PN + ns:] = lb[t0:], INF
+        n_term = len(lb) - t0
         soft_rows = np.vstack([
-            np.hstack([rows[:N], np.zeros((N, nv)), np.eye(N), np.zeros((N, ns - 4 * N))]),
-            np.hstack([rows[N:], np.zeros((n_term, ns - 1)), np.ones((n_term, 1))]),
+            np.hstack([rows[:PN], np.zeros((PN, nv)), np.eye(PN), np.zeros((PN, pt))]),
+            np.hstack([rows[PN:], np.zeros((n_term, ns - pt)), self._term_slack]),
         ])
         res = self._guarded(self.soft, qs, lo, hi, soft_rows)
         if res.x is not None:

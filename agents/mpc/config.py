@@ -30,6 +30,9 @@ class MPCConfig:
     perception_radius_m: float = 1.0  # beta of eq. (16)
     obstacle_avoidance: bool = True  # False: the paper's "without deviation" column
     avoidance: str = "paper"  # "paper" (Section 3.3) or "predictive" (agents.avoidance)
+    # how many of the observed obstacles (the paper observation's slots, nearest first) the QP
+    # avoids, one row block each; None: every slot (1: the nearest only, the ablation)
+    obstacles_used: int | None = None
     face_rule: str = "max_margin"  # paper mode: which qualifying face (select_face)
     no_face_rule: str = "vehicle_face"  # paper mode: when no face qualifies (select_face)
     # predictive mode (agents.avoidance); each component can be switched off for ablations
@@ -64,6 +67,10 @@ class MPCConfig:
         if isinstance(h, (bool, np.bool_)) or not isinstance(h, (int, np.integer)) or not 1 <= h <= MAX_HORIZON:
             raise ConfigError(f"mpc.horizon must be an int in [1, {MAX_HORIZON}], got {h!r} (the "
                               "condensed QP holds (3N)^2 numbers per vehicle)")
+        u = self.obstacles_used
+        if u is not None and (isinstance(u, (bool, np.bool_)) or not isinstance(u, (int, np.integer))
+                              or not 1 <= u <= 64):
+            raise ConfigError(f"mpc.obstacles_used must be an int in [1, 64] or null, got {u!r}")
         K = self.terminal_segments
         if isinstance(K, (bool, np.bool_)) or not isinstance(K, (int, np.integer)) or not 1 <= K <= 64:
             raise ConfigError(f"mpc.terminal_segments must be an int in [1, 64], got {K!r}")

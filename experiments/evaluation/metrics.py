@@ -12,7 +12,8 @@ the agent's per-step compute times and, when the agent reports them, its named d
 | waypoints_reached | waypoints whose ball was entered (of n_waypoints) |
 | held_last_waypoint | last reached and within hold_radius_m of it over the final 5 s |
 | collision, time_inside_s, max_penetration_m | any physics step inside the obstacle; time inside; deepest penetration |
-| min_clearance_m | min over control steps of the exact distance to the obstacle (0 if inside) |
+| min_clearance_m | min over control steps of the exact distance to the nearest obstacle (0 if inside) |
+| obstacle_hit, obstacle_hit_kind | the first obstacle entered: its index in the mission's obstacles and its kind ("box", "turned_box", "hull", ...); -1 and "" when none was |
 | position_box_violations | control steps in which a physics step left the position box |
 | thrust_box_violations | actions outside the thrust box (clipped by the env) |
 | qp_fallback_steps, qp_inaccurate_steps, no_face_steps | MPC only: softened/held steps, inaccurate solves, steps with no qualifying face |
@@ -136,6 +137,8 @@ def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold
     held = bool(last.any() and np.all(np.linalg.norm(pos[tail] - wq, axis=1) <= hold_radius_m))
     inside = cols["inside_obstacle_steps"]
     clear = cols["clearance_m"]
+    hits = cols["obstacle_hit"][cols["obstacle_hit"] >= 0] if "obstacle_hit" in cols else []
+    first_hit = int(hits[0]) if len(hits) else -1
     ms = 1e3 * np.asarray(compute_times_s, dtype=float) if len(compute_times_s) else np.array([math.nan])
     return {
         "steps": len(t),
@@ -151,6 +154,8 @@ def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold
         "time_inside_s": float(inside.sum() / physics_rate_hz),
         "max_penetration_m": float(np.max(cols["penetration_m"])),
         "min_clearance_m": float(clear.min()) if mission.obstacle is not None else math.nan,
+        "obstacle_hit": first_hit,
+        "obstacle_hit_kind": mission.obstacles[first_hit].kind if first_hit >= 0 else "",
         "position_box_violations": int(np.count_nonzero(cols["out_of_bounds"])),
         "thrust_box_violations": int(np.count_nonzero(cols["action_clipped"])),
         # the MPC's diagnostics (agents.protocol): NaN for agents that keep none

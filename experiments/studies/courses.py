@@ -1,50 +1,78 @@
 """The agents on the held-out course sets (``WaypointQuadCourse-v0``'s tiers) and on single
-boxes turned about z: where each one breaks.
+boxes turned about z: where each one breaks, and why.
 
-    python -m experiments.studies.courses --overwrite    # about 3 minutes on 2 cores
+    python -m experiments.studies.courses --overwrite    # about 15 minutes on 2 cores
 
-Flies every agent below (the course-trained PPO once trained: ``python -m experiments.train
---config configs/ppo/ppo_courses.yaml --seeds 0 --out results/courses/ppo``) over
-``configs/scenarios/course_<tier>_heldout.yaml`` (100 missions per tier) and
-``rotated_heldout.yaml`` (100 random missions, each with a box turned 20-60 degrees about z) and
-``random_heldout.yaml`` (the single-obstacle held-out set of the comparison) with
-``experiments.evaluate`` into ``results/courses/<agent>/<set>/`` and writes
-``results/courses/table.md``: success, collided and left-the-box rates with their 95 %
-bootstrap intervals (the evaluation's own aggregates, ``experiments.evaluation.report``).
+Flies every agent below (the course-trained PPO runs once trained: ``python -m experiments.train
+--config configs/ppo/ppo_courses.yaml --seeds 0 --out results/courses/ppo``, and
+``configs/ppo/ppo_courses_curriculum.yaml`` into ``results/courses/ppo_curriculum``) over
+``configs/scenarios/course_<tier>_heldout.yaml`` (100 missions per tier; the paper observation
+holds the 8 nearest obstacles there, a learned policy its own slots), ``rotated_heldout.yaml``
+(100 random missions, each with a box turned 20-60 degrees about z) and ``random_heldout.yaml``
+(the single-obstacle held-out set of the comparison) through ``experiments.evaluation``'s public
+``evaluate`` into ``results/courses/<agent>/<set>/`` (the files ``experiments.evaluate`` writes),
+then writes
+
+* ``results/courses/table.md``: success, collided and left-the-box rates with their 95 %
+  bootstrap intervals (the evaluation's own aggregates, ``experiments.evaluation.report``), the
+  median nearest clearance, and the kinds of the obstacles hit;
+* ``results/courses/failures.md``: per tier and agent, the failed missions by cause (which kind
+  of obstacle was hit, the position box left, stalled short of a waypoint);
+* ``results/courses/gallery_<set>.png``: per set, up to four failed missions per agent, seen
+  from above (obstacles red, the path blue, its parts inside an obstacle green).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
-from ..evaluation.evaluate import main as evaluate_main
-from ..evaluation.report import AGGREGATES, bootstrap_ci
+from ..evaluation.evaluate import write_outputs
+from ..evaluation.report import AGGREGATES, bootstrap_ci, success
+from ..evaluation.runner import evaluate
 
 TIERS = ("easy", "medium", "hard")
 #: (folder, scenario file, label) of every set
 SETS = tuple((t, f"course_{t}_heldout", f"{t} course") for t in TIERS) + \
     (("rotated", "rotated_heldout", "one turned box"), ("random_heldout", "random_heldout", "one box (random_heldout)"))
-#: (folder, label, evaluate arguments)
-AGENTS: tuple[tuple[str, str, list[str]], ...] = (
-    ("mpc_paper_rule", "MPC, paper rule, beta = 1.0 m (nearest obstacle observed)",
-     ["--mpc", "perception_radius_m=1.0"]),
-    ("mpc_predictive", "MPC, predictive avoidance (nearest obstacle observed)",
-     ["--mpc", "avoidance=predictive", "--mpc", "solver=daqp"]),
-    ("ppo_seed3", "PPO seed 3 (results/ppo, trained on one obstacle)", ["--agent", "results/ppo/seed3"]),
-    ("ppo_courses_seed0", "PPO seed 0 trained on medium courses (results/courses/ppo)",
-     ["--agent", "results/courses/ppo/seed0"]),
-    ("velocity", "velocity tracking (obstacle-blind)", ["--agent", "velocity"]),
+#: (folder, label, agent spec, MPC overrides)
+AGENTS: tuple[tuple[str, str, str, dict], ...] = (
+    ("mpc_paper_rule", "MPC, paper rule per obstacle, beta = 1.0 m", "mpc",
+     {"perception_radius_m": 1.0}),
+    ("mpc_paper_rule_nearest", "MPC, paper rule, beta = 1.0 m, nearest obstacle only", "mpc",
+     {"perception_radius_m": 1.0, "obstacles_used": 1}),
+    ("mpc_predictive", "MPC, predictive avoidance per obstacle", "mpc",
+     {"avoidance": "predictive", "solver": "daqp"}),
+    ("mpc_predictive_nearest", "MPC, predictive avoidance, nearest obstacle only", "mpc",
+     {"avoidance": "predictive", "solver": "daqp", "obstacles_used": 1}),
+    ("ppo_seed3", "PPO seed 3 (results/ppo, trained on one obstacle)", "results/ppo/seed3", {}),
+    ("ppo_courses_seed0", "PPO seed 0, 15 min on medium courses, rl@3 (results/courses/ppo)",
+     "results/courses/ppo/seed0", {}),
+    ("ppo_curriculum_seed0", "PPO seed 0, 30 min, tier curriculum, rl@4 (results/courses/ppo_curriculum)",
+     "results/courses/ppo_curriculum/seed0", {}),
+    ("velocity", "velocity tracking (obstacle-blind)", "velocity", {}),
 )
 ROWS = ("success", "collided", "left the box")
+GALLERY_PER_AGENT = 4
 
 
-def _rates(episodes_csv: Path) -> dict[str, tuple[float, float, float]]:
-    with open(episodes_csv, newline="") as fh:
-        rows = [{k: _value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+def cause(m: dict) -> str:
+    """Why a mission failed (``""`` for a success): the kind of the first obstacle hit, the
+    position box left, or the waypoints short of the last."""
+    if success(m):
+        return ""
+    if m["collision"]:
+        return f"hit a {m.get('obstacle_hit_kind') or 'obstacle'}"
+    if m["position_box_violations"] > 0:
+        return "left the box"
+    return f"stalled at {m['waypoints_reached']}/{m['n_waypoints']} waypoints"
+
+
+def _rates(rows: list[dict]) -> dict[str, tuple[float, float, float]]:
     out = {}
     for a in AGGREGATES:
         if a.short in ROWS:
@@ -65,42 +93,143 @@ def _value(v: str):
             return v
 
 
+def _rows(episodes_csv: Path) -> list[dict]:
+    with open(episodes_csv, newline="") as fh:
+        return [{k: _value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: str) -> list:
+    """One agent on one set: its folder's files, and the failed episodes (with their paths)."""
+    solver = mpc.get("solver")
+    overrides = {k: v for k, v in mpc.items() if k != "solver"}
+    episodes = evaluate(scenarios, spec, solver, progress=False,
+                        mpc_overrides=overrides or None)
+    flags = "".join(f" --mpc {k}={v}" for k, v in overrides.items()) + (f" --solver {solver}" if solver else "")
+    header = (f"# Scenario set `{scenarios}`, agent `{spec}` ({label})\n\n"
+              f"Produced by `python -m experiments.studies.courses --overwrite` (the same as "
+              f"`python -m experiments.evaluate --scenarios configs/scenarios/{scenarios}.yaml "
+              f"--agent {spec}{flags}`); metric definitions in `experiments/evaluation/metrics.py`.\n\n")
+    write_outputs(episodes, out / folder / scenarios_folder(scenarios), header, figures=False, agent=spec)
+    return [e for e in episodes if not success(e.metrics)]
+
+
+def scenarios_folder(scenarios: str) -> str:
+    return next(sub for sub, sc, _ in SETS if sc == scenarios)
+
+
+def gallery(failed: dict[str, list], set_label: str, path: Path) -> Path | None:
+    """Up to GALLERY_PER_AGENT failed missions per agent (rows), seen from above."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .plots import draw_episode
+
+    rows = [(label, eps[:GALLERY_PER_AGENT]) for label, eps in failed.items() if eps]
+    if not rows:
+        return None
+    fig, axes = plt.subplots(len(rows), GALLERY_PER_AGENT, figsize=(3.2 * GALLERY_PER_AGENT, 3.0 * len(rows)),
+                             squeeze=False)
+    for r, (label, eps) in enumerate(rows):
+        for c in range(GALLERY_PER_AGENT):
+            ax = axes[r, c]
+            if c >= len(eps):
+                ax.axis("off")
+                continue
+            e = eps[c]
+            draw_episode(ax, e, (0, 1))
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(f"seed {e.scenario.seed}: {cause(e.metrics)}", fontsize=8)
+            if c == 0:
+                ax.set_ylabel(label, fontsize=7)
+    fig.suptitle(f"Failed missions, {set_label} (top view, x-y; obstacles red, path blue, inside green)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="results/courses", help="output folder")
-    ap.add_argument("--reuse", action="store_true", help="only rebuild the table from the folders")
+    ap.add_argument("--reuse", action="store_true",
+                    help="only rebuild the tables from the folders (no gallery)")
     ap.add_argument("--overwrite", action="store_true", help="replace the results in --out")
+    ap.add_argument("--only", action="append", default=None,
+                    help="fly only this agent folder (repeatable); the tables cover every folder present")
     args = ap.parse_args(argv)
     out = Path(args.out)
     if not args.reuse and (out / "table.md").exists() and not args.overwrite:
         ap.error(f"--out {str(out)!r} already holds results (table.md): pass --overwrite")
+    agents = [a for a in AGENTS if (out / a[0]).is_dir() or not args.reuse]
     if not args.reuse:
-        for folder, _, extra in AGENTS:
+        failed: dict[str, dict[str, list]] = {sub: {} for sub, _, _ in SETS}
+        for folder, label, spec, mpc in AGENTS:
+            if args.only and folder not in args.only:
+                continue
+            if spec.startswith("results/") and not Path(spec).is_dir():
+                print(f"skipping {folder}: no run at {spec}")
+                continue
             for sub, scenarios, _ in SETS:
-                code = evaluate_main(["--scenarios", scenarios, *extra, "--quiet",
-                                      "--no-figures", "--overwrite", "--out", str(out / folder / sub)])
-                if code != 0:
-                    return code
-    lines = ["# Today's agents on the held-out courses", "",
+                failed[sub][label] = _fly(out, folder, label, spec, mpc, scenarios)
+        for sub, _, set_label in SETS:
+            if not args.only:
+                gallery(failed[sub], set_label, out / f"gallery_{sub}.png")
+        agents = [a for a in AGENTS if (out / a[0]).is_dir()]
+    _tables(out, agents)
+    return 0
+
+
+def _tables(out: Path, agents: list) -> None:
+    """table.md and failures.md from the folders' episodes.csv."""
+    lines = ["# The agents on the held-out courses", "",
              "Produced by `python -m experiments.studies.courses --overwrite`: 100 held-out courses per tier "
-             "(seeds 900000-900299, `configs/scenarios/course_<tier>_heldout.yaml`) and 100 random "
+             "(seeds 900000-900299, `configs/scenarios/course_<tier>_heldout.yaml`; the paper observation "
+             "holds the 8 nearest obstacles, a learned policy gets the slots it was trained with), 100 random "
              "missions each with one box turned 20-60 degrees about z (seeds 920000-920099, "
              "`rotated_heldout.yaml`) and the comparison's single-obstacle `random_heldout` set, "
-             "collisions recorded and flight going on. No agent was "
-             "built for several obstacles: the MPC and PPO observe the nearest one only (the paper "
-             "layout's slot 0, rl@3's obstacle features), the velocity tracker none; the shipped "
-             "PPO was trained on one axis-aligned box, the course-trained PPO for 15 minutes on "
-             "medium courses (`configs/ppo/ppo_courses.yaml`). Rates in %, 95 % bootstrap "
-             "intervals in brackets; per-mission rows in each folder's `summary.md`.", "",
-             "| agent | set | success | collided | left the box |", "|---|---|---|---|---|"]
-    for folder, label, _ in AGENTS:
+             "collisions recorded and flight going on. The MPC rows avoid each observed obstacle in its own "
+             "row block (the paper's face rule per obstacle within beta; the predictive planes and terminal "
+             "rows per obstacle in range), or, in the rows marked so, the nearest only (`--mpc "
+             "obstacles_used=1`, the ablation); the velocity tracker is obstacle-blind. Rates in %, 95 % "
+             "bootstrap intervals in brackets; clearance: the median over missions of the nearest approach "
+             "to any obstacle (m); hits: the kinds of the first obstacle entered in the collided missions. "
+             "Failures by cause in `failures.md`, drawn in `gallery_<set>.png`; per-mission rows in each "
+             "folder's `summary.md`.", "",
+             "| agent | set | success | collided | left the box | clearance [m] | hits |",
+             "|---|---|---|---|---|---|---|"]
+    fail_lines = ["# Why the failed missions failed", "",
+                  "Produced by `python -m experiments.studies.courses --overwrite` from each folder's "
+                  "`episodes.csv` (`experiments.studies.courses.cause`): the first obstacle hit and its "
+                  "kind, else the position box left, else the waypoints short of the last.", ""]
+    for sub, _, set_label in SETS:
+        fail_lines += [f"## {set_label}", "", "| agent | failed | causes |", "|---|---|---|"]
+        for folder, label, _, _ in agents:
+            f = out / folder / sub / "episodes.csv"
+            if not f.is_file():
+                continue
+            rows = _rows(f)
+            causes = Counter(cause(m) for m in rows if not success(m))
+            fail_lines.append(f"| {label} | {sum(causes.values())} / {len(rows)} | "
+                              + ", ".join(f"{c} {n}" for c, n in causes.most_common()) + " |")
+        fail_lines.append("")
+    for folder, label, _, _ in agents:
         for sub, _, set_label in SETS:
-            r = _rates(out / folder / sub / "episodes.csv")
+            f = out / folder / sub / "episodes.csv"
+            if not f.is_file():
+                continue
+            rows = _rows(f)
+            r = _rates(rows)
             cells = [f"{r[k][0]:.0f} [{r[k][1]:.0f}, {r[k][2]:.0f}]" for k in ROWS]
-            lines.append(f"| {label} | {set_label} | " + " | ".join(cells) + " |")
+            clear = np.nanmedian([float(m["min_clearance_m"]) for m in rows])
+            kinds = Counter(m.get("obstacle_hit_kind") or "?" for m in rows if m["collision"])
+            hits = ", ".join(f"{k} {n}" for k, n in kinds.most_common()) or "-"
+            lines.append(f"| {label} | {set_label} | " + " | ".join(cells) + f" | {clear:.2f} | {hits} |")
     (out / "table.md").write_text("\n".join(lines) + "\n")
+    (out / "failures.md").write_text("\n".join(fail_lines))
     print("\n".join(lines))
-    return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,177 @@
+"""The MPC with several obstacles: one row block per observed obstacle in the condensed QP (same
+variables, only rows grow), the paper's rule per obstacle, the predictive planes and terminal rows
+per obstacle, and the softened fallback's structure with several blocks."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wpmpc_gym  # noqa: F401
+from agents.mpc import CondensedMPC, MPCAgent, MPCConfig
+from agents.qp import INF, make_backend
+from wpmpc_gym.config import ConfigError
+
+T, N = 0.1, 20
+BOX = (np.full(3, -5.0), np.full(3, 50.0))
+FBOX = (np.array([-1.0, -1, 2]), np.array([1.0, 1, 20]))
+
+
+def _instance(rng):
+    y = rng.uniform(5, 15, size=3)
+    z = np.r_[rng.normal(scale=0.05, size=6), y]
+    u_prev = rng.uniform(FBOX[0], FBOX[1]) + np.array([0, 0, -9.81])
+    ybar = y + np.cumsum(rng.normal(scale=0.4, size=(N, 3)), axis=0)
+    return y, z, u_prev, ybar
+
+
+def _face(rng, y, gap):
+    n = rng.normal(size=3)
+    n /= np.linalg.norm(n)
+    return np.broadcast_to(n, (N, 3)), np.full(N, float(n @ y - gap))
+
+
+class _Recorder:
+    """A backend factory keeping the last hard QP's bounds (what each row block was given)."""
+
+    def __init__(self):
+        self.last = None
+
+    def __call__(self, name, P, A, pattern, dyn, settings):
+        inner = make_backend(name, P, A, pattern, dyn, settings)
+        rec = self
+
+        class Wrapped:
+            def solve(self, q, l, u, dynamic_values=None):
+                rec.last = (l.copy(), u.copy(), None if dynamic_values is None else dynamic_values.copy())
+                return inner.solve(q, l, u, dynamic_values)
+
+            def reset(self):
+                inner.reset()
+
+        return Wrapped()
+
+
+@pytest.mark.parametrize("solver", ["daqp", "osqp"])
+def test_an_inactive_block_changes_nothing_and_an_active_one_binds(solver):
+    """P = 3 blocks with only block 0 given equal the one-block QP (the extra rows have infinite
+    bounds); with a second face in block 2 both faces hold on every predicted output, and the
+    QP's variables are the same 3N."""
+    rng = np.random.default_rng(4)
+    cfg = MPCConfig(solver=solver)
+    one = CondensedMPC(cfg, T, 1.0, 9.81, *BOX, *FBOX)
+    three = CondensedMPC(cfg, T, 1.0, 9.81, *BOX, *FBOX, n_obstacles=3)
+    assert one.H.shape == three.H.shape == (3 * N, 3 * N)
+    assert three.A_hard.shape[0] == one.A_hard.shape[0] + 2 * N
+    tol = 1e-6 if solver == "daqp" else 1e-3
+    for _ in range(10):
+        y, z, u_prev, ybar = _instance(rng)
+        f0, f1 = _face(rng, y, 0.8), _face(rng, y, 1.2)
+        a = one.solve(z, u_prev, ybar, f0)
+        b = three.solve(z, u_prev, ybar, [f0, None, None])
+        np.testing.assert_allclose(a.dU, b.dU, atol=tol)
+        c = three.solve(z, u_prev, ybar, [f0, None, f1])
+        assert c.status in ("optimal", "inaccurate")
+        for n, th in (f0, f1):
+            assert np.all(c.Y @ n[0] >= th[0] - 1e-4)
+
+
+def test_terminal_rows_are_built_per_block():
+    """Each active block gets its own K + 1 terminal rows and bounds (terminal_rows of its own
+    (n, c, a, s_top)); an inactive block's rows are unbounded."""
+    cfg = MPCConfig(solver="daqp")
+    rec = _Recorder()
+    qp = CondensedMPC(cfg, T, 1.0, 9.81, *BOX, *FBOX, backend_factory=rec, terminal=True, n_obstacles=3)
+    rng = np.random.default_rng(5)
+    y, z, u_prev, ybar = _instance(rng)
+    v = np.array([1.0, 0.5, 0.0])
+    f0, f2 = _face(rng, y, 2.0), _face(rng, y, 3.0)
+    t0 = (f0[0][0], float(f0[1][0]), 0.8, 4.0)
+    t2 = (f2[0][0], float(f2[1][0]), 0.6, 4.0)
+    qp.solve(z, u_prev, ybar, [f0, None, f2], terminal=[t0, None, t2], v_now=v)
+    lb, ub, dyn = rec.last
+    nt = cfg.terminal_segments + 1
+    term0 = 6 * N + 3 * N
+    for p, t in ((0, t0), (2, t2)):
+        rows, bounds = qp.terminal_rows(z, v, t)
+        np.testing.assert_array_equal(lb[term0 + p * nt:term0 + (p + 1) * nt], bounds)
+        np.testing.assert_array_equal(dyn[3 * N + p * nt:3 * N + (p + 1) * nt], rows)
+    assert np.all(lb[term0 + nt:term0 + 2 * nt] <= -INF) and np.all(ub[term0:] >= INF)
+    assert np.all(lb[3 * N + N:3 * N + 2 * N] <= -INF)  # block 1's obstacle rows inactive
+
+
+def test_conflicting_blocks_fall_back_to_the_softened_qp():
+    """Two blocks that cannot both hold (x >= 1 and x <= -1 on every step): the hard QP is
+    infeasible and the softened QP, with a slack per obstacle row and per block's terminal rows,
+    returns a finite plan within the thrust box."""
+    cfg = MPCConfig(solver="daqp")
+    qp = CondensedMPC(cfg, T, 1.0, 9.81, *BOX, *FBOX, terminal=True, n_obstacles=2)
+    z = np.r_[np.zeros(6), [0.0, 0.0, 5.0]]
+    u_prev = np.zeros(3)
+    ybar = np.tile([0.0, 0.0, 5.0], (N, 1))
+    right = (np.broadcast_to([1.0, 0, 0], (N, 3)), np.full(N, 1.0))
+    left = (np.broadcast_to([-1.0, 0, 0], (N, 3)), np.full(N, 1.0))
+    sol = qp.solve(z, u_prev, ybar, [right, left],
+                   terminal=[(np.array([1.0, 0, 0]), 1.0, 0.8, 3.0), (np.array([-1.0, 0, 0]), 1.0, 0.8, 3.0)],
+                   v_now=np.zeros(3))
+    assert sol.status == "soft_fallback" and sol.qp_status == "infeasible"
+    assert np.all(np.isfinite(sol.dU))
+    U = u_prev + sol.dU.reshape(N, 3).cumsum(0)
+    assert np.all(U >= FBOX[0] - [0, 0, 9.81] - 1e-6) and np.all(U <= FBOX[1] - [0, 0, 9.81] + 1e-6)
+
+
+def _active_blocks(rec, P):
+    """Row blocks of the last hard QP with finite lower bounds (obstacles constrained)."""
+    lb = rec.last[0]
+    return [p for p in range(P) if lb[3 * N + p * N] > -INF]
+
+
+def test_the_paper_rule_applies_per_obstacle_within_beta():
+    """Two boxes either side of a straight leg, both within beta at the start: each one's
+    selected face (select_face, Section 3.3) constrains the plan in its own block, and every
+    predicted output stays outside both faces; the nearest-only ablation builds one block."""
+    from agents.mpc import select_face
+    from wpmpc_gym.obstacle import Polytope
+
+    lo = ([1.0, 0.6, 1.5], [1.0, -1.6, 1.5])
+    hi = ([2.0, 1.6, 2.5], [2.0, -0.6, 2.5])
+    boxes = [{"box_min_m": a, "box_max_m": b} for a, b in zip(lo, hi)]
+    env = gym.make("WaypointQuad-v0", config="paper", waypoints=[[0.5, 0, 2], [6, 0, 2]],
+                   obstacles=boxes, max_obstacles=2, observed_obstacles=2, reference_speed=2.0)
+    obs, _ = env.reset(seed=0)
+    rec = _Recorder()
+    agent = MPCAgent.from_env(env, backend_factory=rec, perception_radius_m=1.5)
+    agent.predict(obs)
+    assert _active_blocks(rec, 2) == [0, 1]
+    Y = agent.last_plans[0].Y
+    r, w = obs[0:3], obs[13:16]
+    for a, b in zip(lo, hi):
+        poly = Polytope.box(a, b)
+        f, _ = select_face(r, w, poly.normals, poly.offsets, poly.distance(r), 1.5)
+        assert f >= 0
+        assert np.all(Y @ poly.normals[f] >= poly.offsets[f] - 1e-5)
+    nearest = MPCAgent.from_env(env, perception_radius_m=1.5, obstacles_used=1)
+    nearest.predict(obs)
+    assert nearest.qps[0].P == 1
+    with pytest.raises(ConfigError, match="obstacles_used"):
+        MPCAgent.from_env(env, obstacles_used=0)
+
+
+def test_the_predictive_mode_keeps_clear_of_a_corridor_of_boxes():
+    """The predictive MPC through the 8-box corridor of benchmarks/mpc_obstacles.py: the boxes
+    in range get their own blocks (six or more at once at some step); the flight enters none
+    and reaches the waypoint."""
+    from benchmarks.mpc_obstacles import K, corridor_env
+
+    env = corridor_env()
+    rec = _Recorder()
+    agent = MPCAgent.from_env(env, backend_factory=rec, avoidance="predictive", solver="daqp")
+    obs, _ = env.reset(seed=0)
+    most = 0
+    while True:
+        a, _ = agent.predict(obs)
+        most = max(most, len(_active_blocks(rec, K)))
+        obs, _, term, trunc, info = env.step(a)
+        assert not info["inside_obstacle"]
+        if term or trunc:
+            break
+    assert info["waypoints_reached"] == 2 and most >= 6
