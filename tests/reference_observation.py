@@ -29,7 +29,7 @@ def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def rl_observation_reference(core: Any) -> np.ndarray:
-    """(n, 46 + 5F + (M - 1)(8 + 5F)) RL features (rl@3, or rl@4 for M > 1 observed obstacles)
+    """(n, 46 + 5F, or 47 + 5F + (M - 1)(8 + 5F)) RL features (rl@3, or rl@4 for M > 1 observed obstacles)
     of a ``QuadBatch`` from its paper observation ``core.obs``.
 
     Reads from the core only what the paper observation lacks and the MPC could know as well:
@@ -85,13 +85,13 @@ def rl_observation_reference(core: Any) -> np.ndarray:
             b = rl_slot(s, F)
             out[:, b + 7] = _obstacle_features(paper, r, v, w, v_ref, F, *obstacle_slot(s, F), out,
                                                b, b + RL_SLOT_FACES)
-        ob = core.obstacles  # RL_LEG_BLOCKED over every obstacle of the set
+        ob = core.obstacles  # RL_ANY_LEG_BLOCKED: over every obstacle of the set
         any_blocked = np.zeros(n, dtype=bool)
         for k in range(ob.n_faces.shape[1]):
             real_k = ob.n_faces[:, k] > 0
             t_k = segment_entry(r, w, ob.normals[:, k], ob.offsets[:, k], LEG_BLOCKED_MARGIN_M)
             any_blocked |= real_k & np.isfinite(t_k)
-        out[:, RL_LEG_BLOCKED] = any_blocked
+        out[:, rl_any_leg_blocked(F)] = any_blocked
     return out
 
 

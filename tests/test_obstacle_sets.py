@@ -172,39 +172,35 @@ def test_a_turned_box_is_the_box_turned_about_z():
 def test_rl4_observes_the_m_nearest_and_the_leg_blocked_flag_over_all():
     """rl@4 (rl with observed_obstacles M > 1): the compiled rows equal the numpy statement
     (tests/reference_observation.py) on 32 vehicles flying medium courses under random thrust;
-    slot 0 sits at rl@3's places, RL_LEG_BLOCKED is over every obstacle of the set (so never
-    below the nearest obstacle's own flag), and M = 1 keeps rl@3 (the layout shipped policies
-    record)."""
+    its first entries are rl@3's for the nearest obstacle, bit for bit, RL_ANY_LEG_BLOCKED is over
+    every obstacle of the set (never below the nearest's own flag), and M = 1 keeps rl@3 (the
+    layout shipped policies record)."""
     from reference_observation import rl_observation_reference
 
-    from wpmpc_gym.observation import RL_FACES, RL_LEG_BLOCKED, layout_id, rl_observation, rl_slot
+    from wpmpc_gym.observation import (RL_FACES, RL_LEG_BLOCKED, layout_id, rl_any_leg_blocked,
+                                       rl_observation, rl_slot)
     from wpmpc_gym.vector_env import WaypointQuadVectorEnv
 
     assert (layout_id("rl"), layout_id("rl", 4), layout_id("paper", 4)) == ("rl@3", "rl@4", "paper@1")
     M, F = 4, 8
-    venv = WaypointQuadVectorEnv(32, config="paper", course_difficulty="medium", max_obstacles=6,
-                                 observation="rl", observed_obstacles=M, dtype="float64")
-    assert venv.single_observation_space.shape == (RL_FACES + 5 * F + (M - 1) * (8 + 5 * F),)
-    obs, _ = venv.reset(seed=5)
+    kw = dict(config="paper", course_difficulty="medium", max_obstacles=6, observation="rl", dtype="float64")
+    venv = WaypointQuadVectorEnv(32, observed_obstacles=M, **kw)
+    one = WaypointQuadVectorEnv(32, **kw)
+    assert venv.single_observation_space.shape == (RL_FACES + 5 * F + 1 + (M - 1) * (8 + 5 * F),)
+    o4, _ = venv.reset(seed=5)
+    o1, _ = one.reset(seed=5)
     core = venv._b.core
     rng = np.random.default_rng(5)
     seen_slot3 = blocked = 0
     for _ in range(80):
-        obs, *_ = venv.step(rng.uniform(-3, 3, (32, 3)) + [0.0, 0.0, 9.81])
+        u = rng.uniform(-3, 3, (32, 3)) + [0.0, 0.0, 9.81]
+        o4, *_ = venv.step(u)
+        o1, *_ = one.step(u)
         new = rl_observation(core)
         np.testing.assert_allclose(new, rl_observation_reference(core), rtol=0, atol=1e-13)
-        assert venv.single_observation_space.contains(obs[0])
+        assert venv.single_observation_space.contains(o4[0])
+        np.testing.assert_array_equal(o4[:, :RL_FACES + 5 * F], o1)  # the nearest's: rl@3's
+        assert np.all(o4[:, rl_any_leg_blocked(F)] >= o1[:, RL_LEG_BLOCKED])
         seen_slot3 += int(new[:, rl_slot(3, F)].sum())
-        # the nearest obstacle's own flag, as rl@3 computes it (the same env with M = 1)
-        blocked += int((new[:, RL_LEG_BLOCKED] > 0).sum())
-    assert seen_slot3 > 0 and blocked > 0  # the far slots and the flag were exercised
-    one = WaypointQuadVectorEnv(32, config="paper", course_difficulty="medium", max_obstacles=6,
-                                observation="rl", dtype="float64")
-    o1, _ = one.reset(seed=5)
-    o4, _ = WaypointQuadVectorEnv(32, config="paper", course_difficulty="medium", max_obstacles=6,
-                                  observation="rl", observed_obstacles=M, dtype="float64").reset(seed=5)
-    assert o1.shape[1] == RL_FACES + 5 * F
-    head = slice(0, RL_FACES + 5 * F)
-    same = np.delete(np.arange(RL_FACES + 5 * F), RL_LEG_BLOCKED)
-    np.testing.assert_array_equal(o4[:, head][:, same], o1[:, same])  # slot 0 is rl@3's
-    assert np.all(o4[:, RL_LEG_BLOCKED] >= o1[:, RL_LEG_BLOCKED])
+        blocked += int((new[:, rl_any_leg_blocked(F)] > new[:, RL_LEG_BLOCKED]).sum())
+    assert seen_slot3 > 0 and blocked > 0  # the far slots and the set-wide flag were exercised

@@ -69,9 +69,9 @@ With several obstacles and M = 1 the obstacle features (RL_HAS_OBSTACLE to RL_LE
 RL_FACES) are those of the nearest (the paper layout's slot 0).
 
 ### Several observed obstacles: layout rl@4 (``observed_obstacles`` = M > 1)
-The rl@3 entries above for the nearest obstacle, except that RL_LEG_BLOCKED is 1 when the segment
-r -> w(j) meets any obstacle of the mission (all K, inflated by 0.3 m), then M - 1 slots of
-8 + 5 F entries, the second nearest first (``rl_slot``):
+The rl@3 entries above for the nearest obstacle, entry for entry, then RL_ANY_LEG_BLOCKED (1 when
+the segment r -> w(j) meets any obstacle of the mission, all K, inflated by 0.3 m), then M - 1
+slots of 8 + 5 F entries, the second nearest first (``rl_slot``):
 
 | offset | content |
 |---|---|
@@ -83,7 +83,7 @@ r -> w(j) meets any obstacle of the mission (all K, inflated by 0.3 m), then M -
 | 7 | 1 when the segment r -> w(j) meets this obstacle inflated by 0.3 m |
 | 8: | its F face rows, as RL_FACES |
 
-An empty slot is all zeros. Layout size 46 + 5 F + (M - 1)(8 + 5 F).
+An empty slot is all zeros. Layout size 47 + 5 F + (M - 1)(8 + 5 F).
 
 RL_VELOCITY_CHANGE is the one step of history the MPC's velocity form has (it reads x_{k-1}):
 with the previous thrust it carries the disturbance's effect, never f_d itself.
@@ -178,12 +178,19 @@ def obs_dim(max_faces: int, observation: str = "paper", slots: int = 1) -> int:
     obstacle slots."""
     if observation == "paper":
         return OBS_FACES + 4 * max_faces + (slots - 1) * (4 + 4 * max_faces)
-    return RL_FACES + 5 * max_faces + (slots - 1) * (RL_SLOT_FACES + 5 * max_faces)
+    if slots == 1:
+        return RL_FACES + 5 * max_faces
+    return RL_FACES + 5 * max_faces + 1 + (slots - 1) * (RL_SLOT_FACES + 5 * max_faces)
+
+
+def rl_any_leg_blocked(max_faces: int) -> int:
+    """Index of rl@4's RL_ANY_LEG_BLOCKED (after rl@3's entries; table above)."""
+    return RL_FACES + 5 * max_faces
 
 
 def rl_slot(s: int, max_faces: int) -> int:
     """First index of the RL layout's obstacle slot s >= 1 (rl@4; table above)."""
-    return RL_FACES + 5 * max_faces + (s - 1) * (RL_SLOT_FACES + 5 * max_faces)
+    return RL_FACES + 5 * max_faces + 1 + (s - 1) * (RL_SLOT_FACES + 5 * max_faces)
 
 
 def obstacle_slot(s: int, max_faces: int) -> tuple[int, int, int]:
@@ -231,6 +238,8 @@ def rl_bounds(cfg: Any) -> tuple[np.ndarray, np.ndarray]:
     for k in (RL_WAYPOINT_DIST, RL_IS_LAST, RL_LAST_REACHED, RL_TIME_LEFT, RL_HAS_OBSTACLE,
               RL_PROXIMITY, RL_CONTACT_SOON, RL_LEG_BLOCKED, RL_REFERENCE_SPEED):
         lo[k] = 0.0
+    if M > 1:
+        lo[rl_any_leg_blocked(F)] = 0.0
     for slot in range(1, M):
         b = rl_slot(slot, F)
         hi[b + 5], lo[b + 5] = 3.0, -3.0  # closing speed
@@ -327,7 +336,7 @@ def _clip(x, lo, hi):
 def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_action, F, M,
              set_normals, set_offsets, set_n_faces, out):
     """The RL features (layout above) of every vehicle, written into ``out`` (zeros on entry):
-    rl@3 for M = 1 observed obstacle slots, rl@4 for M > 1 (RL_LEG_BLOCKED then over the whole
+    rl@3 for M = 1 observed obstacle slots, rl@4 for M > 1 (RL_ANY_LEG_BLOCKED over the whole
     obstacle set ``set_*``: normals (n, K, F, 3), offsets (n, K, F), face counts (n, K))."""
     u_w = np.empty(3)
     v_d = np.empty(3)
@@ -381,20 +390,20 @@ def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_a
         o[34] = 1.0 - steps[v] / max_steps  # RL_TIME_LEFT
         # the nearest obstacle (slot 0) at rl@3's places, then rl@4's further slots
         blocked = _rl_obstacle(p, o, v_ref, F, _TO_OBSTACLE0, OBS_HAS_OBSTACLE, OBS_FACES, 35, RL_FACES)
+        o[RL_LEG_BLOCKED] = 1.0 if blocked else 0.0
         if M == 1:
-            o[RL_LEG_BLOCKED] = 1.0 if blocked else 0.0
             continue
         for s in range(1, M):
             to0 = OBS_FACES + 4 * F + (s - 1) * (4 + 4 * F)  # obstacle_slot(s, F)
-            b = RL_FACES + 5 * F + (s - 1) * (RL_SLOT_FACES + 5 * F)  # rl_slot(s, F)
+            b = RL_FACES + 5 * F + 1 + (s - 1) * (RL_SLOT_FACES + 5 * F)  # rl_slot(s, F)
             if _rl_obstacle(p, o, v_ref, F, to0, to0 + 3, to0 + 4, b, b + RL_SLOT_FACES):
                 o[b + 7] = 1.0
-        for k in range(set_n_faces.shape[1]):
+        for k in range(set_n_faces.shape[1]):  # RL_ANY_LEG_BLOCKED: over the whole set
             nf = set_n_faces[v, k]
             if nf > 0 and np.isfinite(segment_entry_one(p[0:3], p[_WAYPOINT0:_WAYPOINT0 + 3],
                                                         set_normals[v, k], set_offsets[v, k], nf,
                                                         LEG_BLOCKED_MARGIN_M)):
-                o[RL_LEG_BLOCKED] = 1.0
+                o[RL_FACES + 5 * F] = 1.0  # rl_any_leg_blocked(F)
                 break
 
 
