@@ -177,8 +177,7 @@ def test_rl4_observes_the_m_nearest_and_the_leg_blocked_flag_over_all():
     layout shipped policies record)."""
     from reference_observation import rl_observation_reference
 
-    from wpmpc_gym.observation import (RL_FACES, RL_LEG_BLOCKED, layout_id, rl_any_leg_blocked,
-                                       rl_observation, rl_slot)
+    from wpmpc_gym.observation import RL_FACES, RL_LEG_BLOCKED, layout_id, rl_any_leg_blocked, rl_observation, rl_slot
     from wpmpc_gym.vector_env import WaypointQuadVectorEnv
 
     assert (layout_id("rl"), layout_id("rl", 4), layout_id("paper", 4)) == ("rl@3", "rl@4", "paper@1")
