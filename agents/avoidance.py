@@ -54,21 +54,37 @@ def weakest_braking(thrust_min: np.ndarray, thrust_max: np.ndarray, mass_kg: flo
     return float(min(np.min(acc_hi), np.min(-acc_lo)))
 
 
-def separating_planes(points: np.ndarray, normals: np.ndarray,
-                      offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def separating_planes(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
+                      inside_from: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """For each point (k, 3): a plane n . y >= c separating it from the polytope.
 
     Outside the polytope: n = (p - p*) / abs(p - p*), c = n . p* with p* the nearest point (the
     supporting plane at p*, which keeps the whole convex polytope on its other side). Inside:
-    the face with the largest signed distance (the shallowest way out), c = theta_i.
-    Returns (k, 3) unit normals and (k,) offsets.
+    the face with the largest signed distance (the shallowest way out), c = theta_i; or, with
+    ``inside_from`` (3,) (the vehicle) outside the polytope, that point's own plane (a plan that
+    passes through the obstacle is pulled back to the vehicle's side, not pushed out of the far
+    face). Returns (k, 3) unit normals and (k,) offsets.
     """
     pts = np.ascontiguousarray(points, dtype=float)
     n_out = np.empty((len(pts), 3))
     c_out = np.empty(len(pts))
-    _separating_planes(pts, np.ascontiguousarray(normals, dtype=float),
-                       np.ascontiguousarray(offsets, dtype=float), n_out, c_out)
+    nrm = np.ascontiguousarray(normals, dtype=float)
+    off = np.ascontiguousarray(offsets, dtype=float)
+    _separating_planes(pts, nrm, off, n_out, c_out)
+    if inside_from is not None:
+        inside = np.all(pts @ nrm.T - off <= 0.0, axis=1)
+        if inside.any():
+            n_v, c_v = np.empty((1, 3)), np.empty(1)
+            _separating_planes(np.ascontiguousarray(inside_from, dtype=float)[None], nrm, off, n_v, c_v)
+            if np.any(nrm @ inside_from - off > 0.0):  # the vehicle is outside: its plane holds it
+                n_out[inside], c_out[inside] = n_v[0], c_v[0]
     return n_out, c_out
+
+
+def path_distance(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> float:
+    """The smallest distance (m) from the points (k, 3) of a path to the polytope (0: one inside)."""
+    pts = np.ascontiguousarray(points, dtype=float)
+    return float(min(_distance_into(p, normals, offsets) for p in pts))
 
 
 @numba.njit(cache=True)

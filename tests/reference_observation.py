@@ -13,7 +13,6 @@ from wpmpc_gym.observation import (
     DIRECTION_FADE_M,
     HOLD_TIME_CONSTANT_S,
     LEG_BLOCKED_MARGIN_M,
-    RL_SLOT_FACES,
     obs_dim,
     obstacle_slot,
     rl_slot,
@@ -84,7 +83,7 @@ def rl_observation_reference(core: Any) -> np.ndarray:
         for s in range(1, M):
             b = rl_slot(s, F)
             out[:, b + 7] = _obstacle_features(paper, r, v, w, v_ref, F, *obstacle_slot(s, F), out,
-                                               b, b + RL_SLOT_FACES)
+                                               b, None)
         ob = core.obstacles  # RL_ANY_LEG_BLOCKED: over every obstacle of the set
         any_blocked = np.zeros(n, dtype=bool)
         for k in range(ob.n_faces.shape[1]):
@@ -97,7 +96,8 @@ def rl_observation_reference(core: Any) -> np.ndarray:
 
 def _obstacle_features(paper, r, v, w, v_ref, F, to0, has_i, faces0, out, out0, out_faces0):
     """One obstacle slot's features [flag, direction, proximity, closing, contact] at ``out0``
-    and its face rows at ``out_faces0``; returns (n,) whether the leg r -> w meets it inflated."""
+    and its face rows at ``out_faces0`` (None: none); returns (n,) whether the leg r -> w meets
+    it inflated."""
     n = paper.shape[0]
     has = paper[:, has_i] > 0
     out[:, out0] = has
@@ -109,11 +109,12 @@ def _obstacle_features(paper, r, v, w, v_ref, F, to0, has_i, faces0, out, out0, 
     normals, offsets = faces[:, :, :3], faces[:, :, 3]
     real = np.abs(normals).sum(axis=2) > 0.5
     t_in = segment_entry(r, w, normals, offsets, LEG_BLOCKED_MARGIN_M)
-    rl_faces = out[:, out_faces0:out_faces0 + 5 * F].reshape(n, F, 5)
     hm = has[:, None]
-    rl_faces[:, :, :3] = normals * hm[:, :, None]
-    rl_faces[:, :, 3] = np.tanh((np.einsum("nfc,nc->nf", normals, r) - offsets) / 2.0) * real * hm
-    rl_faces[:, :, 4] = np.tanh((np.einsum("nfc,nc->nf", normals, w) - offsets) / 2.0) * real * hm
+    if out_faces0 is not None:
+        rl_faces = out[:, out_faces0:out_faces0 + 5 * F].reshape(n, F, 5)
+        rl_faces[:, :, :3] = normals * hm[:, :, None]
+        rl_faces[:, :, 3] = np.tanh((np.einsum("nfc,nc->nf", normals, r) - offsets) / 2.0) * real * hm
+        rl_faces[:, :, 4] = np.tanh((np.einsum("nfc,nc->nf", normals, w) - offsets) / 2.0) * real * hm
     out[:, out0 + 1:out0 + 4] = u_o * hm
     out[:, out0 + 4] = np.exp(-clearance) * has
     out[:, out0 + 5] = np.clip(closing / v_ref, -3.0, 3.0) * has

@@ -175,3 +175,25 @@ def test_the_predictive_mode_keeps_clear_of_a_corridor_of_boxes():
         if term or trunc:
             break
     assert info["waypoints_reached"] == 2 and most >= 6
+
+
+def test_plan_activation_keeps_a_climb_out_of_the_box_above():
+    """Hard held-out course 900275: the vehicle starts at rest below a box its reference climbs
+    through (the detour goes round another obstacle). Without plan activation the box activates
+    only once the plan is inside it, the plan points' nearest faces are the far ones, the QP is
+    infeasible and the softened plan flies into the box; with it (the default when several
+    obstacles are observed) the climb stays clear and every waypoint is reached."""
+    from experiments.evaluation.agent_spec import AgentSpec, cached_agent_factory
+    from experiments.evaluation.runner import fly
+    from experiments.evaluation.scenarios import scenario_set
+
+    ss = scenario_set("course_hard_heldout")
+    sc = next(s for s in ss.scenarios if s.seed == 900275)
+    runs = {}
+    for flag in (False, None):
+        factory = cached_agent_factory(AgentSpec.parse("mpc"), "daqp",
+                                       {"avoidance": "predictive", "plan_activation": flag})
+        runs[flag] = fly(ss.base, sc, factory).metrics
+    assert runs[False]["collision"] and runs[False]["qp_fallback_steps"] > 0
+    assert not runs[None]["collision"]
+    assert runs[None]["waypoints_reached"] == runs[None]["n_waypoints"]

@@ -185,7 +185,7 @@ def test_rl4_observes_the_m_nearest_and_the_leg_blocked_flag_over_all():
     kw = dict(config="paper", course_difficulty="medium", max_obstacles=6, observation="rl", dtype="float64")
     venv = WaypointQuadVectorEnv(32, observed_obstacles=M, **kw)
     one = WaypointQuadVectorEnv(32, **kw)
-    assert venv.single_observation_space.shape == (RL_FACES + 5 * F + 1 + (M - 1) * (8 + 5 * F),)
+    assert venv.single_observation_space.shape == (RL_FACES + 5 * F + 1 + (M - 1) * 8,)
     o4, _ = venv.reset(seed=5)
     o1, _ = one.reset(seed=5)
     core = venv._b.core

@@ -105,7 +105,9 @@ class WaypointQuadEnv(gym.Env):
     ``observation="paper"`` (default): the 29 + 4F quantities the paper's MPC reads, physical units,
     plus 4 + 4F per obstacle slot beyond the first (``observed_obstacles`` = M, nearest first);
     ``observation="rl"``: 46 + 5F features scaled to order one, derived from the same information
-    (with several obstacles, those of the nearest). Layouts with Min/Max per entry:
+    (layout rl@3: with several obstacles, those of the nearest; with ``observed_obstacles`` M > 1,
+    layout rl@4: rl@3's entries, a flag for any obstacle on the leg and 8 + 5F per further
+    obstacle slot). Layouts with Min/Max per entry:
     ``wpmpc_gym.observation`` (F = ``max_obstacle_faces`` = 8).
     The disturbance force is never observed (Assumption 1 of the paper).
 
@@ -213,8 +215,9 @@ class WaypointQuadEnv(gym.Env):
     * v0, after 0.5 (unreleased): several obstacles per mission (``obstacles``, ``max_obstacles``,
       ``observed_obstacles``; defaults keep one), two info keys (``obstacle_hit``,
       ``nearest_obstacle``), each vehicle of a batch with its own parameters, and the course task
-      ``WaypointQuadCourse-v0`` (``wpmpc_gym/courses.py``). With the defaults the spaces,
-      observations, rewards, dynamics and every committed episode are unchanged; the id is kept.
+      ``WaypointQuadCourse-v0`` (``wpmpc_gym/courses.py``); the RL layout rl@4 for several
+      observed obstacles (M = 1 keeps rl@3). With the defaults the spaces, observations, rewards,
+      dynamics and every committed episode are unchanged; the id is kept.
 
     ## Example
     >>> import gymnasium as gym, wpmpc_gym

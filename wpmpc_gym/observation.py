@@ -71,7 +71,9 @@ RL_FACES) are those of the nearest (the paper layout's slot 0).
 ### Several observed obstacles: layout rl@4 (``observed_obstacles`` = M > 1)
 The rl@3 entries above for the nearest obstacle, entry for entry, then RL_ANY_LEG_BLOCKED (1 when
 the segment r -> w(j) meets any obstacle of the mission, all K, inflated by 0.3 m), then M - 1
-slots of 8 + 5 F entries, the second nearest first (``rl_slot``):
+slots of 8 entries, the second nearest first (``rl_slot``; no face rows: the further obstacles'
+face rows, 5 F entries each, kept PPO from learning medium courses in 5 M steps where rl@3 reached
+44-91 %):
 
 | offset | content |
 |---|---|
@@ -81,9 +83,8 @@ slots of 8 + 5 F entries, the second nearest first (``rl_slot``):
 | 5 | closing speed / v_ref, clipped to +-3 (as RL_CLOSING_SPEED) |
 | 6 | exp(-time to contact / 1 s) (as RL_CONTACT_SOON) |
 | 7 | 1 when the segment r -> w(j) meets this obstacle inflated by 0.3 m |
-| 8: | its F face rows, as RL_FACES |
 
-An empty slot is all zeros. Layout size 47 + 5 F + (M - 1)(8 + 5 F).
+An empty slot is all zeros. Layout size 47 + 5 F + 8 (M - 1).
 
 RL_VELOCITY_CHANGE is the one step of history the MPC's velocity form has (it reads x_{k-1}):
 with the previous thrust it carries the disturbance's effect, never f_d itself.
@@ -162,8 +163,8 @@ RL_CONTACT_SOON = 41
 RL_LEG_BLOCKED = 42
 RL_VELOCITY_CHANGE = slice(43, 46)
 RL_FACES = 46  # start of the F face rows of 5 entries
-#: rl@4's further obstacle slots: offset of the face rows within a slot (after 8 features)
-RL_SLOT_FACES = 8
+#: rl@4's further obstacle slots: entries per slot
+RL_SLOT = 8
 
 #: Inflation of the obstacle for RL_LEG_BLOCKED, m.
 LEG_BLOCKED_MARGIN_M = 0.3
@@ -180,7 +181,7 @@ def obs_dim(max_faces: int, observation: str = "paper", slots: int = 1) -> int:
         return OBS_FACES + 4 * max_faces + (slots - 1) * (4 + 4 * max_faces)
     if slots == 1:
         return RL_FACES + 5 * max_faces
-    return RL_FACES + 5 * max_faces + 1 + (slots - 1) * (RL_SLOT_FACES + 5 * max_faces)
+    return RL_FACES + 5 * max_faces + 1 + (slots - 1) * RL_SLOT
 
 
 def rl_any_leg_blocked(max_faces: int) -> int:
@@ -190,7 +191,7 @@ def rl_any_leg_blocked(max_faces: int) -> int:
 
 def rl_slot(s: int, max_faces: int) -> int:
     """First index of the RL layout's obstacle slot s >= 1 (rl@4; table above)."""
-    return RL_FACES + 5 * max_faces + 1 + (s - 1) * (RL_SLOT_FACES + 5 * max_faces)
+    return RL_FACES + 5 * max_faces + 1 + (s - 1) * RL_SLOT
 
 
 def obstacle_slot(s: int, max_faces: int) -> tuple[int, int, int]:
@@ -389,14 +390,14 @@ def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_a
         o[33] = p[OBS_LAST_REACHED]
         o[34] = 1.0 - steps[v] / max_steps  # RL_TIME_LEFT
         # the nearest obstacle (slot 0) at rl@3's places, then rl@4's further slots
-        blocked = _rl_obstacle(p, o, v_ref, F, _TO_OBSTACLE0, OBS_HAS_OBSTACLE, OBS_FACES, 35, RL_FACES)
+        blocked = _rl_obstacle(p, o, v_ref, F, _TO_OBSTACLE0, OBS_HAS_OBSTACLE, OBS_FACES, 35, RL_FACES, True)
         o[RL_LEG_BLOCKED] = 1.0 if blocked else 0.0
         if M == 1:
             continue
         for s in range(1, M):
             to0 = OBS_FACES + 4 * F + (s - 1) * (4 + 4 * F)  # obstacle_slot(s, F)
-            b = RL_FACES + 5 * F + 1 + (s - 1) * (RL_SLOT_FACES + 5 * F)  # rl_slot(s, F)
-            if _rl_obstacle(p, o, v_ref, F, to0, to0 + 3, to0 + 4, b, b + RL_SLOT_FACES):
+            b = RL_FACES + 5 * F + 1 + (s - 1) * RL_SLOT  # rl_slot(s, F)
+            if _rl_obstacle(p, o, v_ref, F, to0, to0 + 3, to0 + 4, b, 0, False):
                 o[b + 7] = 1.0
         for k in range(set_n_faces.shape[1]):  # RL_ANY_LEG_BLOCKED: over the whole set
             nf = set_n_faces[v, k]
@@ -408,10 +409,11 @@ def _rl_rows(paper, waypoints, wp_index, steps, max_steps, prev_velocity, prev_a
 
 
 @numba.njit(cache=True)
-def _rl_obstacle(p, o, v_ref, F, to0, has, faces0, out0, out_faces0):
+def _rl_obstacle(p, o, v_ref, F, to0, has, faces0, out0, out_faces0, with_faces):
     """One obstacle slot's RL features: from the paper row ``p``'s slot (vector to the nearest
     point at ``to0``, flag at ``has``, face rows at ``faces0``) into ``o``: [flag, direction (3),
-    proximity, closing speed, contact soon] at ``out0`` and the F face rows at ``out_faces0``.
+    proximity, closing speed, contact soon] at ``out0`` and, ``with_faces``, the F face rows at
+    ``out_faces0``.
     Returns whether the segment r -> w(j) meets the obstacle inflated by LEG_BLOCKED_MARGIN_M
     (False for an empty slot, whose features stay 0)."""
     if not p[has] > 0:
@@ -431,7 +433,7 @@ def _rl_obstacle(p, o, v_ref, F, to0, has, faces0, out0, out_faces0):
     fr = p[faces0:faces0 + 4 * F].reshape(F, 4)
     t_in = segment_entry_one(p[0:3], p[_WAYPOINT0:_WAYPOINT0 + 3], fr[:, :3], fr[:, 3], F,
                              LEG_BLOCKED_MARGIN_M)
-    for f in range(F):
+    for f in range(F if with_faces else 0):
         b0 = faces0 + 4 * f
         n0, n1, n2, off = p[b0], p[b0 + 1], p[b0 + 2], p[b0 + 3]
         real = abs(n0) + abs(n1) + abs(n2) > 0.5  # unit normals vs the [0, 0, 0 | 1] padding

@@ -58,6 +58,9 @@ class MPCAgent:
         self.slots = env_cfg.observed_obstacles if self.cfg.obstacles_used is None \
             else min(env_cfg.observed_obstacles, self.cfg.obstacles_used)
         self.obs_slots = env_cfg.observed_obstacles  # the slots the observation holds
+        #: predictive mode: obstacles the plan comes near are active too (mpc.plan_activation)
+        self.plan_activation = (self.cfg.plan_activation if self.cfg.plan_activation is not None
+                                else self.obs_slots > 1)
         self.braking = av.weakest_braking(self.f_min, self.f_max, self.mass,
                                           env_cfg.vehicle.gravity_m_s2)
         self.u_min = self.f_min / self.mass + self.g  # eq. (15): the input box, m/s^2
@@ -289,6 +292,16 @@ class MPCAgent:
         previous plan each step and the vehicle lags its model, so collisions remain possible
         and are measured (results/adversarial/).
 
+        Plan activation (``plan_activation``; on by default when several obstacles are observed):
+        an obstacle beyond the activation distance is active too when the shifted previous plan
+        (before there is one, the reference) comes within ``activation_base_m`` of it, and a
+        plan point inside an obstacle takes the vehicle's own separating plane, not the face
+        nearest to that point. Without it, a vehicle at rest below a box its reference climbs
+        through plans straight through it (its speed, and so its activation distance, is small),
+        the box activates once the plan is inside it, the points' nearest faces are the far
+        ones, the QP is infeasible and the softened plan flies on into the box (hard course
+        900275, ``results/courses/``).
+
         Reference governor (``speed_governor``): the reference of eqs. (33)-(34) runs at v_ref
         but slows into its end point p (the waypoint, or the detour point) to
         v_end = sqrt(2 a_g (D - 0.1 m)), D the distance from p along the approach direction to
@@ -301,19 +314,24 @@ class MPCAgent:
         ybar, detour = self._predictive_reference(i, y, w, hold, v_ref, obstacles, N)
         speed = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
         reach = self._activation_distance(speed)
-        if obstacles[0][2] > reach:  # the nearest is beyond: so are the others
+        follow = self.plan_activation
+        if obstacles[0][2] > reach and not follow:  # the nearest is beyond: so are the others
             return Guidance(ybar, -1, FaceReason.BEYOND_BETA, None, detour)
         prev = self._prev_plan[i]
         # the previous plan shifted by one step (its last point repeated); the reference
         # before there is a plan
-        pts = (ybar if prev is None else np.vstack([prev[1:], prev[-1:]])) if cfg.per_step_planes else None
+        plan = ybar if prev is None else np.vstack([prev[1:], prev[-1:]])
+        pts = plan if cfg.per_step_planes else None
         planes: list = [None] * self.slots
         terminal: list = [None] * self.slots
         for s, (normals, offsets, dist) in enumerate(obstacles):
-            if dist > reach:
+            if dist > reach and not (follow and av.path_distance(plan, normals, offsets) <= cfg.activation_base_m):
+                if follow:
+                    continue
                 break  # nearest first: the rest are beyond too
             if pts is not None:
-                n_i, c_i = av.separating_planes(pts, normals, offsets)
+                n_i, c_i = av.separating_planes(pts, normals, offsets,
+                                                y if follow else None)
             else:
                 n1, c1 = av.separating_planes(y[None], normals, offsets)
                 n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
@@ -324,6 +342,8 @@ class MPCAgent:
                 a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
                 s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
                 terminal[s] = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
+        if all(p is None for p in planes):
+            return Guidance(ybar, -1, FaceReason.BEYOND_BETA, None, detour)
         normals0, offsets0, _ = obstacles[0]
         face = int(np.argmax(normals0 @ y - offsets0))
         return Guidance(ybar, face, FaceReason.PLANES, planes, detour,

@@ -17,13 +17,14 @@ from .status import FaceReason, SolveStatus
 
 class Guidance(NamedTuple):
     """What one step hands the QP besides the state: the reference ybar (N, 3), the face of the
-    plan (-1: none) and why, the obstacle planes ((N, 3) normals, (N,) offsets) or None, the
-    predictive mode's detour point, terminal rows and per-face alternative plans (or None)."""
+    plan (-1: none) and why, the obstacle planes per row block (each ((N, 3) normals, (N,)
+    offsets) or None; a tuple: block 0's) or None, the predictive mode's detour point, terminal
+    rows and per-face alternative plans for block 0 (or None)."""
 
     ybar: np.ndarray
     face: int
     reason: FaceReason
-    planes: tuple[np.ndarray, np.ndarray] | None
+    planes: Any
     detour: np.ndarray | None = None
     terminal: Any = None
     alternatives: Any = None
@@ -342,7 +343,7 @@ class CondensedMPC:
                 lb_a = lb.copy()
                 lb_a[o0:o0 + N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
                 r_a = self._guarded(self.hard, q, lb_a, ub,
-                                    self._dynamic(self._obstacle_rows([alt[0]] + normals_list[1:])))
+                                    self._dynamic(self._obstacle_rows([alt[0], *normals_list[1:]])))
                 iters, t = iters + r_a.iterations, t + r_a.solve_time_s
                 if r_a.x is not None:
                     cost = 0.5 * r_a.x @ self.H @ r_a.x + q @ r_a.x
@@ -351,7 +352,7 @@ class CondensedMPC:
             if best is not None:
                 if best[3] is not alts[-1]:  # leave the solver warm on the chosen rows
                     self._guarded(self.hard, q, best[2], ub,
-                                  self._dynamic(self._obstacle_rows([best[3][0]] + normals_list[1:])))
+                                  self._dynamic(self._obstacle_rows([best[3][0], *normals_list[1:]])))
                 Y = (Az + self.calB @ best[1]).reshape(N, 3)
                 return Solution(best[1], Y, SolveStatus.ALTERNATIVE, res.status, iters, t)
             rows = self._dynamic(self._obstacle_rows(normals_list))

@@ -44,6 +44,11 @@ class MPCConfig:
     detour: bool = True  # reference around the obstacle when the leg to w(j) crosses it
     detour_margin_m: float = 0.5  # inflation of the obstacle for the detour test and points
     face_alternatives: bool = True  # planned rows infeasible: try each exterior face first
+    # an obstacle is also active when the plan (or, before one, the reference) comes within
+    # activation_base_m of it, and a plan point inside an obstacle takes the vehicle's own
+    # separating plane instead of the face nearest to that point (MPCAgent._predictive);
+    # None = on when the observation holds several obstacles (observed_obstacles > 1)
+    plan_activation: bool | None = None
     # predictive mode, braking awareness (MPCAgent._predictive, agents.avoidance.polyline_reference)
     terminal_braking: bool = True  # the plan must end where it can still stop short of its plane
     terminal_segments: int = 8  # K: chords of the stopping-distance parabola (K + 1 rows)
@@ -90,6 +95,8 @@ class MPCConfig:
                 raise ConfigError(f"mpc.{k} must be a number in (0, 1], got {v!r}")
         if self.lag_model is not None:
             check_bool(self.lag_model, "mpc.lag_model")
+        if self.plan_activation is not None:
+            check_bool(self.plan_activation, "mpc.plan_activation")
         tau = self.lag_time_constant_s
         if tau is not None and (not _finite(tau) or not 0 < tau <= 10):
             raise ConfigError(f"mpc.lag_time_constant_s must be a number in (0, 10] s or null, got {tau!r}")

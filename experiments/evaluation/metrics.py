@@ -137,7 +137,7 @@ def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold
     held = bool(last.any() and np.all(np.linalg.norm(pos[tail] - wq, axis=1) <= hold_radius_m))
     inside = cols["inside_obstacle_steps"]
     clear = cols["clearance_m"]
-    hits = cols["obstacle_hit"][cols["obstacle_hit"] >= 0] if "obstacle_hit" in cols else []
+    hits = cols["obstacle_hit"][cols["obstacle_hit"] >= 0] if "obstacle_hit" in cols else np.zeros(0)
     first_hit = int(hits[0]) if len(hits) else -1
     ms = 1e3 * np.asarray(compute_times_s, dtype=float) if len(compute_times_s) else np.array([math.nan])
     return {
