@@ -63,7 +63,8 @@ ALGO_KEYS = {
     "PPO": ("n_steps", "batch_size", "n_epochs", "learning_rate", "gamma", "gae_lambda",
             "clip_range", "clip_range_vf", "ent_coef", "vf_coef", "max_grad_norm", "target_kl"),
     "SAC": ("learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma",
-            "train_freq", "gradient_steps", "ent_coef", "target_update_interval", "target_entropy"),
+            "train_freq", "gradient_steps", "ent_coef", "target_update_interval", "target_entropy",
+            "use_sde", "sde_sample_freq", "use_sde_at_warmup"),
 }
 #: Keys RL Zoo reads itself (not algorithm arguments).
 ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")

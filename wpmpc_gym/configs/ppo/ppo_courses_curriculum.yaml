@@ -1,7 +1,8 @@
 # PPO on courses with a curriculum over the tiers (easy until 2 M env steps, medium until 10 M,
-# then hard: the env's own tier, which validation flies) and the four nearest obstacles observed
-# (layout rl@4: their features and the leg-blocked flag over every obstacle); the shipped PPO
-# file's hyperparameters unchanged:
+# then hard: the env's own tier, which validation flies), observing rl@3 (the nearest obstacle's
+# features: rl@4, the four nearest, did not learn medium courses in 5 M steps in two variants,
+# where rl@3 reached 44 %: results/courses/README.md); the shipped PPO file's hyperparameters
+# unchanged:
 #   python -m experiments.train --config configs/ppo/ppo_courses_curriculum.yaml --seeds 0 --out results/courses/ppo_curriculum
 WaypointQuad-v0:
   policy: MlpPolicy
@@ -26,7 +27,6 @@ WaypointQuad-v0:
     config: paper                # vehicle and boxes of the paper (configs/paper.yaml)
     course_difficulty: hard        # a certified course at every reset (wpmpc_gym/courses.py); the curriculum's last tier
     max_obstacles: 16
-    observed_obstacles: 4          # rl@4: the four nearest obstacles' features
     initial_position_noise_m: 0.2
     observation: rl
     normalize_actions: true
