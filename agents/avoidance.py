@@ -83,8 +83,15 @@ def separating_planes(points: np.ndarray, normals: np.ndarray, offsets: np.ndarr
 
 def path_distance(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray) -> float:
     """The smallest distance (m) from the points (k, 3) of a path to the polytope (0: one inside)."""
-    pts = np.ascontiguousarray(points, dtype=float)
-    return float(min(_distance_into(p, normals, offsets) for p in pts))
+    return float(_path_distance(np.ascontiguousarray(points, dtype=float), normals, offsets))
+
+
+@numba.njit(cache=True)
+def _path_distance(points, normals, offsets):
+    best = np.inf
+    for j in range(points.shape[0]):
+        best = min(best, _distance_into(points[j], normals, offsets))
+    return best
 
 
 @numba.njit(cache=True)

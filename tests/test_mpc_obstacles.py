@@ -77,7 +77,8 @@ def test_an_inactive_block_changes_nothing_and_an_active_one_binds(solver):
 
 def test_terminal_rows_are_built_per_block():
     """Each active block gets its own K + 1 terminal rows and bounds (terminal_rows of its own
-    (n, c, a, s_top)); an inactive block's rows are unbounded."""
+    (n, c, a, s_top), computed for all blocks at once); an inactive block's rows are unbounded;
+    the obstacle rows of each block equal its normals times the prediction matrix."""
     cfg = MPCConfig(solver="daqp")
     rec = _Recorder()
     qp = CondensedMPC(cfg, T, 1.0, 9.81, *BOX, *FBOX, backend_factory=rec, terminal=True, n_obstacles=3)
@@ -93,10 +94,13 @@ def test_terminal_rows_are_built_per_block():
     term0 = 6 * N + 3 * N
     for p, t in ((0, t0), (2, t2)):
         rows, bounds = qp.terminal_rows(z, v, t)
-        np.testing.assert_array_equal(lb[term0 + p * nt:term0 + (p + 1) * nt], bounds)
-        np.testing.assert_array_equal(dyn[3 * N + p * nt:3 * N + (p + 1) * nt], rows)
+        np.testing.assert_allclose(lb[term0 + p * nt:term0 + (p + 1) * nt], bounds, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(dyn[3 * N + p * nt:3 * N + (p + 1) * nt], rows, rtol=1e-12, atol=1e-12)
     assert np.all(lb[term0 + nt:term0 + 2 * nt] <= -INF) and np.all(ub[term0:] >= INF)
     assert np.all(lb[3 * N + N:3 * N + 2 * N] <= -INF)  # block 1's obstacle rows inactive
+    for p, (nrm, _) in ((0, f0), (2, f2)):
+        want = np.einsum("c,icjd->ijd", nrm[0], qp.calB.reshape(N, 3, N, 3)).reshape(N, 3 * N)
+        np.testing.assert_allclose(dyn[p * N:(p + 1) * N], want, rtol=1e-12, atol=1e-12)
 
 
 def test_conflicting_blocks_fall_back_to_the_softened_qp():

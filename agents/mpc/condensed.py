@@ -262,11 +262,29 @@ class CondensedMPC:
             lb_out[:] = -INF
             return
         rows = self._term_rows.copy()
-        for p, t in enumerate(terminal):
-            if t is None:
-                lb_out[p * nt:(p + 1) * nt] = -INF
-                continue
-            rows[p * nt:(p + 1) * nt], lb_out[p * nt:(p + 1) * nt] = self.terminal_rows(z, v_now, t)
+        if self.P == 1:
+            rows[:], lb_out[:] = self.terminal_rows(z, v_now, terminal[0])
+            self._term_rows = rows
+            return
+        # several blocks: terminal_rows for all active ones at once (one pass of array operations)
+        act = [p for p, t in enumerate(terminal) if t is not None]
+        n = np.array([terminal[p][0] for p in act])  # (A, 3)
+        c, a, s_top = (np.array([float(terminal[p][k]) for p in act]) for k in (1, 2, 3))
+        N, K = self.N, self.cfg.terminal_segments
+        vB = n @ self.VB  # (A, 3N)
+        yB = n @ self.calB[3 * N - 3:]
+        y_free = n @ (self.calA[3 * N - 3:] @ z)  # (A,)
+        v_free = n @ (v_now + self.Vz @ z)
+        knots = s_top[:, None] * (np.arange(K + 1) / K)[None, :]  # (A, K + 1)
+        alpha = (knots[:, :-1] + knots[:, 1:]) / (2.0 * a[:, None])
+        beta = knots[:, :-1] * knots[:, 1:] / (2.0 * a[:, None])
+        blk = rows.reshape(self.P, nt, 3 * N)
+        lbs = lb_out.reshape(self.P, nt)
+        lbs[:] = -INF
+        blk[act, :K] = yB[:, None, :] + alpha[:, :, None] * vB[:, None, :]
+        blk[act, K] = vB
+        lbs[act, :K] = c[:, None] - beta - y_free[:, None] - alpha * v_free[:, None]
+        lbs[act, K] = -s_top - v_free
         self._term_rows = rows
 
     def reset(self) -> None:
@@ -280,20 +298,27 @@ class CondensedMPC:
         """The obstacle rows (P N, 3N) for each block's (N, 3) unit normals (None: that block's
         values kept as they are; its bounds make it inactive). The same array object while no
         block changed (the backends then skip the matrix update)."""
-        changed = False
+        changed = []
         N = self.N
         for p, nrm in enumerate(normals):
             old = self._obs_normals[p]
             if nrm is None or (old is not None and np.array_equal(nrm, old)):
                 continue  # same planes as the last step: nothing to rebuild
             self._obs_normals[p] = nrm.copy()
+            changed.append(p)
+            if self.P > 1:
+                continue  # built together below
             if nrm.strides[0] == 0:
                 # one face on every step (the paper): row i = Theta_f . calB[3i:3i+3, :]
                 rows = np.einsum("c,icjd->ijd", nrm[0], self._Bb).reshape(N, 3 * N)
             else:
                 rows = np.einsum("ic,icjd->ijd", nrm, self._Bb).reshape(N, 3 * N)
             self._obs_blocks[p] = rows
-            changed = True
+        if changed and self.P > 1:  # the changed blocks in one product
+            stack = np.array([self._obs_normals[p] for p in changed])  # (C, N, 3)
+            rows_c = np.einsum("pic,icjd->pijd", stack, self._Bb).reshape(len(changed), N, 3 * N)
+            for k, p in enumerate(changed):
+                self._obs_blocks[p] = rows_c[k]
         if changed:
             self._obs_stack = self._obs_blocks[0] if self.P == 1 else np.vstack(self._obs_blocks)
         return self._obs_stack
