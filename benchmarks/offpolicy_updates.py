@@ -73,6 +73,35 @@ def _one(lib: str, algo: str, threads: int, steps: int) -> float:
     return steps / dt
 
 
+def _ceiling(steps: int) -> dict:
+    """The FLOPs of one SB3 SAC gradient step (torch's FlopCounterMode: every matmul of the
+    critic, target and actor passes, forward and backward) and the float32 matmul rate this
+    machine sustains at the nets' size (a batch of 256 through 256 x 256 layers, 2 threads)."""
+    import torch
+    from stable_baselines3 import SAC
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    torch.set_num_threads(2)
+    env = WaypointQuadSB3VecEnv(8, config="paper", random_mission=True, observation="rl",
+                                normalize_actions=True, dtype="float32")
+    model = SAC("MlpPolicy", env, batch_size=BATCH, learning_starts=10**9,
+                policy_kwargs={"net_arch": {"pi": NET, "qf": NET}}, seed=0, verbose=0)
+    model.learn(total_timesteps=4096)
+    with FlopCounterMode(display=False) as fc:
+        model.train(gradient_steps=1, batch_size=BATCH)
+    a, b = torch.randn(BATCH, 256), torch.randn(256, 256)
+    for _ in range(50):
+        a @ b
+    n = 2000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        a @ b
+    rate = 2.0 * BATCH * 256 * 256 * n / (time.perf_counter() - t0)
+    return {"flops": float(fc.get_total_flops()), "rate": rate}
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -81,6 +110,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", default="results/benchmarks_offpolicy.md")
     ap.add_argument("--one", help=argparse.SUPPRESS)  # lib:algo:threads, in a worker process
     args = ap.parse_args(argv)
+    if args.one == "ceiling":
+        print(json.dumps(_ceiling(args.steps)))
+        return
     if args.one:
         lib, algo, threads = args.one.split(":")
         print(json.dumps({"rate": _one(lib, algo, int(threads), args.steps)}))
@@ -103,6 +135,9 @@ def main(argv: list[str] | None = None) -> None:
             print(f"repeat {rep}: {label}: {rate:.0f} gradient steps/s", flush=True)
     import numpy as np
 
+    out = subprocess.run([sys.executable, "-m", "benchmarks.offpolicy_updates", "--one", "ceiling"],
+                         capture_output=True, text=True, check=True)
+    ceil = json.loads(out.stdout.strip().splitlines()[-1])
     base = float(np.median(rates[BASELINE]))
     lines = ["# Off-policy gradient steps per second (batch 256, 256 x 256 nets)", "",
              f"Produced by `python -m benchmarks.offpolicy_updates --repeats {args.repeats} --steps "
@@ -116,6 +151,14 @@ def main(argv: list[str] | None = None) -> None:
         r = np.array(rates[label])
         lines.append(f"| {label} | {np.median(r):.0f} | {r.min():.0f} | {r.max():.0f} | "
                      f"{np.median(r) / base:.2f} |")
+    best = max(float(np.median(r)) for r in rates.values())
+    lines += ["", f"The arithmetic: one SAC gradient step at these sizes is {ceil['flops'] / 1e9:.2f} GFLOP "
+              "(torch's FlopCounterMode over SB3's `train` step: critics, targets and actor, forward and "
+              f"backward); this machine multiplies float32 matrices of the nets' size at "
+              f"{ceil['rate'] / 1e9:.0f} GFLOP/s with 2 threads, so the matrix products alone bound the rate "
+              f"at about {ceil['rate'] / ceil['flops']:.0f} gradient steps per second; the best variant "
+              f"reaches {best:.0f} ({best * ceil['flops'] / ceil['rate']:.0%} of that bound): the rest is "
+              "the libraries' per-step overhead (small kernels, the optimizers, replay sampling)."]
     text = "\n".join(lines) + "\n"
     from wpmpc_gym.files import write_atomic
 
