@@ -52,7 +52,7 @@ AGENTS: tuple[tuple[str, str, str, dict], ...] = (
     ("ppo_seed3", "PPO seed 3 (results/ppo, trained on one obstacle)", "results/ppo/seed3", {}),
     ("ppo_courses_seed0", "PPO seed 0, 15 min on medium courses, rl@3 (results/courses/ppo)",
      "results/courses/ppo/seed0", {}),
-    ("ppo_curriculum_seed0", "PPO seed 0, 30 min, tier curriculum, rl@4 (results/courses/ppo_curriculum)",
+    ("ppo_curriculum_seed0", "PPO seed 0, 30 min, tier curriculum, rl@3 (results/courses/ppo_curriculum)",
      "results/courses/ppo_curriculum/seed0", {}),
     ("velocity", "velocity tracking (obstacle-blind)", "velocity", {}),
 )
@@ -60,16 +60,19 @@ ROWS = ("success", "collided", "left the box")
 GALLERY_PER_AGENT = 4
 
 
-def cause(m: dict) -> str:
+def cause(m: dict, detail: bool = False) -> str:
     """Why a mission failed (``""`` for a success): the kind of the first obstacle hit, the
-    position box left, or the waypoints short of the last."""
+    position box left, or the waypoints short of the last (``detail``: how many were reached,
+    as the gallery's titles say)."""
     if success(m):
         return ""
     if m["collision"]:
         return f"hit a {m.get('obstacle_hit_kind') or 'obstacle'}"
     if m["position_box_violations"] > 0:
         return "left the box"
-    return f"stalled at {m['waypoints_reached']}/{m['n_waypoints']} waypoints"
+    if detail:
+        return f"stalled at {m['waypoints_reached']}/{m['n_waypoints']} waypoints"
+    return "stalled short of a waypoint"
 
 
 def _rates(rows: list[dict]) -> dict[str, tuple[float, float, float]]:
@@ -118,7 +121,8 @@ def scenarios_folder(scenarios: str) -> str:
 
 
 def gallery(failed: dict[str, list], set_label: str, path: Path) -> Path | None:
-    """Up to GALLERY_PER_AGENT failed missions per agent (rows), seen from above."""
+    """Up to GALLERY_PER_AGENT failed missions per agent (rows, named by their folder in
+    ``table.md``'s order), seen from above."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -140,11 +144,11 @@ def gallery(failed: dict[str, list], set_label: str, path: Path) -> Path | None:
             e = eps[c]
             draw_episode(ax, e, (0, 1))
             ax.set_aspect("equal", adjustable="datalim")
-            ax.set_title(f"seed {e.scenario.seed}: {cause(e.metrics)}", fontsize=8)
+            ax.set_title(f"seed {e.scenario.seed}: {cause(e.metrics, detail=True)}", fontsize=8)
             if c == 0:
-                ax.set_ylabel(label, fontsize=7)
-    fig.suptitle(f"Failed missions, {set_label} (top view, x-y; obstacles red, path blue, inside green)",
-                 fontsize=10)
+                ax.set_ylabel(label, fontsize=9, fontweight="bold")
+    fig.suptitle(f"Failed missions, {set_label} (top view, x-y; obstacles red, path blue, inside green; "
+                 "rows: the agents' folders)", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
     plt.close(fig)
@@ -173,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"skipping {folder}: no run at {spec}")
                 continue
             for sub, scenarios, _ in SETS:
-                failed[sub][label] = _fly(out, folder, label, spec, mpc, scenarios)
+                failed[sub][folder] = _fly(out, folder, label, spec, mpc, scenarios)
         for sub, _, set_label in SETS:
             if not args.only:
                 gallery(failed[sub], set_label, out / f"gallery_{sub}.png")
