@@ -159,7 +159,9 @@ def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
     assert yaml.safe_load(text)["env"]["hold_time_s"] == meta["hyperparameters"]["env_kwargs"]["hold_time_s"]
     for spec in (str(run), f"{algo}:{run}", f"{algo}:{run / 'last_model.zip'}"):
         factory = make_agent_factory(spec)  # the algorithm comes from run.yaml
-        assert factory.env_overrides == {"observation": "rl", "normalize_actions": True, "dtype": "float32"}
+        # the run's conventions, its obstacle slots included (1: every rl@3 run observes one)
+        assert factory.env_overrides == {"observation": "rl", "normalize_actions": True, "dtype": "float32",
+                                         "observed_obstacles": 1}
     other = "sac" if algo == "ppo" else "ppo"
     with pytest.raises(ConfigError, match=f"is a {algo.upper()} run"):
         make_agent_factory(f"{other}:{run}")
