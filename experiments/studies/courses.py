@@ -52,6 +52,8 @@ AGENTS: tuple[tuple[str, str, str, dict], ...] = (
     ("ppo_seed3", "PPO seed 3 (results/ppo, trained on one obstacle)", "results/ppo/seed3", {}),
     ("ppo_courses_seed0", "PPO seed 0, 15 min on medium courses, rl@3 (results/courses/ppo)",
      "results/courses/ppo/seed0", {}),
+    ("ppo_courses_seed1", "PPO seed 1, 15 min on medium courses, rl@3 (results/courses/ppo)",
+     "results/courses/ppo/seed1", {}),
     ("ppo_curriculum_seed0", "PPO seed 0, 30 min, tier curriculum, rl@3 (results/courses/ppo_curriculum)",
      "results/courses/ppo_curriculum/seed0", {}),
     ("velocity", "velocity tracking (obstacle-blind)", "velocity", {}),
