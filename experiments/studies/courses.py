@@ -103,7 +103,7 @@ def _rows(episodes_csv: Path) -> list[dict]:
         return [{k: _value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
-def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: str) -> list:
+def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: str, sub: str) -> list:
     """One agent on one set: its folder's files, and the failed episodes (with their paths)."""
     solver = mpc.get("solver")
     overrides = {k: v for k, v in mpc.items() if k != "solver"}
@@ -114,12 +114,8 @@ def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: st
               f"Produced by `python -m experiments.studies.courses --overwrite` (the same as "
               f"`python -m experiments.evaluate --scenarios configs/scenarios/{scenarios}.yaml "
               f"--agent {spec}{flags}`); metric definitions in `experiments/evaluation/metrics.py`.\n\n")
-    write_outputs(episodes, out / folder / scenarios_folder(scenarios), header, figures=False, agent=spec)
+    write_outputs(episodes, out / folder / sub, header, figures=False, agent=spec)
     return [e for e in episodes if not success(e.metrics)]
-
-
-def scenarios_folder(scenarios: str) -> str:
-    return next(sub for sub, sc, _ in SETS if sc == scenarios)
 
 
 def gallery(failed: dict[str, list], set_label: str, path: Path) -> Path | None:
@@ -169,7 +165,6 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.out)
     if not args.reuse and (out / "table.md").exists() and not args.overwrite:
         ap.error(f"--out {str(out)!r} already holds results (table.md): pass --overwrite")
-    agents = [a for a in AGENTS if (out / a[0]).is_dir() or not args.reuse]
     if not args.reuse:
         failed: dict[str, dict[str, list]] = {sub: {} for sub, _, _ in SETS}
         for folder, label, spec, mpc in AGENTS:
@@ -179,12 +174,11 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"skipping {folder}: no run at {spec}")
                 continue
             for sub, scenarios, _ in SETS:
-                failed[sub][folder] = _fly(out, folder, label, spec, mpc, scenarios)
+                failed[sub][folder] = _fly(out, folder, label, spec, mpc, scenarios, sub)
         for sub, _, set_label in SETS:
             if not args.only:
                 gallery(failed[sub], set_label, out / f"gallery_{sub}.png")
-        agents = [a for a in AGENTS if (out / a[0]).is_dir()]
-    _tables(out, agents)
+    _tables(out, [a for a in AGENTS if (out / a[0]).is_dir()])
     return 0
 
 
