@@ -55,7 +55,8 @@ def weakest_braking(thrust_min: np.ndarray, thrust_max: np.ndarray, mass_kg: flo
 
 
 def separating_planes(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray,
-                      inside_from: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                      inside_from: np.ndarray | None = None,
+                      beyond: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """For each point (k, 3): a plane n . y >= c separating it from the polytope.
 
     Outside the polytope: n = (p - p*) / abs(p - p*), c = n . p* with p* the nearest point (the
@@ -63,7 +64,9 @@ def separating_planes(points: np.ndarray, normals: np.ndarray, offsets: np.ndarr
     the face with the largest signed distance (the shallowest way out), c = theta_i; or, with
     ``inside_from`` (3,) (the vehicle) outside the polytope, that point's own plane (a plan that
     passes through the obstacle is pulled back to the vehicle's side, not pushed out of the far
-    face). Returns (k, 3) unit normals and (k,) offsets.
+    face). ``beyond`` (with ``inside_from``): every point from the first inside one on takes
+    the vehicle's plane (the points past the obstacle too, whose own planes are its far faces).
+    Returns (k, 3) unit normals and (k,) offsets.
     """
     pts = np.ascontiguousarray(points, dtype=float)
     n_out = np.empty((len(pts), 3))
@@ -74,6 +77,8 @@ def separating_planes(points: np.ndarray, normals: np.ndarray, offsets: np.ndarr
     if inside_from is not None:
         inside = np.all(pts @ nrm.T - off <= 0.0, axis=1)
         if inside.any():
+            if beyond:
+                inside[int(np.argmax(inside)):] = True
             n_v, c_v = np.empty((1, 3)), np.empty(1)
             _separating_planes(np.ascontiguousarray(inside_from, dtype=float)[None], nrm, off, n_v, c_v)
             if np.any(nrm @ inside_from - off > 0.0):  # the vehicle is outside: its plane holds it

@@ -64,6 +64,13 @@ def check_fingerprints(meta: dict, meta_path: Path, files: list[Path]) -> None:
                               f"{str(meta_path)!r}: the file was changed or comes from another run")
 
 
+def gym_box_head(space: Any, k: int) -> Any:
+    """The first k entries of a 1-D Box space (its shape is what ``for_env`` compares)."""
+    import gymnasium as gym
+
+    return gym.spaces.Box(space.low[:k], space.high[:k], dtype=space.dtype)
+
+
 def run_algorithm(meta: dict) -> str:
     """The SB3 algorithm a run's metadata names ("PPO (stable-baselines3)" -> "PPO"); PPO when absent."""
     name = str(meta.get("algorithm", "PPO")).split()[0].upper()
@@ -209,11 +216,18 @@ class LearnedAgent:
                               f"observations, but {str(norm_path)!r} is missing")
         return cls(model, mean, var, clip, eps, overrides, layout, algorithm)
 
-    def for_env(self, env: Any) -> LearnedAgent:
-        """This agent after checking that ``env``'s spaces match the model's; ConfigError if not."""
-        from wpmpc_gym.observation import layout_id
+    def for_env(self, env: Any, policy_part: bool = False) -> LearnedAgent:
+        """This agent after checking that ``env``'s spaces match the model's; ConfigError if not.
+        ``policy_part``: the env's observation holds the policy's entries, then the paper
+        observation (``append_paper_observation``, as ``agents.SafetyFilter`` reads it), and
+        the policy is handed only its own part."""
+        from wpmpc_gym.observation import layout_id, obs_dim
 
         cfg = env_config_of(env)
+        if cfg.append_paper_observation and not policy_part:
+            raise ConfigError("learned agent: the env appends the paper observation "
+                              "(append_paper_observation=True), which the policy does not read; "
+                              "wrap it in agents.SafetyFilter, or make the env without it")
         for k, v in self.env_overrides.items():
             if getattr(cfg, k) != v:
                 raise ConfigError(f"learned agent: the policy was trained with {k}={v!r}, the "
@@ -227,6 +241,9 @@ class LearnedAgent:
         if es is not None and getattr(env, "single_observation_space", None) is not None:
             es = env.single_observation_space
         want = (ms.shape[0] - self.privileged_dim,) if self.privileged_dim else ms.shape
+        if es is not None and cfg.append_paper_observation:  # the policy's part only
+            es = gym_box_head(es, es.shape[0] - obs_dim(cfg.max_obstacle_faces, "paper",
+                                                        cfg.observed_obstacles))
         if es is not None and want != es.shape:
             raise ConfigError(f"learned agent: the policy's observation space {want} does not "
                               f"match the env's {es.shape}")

@@ -59,7 +59,8 @@ def reset(agent: Any) -> None:
 
 
 #: The env keys an agent factory may declare (its observation and action conventions).
-CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces", "observed_obstacles")
+CONVENTION_KEYS = ("observation", "normalize_actions", "dtype", "max_obstacle_faces", "observed_obstacles",
+                   "append_paper_observation")
 
 
 def declared_env_overrides(factory: Any, name: str = "agent") -> dict:

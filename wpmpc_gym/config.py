@@ -165,6 +165,7 @@ class EnvConfig:
     max_obstacles: int = 1  # K, the most obstacles a mission may hold (sizes the arrays)
     observed_obstacles: int = 1  # M, obstacle slots of the paper observation, nearest first
     observation: str = "paper"  # "paper" or "rl" (wpmpc_gym.observation)
+    append_paper_observation: bool = False  # rl: the paper observation after the rl entries
     dtype: str = "float32"  # of the observation and action spaces: "float32" or "float64"
     # Starting state and random missions
     initial_position_noise_m: float = 0.0  # uniform +- noise on the start at w(1)
@@ -252,9 +253,13 @@ class EnvConfig:
             raise ConfigError(f"hold_time_s must be a finite number > 0 or null, got {self.hold_time_s!r}")
         _positive(self, "reference_speed_m_s", "detection_radius_m", "physics_rate_hz",
                   "control_period_s", "time_limit_s", "hold_radius_m")
-        for flag in ("terminate_on_collision", "normalize_actions", "random_mission"):
+        for flag in ("terminate_on_collision", "normalize_actions", "random_mission",
+                     "append_paper_observation"):
             check_bool(getattr(self, flag), flag)
         check_choice(self.observation, "observation", tuple(LAYOUT_VERSIONS))
+        if self.append_paper_observation and self.observation == "paper":
+            raise ConfigError("append_paper_observation appends the paper observation to the rl "
+                              "layout; with observation='paper' the observation already is it")
         _check_mission_options(self.mission_options)
         check_choice(self.dtype, "dtype", ("float32", "float64"))
 

@@ -222,6 +222,8 @@ class QuadBatch:
         which copies (the envs do)."""
         if self.cfg.observation == "paper":
             return self.obs
+        if self.cfg.append_paper_observation:
+            return np.hstack([rl_observation(self), self.obs])
         return rl_observation(self)
 
 

@@ -23,7 +23,8 @@ _HAS_PYGAME = importlib.util.find_spec("pygame") is not None
 
 #: Keys that change the spaces (gym.make only; like every non-mission key, refused in reset options).
 SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust_max_n",
-              "observation", "dtype", "max_obstacles", "observed_obstacles")
+              "observation", "dtype", "max_obstacles", "observed_obstacles",
+              "append_paper_observation")
 #: Keys that only change the mission: the only ones ``reset(options=...)`` takes, in the single
 #: and the batched envs alike (the rest is the simulation, fixed at construction).
 MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle", "obstacles",
@@ -42,6 +43,9 @@ def action_space(cfg: EnvConfig) -> gym.spaces.Box:
 def observation_space(cfg: EnvConfig) -> gym.spaces.Box:
     lo, hi = paper_bounds(cfg) if cfg.observation == "paper" else rl_bounds(cfg)
     assert lo.shape == (obs_dim(cfg.max_obstacle_faces, cfg.observation, cfg.observed_obstacles),)
+    if cfg.append_paper_observation:  # [rl entries; paper entries] (agents that read both)
+        plo, phi = paper_bounds(cfg)
+        lo, hi = np.concatenate([lo, plo]), np.concatenate([hi, phi])
     return gym.spaces.Box(lo.astype(cfg.dtype), hi.astype(cfg.dtype), dtype=np.dtype(cfg.dtype))
 
 
@@ -107,7 +111,9 @@ class WaypointQuadEnv(gym.Env):
     ``observation="rl"``: 46 + 5F features scaled to order one, derived from the same information
     (layout rl@3: with several obstacles, those of the nearest; with ``observed_obstacles`` M > 1,
     layout rl@4: rl@3's entries, a flag for any obstacle on the leg and 8 + 5F per further
-    obstacle slot). Layouts with Min/Max per entry:
+    obstacle slot). ``append_paper_observation=True`` (rl only) appends the paper observation
+    after the rl entries, for an agent that reads both (``agents.SafetyFilter``: its policy reads
+    the rl part, its constraint set the paper part). Layouts with Min/Max per entry:
     ``wpmpc_gym.observation`` (F = ``max_obstacle_faces`` = 8).
     The disturbance force is never observed (Assumption 1 of the paper).
 
@@ -165,6 +171,7 @@ class WaypointQuadEnv(gym.Env):
     | course_difficulty (difficulty) | None | - | draw a certified course of this tier ("easy", "medium", "hard") at every reset (``wpmpc_gym.courses``; ``WaypointQuadCourse-v0``) |
     | observed_obstacles | 1 | - | M, obstacle slots of the paper observation, nearest first (``wpmpc_gym.observation``) |
     | observation | "paper" | - | "paper" or "rl" |
+    | append_paper_observation | False | - | rl only: the paper observation appended after the rl entries (construction only) |
     | dtype | "float32" | - | dtype of both spaces ("float64" for the paper evaluation) |
     | initial_position_noise_m | 0 | m | uniform start noise per axis |
     | random_mission | False | - | a seeded random mission at every reset |

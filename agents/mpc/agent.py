@@ -100,7 +100,8 @@ class MPCAgent:
         self.qps = [CondensedMPC(self.cfg, self.T, self.mass, e.vehicle.gravity_m_s2,
                                  np.array(e.position_min_m), np.array(e.position_max_m),
                                  self.f_min, self.f_max, self.backend_factory, self.lag_s,
-                                 self.terminal, self.slots) for _ in range(n)]
+                                 self.terminal, self.slots, **self._qp_options())
+                     for _ in range(n)]
         self._prev_x = [None] * n
         self._prev_plan = [None] * n
         self._detour = [None] * n
@@ -108,12 +109,23 @@ class MPCAgent:
         self.last_plans = [None] * n
         self.counters = [_new_counter() for _ in range(n)]
 
+    def _qp_options(self) -> dict[str, Any]:
+        """Extra keyword arguments of the QPs' construction (the tracking cost of eq. (36));
+        the safety filter builds them with its own cost."""
+        return {}
+
+    def _solve(self, i: int, qp: CondensedMPC, z: np.ndarray, u_prev: np.ndarray, g: Guidance,
+               o: np.ndarray) -> Any:
+        """Env i's QP solve of this step (the MPC's: eq. (36) under the step's rows)."""
+        return qp.solve(z, u_prev, g.ybar, g.planes, g.alternatives, g.terminal, o[ob.OBS_VELOCITY])
+
     def diagnostics(self, i: int = 0) -> dict[str, int]:
         """Env i's named per-episode counts (``agents.protocol``), from ``counters[i]``: steps
         solved by a fallback (softened or hold), steps the solver stopped early, steps with no
         face selected, steps on an alternative plan."""
         c = self.counters[i]
-        return {"qp_fallback_steps": c.get("soft_fallback", 0) + c.get("hold_fallback", 0),
+        return {"qp_fallback_steps": c.get("soft_fallback", 0) + c.get("hold_fallback", 0)
+                + c.get("backup", 0),
                 "qp_inaccurate_steps": c.get("inaccurate", 0), "no_face_steps": c.get("face_no_face", 0),
                 "alternative_steps": c.get("alternative", 0)}
 
@@ -186,7 +198,7 @@ class MPCAgent:
         qp = self.qps[i]
         g = self._guidance(i, o, y, w, hold, v_ref, qp.N)
         ybar, face, reason = g.ybar, g.face, g.reason
-        sol = qp.solve(z, u_prev, ybar, g.planes, g.alternatives, g.terminal, o[ob.OBS_VELOCITY])
+        sol = self._solve(i, qp, z, u_prev, g, o)
         self._prev_plan[i] = sol.Y
         u = u_prev + sol.dU[:3]
         f = self.mass * (u - self.g)  # eq. (7) inverted
@@ -330,8 +342,8 @@ class MPCAgent:
                     continue
                 break  # nearest first: the rest are beyond too
             if pts is not None:
-                n_i, c_i = av.separating_planes(pts, normals, offsets,
-                                                y if follow else None)
+                n_i, c_i = av.separating_planes(pts, normals, offsets, y if follow else None,
+                                                cfg.plan_through == "beyond")
             else:
                 n1, c1 = av.separating_planes(y[None], normals, offsets)
                 n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)

@@ -144,8 +144,13 @@ class CondensedMPC:
                  position_min: np.ndarray, position_max: np.ndarray,
                  thrust_min: np.ndarray, thrust_max: np.ndarray,
                  backend_factory: BackendFactory | None = None,
-                 lag_s: np.ndarray | None = None, terminal: bool = False, n_obstacles: int = 1):
+                 lag_s: np.ndarray | None = None, terminal: bool = False, n_obstacles: int = 1,
+                 cost: str = "tracking", filter_regularization: float = 1e-2,
+                 soft_cost: str | None = None):
         self.cfg = mpc
+        if cost not in ("tracking", "filter"):
+            raise ValueError(f"cost must be 'tracking' or 'filter', got {cost!r}")
+        self.cost = cost
         N = self.N = mpc.horizon
         P = self.P = int(n_obstacles)
         if P < 1:
@@ -159,7 +164,17 @@ class CondensedMPC:
         self.terminal = terminal
         nt = self.n_term = mpc.terminal_segments + 1 if terminal else 0  # terminal rows per block
         self._Bb = self.calB.reshape(N, 3, N, 3)
-        self.H = 2.0 * (self.calB.T @ self.calB + mpc.control_weight * np.eye(3 * N))
+        self.H = 2.0 * (self.calB.T @ self.calB + mpc.control_weight * np.eye(3 * N))  # eq. (36)
+        H_track = self.H
+        #: the softened fallback's cost: eq. (36)'s ("tracking", the MPC's own) or the QP's own
+        self.soft_cost = soft_cost or cost
+        if self.soft_cost not in ("tracking", "filter"):
+            raise ValueError(f"soft_cost must be 'tracking' or 'filter', got {soft_cost!r}")
+        #: the weight of eq. (36)'s cost in the filter's (1 for the tracking QP)
+        self.tracking_weight = 1.0 if cost == "tracking" else float(filter_regularization)
+        if cost == "filter":  # ||u_0 - u_L||^2 + eps (eq. (36)'s cost): q set per step
+            self.H = self.tracking_weight * self.H
+            self.H[:3, :3] += 2.0 * np.eye(3)
         self._qz = 2.0 * self.calB.T @ self.calA  # q = _qz z - _qy Ybar
         self._qy = 2.0 * self.calB.T
         self._Cz = np.ascontiguousarray(np.hstack([self.calA, self._qz]))  # [calA | qz], packed
@@ -203,7 +218,7 @@ class CondensedMPC:
         pat_soft[term0:, :nv] = True
         self.soft_obs_rows = np.r_[np.arange(2 * nv, 2 * nv + PN), np.arange(term0, term0 + P * nt)]
         self.H_soft = np.zeros((nv + ns, nv + ns))
-        self.H_soft[:nv, :nv] = self.H
+        self.H_soft[:nv, :nv] = H_track if self.soft_cost == "tracking" else self.H
         self.H_soft[nv:, nv:] = 2.0 * mpc.soft_weight_quadratic * np.eye(ns)
         self._q_soft_tail = np.full(ns, mpc.soft_weight_linear)
         settings = dict(getattr(mpc, mpc.solver))
@@ -227,6 +242,9 @@ class CondensedMPC:
         self._term_rows = np.zeros((P * nt, 3 * N))
         self._dyn_src: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._term_off = np.full(nt, -INF)  # inactive terminal rows (one block)
+        #: the safety filter's last certified plan: absolute inputs (N, 3), m/s^2, and how
+        #: many of them have been applied since (``certify``'s backup), or None
+        self._backup: tuple[np.ndarray, int] | None = None
 
     def terminal_rows(self, z: np.ndarray, v_now: np.ndarray,
                       terminal: Terminal | None) -> tuple[np.ndarray, np.ndarray]:
@@ -338,6 +356,104 @@ class CondensedMPC:
         before the softened fallback. ``terminal``: per block (n, c, a, s_top) of the terminal
         rows (:meth:`terminal_rows`, only when built with ``terminal=True``; a list of P, a tuple
         for block 0, or None), ``v_now`` the current velocity (m/s) they need."""
+        q, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
+        return self._solve_chain(q, Az, lb, ub, rows, normals_list, alternatives)
+
+    def certify(self, z: np.ndarray, u_prev: np.ndarray, u_target: np.ndarray, ybar: np.ndarray,
+                planes: Planes | list[Planes | None] | None,
+                alternatives: list[Planes] | Callable[[], list[Planes]] | None = None,
+                terminal: Terminal | list[Terminal | None] | None = None,
+                v_now: np.ndarray | None = None, margin_m: float = 0.0,
+                authority: float = 1.0, backup: bool = False) -> tuple[Solution, bool]:
+        """The safety filter's step (a QP built with ``cost="filter"``): the constraint set of
+        :meth:`solve` at state z, for the proposed input ``u_target`` (3,) (m/s^2, eq. (7)).
+
+        The filter's cost: ||u_0 - u_target||^2 + eps J, J eq. (36)'s tracking cost of the
+        reference ``ybar`` (N, 3) and eps = ``filter_regularization``: the rest of the plan is the
+        MPC's own continuation (towards the waypoint, round the obstacles), which the next
+        step's separating planes are derived from. First the QP with u_0 pinned to ``u_target``
+        (the first input rows' bounds equal): if it is feasible, ``u_target`` admits a plan that
+        keeps every row, and (Solution of that plan, True) is returned: its dU[:3] is
+        ``u_target - u_prev``. Otherwise the filter's cost over the same rows, and (Solution,
+        False). The certified set is tighter than the MPC's: the obstacle rows of step i (1..N)
+        by i ``margin_m`` (m), the terminal rows by (N + 1) ``margin_m``, and the input box of
+        steps 1..N-1 shrunk to ``authority`` of its width about its centre. The growing
+        tightening is a robust MPC's tube: the plan certified at one step, shifted, keeps
+        ``margin_m`` of slack on every row at the next, for the model's error in between (a
+        plan on the edge of a uniform set turns infeasible at the next step's first mm of
+        error, where the lag leaves no authority to correct it). When the certified set is
+        empty, the MPC's own rows (then the per-face alternatives, then the softened QP); with
+        ``backup``, a step where no plan keeps the MPC's rows applies the next input of the last
+        certified plan instead of the softened QP's (status ``backup``; the predictive safety
+        filter's fallback of Wabersich & Zeilinger), for at most N - 1 steps."""
+        if self.cost != "filter":
+            raise ValueError("certify() needs a QP built with cost='filter'")
+        d = np.asarray(u_target, dtype=float) - u_prev
+        q_track, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
+        q = self.tracking_weight * q_track
+        q[:3] -= 2.0 * d  # the gradient of ||dU_0 - d||^2 at 0
+        i0, o0, t0, nv = self._inp0, self._obs0, self._term0, 3 * self.N
+        # the certified set: the rows tightened, so that a plan accepted at its edge stays
+        # feasible under the model error of the next step (module docstring of the filter)
+        lb_t, ub_t = lb.copy(), ub.copy()
+        if margin_m > 0:  # step i's rows by (i + 1) margin_m: the tube of a robust MPC
+            lb_t[o0:i0] += np.tile(margin_m * np.arange(1, self.N + 1), self.P)  # -inf stays
+            lb_t[t0:] += margin_m * (self.N + 1)
+        if authority < 1.0:
+            du = 0.5 * (1.0 - authority) * (self.umax_N[3:] - self.umin_N[3:])
+            lb_t[i0 + 3:i0 + nv] += du
+            ub_t[i0 + 3:i0 + nv] -= du
+        lo, hi = lb_t[i0:i0 + 3], ub_t[i0:i0 + 3]
+        iters, t = 0, 0.0
+        if np.all(d >= lo - 1e-12) and np.all(d <= hi + 1e-12):  # inside the input box
+            lb_p, ub_p = lb_t.copy(), ub_t.copy()
+            lb_p[i0:i0 + 3] = ub_p[i0:i0 + 3] = np.minimum(np.maximum(d, lo), hi)
+            res = self._guarded(self.hard, q, lb_p, ub_p, rows)
+            if res.x is not None:
+                dU = res.x.copy()
+                dU[:3] = d  # pinned: the solver's value up to its tolerance; the input itself
+                Y = (Az + self.calB @ dU).reshape(self.N, 3)
+                self._keep_backup(u_prev, dU)
+                return Solution(dU, Y, SolveStatus.OPTIMAL, res.status, res.iterations,
+                                res.solve_time_s), True
+            iters, t = res.iterations, res.solve_time_s
+        if margin_m > 0 or authority < 1.0:  # the nearest input of the certified set
+            res = self._guarded(self.hard, q, lb_t, ub_t, rows)
+            iters, t = iters + res.iterations, t + res.solve_time_s
+            if res.x is not None:
+                Y = (Az + self.calB @ res.x).reshape(self.N, 3)
+                st = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
+                self._keep_backup(u_prev, res.x)
+                return Solution(res.x, Y, st, res.status, iters, t), False
+        sol = self._solve_chain(q, Az, lb, ub, rows, normals_list, alternatives,
+                                q_track if self.soft_cost == "tracking" else None)
+        sol.iterations += iters
+        sol.solve_time_s += t
+        if sol.status in (SolveStatus.SOFT_FALLBACK, SolveStatus.HOLD_FALLBACK) and backup:
+            b = self._backup
+            if b is not None and b[1] + 1 < self.N:
+                # the last certified plan's next input, and its continuation (the last input held)
+                U, j = b[0], b[1] + 1
+                U_next = np.vstack([U[j:], np.repeat(U[-1:], j, axis=0)])
+                dU = np.diff(np.vstack([u_prev[None], U_next]), axis=0).reshape(-1)
+                self._backup = (U, j)
+                Y = (Az + self.calB @ dU).reshape(self.N, 3)
+                return Solution(dU, Y, SolveStatus.BACKUP, sol.qp_status, sol.iterations,
+                                sol.solve_time_s), False
+        elif sol.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE, SolveStatus.ALTERNATIVE):
+            self._keep_backup(u_prev, sol.dU)
+        return sol, False
+
+    def _keep_backup(self, u_prev: np.ndarray, dU: np.ndarray) -> None:
+        """Keep a certified plan as the backup: its absolute inputs u_prev + cumsum(dU)."""
+        self._backup = (u_prev + np.cumsum(dU.reshape(-1, 3), axis=0), 0)
+
+    def _step_qp(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
+                 planes: Planes | list[Planes | None] | None,
+                 terminal: Terminal | list[Terminal | None] | None, v_now: np.ndarray | None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list]:
+        """The QP of one step: q (3N), calA z (3N), the bounds, the dynamic rows' values and
+        each block's normals (for the alternatives)."""
         N, P = self.N, self.P
         blocks = as_blocks(planes, P)
         n_rows = self.A_hard.shape[0]
@@ -358,6 +474,15 @@ class CondensedMPC:
                                   as_blocks(terminal, P), lb[self._term0:])
             ub[self._term0:] = INF
             rows = self._dynamic(rows)
+        return q, Az, lb, ub, rows, normals_list
+
+    def _solve_chain(self, q: np.ndarray, Az: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                     rows: np.ndarray, normals_list: list,
+                     alternatives: list[Planes] | Callable[[], list[Planes]] | None,
+                     q_soft: np.ndarray | None = None) -> Solution:
+        """The hard QP, then the alternatives (if it is infeasible), then the softened QP (with
+        ``q_soft`` as its linear cost when given, else ``q``)."""
+        N = self.N
         res = self._guarded(self.hard, q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
         alts = (alternatives() if callable(alternatives) else alternatives) if res.x is None else None
@@ -385,7 +510,7 @@ class CondensedMPC:
             dU = res.x
             status = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
         else:
-            dU, status, it2, t2 = self._solve_soft(q, lb, ub, rows)
+            dU, status, it2, t2 = self._solve_soft(q if q_soft is None else q_soft, lb, ub, rows)
             iters, t = iters + it2, t + t2
         Y = (Az + self.calB @ dU).reshape(N, 3)
         return Solution(dU, Y, status, res.status, iters, t)

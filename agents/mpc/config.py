@@ -49,6 +49,9 @@ class MPCConfig:
     # separating plane instead of the face nearest to that point (MPCAgent._predictive);
     # None = on when the observation holds several obstacles (observed_obstacles > 1)
     plan_activation: bool | None = None
+    # with plan activation, the plan points that take the vehicle's own plane: "inside" (those
+    # inside an obstacle) or "beyond" (from the first inside one on: past the obstacle too)
+    plan_through: str = "inside"
     # predictive mode, braking awareness (MPCAgent._predictive, agents.avoidance.polyline_reference)
     terminal_braking: bool = True  # the plan must end where it can still stop short of its plane
     terminal_segments: int = 8  # K: chords of the stopping-distance parabola (K + 1 rows)
@@ -104,6 +107,7 @@ class MPCConfig:
         check_choice(self.face_rule, "mpc.face_rule", FACE_RULES)
         check_choice(self.no_face_rule, "mpc.no_face_rule", NO_FACE_RULES)
         check_choice(self.solver, "mpc.solver", ("osqp", "daqp"))
+        check_choice(self.plan_through, "mpc.plan_through", ("inside", "beyond"))
         for name in ("osqp", "daqp"):
             validate_settings(name, getattr(self, name))
         if self.detour and self.detour_margin_m <= 0 and self.avoidance == "predictive":

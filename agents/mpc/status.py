@@ -13,6 +13,7 @@ class SolveStatus(StrEnum):
     ALTERNATIVE = "alternative"  # predictive mode: the planned rows infeasible, another face used
     SOFT_FALLBACK = "soft_fallback"  # the hard QP failed; the slack-softened QP was used
     HOLD_FALLBACK = "hold_fallback"  # both failed: Delta u = 0 (keep the previous input)
+    BACKUP = "backup"  # safety filter: no plan keeps the rows; the last certified plan's next input
 
 
 class FaceReason(StrEnum):

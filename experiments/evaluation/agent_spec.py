@@ -7,7 +7,9 @@ obstacle-blind baseline) or any name a package registers under the entry-point g
 PPO or SAC), also written ``ppo:<run folder or model zip>`` or ``sac:<...>`` (the run's
 normalization and conventions come with it); or ``module:callable`` (called with the env, e.g.
 ``agents.baselines:make_velocity_agent``; it may declare the env conventions it needs,
-``agents.protocol.declared_env_overrides``).
+``agents.protocol.declared_env_overrides``); or ``filtered:<any of these>``: that agent under
+the predictive MPC's safety filter (``agents.SafetyFilter``; the scenario's ``mpc`` items and the
+overrides configure the filter's constraint set).
 """
 
 from __future__ import annotations
@@ -28,7 +30,10 @@ from wpmpc_gym.config import ConfigError
 from .scenarios import Scenario, ScenarioSet, scenario_set
 
 AGENT_KINDS = ("'mpc', 'velocity', a run folder (or 'ppo:'/'sac:' + run folder or model.zip), an agent "
-               "name registered under the entry-point group 'wpmpc_gym.agents', or 'module:callable'")
+               "name registered under the entry-point group 'wpmpc_gym.agents', 'module:callable', "
+               "or 'filtered:' + any of these")
+#: The prefix of an agent under the safety filter.
+FILTERED_PREFIX = "filtered:"
 LEARNED_PREFIXES = ("ppo:", "sac:")
 #: Agents by name: the built-ins besides ``mpc``; packages outside this repository add theirs
 #: under the entry-point group ENTRY_POINT_GROUP (``name = "module:callable"``, the callable
@@ -53,8 +58,9 @@ class AgentSpec:
 
     ``kind``: ``"mpc"``, ``"learned"`` (``run``: the run folder or model zip; ``algorithm``: the
     one a ``ppo:``/``sac:`` prefix names, else None: the run's own), ``"callable"`` (``target``:
-    its ``module:callable``, a registered name resolved) or ``"unknown"`` (refused, with the
-    reason, when its factory is made).
+    its ``module:callable``, a registered name resolved), ``"filtered"`` (``inner``: the spec of
+    the agent under the filter) or ``"unknown"`` (refused, with the reason, when its factory is
+    made).
     """
 
     text: str
@@ -62,6 +68,7 @@ class AgentSpec:
     run: str | None = None
     algorithm: str | None = None
     target: str | None = None
+    inner: AgentSpec | None = None
 
     @classmethod
     def parse(cls, spec: str | AgentSpec) -> AgentSpec:
@@ -72,6 +79,11 @@ class AgentSpec:
             raise ConfigError(f"agent must be a string ({AGENT_KINDS}), got {type(spec).__name__}: {spec!r}")
         if spec == "mpc":
             return cls(spec, "mpc")
+        if spec.startswith(FILTERED_PREFIX):
+            inner = cls.parse(spec[len(FILTERED_PREFIX):])
+            if inner.kind == "filtered":
+                raise ConfigError(f"agent {spec!r}: a filtered agent inside a filter")
+            return cls(spec, "filtered", inner=inner)
         for p in LEARNED_PREFIXES:
             if spec.startswith(p):
                 return cls(spec, "learned", run=spec[len(p):], algorithm=p[:-1].upper())
@@ -103,6 +115,8 @@ def make_agent_factory(agent: str | AgentSpec, solver: str | None = None,
     ``solver`` and ``mpc_overrides`` apply to the MPC on top of each scenario's ``mpc`` items."""
     parsed = AgentSpec.parse(agent)
     spec = parsed.text
+    if parsed.kind == "filtered":
+        return _filtered_factory(parsed, solver, mpc_overrides)
     if parsed.kind == "mpc":
         from agents.mpc import MPCAgent, MPCConfig
 
@@ -156,6 +170,38 @@ def make_agent_factory(agent: str | AgentSpec, solver: str | None = None,
     if "/" in spec or os.sep in spec or spec.endswith(".zip"):
         raise ConfigError(f"agent {spec!r}: no such run folder or model file")
     raise ConfigError(f"unknown agent {spec!r}: use {AGENT_KINDS}")
+
+
+def _filtered_factory(parsed: AgentSpec, solver: str | None, mpc_overrides: dict | None) -> AgentFactory:
+    """The factory of ``filtered:<inner>``: the inner agent's, its actions through
+    ``agents.SafetyFilter`` (an rl policy's env also carries the paper observation)."""
+    from agents.mpc import MPCConfig
+    from agents.safety_filter import SafetyFilter
+
+    assert parsed.inner is not None
+    extra = {**(mpc_overrides or {}), **({"solver": solver} if solver else {})}
+    MPCConfig.from_dict({**extra, "avoidance": "predictive"})  # refuse a bad override early
+    inner = parsed.inner
+    if inner.kind == "learned":
+        from agents.learned import LearnedAgent
+
+        assert inner.run is not None
+        learned = LearnedAgent.load(inner.run)
+        if inner.algorithm and inner.algorithm != learned.algorithm:
+            raise ConfigError(f"agent {parsed.text!r}: the run is a {learned.algorithm} run, not {inner.algorithm}")
+        overrides = dict(learned.env_overrides)
+        policy: Callable[[gym.Env, Scenario], Any] = lambda env, sc: learned.for_env(env, policy_part=True)
+    else:
+        base = make_agent_factory(inner, solver, mpc_overrides)
+        overrides = dict(base.env_overrides)
+        policy = base.build
+    if overrides.get("observation", "paper") != "paper":
+        overrides.update(SafetyFilter.APPENDED)
+
+    def build(env: gym.Env, sc: Scenario) -> Any:
+        return SafetyFilter.for_env(policy(env, sc), env, base_mpc=sc.mpc, **extra)
+
+    return AgentFactory(build, overrides)
 
 
 #: The factories built in this process (``cached_agent_factory``).

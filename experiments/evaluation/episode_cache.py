@@ -80,6 +80,8 @@ def save(out: Path, fingerprint: str, episodes: list[Episode], scenario_file: st
                         "seed": e.scenario.seed, "metrics": _encode(e.metrics)})
         arrays[f"path_{k}"] = np.asarray(e.path)
         arrays[f"inside_{k}"] = np.asarray(e.inside)
+        if e.marked is not None:
+            arrays[f"marked_{k}"] = np.asarray(e.marked)
     def npz(p: Path) -> None:
         with open(p, "wb") as fh:
             np.savez(fh, **arrays)  # type: ignore[arg-type]  # numpy's stub types the first kwarg
@@ -131,6 +133,8 @@ def load(out: Path, fingerprint: str, scenario_file: str | Path,
                        vehicle=sc.vehicle)
         env.reset(seed=sc.seed)  # the episode's mission and config, drawn as when it flew
         u: Any = env.unwrapped
-        episodes.append(Episode(sc, _decode(r["metrics"]), path, inside.astype(bool), u.mission, u.config))
+        marked = arrays.get(f"marked_{k}")
+        episodes.append(Episode(sc, _decode(r["metrics"]), path, inside.astype(bool), u.mission, u.config,
+                                None if marked is None else marked.astype(bool)))
         env.close()
     return episodes, ""

@@ -109,6 +109,9 @@ def report_data(agents: dict[str, list]) -> dict:
                                      "speed": _number(e.mission.reference_speed, 2), "agents": {}}
             rec["agents"][a] = {"outcome": outcome(e.metrics), "path": _thin(e.path),
                                 **{key: _number(e.metrics.get(key), d) for _, key, d in MISSION_COLUMNS}}
+            if e.marked is not None and e.marked.any():  # a safety filter's changed actions
+                at = np.nonzero(e.marked)[0]  # step k's action moved the vehicle from path[k]
+                rec["agents"][a]["marked"] = np.round(np.asarray(e.path)[at], 3).tolist()
     return {"agents": names, "summary": summary, "columns": [[t, k] for t, k, _ in MISSION_COLUMNS],
             "missions": list(missions.values())}
 

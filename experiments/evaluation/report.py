@@ -93,6 +93,9 @@ AGGREGATES: list[Aggregate] = [
     Aggregate("overshoot past a waypoint [m]", lambda m: m["overshoot_max_m"], "median", "overshoot", "m"),
     Aggregate("QP fallback steps per 1,000 missions (MPC)", lambda m: 1000.0 * m["qp_fallback_steps"], "mean",
               "QP fallbacks / 1,000", ""),
+    Aggregate("steps the safety filter changed (filter)",
+              lambda m: 100.0 * m.get("filter_intervention_steps", math.nan) / max(m["steps"], 1), "mean",
+              "intervened", "%"),
 ]
 
 
@@ -122,8 +125,10 @@ def aggregate_rows(episodes: list) -> list[tuple[str, str]]:
         rate = stat == "mean" and "per 1,000" not in name
         unit = " %" if rate else ""
         label = name if stat == "mean" else f"{name}, median"
-        if "per 1,000" in name:
-            rows.append((label, "n/a" if math.isnan(est) else f"{est:.0f} [{lo:.0f}, {hi:.0f}]"))
+        if math.isnan(est):  # a diagnostic this agent does not keep
+            rows.append((label, "n/a"))
+        elif "per 1,000" in name:
+            rows.append((label, f"{est:.0f} [{lo:.0f}, {hi:.0f}]"))
         else:
             rows.append((label, f"{est:.1f}{unit} [{lo:.1f}, {hi:.1f}]" if rate
                          else f"{est:.3f} [{lo:.3f}, {hi:.3f}]"))

@@ -45,6 +45,9 @@ class Episode:
     inside: np.ndarray  # (k,) bool, step k -> k+1 had a physics step inside the obstacle
     mission: Any  # its waypoints are the reference polyline
     config: Any = None  # the episode's EnvConfig
+    #: (k,) bool, the steps the agent's decision marked ``intervened`` (a safety filter's
+    #: changed actions), or None for agents that mark none
+    marked: np.ndarray | None = None
 
 
 def run_episode(env: gym.Env, agent: Any, seed: int = 0) -> dict:
@@ -84,7 +87,10 @@ def _episode(sc: Scenario, run: dict, mission: Any, cfg: Any, counters: dict | N
     m = episode_metrics(run["infos"], mission, cfg.physics_rate_hz, cfg.hold_radius_m,
                         run["times"], counters, sight, run["path"])
     inside = columns(run["infos"])["inside_obstacle_steps"] > 0
-    return Episode(sc, m, run["path"], inside, mission, cfg)
+    marked = None
+    if any(d is not None and "intervened" in d for d in run["decisions"]):
+        marked = np.array([bool(d.get("intervened")) if d else False for d in run["decisions"]])
+    return Episode(sc, m, run["path"], inside, mission, cfg, marked)
 
 
 def fly(base: Path | None, sc: Scenario, factory: AgentFactory, render_mode: str | None = None,

@@ -1,0 +1,299 @@
+"""SafetyFilter: any agent's action passed through the predictive MPC's constraint set.
+
+A predictive safety filter (Wabersich & Zeilinger, arXiv 1812.05506): each step the wrapped
+agent (a learned policy, the velocity tracker, any ``predict()`` object) proposes u_L, and the
+filter asks the predictive MPC's QP (``agents.mpc``, ``avoidance="predictive"``: the design
+model with the inner loop's lag, the thrust and position boxes, a separating plane per
+predicted step for every obstacle in range, the braking-aware terminal rows) whether u_L
+admits a plan that keeps every row:
+
+1. the QP with u_0 pinned to u_L: feasible -> u_L is applied unchanged (bit for bit);
+2. otherwise min ||u_0 - u_L||^2 + eps J over the same rows, J the MPC's tracking cost of
+   eq. (36) (the same QP variables and rows, a different cost: ``CondensedMPC(cost="filter")``;
+   then the per-face alternatives) -> the nearest certified input. The small eps J makes the
+   rest of the plan the MPC's own continuation (towards the waypoint, round the obstacles):
+   the backup plan that certifies u_L, and the plan the next step's separating planes come
+   from;
+3. infeasible -> the MPC's softened QP under that cost (box, obstacle and terminal rows soft,
+   thrust box hard): the input closest to u_L among those that violate the rows least.
+
+Units: u is the acceleration command of eq. (7), m/s^2 (u = f / m + g); the deviations the
+diagnostics report are of the thrust command, N, frame G.
+
+What it reads: the policy's observation and the paper observation (the MPC's), both from one
+env: an rl policy's env is made with ``append_paper_observation=True`` (the paper entries after
+the rl entries; :attr:`env_overrides` says so); a policy that reads the paper observation (the
+velocity tracker) shares it.
+
+Per-episode diagnostics (``agents.protocol``): ``filter_intervention_steps`` (steps whose
+applied action differs from the proposal), ``filter_infeasible_steps`` (steps on the softened
+or hold fallback), ``filter_deviation_mean_n`` and ``filter_deviation_max_n`` (||f - f_L|| over
+the episode's steps, zeros included, N), besides the MPC's QP counters; ``decision(i)``
+carries ``intervened`` per step (the evaluation's report marks those steps).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from wpmpc_gym import observation as ob
+from wpmpc_gym.actions import from_normalized
+from wpmpc_gym.config import ConfigError, EnvConfig
+
+from .envinfo import config_path_of, env_config_of
+from .mpc.agent import MPCAgent
+from .mpc.condensed import CondensedMPC, Guidance
+from .mpc.config import MPCConfig, layered_config
+from .mpc.status import SolveStatus
+
+
+@dataclass
+class FilterConfig:
+    """The filter's own parameters (the constraint set's are the MPC's, ``MPCConfig``)."""
+
+    #: weight of eq. (36)'s tracking cost in the filter's, against ||u_0 - u_L||^2 (m/s^2)^2
+    regularization: float = 1e-3
+    #: tightening of the obstacle rows per predicted step for certification (step i: i times
+    #: it; the terminal rows: N + 1 times), m
+    margin_m: float = 0.0
+    #: share of the thrust box's width the certified plan may use after its first input
+    authority: float = 1.0
+    #: when no plan keeps the rows: "mpc", the MPC's own softened QP (its tracking cost), or
+    #: "nearest", the softened QP with the filter's cost (the input nearest the proposal)
+    fallback: str = "mpc"
+    #: obstacles within this distance have their rows at every step (m); null: the MPC's own
+    #: speed-dependent activation (cheaper, but an obstacle that drops out lets the plan the
+    #: next step's planes come from pass through it)
+    activation_radius_m: float | None = 1000.0
+
+    def validate(self) -> None:
+        if self.fallback not in ("backup", "mpc", "nearest"):
+            raise ConfigError(f"filter.fallback must be 'backup', 'mpc' or 'nearest', got {self.fallback!r}")
+        r = self.activation_radius_m
+        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float))
+                              or not math.isfinite(r) or r <= 0):
+            raise ConfigError(f"filter.activation_radius_m must be a finite number > 0 or null, got {r!r}")
+        for k in ("regularization", "margin_m", "authority"):
+            v = getattr(self, k)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(f"filter.{k} must be a finite number, got {v!r}")
+        if self.regularization <= 0:
+            raise ConfigError(f"filter.regularization must be > 0, got {self.regularization!r}")
+        if self.margin_m < 0:
+            raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
+        if not 0 < self.authority <= 1:
+            raise ConfigError(f"filter.authority must be in (0, 1], got {self.authority!r}")
+
+    @classmethod
+    def from_dict(cls, d: Any) -> FilterConfig:
+        if d is None:
+            d = {}
+        if not isinstance(d, dict):
+            raise ConfigError(f"filter must be a mapping of {sorted(cls.__dataclass_fields__)}, got {d!r}")
+        bad = sorted(set(d) - set(cls.__dataclass_fields__))
+        if bad:
+            raise ConfigError(f"filter: unknown keys {bad}; known: {sorted(cls.__dataclass_fields__)}")
+        cfg = cls(**d)
+        cfg.validate()
+        return cfg
+
+
+def filter_mpc_defaults(fcfg: FilterConfig) -> dict[str, Any]:
+    """The MPC keys the filter sets unless asked otherwise (measured: ``results/safety_filter``).
+
+    DAQP (the pinned check is an equality-constrained QP, an active-set solver's case: 0.3 ms a
+    step against OSQP's 0.85); plan activation with ``plan_through="beyond"`` (a plan point
+    inside an obstacle, and every later one, takes the vehicle's plane: a plan that passed
+    through an obstacle would otherwise hand its far faces to the next step, an infeasible
+    QP); every obstacle within ``activation_radius_m`` active at every step.
+    """
+    d: dict[str, Any] = {"solver": "daqp", "plan_activation": True, "plan_through": "beyond"}
+    if fcfg.activation_radius_m is not None:
+        d.update(speed_activation=False, perception_radius_m=float(fcfg.activation_radius_m))
+    return d
+
+
+class _CertifyingMPC(MPCAgent):
+    """The predictive MPC with the filter's cost: its ``_solve`` certifies the proposal of
+    the current step (``targets[i]``, m/s^2) instead of tracking the reference."""
+
+    def __init__(self, env_cfg: EnvConfig, mpc_cfg: MPCConfig, fcfg: FilterConfig):
+        super().__init__(env_cfg, mpc_cfg)
+        self.fcfg = fcfg
+        self.margin_m, self.authority = fcfg.margin_m, fcfg.authority
+        self.targets = np.zeros((0, 3))
+        self.passed = np.zeros(0, dtype=bool)
+
+    def _qp_options(self) -> dict[str, Any]:
+        return {"cost": "filter", "filter_regularization": self.fcfg.regularization,
+                "soft_cost": "filter" if self.fcfg.fallback == "nearest" else "tracking"}
+
+    def _solve(self, i: int, qp: CondensedMPC, z: np.ndarray, u_prev: np.ndarray, g: Guidance,
+               o: np.ndarray) -> Any:
+        sol, self.passed[i] = qp.certify(z, u_prev, self.targets[i], g.ybar, g.planes, g.alternatives,
+                                         g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
+                                         self.fcfg.fallback == "backup")
+        return sol
+
+
+class SafetyFilter:
+    """``policy``'s actions through the predictive MPC's constraint set (module docstring).
+
+    Build it with :meth:`for_env`. ``predict(obs)`` takes the env's observation, one (obs_dim,)
+    or a batch (n, obs_dim); the policy reads its first ``policy_dim`` entries (all of them when
+    the env's observation is the paper layout), the constraint set the paper observation (the
+    last entries). After each call ``last_proposals`` (n, 3) holds the policy's actions and
+    ``last_intervened`` (n,) which rows were changed.
+    """
+
+    def __init__(self, policy: Any, env_cfg: EnvConfig, mpc_cfg: MPCConfig | None = None,
+                 filter_cfg: FilterConfig | None = None):
+        if not callable(getattr(policy, "predict", None)):
+            raise ConfigError(f"SafetyFilter: the policy {type(policy).__name__} has no predict()")
+        if env_cfg.observation != "paper" and not env_cfg.append_paper_observation:
+            raise ConfigError("SafetyFilter: the env's observation is "
+                              f"{env_cfg.observation!r} without the paper observation: make it with "
+                              "append_paper_observation=True (the filter's env_overrides)")
+        fcfg = filter_cfg or FilterConfig()
+        fcfg.validate()
+        self.filter_cfg = fcfg
+        cfg = mpc_cfg or MPCConfig(avoidance="predictive")
+        if cfg.avoidance != "predictive":
+            raise ConfigError("SafetyFilter: the filter's constraint set is the predictive mode's "
+                              f"(avoidance='predictive'), got avoidance={cfg.avoidance!r}")
+        import dataclasses
+
+        paper_cfg = dataclasses.replace(env_cfg, observation="paper", append_paper_observation=False)
+        self.policy = policy
+        self.env_cfg = env_cfg
+        self.mpc = _CertifyingMPC(paper_cfg, cfg, fcfg)
+        F, M = env_cfg.max_obstacle_faces, env_cfg.observed_obstacles
+        self.paper_dim = ob.obs_dim(F, "paper", M)
+        self.obs_dim = self.paper_dim if env_cfg.observation == "paper" else \
+            ob.obs_dim(F, env_cfg.observation, M) + self.paper_dim
+        self.policy_dim = self.obs_dim if env_cfg.observation == "paper" else self.obs_dim - self.paper_dim
+        self.normalized = env_cfg.normalize_actions
+        m = env_cfg.vehicle.mass_kg
+        self._m, self._g = m, np.array([0.0, 0.0, -env_cfg.vehicle.gravity_m_s2])
+        self.f_min, self.f_max, self.f_hover = self.mpc.f_min, self.mpc.f_max, self.mpc.f_hover
+        self.last_proposals = np.zeros((0, 3))
+        self.last_intervened = np.zeros(0, dtype=bool)
+        self.last_row_times_s = np.zeros(0)
+        self._stats: list[dict[str, float]] = []
+
+    #: env conventions a filtered rl policy needs besides its own (``agents.protocol``)
+    APPENDED = {"append_paper_observation": True}
+
+    @classmethod
+    def for_env(cls, policy: Any, env: Any, config: str | None = None,
+                filter: dict | None = None, base_mpc: dict | None = None,
+                **mpc_overrides: Any) -> SafetyFilter:
+        """A filter for ``env`` (a gym env, wrapper or VecEnv): the MPC's parameters from the
+        ``mpc`` section of ``config`` (default: the env's file), then ``base_mpc`` (a scenario's
+        ``mpc`` items, written for the MPC agent), then the filter's own MPC keys
+        (:func:`filter_mpc_defaults`), then ``mpc_overrides``, with ``avoidance="predictive"``
+        (the constraint set is that mode's); the filter's own parameters from ``filter``
+        (``FilterConfig`` keys; the defaults otherwise)."""
+        path = config if config is not None else config_path_of(env)
+        fcfg = FilterConfig.from_dict(filter)
+        cfg = layered_config(path, {**(base_mpc or {}), **filter_mpc_defaults(fcfg), **mpc_overrides,
+                                    "avoidance": "predictive"})
+        return cls(policy, env_config_of(env), cfg, fcfg)
+
+    def _new_stats(self) -> dict[str, float]:
+        return {"steps": 0, "interventions": 0, "infeasible": 0, "dev_sum": 0.0, "dev_max": 0.0}
+
+    def reset(self, index: int | None = None) -> None:
+        """Forget env ``index``'s (or every env's) memory: the MPC's, the statistics, and the
+        policy's (when it keeps any)."""
+        if self.mpc.qps:
+            self.mpc.reset(index)
+        for i in range(len(self._stats)) if index is None else [index]:
+            self._stats[i] = self._new_stats()
+        f = getattr(self.policy, "reset", None)
+        if index is None and callable(f):
+            f()
+
+    def predict(self, observation: np.ndarray | dict[str, np.ndarray],
+                state: tuple[np.ndarray, ...] | None = None,
+                episode_start: np.ndarray | None = None,
+                deterministic: bool = True) -> tuple[np.ndarray, tuple[np.ndarray, ...] | None]:
+        """SB3-style: (filtered action(s) in the env's action space, the policy's state)."""
+        t0 = time.perf_counter()
+        if isinstance(observation, dict):
+            raise ValueError("SafetyFilter takes the env's observation array, not a dict")
+        obs = np.asarray(observation)
+        single = obs.ndim == 1
+        rows = np.atleast_2d(obs)
+        if rows.ndim != 2 or rows.shape[1] != self.obs_dim:
+            raise ValueError(f"SafetyFilter.predict: observation of shape {np.shape(observation)}; the "
+                             f"filter reads {self.obs_dim} entries per vehicle (the policy's "
+                             f"{self.policy_dim}, then the paper observation's {self.paper_dim})")
+        n = rows.shape[0]
+        if len(self._stats) != n:
+            self._stats = [self._new_stats() for _ in range(n)]
+        if episode_start is not None:
+            for j in np.nonzero(np.atleast_1d(np.asarray(episode_start)))[0].tolist():
+                if j < n:
+                    self._stats[j] = self._new_stats()
+        proposal, state = self.policy.predict(rows[:, :self.policy_dim], state, episode_start, deterministic)
+        proposal = np.atleast_2d(np.asarray(proposal))
+        if proposal.shape != (n, 3):
+            raise ValueError(f"SafetyFilter: the policy returned actions of shape {proposal.shape}, "
+                             f"expected ({n}, 3)")
+        a = np.asarray(proposal, dtype=np.float64)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("SafetyFilter: the policy proposed a NaN or inf action")
+        if self.normalized:
+            f_l = from_normalized(np.clip(a, -1.0, 1.0), self.f_min, self.f_max, self.f_hover)
+        else:
+            f_l = np.minimum(np.maximum(a, self.f_min), self.f_max)
+        t_policy = time.perf_counter() - t0
+        mpc = self.mpc
+        mpc.targets = f_l / self._m + self._g  # eq. (7): the proposal as u_L, m/s^2
+        mpc.passed = np.zeros(n, dtype=bool)
+        filtered, _ = mpc.predict(rows[:, self.obs_dim - self.paper_dim:].astype(np.float64), None,
+                                  episode_start)
+        filtered = np.atleast_2d(filtered)
+        out = np.array(proposal, copy=True)
+        intervened = ~mpc.passed
+        for i in range(n):
+            s = self._stats[i]
+            s["steps"] += 1
+            plan = mpc.last_plans[i]
+            if plan is not None and plan.status in (SolveStatus.SOFT_FALLBACK, SolveStatus.HOLD_FALLBACK,
+                                                    SolveStatus.BACKUP):
+                s["infeasible"] += 1
+            if intervened[i]:
+                out[i] = filtered[i]
+                dev = float(np.linalg.norm(plan.thrust_n - f_l[i])) if plan is not None else 0.0
+                s["interventions"] += 1
+                s["dev_sum"] += dev
+                s["dev_max"] = max(s["dev_max"], dev)
+        self.last_proposals = a
+        self.last_intervened = intervened
+        # the policy's share of the call spread evenly over the rows, plus each row's own QP time
+        self.last_row_times_s = mpc.last_row_times_s + t_policy / n
+        return (out[0] if single else out), state
+
+    def diagnostics(self, i: int = 0) -> dict[str, float]:
+        """Env i's per-episode counts (module docstring), with the MPC's QP counters."""
+        s = self._stats[i]
+        steps = max(int(s["steps"]), 1)
+        return {**self.mpc.diagnostics(i),
+                "filter_intervention_steps": int(s["interventions"]),
+                "filter_infeasible_steps": int(s["infeasible"]),
+                "filter_deviation_mean_n": float(s["dev_sum"]) / steps,
+                "filter_deviation_max_n": float(s["dev_max"])}
+
+    def decision(self, i: int = 0) -> dict | None:
+        """The MPC's decision of the last step for env i, with ``intervened``."""
+        d = self.mpc.decision(i)
+        if d is None:
+            return None
+        return {**d, "intervened": bool(self.last_intervened[i]) if i < len(self.last_intervened) else False}
