@@ -190,7 +190,11 @@ def _filtered_factory(parsed: AgentSpec, solver: str | None, mpc_overrides: dict
         if inner.algorithm and inner.algorithm != learned.algorithm:
             raise ConfigError(f"agent {parsed.text!r}: the run is a {learned.algorithm} run, not {inner.algorithm}")
         overrides = dict(learned.env_overrides)
-        policy: Callable[[gym.Env, Scenario], Any] = lambda env, sc: learned.for_env(env, policy_part=True)
+
+        def learned_policy(env: gym.Env, sc: Scenario) -> Any:
+            return learned.for_env(env, policy_part=True)
+
+        policy: Callable[[gym.Env, Scenario], Any] = learned_policy
     else:
         base = make_agent_factory(inner, solver, mpc_overrides)
         overrides = dict(base.env_overrides)
