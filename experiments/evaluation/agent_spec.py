@@ -9,7 +9,8 @@ normalization and conventions come with it); or ``module:callable`` (called with
 ``agents.baselines:make_velocity_agent``; it may declare the env conventions it needs,
 ``agents.protocol.declared_env_overrides``); or ``filtered:<any of these>``: that agent under
 the predictive MPC's safety filter (``agents.SafetyFilter``; the scenario's ``mpc`` items and the
-overrides configure the filter's constraint set).
+overrides configure the filter's constraint set; ``filtered[margin_m=0.02,fallback=nearest]:<agent>``
+sets the filter's own parameters, ``agents.safety_filter.FilterConfig``).
 """
 
 from __future__ import annotations
@@ -69,6 +70,7 @@ class AgentSpec:
     algorithm: str | None = None
     target: str | None = None
     inner: AgentSpec | None = None
+    options: tuple[tuple[str, Any], ...] = ()  # a filter's FilterConfig items
 
     @classmethod
     def parse(cls, spec: str | AgentSpec) -> AgentSpec:
@@ -79,11 +81,12 @@ class AgentSpec:
             raise ConfigError(f"agent must be a string ({AGENT_KINDS}), got {type(spec).__name__}: {spec!r}")
         if spec == "mpc":
             return cls(spec, "mpc")
-        if spec.startswith(FILTERED_PREFIX):
-            inner = cls.parse(spec[len(FILTERED_PREFIX):])
+        if spec.startswith(FILTERED_PREFIX) or spec.startswith("filtered["):
+            options, rest = _filter_options(spec)
+            inner = cls.parse(rest)
             if inner.kind == "filtered":
                 raise ConfigError(f"agent {spec!r}: a filtered agent inside a filter")
-            return cls(spec, "filtered", inner=inner)
+            return cls(spec, "filtered", inner=inner, options=options)
         for p in LEARNED_PREFIXES:
             if spec.startswith(p):
                 return cls(spec, "learned", run=spec[len(p):], algorithm=p[:-1].upper())
@@ -172,6 +175,31 @@ def make_agent_factory(agent: str | AgentSpec, solver: str | None = None,
     raise ConfigError(f"unknown agent {spec!r}: use {AGENT_KINDS}")
 
 
+def _filter_options(spec: str) -> tuple[tuple[tuple[str, Any], ...], str]:
+    """(the FilterConfig items, the inner spec) of ``filtered:<inner>`` or
+    ``filtered[key=value,...]:<inner>`` (values read as YAML scalars); ConfigError if malformed."""
+    import yaml
+
+    from agents.safety_filter import FilterConfig
+
+    if spec.startswith(FILTERED_PREFIX):
+        return (), spec[len(FILTERED_PREFIX):]
+    close = spec.find("]:")
+    if close < 0:
+        raise ConfigError(f"agent {spec!r}: write filtered[key=value,...]:<agent>")
+    items = []
+    for part in filter(None, (p.strip() for p in spec[len("filtered["):close].split(","))):
+        key, eq, value = part.partition("=")
+        if not eq:
+            raise ConfigError(f"agent {spec!r}: filter option {part!r} is not key=value")
+        try:
+            items.append((key.strip(), yaml.safe_load(value)))
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"agent {spec!r}: filter option {part!r}: {exc}") from None
+    FilterConfig.from_dict(dict(items))  # refuse bad options at parse time
+    return tuple(items), spec[close + 2:]
+
+
 def _filtered_factory(parsed: AgentSpec, solver: str | None, mpc_overrides: dict | None) -> AgentFactory:
     """The factory of ``filtered:<inner>``: the inner agent's, its actions through
     ``agents.SafetyFilter`` (an rl policy's env also carries the paper observation)."""
@@ -203,7 +231,7 @@ def _filtered_factory(parsed: AgentSpec, solver: str | None, mpc_overrides: dict
         overrides.update(SafetyFilter.APPENDED)
 
     def build(env: gym.Env, sc: Scenario) -> Any:
-        return SafetyFilter.for_env(policy(env, sc), env, base_mpc=sc.mpc, **extra)
+        return SafetyFilter.for_env(policy(env, sc), env, filter=dict(parsed.options), base_mpc=sc.mpc, **extra)
 
     return AgentFactory(build, overrides)
 

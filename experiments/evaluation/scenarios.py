@@ -42,7 +42,11 @@ def load_scenarios(path: str | Path) -> tuple[Path | None, list[Scenario], dict]
         raise ConfigError(f"scenario file {str(path)!r}: unknown key(s) {unknown}")
     if not isinstance(data.get("axes"), dict) or not data["axes"]:
         raise ConfigError(f"scenario file {str(path)!r} needs a non-empty 'axes' mapping")
-    base = (path.parent / data["base_config"]).resolve() if "base_config" in data else None
+    bc = data.get("base_config")
+    if bc is not None and not isinstance(bc, str):
+        raise ConfigError(f"scenario file {str(path)!r}: base_config must be a config file path "
+                          f"(or null for none), got {bc!r}")
+    base = (path.parent / bc).resolve() if bc is not None else None
     seeds = _seeds(data.get("seeds", [0]), path)
     names = list(data["axes"])
     for a in names:

@@ -20,6 +20,7 @@ evaluation range: ``experiments.training.train`` refuses validation seeds that o
 | 900200-900299 | held-out courses, hard tier | configs/scenarios/course_hard_heldout.yaml |
 | 910000-910999 | validation of course-trained policies (reserved) | - |
 | 920000-920099 | held-out random missions with a turned box | configs/scenarios/rotated_heldout.yaml |
+| 930000-930149 | the safety filter's tuning set (random and paper-like missions) | configs/scenarios/filter_tune.yaml |
 | >= 10000000 | training envs' generators (``experiments.training.train.TRAIN_SEED_BASE``) | - |
 """
 
@@ -36,6 +37,7 @@ EVALUATION_RANGES: tuple[tuple[int, int, str], ...] = (
     (810000, 810299, "the held-out paper-like missions (paper_like_heldout)"),
     (900000, 900299, "the held-out course sets (course_<tier>_heldout)"),
     (920000, 920099, "the held-out turned-box missions (rotated_heldout)"),
+    (930000, 930149, "the safety filter's tuning set (filter_tune)"),
 )
 
 

@@ -57,6 +57,7 @@ MPC_AGENTS: list[tuple[str, str, dict]] = [
 ]
 VELOCITY: tuple[str, str, dict] = ("velocity tracking (obstacle-blind)",
                                    "agents.baselines:make_velocity_agent", {})
+FILTERED_VELOCITY = "velocity tracking under the safety filter"
 
 #: The comparison's columns: rows of the aggregate table (report.AGGREGATES), then compute time.
 COMPARED = ("success", "collided", "left the box", "cross-track RMS", "speed / v_ref",
@@ -132,6 +133,43 @@ def table(rows: list[str]) -> list[str]:
     head = "| agent | missions | " + " | ".join(
         f"{n}{' [' + u + ']' if u else ''}" for n, _, _, u in COLUMNS) + " |"
     return [head, "|---|---|" + "---|" * len(COLUMNS), *rows]
+
+
+#: (key, title) of the comparison's sets, in the table's order (for the filter's section)
+SET_TITLES = {"heldout": "held-out random", "fresh": "fresh random", "paper_like": "paper-like",
+              "paper": "paper's 12 cells", "adversarial": "adversarial"}
+
+
+def filter_section(results: dict[str, dict[str, list[Episode]]]) -> list[str]:
+    """The safety filter's diagnostics per set (``agents.SafetyFilter``): steps it changed (of
+    all steps), missions it changed any step of, the mean and largest thrust change of a
+    changed step, steps without a plan keeping the rows (the softened fallback) per 1,000."""
+    rows = []
+    for key, runs in results.items():
+        for label, eps in runs.items():
+            if "safety filter" not in label:
+                continue
+            m = [e.metrics for e in eps]
+            steps = sum(x["steps"] for x in m)
+            changed = sum(x["filter_intervention_steps"] for x in m)
+            dev = sum(x["filter_deviation_mean_n"] * x["steps"] for x in m)
+            rows.append(f"| {label} | {SET_TITLES.get(key, key)} | {len(m)} | {100.0 * changed / steps:.2f} | "
+                        f"{100.0 * np.mean([x['filter_intervention_steps'] > 0 for x in m]):.1f} | "
+                        f"{dev / changed if changed else 0.0:.2f} | "
+                        f"{max(x['filter_deviation_max_n'] for x in m):.2f} | "
+                        f"{1000.0 * sum(x['filter_infeasible_steps'] for x in m) / steps:.1f} |")
+    if not rows:
+        return []
+    return ["## The safety filter's interventions", "",
+            "`agents.SafetyFilter` (`--agent filtered:<agent>`): each step the agent's action is applied "
+            "unchanged when a plan starting with it keeps the predictive MPC's rows (its design model, "
+            "the boxes, a separating plane per step for every obstacle, the braking-aware terminal "
+            "rows); otherwise the nearest input that does; with no such plan, the MPC's softened QP. "
+            "Changed steps over all steps; the thrust change of a changed step, N; steps with no "
+            "plan keeping the rows per 1,000 steps.", "",
+            "| agent | set | missions | steps changed [%] | missions with a change [%] | mean change [N] "
+            "| largest change [N] | no certified plan / 1,000 steps |",
+            "|---|---|---|---|---|---|---|---|", *rows, ""]
 
 
 def seed_spread(algorithm: str, per_seed: dict[int, dict[str, list[Episode]]]) -> list[str]:
@@ -344,7 +382,10 @@ def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
             if algo == "PPO":
                 last = folder / f"seed{chosen}" / "last_model.zip"
                 agents.append((f"PPO (seed {chosen}, last policy)", f"ppo:{last}", {}))
+                agents.append((f"PPO (seed {chosen}) under the safety filter",
+                               f"filtered:{folder / f'seed{chosen}'}", {}))
     agents.append(VELOCITY)
+    agents.append((FILTERED_VELOCITY, "filtered:velocity", {}))
     results: dict[str, dict[str, list[Episode]]] = {key: {} for key, _ in SETS}
     for label, text, mpc in agents:
         spec = AgentSpec.parse(text)  # parsed once per agent, passed down as it is
@@ -403,6 +444,7 @@ def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
              "(`python -m experiments.adversarial`, `configs/scenarios/adversarial_test.yaml`; never "
              "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
              *table([row(k, v) for k, v in results["adversarial"].items()]), ""]
+    lines += filter_section(results)
     for algo, per_seed in spread.items():
         if per_seed:
             lines += [f"## {algo} across training seeds", "", *seed_spread(algo, per_seed), ""]

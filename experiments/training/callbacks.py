@@ -242,8 +242,13 @@ class TrainingCallbacks:
         self.checkpoints = Checkpoints(trainer.out, int(float(ours.checkpoint_freq_steps)),
                                        self.curriculum, resume)
         cap = [StdCap(trainer.log_std_max)] if trainer.log_std_max is not None else []
-        self.list = CallbackList([self.timing, *cap, self.threads, self.curriculum, self.validation,
-                                  self.checkpoints, Budget(self.timing, trainer.budget_s)])
+        from .filtered import StoreFilteredActions, TrainingCollisions
+
+        self.collisions = TrainingCollisions()
+        # the applied action into the rollout first: the other callbacks see the stored one
+        store = [StoreFilteredActions()] if ours.safety_filter is not None else []
+        self.list = CallbackList([*store, self.timing, *cap, self.threads, self.curriculum, self.validation,
+                                  self.checkpoints, self.collisions, Budget(self.timing, trainer.budget_s)])
 
     def split(self) -> dict:
         return dict(self.timing.times)

@@ -44,6 +44,9 @@ class TrainingOptions:
     tensorboard [false]. max_action_std [none]: PPO's state-independent std cap.
     privileged_critic [false]: PPO's critic sees f_d. pipelined [false]: PPO's rollouts in a
     worker process. replay_failures [none]: ``{probability: p, capacity: n}``.
+    safety_filter [none]: PPO's actions through ``agents.SafetyFilter`` in the training env
+    step, the applied action stored (``experiments.training.filtered``); a mapping of the
+    filter's options (``FilterConfig``; ``{}`` for its defaults).
     """
 
     algorithm: str = "PPO"
@@ -59,6 +62,7 @@ class TrainingOptions:
     privileged_critic: bool = False
     pipelined: bool = False
     replay_failures: dict | None = None
+    safety_filter: dict | None = None
 
     @classmethod
     def from_dict(cls, d: Any, where: str) -> TrainingOptions:
@@ -104,6 +108,13 @@ class TrainingOptions:
                               f"apply to {self.algorithm}")
         if self.replay_failures is not None:
             self._check_replay(self.replay_failures)
+        if self.safety_filter is not None:
+            from agents.safety_filter import FilterConfig
+
+            FilterConfig.from_dict(self.safety_filter)
+            if self.algorithm != "PPO" or self.pipelined:
+                raise ConfigError("wpmpc.safety_filter stores the applied action in PPO's rollout: "
+                                  "PPO, not pipelined, only")
         start, count = self.validation_range()
         hit = overlap(start, count)
         if hit:

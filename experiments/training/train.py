@@ -221,7 +221,7 @@ class Trainer:
         return functools.partial(_training_env, self.base, self.privileged, self.env_overrides,
                                  int(self.zoo.get("n_envs", 64)), TRAIN_SEED_BASE * (self.seed + 1),
                                  normalize_kwargs(self.zoo), float(self.zoo.get("gamma", 0.99)),
-                                 replay)
+                                 replay, self.ours.safety_filter)
 
     def run(self) -> dict:
         """Train, holding the run folder's claim (a second run into it is refused)."""
@@ -282,6 +282,11 @@ class Trainer:
         meta = self._meta(model, callback, wall, norm, split)
         meta["last_validation_success"], meta["last_validation_collided"] = last["success"], last["collided"]
         batch = unwrap(venv)
+        layer = venv
+        while layer is not None and not hasattr(layer, "interventions"):  # the filter's layer, if any
+            layer = getattr(layer, "venv", None)
+        if layer is not None:
+            meta["safety_filter"] = {"steps": layer.steps, "interventions": layer.interventions}
         if batch.replay_failures > 0 and not self.ours.pipelined:  # a worker's counts stay there
             meta["failure_replay"] = {"replays": batch.replays, "failures_seen": batch.failures_seen}
         # fingerprints of the model files: loading checks them (agents.learned.check_fingerprints)
@@ -318,6 +323,8 @@ class Trainer:
             "best_validation_success": callback.best, "best_at_steps": callback.best_steps,
             "last_validation_success": None, "last_validation_collided": None,
             "first_at_97_percent": callback.first_97,
+            "training_episodes": callback.collisions.episodes,
+            "training_episodes_collided": callback.collisions.collided,
             "validation_seeds": dict(zip(("start", "count"), self.ours.validation_range())),
             "train_seed_base": TRAIN_SEED_BASE * (self.seed + 1),
             "machine": {"platform": platform.platform(), "processor": platform.machine(),
@@ -374,12 +381,21 @@ def _make_env(base: str | None, privileged: bool, overrides: dict, n: int, **ext
 
 
 def _training_env(base: str | None, privileged: bool, overrides: dict, n_envs: int, seed: int,
-                  norm: dict | None, gamma: float, replay: dict | None = None) -> Any:
+                  norm: dict | None, gamma: float, replay: dict | None = None,
+                  safety_filter: dict | None = None) -> Any:
     """The training env: the batched env (``replay``: its failure-replay arguments), seeded,
-    under VecMonitor and (if asked) VecNormalize."""
+    under the safety filter (if asked: ``experiments.training.filtered``), VecMonitor and (if
+    asked) VecNormalize."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv: Any = VecMonitor(_make_env(base, privileged, overrides, n_envs, **(replay or {})))
+    if safety_filter is not None:
+        from .filtered import FilteredVecEnv
+
+        inner: Any = FilteredVecEnv(_make_env(base, privileged, {**overrides, "append_paper_observation": True},
+                                              n_envs, **(replay or {})), safety_filter)
+    else:
+        inner = _make_env(base, privileged, overrides, n_envs, **(replay or {}))
+    venv: Any = VecMonitor(inner)
     venv.seed(seed)
     if norm is not None:
         venv = VecNormalize(venv, gamma=gamma, **norm)

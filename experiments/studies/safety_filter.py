@@ -1,0 +1,118 @@
+"""The safety filter's parameters, chosen on its own tuning set: ``results/safety_filter/tuning.md``.
+
+    python -m experiments.studies.safety_filter [--workers 2] [--out results/safety_filter]
+
+Flies ``configs/scenarios/filter_tune.yaml`` (150 random and 150 paper-like missions, seeds
+930000-930149: no evaluation set, training or validation generator touches them) with the PPO
+run ``results/ppo/CHOSEN`` alone, the predictive MPC alone, and the PPO policy under the filter
+(``agents.SafetyFilter``) for each variant of the grid below, and writes one table. The rule:
+the fewest collided missions, then the highest success, then the fewest changed steps; the
+chosen variant is the filter's default (``FilterConfig``), which the table states.
+
+Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
+without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
+the proposal), and the activation (every obstacle at every step, or the MPC's speed-dependent
+rule: ``activation_radius_m: null``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..evaluation.report import bootstrap_ci, success
+from ..evaluation.runner import Episode, evaluate
+
+TUNE = "configs/scenarios/filter_tune.yaml"
+#: (label, FilterConfig items) of the grid, the default first
+VARIANTS: list[tuple[str, dict]] = [
+    (f"margin {m} m, fallback {f}", {"margin_m": m, "fallback": f})
+    for m in (0.0, 0.02, 0.05) for f in ("mpc", "nearest")
+] + [("margin 0.0 m, fallback mpc, the MPC's activation", {"margin_m": 0.0, "activation_radius_m": None})]
+
+
+def spec_of(run: str, options: dict) -> str:
+    """``filtered[key=value,...]:<run>`` for the options (null written as YAML's null)."""
+    items = ",".join(f"{k}={'null' if v is None else v}" for k, v in options.items())
+    return f"filtered[{items}]:{run}"
+
+
+def summary(label: str, eps: list[Episode], filtered: bool) -> str:
+    m = [e.metrics for e in eps]
+    est = {}
+    for name, fn in (("success", lambda x: 100.0 * success(x)), ("collided", lambda x: 100.0 * bool(x["collision"]))):
+        e, lo, hi = bootstrap_ci(np.array([fn(x) for x in m]), "mean")
+        est[name] = f"{e:.1f} [{lo:.1f}, {hi:.1f}]"
+    steps = sum(x["steps"] for x in m)
+    if filtered:
+        changed = f"{100.0 * sum(x['filter_intervention_steps'] for x in m) / steps:.2f}"
+        infeasible = f"{1000.0 * sum(x['filter_infeasible_steps'] for x in m) / steps:.1f}"
+    else:
+        changed = infeasible = "-"
+    ms = float(np.median([x["compute_median_ms"] for x in m]))
+    return (f"| {label} | {len(m)} | {est['success']} | {est['collided']} | {changed} | {infeasible} | "
+            f"{ms:.3f} |")
+
+
+def score(eps: list[Episode]) -> tuple[int, int, int]:
+    """The rule's key (lower is better): collided missions, failed missions, changed steps."""
+    m = [e.metrics for e in eps]
+    return (sum(bool(x["collision"]) for x in m), sum(not success(x) for x in m),
+            sum(x["filter_intervention_steps"] for x in m))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", default="results/safety_filter")
+    ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (CHOSEN names the seed)")
+    args = ap.parse_args(argv)
+    from agents.safety_filter import FilterConfig
+
+    from .compare import chosen_seed
+
+    seed = chosen_seed(Path(args.ppo))
+    if seed is None:
+        ap.error(f"{args.ppo} has no CHOSEN run")
+    run = str(Path(args.ppo) / f"seed{seed}")
+    rows = []
+    for label, spec, mpc in ((f"PPO (seed {seed}) alone", run, {}),
+                             ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
+        eps = evaluate(TUNE, spec, progress=False, workers=args.workers, mpc_overrides=mpc)
+        rows.append(summary(label, eps, False))
+        print(rows[-1], flush=True)
+    scored = []
+    for label, options in VARIANTS:
+        eps = evaluate(TUNE, spec_of(run, options), progress=False, workers=args.workers)
+        rows.append(summary(f"PPO under the filter: {label}", eps, True))
+        scored.append((score(eps), label, options))
+        print(rows[-1], flush=True)
+    best = min(scored, key=lambda t: t[0])
+    default = FilterConfig()
+    is_default = all(getattr(default, k) == v for k, v in best[2].items())
+    lines = ["# The safety filter's parameters, on its tuning set", "",
+             f"Produced by `python -m experiments.studies.safety_filter` (see its docstring): `{TUNE}`, "
+             "300 missions (150 random, 150 paper-like with |f_d| up to 0.7 N, seeds 930000-930149). "
+             "Cells: estimate [95 % bootstrap interval over missions]; changed steps over all steps; "
+             "steps with no certified plan per 1,000 steps; compute: median over missions of the "
+             "median predict() time per step (2-core machine, one worker per core).", "",
+             "| agent | missions | success [%] | collided [%] | steps changed [%] | no certified plan / 1,000 "
+             "| compute / step [ms] |", "|---|---|---|---|---|---|---|", *rows, "",
+             f"Chosen by the rule (fewest collided, then most successful missions, then fewest changed "
+             f"steps): **{best[1]}** ({best[0][0]} collided, {best[0][1]} failed, {best[0][2]} changed "
+             f"steps); {'the filter defaults to it' if is_default else 'NOT the default of FilterConfig'} "
+             "(`agents/safety_filter.py`).", ""]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from wpmpc_gym.files import write_atomic
+
+    write_atomic(out / "tuning.md", "\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,161 @@
+"""The safety filter (agents.SafetyFilter): certified actions pass bit for bit, uncertified ones
+are replaced by a plan that keeps the rows, the env emits both observations, specs and configs
+are checked."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import wpmpc_gym  # noqa: F401
+from agents import LearnedAgent, MPCConfig, SafetyFilter
+from agents.baselines import VelocityTrackingAgent
+from agents.mpc import CondensedMPC
+from agents.safety_filter import FilterConfig
+from experiments.evaluation.agent_spec import AgentSpec, make_agent_factory
+from wpmpc_gym import observation as ob
+from wpmpc_gym.config import ConfigError
+
+#: A box on the straight leg: the obstacle-blind velocity tracker flies into it.
+BLOCKED = dict(waypoints=[[0, 0, 2], [6, 0.3, 2]], reference_speed=3.0, dtype="float64", time_limit_s=12,
+               obstacle={"box_min_m": [2.5, -0.5, 1.4], "box_max_m": [3.5, 0.5, 2.6]})
+
+
+def _fly(env, agent, seed=0):
+    obs, _ = env.reset(seed=seed)
+    agent.reset()
+    inside, passed_equal, steps = 0, [], 0
+    while True:
+        a, _ = agent.predict(obs)
+        if isinstance(agent, SafetyFilter) and not agent.last_intervened[0]:
+            passed_equal.append(np.array_equal(a, agent.last_proposals[0]))
+        obs, _, term, trunc, info = env.step(a)
+        inside += int(info["inside_obstacle"])
+        steps += 1
+        if term or trunc:
+            return inside, passed_equal, steps
+
+
+def test_the_filter_keeps_the_blind_tracker_out_of_the_box_and_passes_certified_actions_bit_for_bit():
+    env = gym.make("WaypointQuad-v0", **BLOCKED)
+    alone, _, _ = _fly(env, VelocityTrackingAgent(env))
+    assert alone > 0  # the tracker alone flies into the box
+    f = SafetyFilter.for_env(VelocityTrackingAgent(env), env)
+    inside, passed_equal, steps = _fly(env, f)
+    assert inside == 0
+    d = f.diagnostics(0)
+    assert 0 < d["filter_intervention_steps"] < steps
+    assert len(passed_equal) == steps - d["filter_intervention_steps"] and all(passed_equal)
+    assert d["filter_deviation_max_n"] > 0 and d["filter_deviation_mean_n"] > 0
+    assert f.decision(0)["intervened"] in (True, False)
+
+
+def _qp(filter_cost: bool) -> CondensedMPC:
+    cfg = MPCConfig(horizon=10, solver="daqp", avoidance="predictive")
+    return CondensedMPC(cfg, 0.1, 1.0, 9.81, np.full(3, -50.0), np.full(3, 50.0), np.array([-1.0, -1, 2]),
+                        np.array([1.0, 1, 20]), cost="filter" if filter_cost else "tracking")
+
+
+def test_certify_passes_every_input_a_feasible_plan_starts_with_and_moves_the_rest_onto_the_rows():
+    rng = np.random.default_rng(3)
+    track, filt = _qp(False), _qp(True)
+    N = track.N
+    passed = moved = 0
+    for _ in range(60):
+        y = rng.uniform(-1, 1, 3)
+        v = rng.uniform(-2, 2, 3)
+        z = np.r_[v * 0.1, y]  # velocity form: [x_k - x_{k-1}; y_k] (no lag model)
+        u_prev = np.array([0.0, 0.0, 0.0])
+        n = np.array([1.0, 0.0, 0.0])  # the plane x >= c, c below the vehicle
+        c = y[0] - rng.uniform(0.2, 1.5)
+        planes = (np.tile(n, (N, 1)), np.full(N, c))
+        ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))  # a reference through the plane
+        sol = track.solve(z, u_prev, ybar, planes)
+        if sol.status.value != "optimal":
+            continue
+        u0 = u_prev + sol.dU[:3]  # the first input of a feasible plan: certified
+        got, ok = filt.certify(z, u_prev, u0, ybar, planes)
+        assert ok and np.array_equal(got.dU[:3], u0 - u_prev)
+        passed += 1
+        # the strongest push through the plane: not certified when close and fast
+        bad = np.array([-1.0, 0.0, 0.0])  # u = f / m + g: the box's full -x thrust, hover in z
+        got, ok = filt.certify(z, u_prev, bad, ybar, planes)
+        if not ok:
+            moved += 1
+            assert got.status.value in ("optimal", "inaccurate")  # a certified replacement
+            assert np.all(got.Y[:, 0] >= c - 1e-6)  # its plan keeps every row
+    assert passed >= 20 and moved >= 1
+
+
+def test_the_env_appends_the_paper_observation_to_the_rl_layout():
+    kw = dict(random_mission=True, observation="rl", normalize_actions=True)
+    both = gym.make("WaypointQuad-v0", **kw, append_paper_observation=True)
+    rl = gym.make("WaypointQuad-v0", **kw)
+    paper = gym.make("WaypointQuad-v0", **{**kw, "observation": "paper"})
+    o_both, _ = both.reset(seed=5)
+    o_rl, _ = rl.reset(seed=5)
+    o_paper, _ = paper.reset(seed=5)
+    n_rl = ob.obs_dim(8, "rl")
+    assert both.observation_space.shape == (n_rl + ob.obs_dim(8, "paper"),)
+    assert np.array_equal(o_both[:n_rl], o_rl) and np.array_equal(o_both[n_rl:], o_paper)
+    a = np.array([0.2, -0.1, 0.3], dtype=np.float32)
+    for e in (both, rl, paper):
+        e.step(a)
+    o_both, *_ = both.step(a)
+    o_paper, *_ = paper.step(a)
+    assert np.array_equal(o_both[n_rl:], o_paper)
+    with pytest.raises(ConfigError, match="already is it"):
+        gym.make("WaypointQuad-v0", append_paper_observation=True)
+    with pytest.raises(ConfigError, match="append_paper_observation"):
+        both.reset(options={"append_paper_observation": False})
+
+
+def test_a_learned_policy_reads_its_part_only_under_the_filter():
+    ppo = LearnedAgent.load("results/ppo/seed3")
+    env = gym.make("WaypointQuad-v0", **ppo.env_overrides, append_paper_observation=True, random_mission=True)
+    with pytest.raises(ConfigError, match="SafetyFilter"):
+        ppo.for_env(env)
+    f = SafetyFilter.for_env(ppo.for_env(env, policy_part=True), env)
+    obs, _ = env.reset(seed=100000)
+    a, _ = f.predict(obs)
+    assert a.shape == (3,) and np.all(np.abs(a) <= 1.0)
+    with pytest.raises(ValueError, match="entries per vehicle"):
+        f.predict(obs[:-1])
+    with pytest.raises(ConfigError, match="append_paper_observation=True"):
+        SafetyFilter.for_env(ppo, gym.make("WaypointQuad-v0", **ppo.env_overrides))
+
+
+def test_filter_specs_and_configs_are_checked():
+    s = AgentSpec.parse("filtered[margin_m=0.02,fallback=nearest]:velocity")
+    assert s.kind == "filtered" and s.inner.kind == "callable" and dict(s.options) == {"margin_m": 0.02,
+                                                                                        "fallback": "nearest"}
+    assert AgentSpec.parse("filtered:results/ppo/seed3").inner.kind == "learned"
+    assert make_agent_factory("filtered:results/ppo/seed3").env_overrides["append_paper_observation"] is True
+    assert "append_paper_observation" not in make_agent_factory("filtered:velocity").env_overrides
+    with pytest.raises(ConfigError, match="inside a filter"):
+        AgentSpec.parse("filtered:filtered:velocity")
+    with pytest.raises(ConfigError, match="unknown keys"):
+        AgentSpec.parse("filtered[margn=1]:velocity")
+    with pytest.raises(ConfigError, match="key=value"):
+        AgentSpec.parse("filtered[margin_m]:velocity")
+    for bad, msg in (({"authority": 0}, "authority"), ({"margin_m": -1}, "margin_m"),
+                     ({"fallback": "hope"}, "fallback"), ({"regularization": float("nan")}, "regularization"),
+                     ({"activation_radius_m": 0}, "activation_radius_m")):
+        with pytest.raises(ConfigError, match=msg):
+            FilterConfig.from_dict(bad)
+    env = gym.make("WaypointQuad-v0", **BLOCKED)
+    with pytest.raises(ConfigError, match="predict"):
+        SafetyFilter(object(), env.unwrapped.config)
+
+
+def test_the_evaluation_records_the_filter_diagnostics(tmp_path):
+    from experiments.evaluation.runner import evaluate
+
+    sf = tmp_path / "s.yaml"
+    sf.write_text("base_config: null\nagent: mpc\nseeds: [0]\naxes:\n  m:\n    - label: blocked\n      env: "
+                  + repr({k: v for k, v in BLOCKED.items() if k != "dtype"}).replace("'", '"') + "\n")
+    filtered = evaluate(str(sf), "filtered:velocity", progress=False)
+    plain = evaluate(str(sf), "velocity", progress=False)
+    m = filtered[0].metrics
+    assert m["filter_intervention_steps"] > 0 and not m["collision"]
+    assert filtered[0].marked is not None and filtered[0].marked.sum() == m["filter_intervention_steps"]
+    assert np.isnan(plain[0].metrics["filter_intervention_steps"]) and plain[0].marked is None
