@@ -66,10 +66,10 @@ class FilterConfig:
     #: when no plan keeps the rows: "mpc", the MPC's own softened QP (its tracking cost), or
     #: "nearest", the softened QP with the filter's cost (the input nearest the proposal)
     fallback: str = "mpc"
-    #: obstacles within this distance have their rows at every step (m); null: the MPC's own
-    #: speed-dependent activation (cheaper, but an obstacle that drops out lets the plan the
-    #: next step's planes come from pass through it)
-    activation_radius_m: float | None = 1000.0
+    #: obstacles within this distance have their rows at every step (m); null (the default,
+    #: chosen on the tuning set: results/safety_filter/tuning.md): the MPC's own
+    #: speed-dependent activation, with plan activation
+    activation_radius_m: float | None = None
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -110,7 +110,7 @@ def filter_mpc_defaults(fcfg: FilterConfig) -> dict[str, Any]:
     step against OSQP's 0.85); plan activation with ``plan_through="beyond"`` (a plan point
     inside an obstacle, and every later one, takes the vehicle's plane: a plan that passed
     through an obstacle would otherwise hand its far faces to the next step, an infeasible
-    QP); every obstacle within ``activation_radius_m`` active at every step.
+    QP); with ``activation_radius_m`` set, every obstacle within it active at every step.
     """
     d: dict[str, Any] = {"solver": "daqp", "plan_activation": True, "plan_through": "beyond"}
     if fcfg.activation_radius_m is not None:

@@ -159,3 +159,42 @@ def test_the_evaluation_records_the_filter_diagnostics(tmp_path):
     assert m["filter_intervention_steps"] > 0 and not m["collision"]
     assert filtered[0].marked is not None and filtered[0].marked.sum() == m["filter_intervention_steps"]
     assert np.isnan(plain[0].metrics["filter_intervention_steps"]) and plain[0].marked is None
+
+
+def test_training_with_the_filter_stores_the_applied_action_and_its_log_probability():
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+    from experiments.training.filtered import FilteredVecEnv, StoreFilteredActions
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    kw = {k: v for k, v in BLOCKED.items() if k != "dtype"}
+    venv = FilteredVecEnv(WaypointQuadSB3VecEnv(4, observation="rl", normalize_actions=True,
+                                                append_paper_observation=True, **kw))
+    assert venv.observation_space.shape == (ob.obs_dim(8, "rl"),)
+    seen: list = []
+
+    class Record(BaseCallback):  # after StoreFilteredActions: what the buffer will receive
+        def _on_step(self) -> bool:
+            n = self.model.rollout_buffer.pos
+            for i, info in enumerate(self.locals["infos"]):
+                if info["filter_intervened"]:  # the applied action's log-probability, sampling policy
+                    a = torch.as_tensor(info["filtered_action"][None], dtype=torch.float32)
+                    with torch.no_grad():
+                        _, lp, _ = self.model.policy.evaluate_actions(self.locals["obs_tensor"][i:i + 1], a)
+                    seen.append((n, i, info["filtered_action"].copy(), lp.item()))
+                if "terminal_observation" in info:
+                    assert info["terminal_observation"].shape == venv.observation_space.shape
+            return True
+
+    torch.manual_seed(0)
+    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(64 * 4, callback=CallbackList([StoreFilteredActions(), Record()]))
+    assert venv.interventions > 0 and seen  # the blind start flies at the box: the filter acts
+    buf = model.rollout_buffer  # the one rollout of 4 x 64 steps, flattened env-major by the update
+    assert buf.actions.shape == (4 * 64, 3)
+    for n, i, applied, lp in seen:
+        k = i * 64 + n
+        assert np.allclose(buf.actions[k], applied)
+        assert np.isclose(lp, np.asarray(buf.log_probs[k]).item(), atol=1e-5)

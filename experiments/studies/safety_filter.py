@@ -11,8 +11,8 @@ chosen variant is the filter's default (``FilterConfig``), which the table state
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
-the proposal), and the activation (every obstacle at every step, or the MPC's speed-dependent
-rule: ``activation_radius_m: null``).
+the proposal; ``backup``: the last certified plan's next input), and the activation (every
+obstacle at every step, or the MPC's speed-dependent rule: ``activation_radius_m: null``).
 """
 
 from __future__ import annotations
@@ -27,11 +27,14 @@ from ..evaluation.report import bootstrap_ci, success
 from ..evaluation.runner import Episode, evaluate
 
 TUNE = "configs/scenarios/filter_tune.yaml"
-#: (label, FilterConfig items) of the grid, the default first
+#: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
-    (f"margin {m} m, fallback {f}", {"margin_m": m, "fallback": f})
+    (f"margin {m} m, fallback {f}, every obstacle at every step",
+     {"margin_m": m, "fallback": f, "activation_radius_m": 1000.0})
     for m in (0.0, 0.02, 0.05) for f in ("mpc", "nearest")
-] + [("margin 0.0 m, fallback mpc, the MPC's activation", {"margin_m": 0.0, "activation_radius_m": None})]
+] + [(f"margin {m} m, fallback {f}, the MPC's activation",
+      {"margin_m": m, "fallback": f, "activation_radius_m": None})
+     for m, f in ((0.0, "mpc"), (0.0, "backup"), (0.05, "nearest"))]
 
 
 def spec_of(run: str, options: dict) -> str:
