@@ -220,20 +220,27 @@ class LearnedAgent:
         """This agent after checking that ``env``'s spaces match the model's; ConfigError if not.
         ``policy_part``: the env's observation holds the policy's entries, then the paper
         observation (``append_paper_observation``, as ``agents.SafetyFilter`` reads it), and
-        the policy is handed only its own part."""
+        the policy is handed only its own part: its first :attr:`input_dim` entries, so that an
+        rl@3 policy may read the rl@3 prefix of an rl@4 observation (several observed obstacles,
+        for the filter's constraint set)."""
         from wpmpc_gym.observation import layout_id, obs_dim
 
         cfg = env_config_of(env)
+        # an rl@3 policy under a filter that observes several obstacles: rl@4 starts with rl@3
+        prefix = (policy_part and self.layout == layout_id("rl", 1) and cfg.observation == "rl"
+                  and cfg.observed_obstacles > 1)
         if cfg.append_paper_observation and not policy_part:
             raise ConfigError("learned agent: the env appends the paper observation "
                               "(append_paper_observation=True), which the policy does not read; "
                               "wrap it in agents.SafetyFilter, or make the env without it")
         for k, v in self.env_overrides.items():
+            if prefix and k == "observed_obstacles":
+                continue
             if getattr(cfg, k) != v:
                 raise ConfigError(f"learned agent: the policy was trained with {k}={v!r}, the "
                                   f"env has {k}={getattr(cfg, k)!r}")
         env_layout = layout_id(cfg.observation, cfg.observed_obstacles)
-        if self.layout is not None and self.layout != env_layout:
+        if self.layout is not None and self.layout != env_layout and not prefix:
             raise ConfigError(f"learned agent: the policy was trained on the observation layout "
                               f"{self.layout}, the env has {env_layout} (retrain it, "
                               "or use the wpmpc-gym version it was trained with)")
@@ -244,6 +251,8 @@ class LearnedAgent:
         if es is not None and cfg.append_paper_observation:  # the policy's part only
             es = gym_box_head(es, es.shape[0] - obs_dim(cfg.max_obstacle_faces, "paper",
                                                         cfg.observed_obstacles))
+            if prefix:  # rl@3's entries of rl@4
+                es = gym_box_head(es, obs_dim(cfg.max_obstacle_faces, "rl", 1))
         if es is not None and want != es.shape:
             raise ConfigError(f"learned agent: the policy's observation space {want} does not "
                               f"match the env's {es.shape}")
@@ -254,6 +263,11 @@ class LearnedAgent:
             raise ConfigError(f"learned agent: the policy's action space {ma} does not match the "
                               f"env's {ea}")
         return self
+
+    @property
+    def input_dim(self) -> int:
+        """Observation entries the policy reads (its actor's input)."""
+        return int(self.model.observation_space.shape[-1]) - self.privileged_dim
 
     def reset(self) -> None:
         """Feed-forward policy: no memory."""

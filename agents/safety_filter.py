@@ -146,8 +146,9 @@ class SafetyFilter:
 
     Build it with :meth:`for_env`. ``predict(obs)`` takes the env's observation, one (obs_dim,)
     or a batch (n, obs_dim); the policy reads its first ``policy_dim`` entries (all of them when
-    the env's observation is the paper layout), the constraint set the paper observation (the
-    last entries). After each call ``last_proposals`` (n, 3) holds the policy's actions and
+    the env's observation is the paper layout; fewer for a policy whose ``input_dim`` says so:
+    an rl@3 policy reads the rl@3 prefix of rl@4), the constraint set the paper observation
+    (the last entries). After each call ``last_proposals`` (n, 3) holds the policy's actions and
     ``last_intervened`` (n,) which rows were changed.
     """
 
@@ -177,6 +178,10 @@ class SafetyFilter:
         self.obs_dim = self.paper_dim if env_cfg.observation == "paper" else \
             ob.obs_dim(F, env_cfg.observation, M) + self.paper_dim
         self.policy_dim = self.obs_dim if env_cfg.observation == "paper" else self.obs_dim - self.paper_dim
+        # a policy that reads fewer entries (an rl@3 policy on rl@4: its prefix) says so
+        want = getattr(policy, "input_dim", None)
+        if isinstance(want, int) and 0 < want < self.policy_dim and env_cfg.observation != "paper":
+            self.policy_dim = want
         self.normalized = env_cfg.normalize_actions
         m = env_cfg.vehicle.mass_kg
         self._m, self._g = m, np.array([0.0, 0.0, -env_cfg.vehicle.gravity_m_s2])

@@ -198,3 +198,23 @@ def test_training_with_the_filter_stores_the_applied_action_and_its_log_probabil
         k = i * 64 + n
         assert np.allclose(buf.actions[k], applied)
         assert np.isclose(lp, np.asarray(buf.log_probs[k]).item(), atol=1e-5)
+
+
+def test_a_filtered_rl3_policy_reads_the_rl3_prefix_while_the_filter_sees_every_observed_obstacle():
+    from experiments.evaluation.scenarios import Scenario
+
+    factory = make_agent_factory("filtered:results/courses/ppo/seed0")
+    assert "observed_obstacles" not in factory.env_overrides  # the scenario's slots stay
+    course = dict(course_difficulty="hard", max_obstacles=16, initial_position_noise_m=0.2)
+    env8 = gym.make("WaypointQuad-v0", config="paper", **course, observed_obstacles=8, **factory.env_overrides)
+    f = factory(env8, Scenario(labels={"mission": "hard"}, seed=900200))
+    assert isinstance(f, SafetyFilter) and f.mpc.slots == 8
+    assert f.policy_dim == ob.obs_dim(8, "rl", 1)  # rl@3's entries, the prefix of rl@4
+    ppo = LearnedAgent.load("results/courses/ppo/seed0")
+    env1 = gym.make("WaypointQuad-v0", config="paper", **course, **ppo.env_overrides)
+    o8, _ = env8.reset(seed=900200)
+    o1, _ = env1.reset(seed=900200)
+    assert np.array_equal(o8[:f.policy_dim], o1)
+    f.reset()
+    f.predict(o8)
+    assert np.array_equal(f.last_proposals[0], ppo.for_env(env1).predict(o1)[0])

@@ -218,6 +218,8 @@ def _filtered_factory(parsed: AgentSpec, solver: str | None, mpc_overrides: dict
         if inner.algorithm and inner.algorithm != learned.algorithm:
             raise ConfigError(f"agent {parsed.text!r}: the run is a {learned.algorithm} run, not {inner.algorithm}")
         overrides = dict(learned.env_overrides)
+        if learned.layout == "rl@3":  # the scenario's obstacle slots for the constraint set: the
+            overrides.pop("observed_obstacles", None)  # policy reads rl@4's rl@3 prefix
 
         def learned_policy(env: gym.Env, sc: Scenario) -> Any:
             return learned.for_env(env, policy_part=True)

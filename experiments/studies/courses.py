@@ -56,6 +56,8 @@ AGENTS: tuple[tuple[str, str, str, dict], ...] = (
      "results/courses/ppo/seed1", {}),
     ("ppo_curriculum_seed0", "PPO seed 0, 30 min, tier curriculum, rl@3 (results/courses/ppo_curriculum)",
      "results/courses/ppo_curriculum/seed0", {}),
+    ("ppo_courses_seed0_filtered", "PPO seed 0 (courses) under the safety filter (agents.SafetyFilter)",
+     "filtered:results/courses/ppo/seed0", {}),
     ("velocity", "velocity tracking (obstacle-blind)", "velocity", {}),
 )
 ROWS = ("success", "collided", "left the box")
@@ -170,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
         for folder, label, spec, mpc in AGENTS:
             if args.only and folder not in args.only:
                 continue
-            if spec.startswith("results/") and not Path(spec).is_dir():
+            run = spec.split(":", 1)[1] if spec.startswith("filtered") else spec
+            if run.startswith("results/") and not Path(run).is_dir():
                 print(f"skipping {folder}: no run at {spec}")
                 continue
             for sub, scenarios, _ in SETS:
