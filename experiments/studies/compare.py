@@ -5,8 +5,10 @@
 Agents: the MPC with the paper's rule at beta = 0.5 and 1.0 m and with the predictive avoidance
 mode (OSQP, the solver the project started with); the learned agents of ``results/ppo`` and
 ``results/sac`` (each: the seed chosen on validation missions, from ``CHOSEN``, and, for PPO,
-the same seed's last policy; every trained seed on every set for the spread across seeds); and the
-obstacle-blind velocity tracker. Missions, none used for training, selection or tuning: the
+the same seed's last policy and the chosen seed under the safety filter, ``filtered:<run>``;
+every trained seed on every set for the spread across seeds); and the obstacle-blind velocity
+tracker, alone and under the filter (``agents.SafetyFilter``; its interventions per set in a
+section of their own). Missions, none used for training, selection or tuning: the
 held-out random sets ``random_heldout`` (seeds 100000-100099) and ``random_untouched``
 (100100-100299); the fresh random range ``random_fresh_300`` (800000-800299); the held-out
 paper-like missions ``paper_like_heldout`` (810000-810299, the learned agents' training
