@@ -218,3 +218,19 @@ def test_a_filtered_rl3_policy_reads_the_rl3_prefix_while_the_filter_sees_every_
     f.reset()
     f.predict(o8)
     assert np.array_equal(f.last_proposals[0], ppo.for_env(env1).predict(o1)[0])
+
+
+def test_training_collisions_are_counted_from_the_training_envs_infos():
+    from experiments.training.filtered import TrainingCollisions
+    from experiments.training.train import _training_env
+
+    kw = {k: v for k, v in BLOCKED.items() if k != "dtype"}
+    venv = _training_env(None, False, {**kw, "terminate_on_collision": True, "normalize_actions": True},
+                         2, 0, None, 0.99)
+    venv.reset()
+    counter = TrainingCollisions()
+    for _ in range(60):  # full +x thrust: straight into the box
+        _, _, dones, infos = venv.step(np.tile([1.0, 0.0, 0.0], (2, 1)))
+        counter.locals = {"dones": dones, "infos": infos}
+        counter._on_step()
+    assert counter.episodes >= 2 and counter.collided == counter.episodes

@@ -1,6 +1,16 @@
-"""The safety filter's parameters, chosen on its own tuning set: ``results/safety_filter/tuning.md``.
+"""The safety filter's parameters, chosen on its own tuning set: ``results/safety_filter/tuning.md``;
+and training with the filter in the loop against training without it: ``training.md``.
 
     python -m experiments.studies.safety_filter [--workers 2] [--out results/safety_filter]
+    python -m experiments.studies.safety_filter --training   # after the two runs below
+
+The training comparison reads two runs of the same seed and env steps,
+``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
+results/safety_filter/ppo_filtered`` (the filter in the env step, the applied action stored) and
+``python -m experiments.train --config configs/ppo/ppo.yaml --steps 3000000 --seeds 0 --out
+results/safety_filter/ppo_unfiltered``: their training episodes that collided (run.yaml), their
+validation success against env steps (progress.csv, drawn in ``training.png``), and each final
+(chosen) policy on the held-out ``random_heldout`` set alone and under the filter.
 
 Flies ``configs/scenarios/filter_tune.yaml`` (150 random and 150 paper-like missions, seeds
 930000-930149: no evaluation set, training or validation generator touches them) with the PPO
@@ -67,12 +77,78 @@ def score(eps: list[Episode]) -> tuple[int, int, int]:
             sum(x["filter_intervention_steps"] for x in m))
 
 
+def training(out: Path, workers: int) -> int:
+    """``training.md`` and ``training.png`` from the two runs (module docstring)."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import yaml
+
+    runs = {"filter in the loop": out / "ppo_filtered" / "seed0",
+            "without the filter": out / "ppo_unfiltered" / "seed0"}
+    rows, fig = [], plt.figure(figsize=(7, 4))
+    ax = fig.add_subplot(111)
+    for label, run in runs.items():
+        meta = yaml.safe_load((run / "run.yaml").read_text())
+        prog = list(csv.DictReader(open(run / "progress.csv")))
+        steps = [int(r["env_steps"]) for r in prog]
+        succ = [100.0 * float(r["success"]) for r in prog]
+        ax.plot(steps, succ, marker="o", label=label)
+        eps = meta.get("training_episodes", 0)
+        col = meta.get("training_episodes_collided", 0)
+        flt = meta.get("safety_filter") or {}
+        alone = evaluate("configs/scenarios/random_heldout.yaml", str(run), progress=False, workers=workers)
+        under = evaluate("configs/scenarios/random_heldout.yaml", f"filtered:{run}", progress=False, workers=workers)
+
+        def rate(eps_: list[Episode], key: str) -> str:
+            vals = [100.0 * (success(e.metrics) if key == "success" else bool(e.metrics["collision"])) for e in eps_]
+            return f"{np.mean(vals):.0f}"
+
+        changed = (f"{100.0 * flt['interventions'] / max(flt['steps'], 1):.2f}" if flt else "-")
+        rows.append(f"| {label} | {meta['env_steps']:,} | {float(meta['wall_time_s']) / 60.0:.1f} | {eps:,} | "
+                    f"{100.0 * col / max(eps, 1):.2f} | {changed} | "
+                    + " | ".join(f"{100.0 * float(r['success']):.1f}" for r in prog[1:4])
+                    + f" | {rate(alone, 'success')} / {rate(alone, 'collided')} | "
+                    f"{rate(under, 'success')} / {rate(under, 'collided')} |")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("validation success [%]")
+    ax.set_title("PPO seed 0: the safety filter in the training loop")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "training.png", dpi=110)
+    from wpmpc_gym.files import write_atomic
+
+    lines = ["# Training with the safety filter in the loop", "",
+             "Produced by `python -m experiments.studies.safety_filter --training` (see its docstring) from "
+             "`ppo_filtered/seed0` (`configs/ppo/ppo_filtered.yaml`: `configs/ppo/ppo.yaml` with "
+             "`wpmpc.safety_filter: {}`) and `ppo_unfiltered/seed0` (`configs/ppo/ppo.yaml`, the same seed "
+             "and env steps). Training collisions: training episodes that ended inside an obstacle "
+             "(training ends an episode at a collision). Validation: the policy alone on the 256 "
+             "validation missions, after the first, second and third million env steps. Held out: "
+             "the final (chosen) policy on `random_heldout` (100 missions), success / collided in %, "
+             "alone and under the filter.", "",
+             "| run | env steps | wall [min] | training episodes | collided [%] | steps changed [%] | "
+             "validation 1 M | 2 M | 3 M | held out alone | held out under the filter |",
+             "|---|---|---|---|---|---|---|---|---|---|---|", *rows, "",
+             "![validation success against env steps](training.png)", ""]
+    write_atomic(out / "training.md", "\n".join(lines))
+    print("\n".join(lines))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default="results/safety_filter")
     ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (CHOSEN names the seed)")
+    ap.add_argument("--training", action="store_true", help="the training comparison (module docstring)")
     args = ap.parse_args(argv)
+    if args.training:
+        return training(Path(args.out), args.workers)
     from agents.safety_filter import FilterConfig
 
     from .compare import chosen_seed

@@ -112,7 +112,8 @@ class StoreFilteredActions(BaseCallback):
 
 
 class TrainingCollisions(BaseCallback):
-    """Counts the training episodes and those that ended inside an obstacle (every run)."""
+    """Counts the training episodes and those that ended inside an obstacle (every run; the
+    training env copies ``inside_obstacle`` into each step's info)."""
 
     def __init__(self) -> None:
         super().__init__()

@@ -388,13 +388,15 @@ def _training_env(base: str | None, privileged: bool, overrides: dict, n_envs: i
     asked) VecNormalize."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+    # the collision flag in each step's info: the training collisions (callbacks.TrainingCollisions)
+    extra = {**(replay or {}), "info_keys": ("inside_obstacle",)}
     if safety_filter is not None:
         from .filtered import FilteredVecEnv
 
         inner: Any = FilteredVecEnv(_make_env(base, privileged, {**overrides, "append_paper_observation": True},
-                                              n_envs, **(replay or {})), safety_filter)
+                                              n_envs, **extra), safety_filter)
     else:
-        inner = _make_env(base, privileged, overrides, n_envs, **(replay or {}))
+        inner = _make_env(base, privileged, overrides, n_envs, **extra)
     venv: Any = VecMonitor(inner)
     venv.seed(seed)
     if norm is not None:
