@@ -179,17 +179,36 @@ def test_ctrl_c_stops_a_ray_evaluation(tmp_path):
 
     cmd, env, _ = ray_in_netns(["-m", "experiments.evaluation.evaluate", "--scenarios", str(_set(tmp_path, 400, 40.0)),
                                 "--agent", "mpc", "--out", str(tmp_path / "out"), "--ray", "--quiet", "--no-figures"])
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    import threading
+
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
-    time.sleep(25)  # Ray started, tasks flying
+    lines: list[str] = []
+    started = threading.Event()
+
+    def read() -> None:  # stderr as it comes: Ray says when it has started
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append(line)
+            if "Started a local Ray instance" in line:
+                started.set()
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    # Ray started (its first start in a fresh clone can take longer than a fixed wait, and a
+    # SIGINT during its start-up is Ray's to swallow), then tasks flying
+    assert started.wait(timeout=120), "".join(lines)[-2000:]
+    time.sleep(8)
     t0 = time.perf_counter()
     os.kill(proc.pid, signal.SIGINT)  # the driver (unshare and sh exec it): Ray's own daemons are Ray's
     try:
-        _, err = proc.communicate(timeout=60)
+        proc.wait(timeout=60)
+        reader.join(timeout=10)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     took = time.perf_counter() - t0
+    err = "".join(lines)
     assert proc.returncode == INTERRUPTED, err[-2000:]
     assert took < 30, took
     assert err.strip().splitlines()[-1].startswith("wpmpc-evaluate: interrupted")
