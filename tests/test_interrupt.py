@@ -181,8 +181,11 @@ def test_ctrl_c_stops_a_ray_evaluation(tmp_path):
                                 "--agent", "mpc", "--out", str(tmp_path / "out"), "--ray", "--quiet", "--no-figures"])
     import threading
 
+    # SIGINT's default action in the child: a shell's background job (nohup ... &) inherits SIG_IGN,
+    # with which Python installs no KeyboardInterrupt handler and the Ctrl-C below would be lost
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     lines: list[str] = []
     started = threading.Event()
 
