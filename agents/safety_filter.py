@@ -34,6 +34,7 @@ carries ``intervened`` per step (the evaluation's report marks those steps).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -49,7 +50,6 @@ from .envinfo import config_path_of, env_config_of
 from .mpc.agent import MPCAgent
 from .mpc.condensed import CondensedMPC, Guidance
 from .mpc.config import MPCConfig, layered_config
-from .mpc.status import SolveStatus
 
 
 @dataclass
@@ -106,11 +106,12 @@ class FilterConfig:
 def filter_mpc_defaults(fcfg: FilterConfig) -> dict[str, Any]:
     """The MPC keys the filter sets unless asked otherwise (measured: ``results/safety_filter``).
 
-    DAQP (the pinned check is an equality-constrained QP, an active-set solver's case: 0.3 ms a
-    step against OSQP's 0.85); plan activation with ``plan_through="beyond"`` (a plan point
-    inside an obstacle, and every later one, takes the vehicle's plane: a plan that passed
-    through an obstacle would otherwise hand its far faces to the next step, an infeasible
-    QP); with ``activation_radius_m`` set, every obstacle within it active at every step.
+    DAQP (the pinned check is an equality-constrained QP, an active-set solver's case: 0.142 ms
+    a step against OSQP's 0.453, ``results/benchmarks_safety_filter.md``); plan activation with
+    ``plan_through="beyond"`` (a plan point inside an obstacle, and every later one, takes the
+    vehicle's plane: a plan that passed through an obstacle would otherwise hand its far faces
+    to the next step, an infeasible QP); with ``activation_radius_m`` set, every obstacle
+    within it active at every step.
     """
     d: dict[str, Any] = {"solver": "daqp", "plan_activation": True, "plan_through": "beyond"}
     if fcfg.activation_radius_m is not None:
@@ -167,8 +168,6 @@ class SafetyFilter:
         if cfg.avoidance != "predictive":
             raise ConfigError("SafetyFilter: the filter's constraint set is the predictive mode's "
                               f"(avoidance='predictive'), got avoidance={cfg.avoidance!r}")
-        import dataclasses
-
         paper_cfg = dataclasses.replace(env_cfg, observation="paper", append_paper_observation=False)
         self.policy = policy
         self.env_cfg = env_cfg
@@ -183,9 +182,6 @@ class SafetyFilter:
         if isinstance(want, int) and 0 < want < self.policy_dim and env_cfg.observation != "paper":
             self.policy_dim = want
         self.normalized = env_cfg.normalize_actions
-        m = env_cfg.vehicle.mass_kg
-        self._m, self._g = m, np.array([0.0, 0.0, -env_cfg.vehicle.gravity_m_s2])
-        self.f_min, self.f_max, self.f_hover = self.mpc.f_min, self.mpc.f_max, self.mpc.f_hover
         self.last_proposals = np.zeros((0, 3))
         self.last_intervened = np.zeros(0, dtype=bool)
         self.last_row_times_s = np.zeros(0)
@@ -211,7 +207,8 @@ class SafetyFilter:
         return cls(policy, env_config_of(env), cfg, fcfg)
 
     def _new_stats(self) -> dict[str, float]:
-        return {"steps": 0, "interventions": 0, "infeasible": 0, "dev_sum": 0.0, "dev_max": 0.0}
+        """Env i's changed steps and thrust changes (steps and fallbacks: the MPC's counters)."""
+        return {"interventions": 0, "dev_sum": 0.0, "dev_max": 0.0}
 
     def reset(self, index: int | None = None) -> None:
         """Forget env ``index``'s (or every env's) memory: the MPC's, the statistics, and the
@@ -254,32 +251,27 @@ class SafetyFilter:
         a = np.asarray(proposal, dtype=np.float64)
         if not np.all(np.isfinite(a)):
             raise ValueError("SafetyFilter: the policy proposed a NaN or inf action")
-        if self.normalized:
-            f_l = from_normalized(np.clip(a, -1.0, 1.0), self.f_min, self.f_max, self.f_hover)
-        else:
-            f_l = np.minimum(np.maximum(a, self.f_min), self.f_max)
-        t_policy = time.perf_counter() - t0
         mpc = self.mpc
-        mpc.targets = f_l / self._m + self._g  # eq. (7): the proposal as u_L, m/s^2
+        if self.normalized:
+            f_l = from_normalized(np.clip(a, -1.0, 1.0), mpc.f_min, mpc.f_max, mpc.f_hover)
+        else:
+            f_l = np.minimum(np.maximum(a, mpc.f_min), mpc.f_max)
+        t_policy = time.perf_counter() - t0
+        mpc.targets = f_l / mpc.mass + mpc.g  # eq. (7): the proposal as u_L, m/s^2
         mpc.passed = np.zeros(n, dtype=bool)
         filtered, _ = mpc.predict(rows[:, self.obs_dim - self.paper_dim:].astype(np.float64), None,
                                   episode_start)
         filtered = np.atleast_2d(filtered)
         out = np.array(proposal, copy=True)
         intervened = ~mpc.passed
-        for i in range(n):
+        for i in np.nonzero(intervened)[0].tolist():
             s = self._stats[i]
-            s["steps"] += 1
             plan = mpc.last_plans[i]
-            if plan is not None and plan.status in (SolveStatus.SOFT_FALLBACK, SolveStatus.HOLD_FALLBACK,
-                                                    SolveStatus.BACKUP):
-                s["infeasible"] += 1
-            if intervened[i]:
-                out[i] = filtered[i]
-                dev = float(np.linalg.norm(plan.thrust_n - f_l[i])) if plan is not None else 0.0
-                s["interventions"] += 1
-                s["dev_sum"] += dev
-                s["dev_max"] = max(s["dev_max"], dev)
+            out[i] = filtered[i]
+            dev = float(np.linalg.norm(plan.thrust_n - f_l[i])) if plan is not None else 0.0
+            s["interventions"] += 1
+            s["dev_sum"] += dev
+            s["dev_max"] = max(s["dev_max"], dev)
         self.last_proposals = a
         self.last_intervened = intervened
         # the policy's share of the call spread evenly over the rows, plus each row's own QP time
@@ -289,10 +281,11 @@ class SafetyFilter:
     def diagnostics(self, i: int = 0) -> dict[str, float]:
         """Env i's per-episode counts (module docstring), with the MPC's QP counters."""
         s = self._stats[i]
-        steps = max(int(s["steps"]), 1)
-        return {**self.mpc.diagnostics(i),
+        mpc = self.mpc.diagnostics(i)  # its fallback steps are the steps without a certified plan
+        steps = max(self.mpc.counters[i]["steps"], 1)
+        return {**mpc,
                 "filter_intervention_steps": int(s["interventions"]),
-                "filter_infeasible_steps": int(s["infeasible"]),
+                "filter_infeasible_steps": int(mpc["qp_fallback_steps"]),
                 "filter_deviation_mean_n": float(s["dev_sum"]) / steps,
                 "filter_deviation_max_n": float(s["dev_max"])}
 

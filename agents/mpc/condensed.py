@@ -145,7 +145,7 @@ class CondensedMPC:
                  thrust_min: np.ndarray, thrust_max: np.ndarray,
                  backend_factory: BackendFactory | None = None,
                  lag_s: np.ndarray | None = None, terminal: bool = False, n_obstacles: int = 1,
-                 cost: str = "tracking", filter_regularization: float = 1e-2,
+                 cost: str = "tracking", filter_regularization: float = 1e-3,
                  soft_cost: str | None = None):
         self.cfg = mpc
         if cost not in ("tracking", "filter"):
@@ -395,8 +395,9 @@ class CondensedMPC:
         i0, o0, t0, nv = self._inp0, self._obs0, self._term0, 3 * self.N
         # the certified set: the rows tightened, so that a plan accepted at its edge stays
         # feasible under the model error of the next step (module docstring of the filter)
-        lb_t, ub_t = lb.copy(), ub.copy()
-        if margin_m > 0:  # step i's rows by (i + 1) margin_m: the tube of a robust MPC
+        tightened = margin_m > 0 or authority < 1.0
+        lb_t, ub_t = (lb.copy(), ub.copy()) if tightened else (lb, ub)
+        if margin_m > 0:  # the rows of step i = 1..N by i margin_m: the tube of a robust MPC
             lb_t[o0:i0] += np.tile(margin_m * np.arange(1, self.N + 1), self.P)  # -inf stays
             lb_t[t0:] += margin_m * (self.N + 1)
         if authority < 1.0:
@@ -417,7 +418,7 @@ class CondensedMPC:
                 return Solution(dU, Y, SolveStatus.OPTIMAL, res.status, res.iterations,
                                 res.solve_time_s), True
             iters, t = res.iterations, res.solve_time_s
-        if margin_m > 0 or authority < 1.0:  # the nearest input of the certified set
+        if tightened:  # the nearest input of the certified set
             res = self._guarded(self.hard, q, lb_t, ub_t, rows)
             iters, t = iters + res.iterations, t + res.solve_time_s
             if res.x is not None:

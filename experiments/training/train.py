@@ -282,8 +282,10 @@ class Trainer:
         meta = self._meta(model, callback, wall, norm, split)
         meta["last_validation_success"], meta["last_validation_collided"] = last["success"], last["collided"]
         batch = unwrap(venv)
+        from .filtered import FilteredVecEnv
+
         layer = venv
-        while layer is not None and not hasattr(layer, "interventions"):  # the filter's layer, if any
+        while layer is not None and not isinstance(layer, FilteredVecEnv):  # the filter's layer, if any
             layer = getattr(layer, "venv", None)
         if layer is not None:
             meta["safety_filter"] = {"steps": layer.steps, "interventions": layer.interventions}
