@@ -55,35 +55,57 @@ def _qp(filter_cost: bool) -> CondensedMPC:
                         np.array([1.0, 1, 20]), cost="filter" if filter_cost else "tracking")
 
 
+def _solver_context(qp: CondensedMPC) -> str:
+    """What a failure message needs to tell a solver problem from a filter one."""
+    import daqp
+    return (f"solver_errors={qp.solver_errors} last={qp.last_solver_error!r} "
+            f"daqp={getattr(daqp, '__version__', '?')} numpy={np.__version__}")
+
+
 def test_certify_passes_every_input_a_feasible_plan_starts_with_and_moves_the_rest_onto_the_rows():
     rng = np.random.default_rng(3)
     track, filt = _qp(False), _qp(True)
     N = track.N
-    passed = moved = 0
-    for _ in range(60):
+    moved = 0
+    for k in range(60):
         y = rng.uniform(-1, 1, 3)
         v = rng.uniform(-2, 2, 3)
-        z = np.r_[v * 0.1, y]  # velocity form: [x_k - x_{k-1}; y_k] (no lag model)
-        u_prev = np.array([0.0, 0.0, 0.0])
         n = np.array([1.0, 0.0, 0.0])  # the plane x >= c, c below the vehicle
-        c = y[0] - rng.uniform(0.2, 1.5)
+        if k % 2 == 0:
+            # moving away from the plane: Delta u = 0 is a feasible plan (x only grows, the
+            # horizon's 1 s keeps z inside the 50 m box), so the hard QP must solve
+            v[0] = abs(v[0])
+            c = y[0] - rng.uniform(0.2, 1.5)
+        else:
+            # 1 m/s towards the plane, 0.52-0.65 m from it: only braking at once keeps it (the
+            # full +1 m/s^2 brake drops 0.5 m in the 1 s horizon); a first step at -1 m/s^2 drops
+            # 0.69 m, so that proposal is not certified and a replacement exists
+            v[0] = -1.0
+            c = y[0] - rng.uniform(0.52, 0.65)
+        u_prev = np.array([0.0, 0.0, 5.0])  # inside the thrust box
+        # velocity form (no lag model): z = [r_k - r_{k-1}; v_k - v_{k-1}; y_k], u_prev acting
+        z = np.r_[v * 0.1, u_prev * 0.1, y]
         planes = (np.tile(n, (N, 1)), np.full(N, c))
         ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))  # a reference through the plane
         sol = track.solve(z, u_prev, ybar, planes)
-        if sol.status.value != "optimal":
-            continue
+        assert sol.status.value == "optimal", f"state {k}: {sol.status.value}; {_solver_context(track)}"
         u0 = u_prev + sol.dU[:3]  # the first input of a feasible plan: certified
         got, ok = filt.certify(z, u_prev, u0, ybar, planes)
-        assert ok and np.array_equal(got.dU[:3], u0 - u_prev)
-        passed += 1
-        # the strongest push through the plane: not certified when close and fast
-        bad = np.array([-1.0, 0.0, 0.0])  # u = f / m + g: the box's full -x thrust, hover in z
+        assert ok, f"state {k}: a feasible plan's first input not certified; {_solver_context(filt)}"
+        assert np.array_equal(got.dU[:3], u0 - u_prev)
+        # the strongest push through the plane
+        bad = np.array([-1.0, 0.0, 5.0])  # the box's full -x thrust
         got, ok = filt.certify(z, u_prev, bad, ybar, planes)
-        if not ok:
+        if k % 2 == 1:
+            assert not ok and got.status.value in ("optimal", "inaccurate"), f"state {k}: {got.status.value}"
+            assert np.all(got.Y[:, 0] >= c - 1e-6)  # the certified replacement's plan keeps every row
             moved += 1
-            assert got.status.value in ("optimal", "inaccurate")  # a certified replacement
-            assert np.all(got.Y[:, 0] >= c - 1e-6)  # its plan keeps every row
-    assert passed >= 20 and moved >= 1
+    assert moved == 30
+
+
+def test_the_qp_refuses_a_state_of_the_wrong_size():
+    with pytest.raises(ValueError, match="z must be"):
+        _qp(False).solve(np.zeros(6), np.zeros(3), np.zeros((10, 3)), None)
 
 
 def test_the_env_appends_the_paper_observation_to_the_rl_layout():

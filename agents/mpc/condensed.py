@@ -229,6 +229,7 @@ class CondensedMPC:
         self.hard: QPBackend = self._factory(*self._hard_args)
         self.soft: QPBackend | None = None  # built on first need
         self.solver_errors = 0  # solver exceptions turned into failed solves
+        self.last_solver_error = ""  # the last one, as "Type: message" (diagnostics)
         self._no_normals = np.zeros((P, 1, 3))
         self._no_offsets = np.zeros((P, 1))
         self._no_active = np.zeros(P, dtype=np.bool_)
@@ -310,6 +311,7 @@ class CondensedMPC:
         self.hard = self._factory(*self._hard_args)
         self.soft = None
         self.solver_errors = 0
+        self.last_solver_error = ""
         self._clear_rows()
 
     def _obstacle_rows(self, normals: list[np.ndarray | None]) -> np.ndarray:
@@ -456,6 +458,10 @@ class CondensedMPC:
         """The QP of one step: q (3N), calA z (3N), the bounds, the dynamic rows' values and
         each block's normals (for the alternatives)."""
         N, P = self.N, self.P
+        # the compiled kernel indexes without bounds checks: a wrong shape would read past the array
+        if z.shape != (self.nz,) or u_prev.shape != (3,) or ybar.shape != (N, 3):
+            raise ValueError(f"CondensedMPC: z must be ({self.nz},), u_prev (3,), ybar ({N}, 3); got "
+                             f"{z.shape}, {u_prev.shape}, {ybar.shape}")
         blocks = as_blocks(planes, P)
         n_rows = self.A_hard.shape[0]
         buf = np.empty(6 * N + 2 * n_rows)  # [q (3N); Az (3N); lb; ub], filled in one call
@@ -545,8 +551,9 @@ class CondensedMPC:
         ``solver_errors``), so the documented fallbacks apply instead of a crash."""
         try:
             res = backend.solve(q, lo, hi, rows)
-        except Exception:  # any solver failure takes the fallback path, by design
+        except Exception as e:  # any solver failure takes the fallback path, by design
             self.solver_errors += 1
+            self.last_solver_error = f"{type(e).__name__}: {e}"
             backend.reset()
             return QPResult(None, QPStatus.FAILED, 0, 0.0)
         if res.x is not None and not finite(res.x):
