@@ -38,7 +38,8 @@ def test_paper_yaml_equals_the_code_defaults():
     ({"thrust_min_n": [-1, -1, 0]}, "thrust_min_n"),
     ({"vehicle": {"mass_kg": 0}}, "vehicle.mass_kg"),
     ({"vehicle": {"mass": 1}}, "unknown key"),
-    ({"wind": 3}, "unknown key"),
+    ({"weather": 3}, "unknown key"),
+    ({"wind": 3}, "wind must be a mapping"),
 ])
 def test_bad_input_is_named(kwargs, match):
     with pytest.raises(ConfigError, match=match):

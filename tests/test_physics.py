@@ -221,7 +221,8 @@ def test_fast_kernel_matches_the_reference_over_an_episode():
     assert worst < 1e-9
 
 
-def test_batched_kernel_is_bitwise_independent_of_batch_size_position_and_threads():
+@pytest.mark.parametrize("with_air", [False, True])
+def test_batched_kernel_is_bitwise_independent_of_batch_size_position_and_threads(with_air):
     rng = np.random.default_rng(4)
     n = 3 * D.PARALLEL_MIN_VEHICLES + 5  # parallel path, a partial last block
     s0 = D.hover_state(n, rng.uniform(-1, 1, (n, 3)), hover_rotor_speed(V))
@@ -231,13 +232,16 @@ def test_batched_kernel_is_bitwise_independent_of_batch_size_position_and_thread
     obstacles = empty_obstacles(n, 1, 8)
     obstacles.normals[:, 0], obstacles.offsets[:, 0] = wall.padded(8)
     obstacles.n_faces[:, 0] = np.where(np.arange(n) % 2 == 0, wall.n_faces, 0)
+    # the air path (wind and body drag per vehicle) as well as the drag-free one
+    air = np.hstack([rng.normal(size=(n, 3)), rng.uniform(0, 0.5, (n, 3))]) if with_air else D.NO_AIR
     big, rec = s0.copy(), np.zeros((n, D.REC_DIM))
-    D.advance(D.vehicles(big, P), cmd, fd, obstacles, _world(100), rec)
+    D.advance(D.vehicles(big, P), cmd, fd, obstacles, _world(100), rec, air)
     serial, rec_s = s0.copy(), np.zeros((n, D.REC_DIM))
-    D._advance_serial(D.vehicles(serial, P), cmd, fd, obstacles, _world(100), rec_s)
+    D._advance_serial(D.vehicles(serial, P), cmd, fd, air, obstacles, _world(100), rec_s)
     assert np.array_equal(big, serial) and np.array_equal(rec, rec_s)
     for i in (0, 13, n - 1):  # each vehicle alone gives the same bits
         one, rec1 = s0[i:i + 1].copy(), np.zeros((1, D.REC_DIM))
         alone = ObstacleSet(*(a[i:i + 1] for a in obstacles))
-        D.advance(D.vehicles(one, P), cmd[i:i + 1], fd[i:i + 1], alone, _world(100), rec1)
+        D.advance(D.vehicles(one, P), cmd[i:i + 1], fd[i:i + 1], alone, _world(100), rec1,
+                  air[i:i + 1] if with_air else D.NO_AIR)
         assert np.array_equal(one[0], big[i]) and np.array_equal(rec1[0], rec[i])

@@ -96,6 +96,9 @@ class VehicleConfig:
     attitude_kd_1_s: float = 8.0  # Kd of the saturated PD law
     attitude_error_limit_rad: float = 0.8  # saturation of the attitude error e in the PD law
     gravity_m_s2: float = 9.81
+    #: diag(D) of the linear body drag f_B = -D v_air,B (N s/m, frame B); 0: none (the paper's
+    #: vehicle). The air (``wind``, ``wpmpc_gym.realism``) acts through it.
+    drag_coefficients_n_s_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def rotor_thrust_limit_n(self) -> float:
         """The most thrust the four rotors give, at max_rotor_speed_rpm (N): 4 kf w_max^2."""
@@ -109,6 +112,9 @@ class VehicleConfig:
         j = _vector(self.inertia_kg_m2, "vehicle.inertia_kg_m2", 3)
         if np.any(j <= 0):
             raise ConfigError(f"vehicle.inertia_kg_m2 must be positive, got {list(j)}")
+        d = _vector(self.drag_coefficients_n_s_m, "vehicle.drag_coefficients_n_s_m", 3)
+        if np.any(d < 0):
+            raise ConfigError(f"vehicle.drag_coefficients_n_s_m must be >= 0, got {list(d)}")
 
 
 @dataclass(frozen=True)
@@ -173,6 +179,12 @@ class EnvConfig:
     course_difficulty: str | None = None  # draw a course of this tier at every reset (courses.py)
     mission_options: dict = field(default_factory=dict)  # kwargs of mission.sample_mission
     hold_radius_m: float = 1.0  # metric: "held the last waypoint" means staying inside it
+    # The real world (wpmpc_gym.realism), each off by default
+    vehicle_randomization: dict = field(default_factory=dict)  # {vehicle field: [lo, hi] factor}
+    wind: Any = None  # {mean_m_s | mean_speed_m_s, turbulence, altitude_m}; None: still air
+    sensor_noise: Any = None  # "nominal" or {scale, std, bias_std}; None: exact observation
+    action_delay_steps: int = 0  # the action applied this many control steps late (0-3)
+    observation_delay_steps: int = 0  # the observation this many control steps old (0-3)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
 
@@ -198,6 +210,28 @@ class EnvConfig:
         # the obstacles' own checks (shape, size, numbers); parsed once, here: missions read them
         # (obstacle_shapes) instead of parsing them again
         object.__setattr__(self, "_obstacle_shapes", self._parse_obstacles())
+        object.__setattr__(self, "_realism", self._parse_realism())
+
+    def _parse_realism(self) -> tuple:
+        """(randomization, wind, sensor noise) parsed by ``wpmpc_gym.realism`` (None: off), the
+        delays checked."""
+        for name in ("action_delay_steps", "observation_delay_steps"):
+            provided("check_delay")(getattr(self, name), name)
+        rnd = provided("parse_randomization")(self.vehicle_randomization)
+        wind = provided("parse_wind")(self.wind)
+        noise = provided("parse_sensor_noise")(self.sensor_noise)
+        if wind is not None and not any(c > 0 for c in self.vehicle.drag_coefficients_n_s_m):
+            raise ConfigError("wind acts through the body drag, and vehicle.drag_coefficients_n_s_m is "
+                              "(0, 0, 0): give the vehicle its drag (configs/realism.yaml has an example)")
+        return rnd, wind, noise
+
+    @property
+    def realism(self) -> tuple:
+        """(Randomization | None, Wind | None, SensorNoise | None) of ``wpmpc_gym.realism``."""
+        try:
+            return self.__dict__["_realism"]
+        except KeyError:  # a config built without validation
+            return self._parse_realism()
 
     def _parse_obstacles(self) -> tuple:
         """The obstacles of ``obstacle`` or ``obstacles``, parsed, checked against the limits."""

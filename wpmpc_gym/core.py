@@ -17,7 +17,9 @@ parameter row (``reset_vehicle(..., params=...)``) and K obstacle slots.
 
 from __future__ import annotations
 
+import functools
 import math
+from typing import Any
 
 import numba
 import numpy as np
@@ -27,6 +29,7 @@ from .config import MAX_WAYPOINTS, EnvConfig
 from .mission import Mission, segment_distance, switch_step
 from .observation import fill_face_rows, fill_obstacle_slots, fill_paper_row, obs_dim, rl_observation
 from .obstacle import to_each_of_set, to_nearest_of_set
+from .realism import MIN_AIRSPEED_M_S, advance_wind, dryden_discrete, fill_normals, measured_state, wind_frame
 from .records import (
     REC_HIT_OBSTACLE,
     REC_INSIDE_STEPS,
@@ -108,6 +111,34 @@ class QuadBatch:
         self.obs = np.zeros((n, obs_dim(F, "paper", cfg.observed_obstacles)))  # paper observations, kept current
         self._cmd = np.zeros((n, 3))
         self._clipped = np.zeros(n, dtype=bool)
+        # the real world (wpmpc_gym.realism): every array exists, each feature is off per vehicle
+        # until an episode turns it on (wind and sensor noise are mission keys)
+        drag = np.array(cfg.vehicle.drag_coefficients_n_s_m, dtype=float)
+        self.air = np.zeros((n, 6))  # wind w_G (m/s), drag diag(D) (N s/m): dynamics.advance
+        self.air[:, 3:6] = drag
+        self._air_model = bool(np.any(drag > 0))  # no drag: the drag-free physics, bit for bit
+        self.turbulent = np.zeros(n, dtype=bool)
+        self.wind_mean = np.zeros((n, 3))
+        self.turb_x = np.zeros((n, 5))
+        self.turb_Ad = np.zeros((n, 5, 5))
+        self.turb_Ld = np.zeros((n, 5, 5))
+        self.turb_C = np.zeros((n, 3, 5))
+        self.turb_frame = np.zeros((n, 3, 3))
+        self.wind_stream = np.zeros(n, dtype=np.uint64)
+        self.noisy = np.zeros(n, dtype=bool)
+        self.noise_std = np.zeros((n, 12))
+        self.noise_bias = np.zeros((n, 12))
+        self.noise_stream = np.zeros(n, dtype=np.uint64)
+        #: per vehicle, what its episode drew (the realism features' values: the reset info)
+        self.episode_draws: list[dict] = [{} for _ in range(n)]
+        da = cfg.action_delay_steps
+        #: commands in flight: [:, 0] is applied now, [:, -1] is this step's (action delay)
+        self.cmd_queue = np.zeros((n, da + 1, 3)) if da > 0 else None
+        do = cfg.observation_delay_steps
+        #: observations in flight: [:, 0] is returned now, [:, -1] the current (observation delay)
+        self.obs_queue = np.zeros((n, do + 1, obs_dim(F, cfg.observation, cfg.observed_obstacles)
+                                   + (self.obs.shape[1] if cfg.append_paper_observation else 0))) \
+            if do > 0 else None
 
     @property
     def state(self) -> np.ndarray:
@@ -121,18 +152,21 @@ class QuadBatch:
 
     # ------------------------------------------------------------------ reset
     def reset_vehicle(self, i: int, mission: Mission, start_noise: np.ndarray,
-                      params: np.ndarray | None = None) -> None:
+                      params: np.ndarray | None = None, hover_params: np.ndarray | None = None) -> None:
         """Put vehicle i at rest, level, at w(1) + start_noise, with mission's data; apply eq. (35).
 
         ``params``: the vehicle's (P,) parameter row for this episode (``vehicle.param_table``);
-        None flies the config's vehicle.
+        None flies the config's vehicle. ``hover_params``: the row whose hover thrust centres the
+        normalized action map and is the first "previous thrust" (None: ``params``'s; a randomized
+        vehicle keeps the nominal one, which is what its agent knows).
         """
         q = len(mission.waypoints)
         if q > MAX_WAYPOINTS:
             raise ValueError(f"mission has {q} waypoints, more than MAX_WAYPOINTS={MAX_WAYPOINTS}")
         veh, obst, rt, pg = self.vehicles, self.obstacles, self.routes, self.progress
         veh.params[i] = self.default_params if params is None else params
-        veh.hover_thrust[i] = (0.0, 0.0, veh.params[i, P_MASS] * veh.params[i, P_G])
+        hp = veh.params[i] if hover_params is None else hover_params
+        veh.hover_thrust[i] = (0.0, 0.0, hp[P_MASS] * hp[P_G])
         self.missions[i] = mission
         rt.waypoints[i] = mission.waypoints[-1]
         rt.waypoints[i, :q] = mission.waypoints
@@ -174,6 +208,51 @@ class QuadBatch:
             fill_face_rows(self.obs[i], obst.normals[i, 0], obst.offsets[i, 0])
         fill_paper_row(self.obs[i], s, rt.waypoints[i], q, pg.wp_index[i], pg.last_reached[i],
                        rt.ref_speed[i], pg.prev_thrust[i], pg.to_obstacle[i], nearest >= 0)
+        self.turbulent[i] = self.noisy[i] = False
+        self.air[i, 0:3] = 0.0
+        self.wind_mean[i] = 0.0
+        if self.cmd_queue is not None:
+            self.cmd_queue[i] = veh.hover_thrust[i]  # at rest before the first command lands
+
+    def reset_realism(self, i: int, wind: Any, noise: Any, rng: np.random.Generator) -> dict:
+        """Vehicle i's wind and sensor noise for the episode (``realism.Wind`` / ``SensorNoise``
+        or None), drawn from the episode's generator (wind first); call after ``reset_vehicle``.
+        Returns what was drawn: {"wind_mean_m_s": (3,), "sensor_bias": (12,)} as applicable."""
+        drawn: dict = {}
+        if wind is not None:
+            if wind.mean_speed_m_s is not None:
+                a = float(rng.uniform(0.0, 2.0 * math.pi))
+                sp = float(rng.uniform(*wind.mean_speed_m_s))
+                mean = np.array([sp * math.cos(a), sp * math.sin(a), 0.0])
+            else:
+                mean = np.array(wind.mean_m_s, dtype=float)
+            self.wind_mean[i] = mean
+            self.air[i, 0:3] = mean
+            if wind.turbulent:
+                V = max(math.hypot(float(np.linalg.norm(mean)), float(self.routes.ref_speed[i])),
+                        MIN_AIRSPEED_M_S)
+                Ad, Ld, C, Lp = _dryden(wind.turbulence, wind.altitude_m, round(V, 9), self.T)
+                self.turb_Ad[i], self.turb_Ld[i], self.turb_C[i] = Ad, Ld, C
+                self.turb_frame[i] = wind_frame(mean, rng)
+                self.wind_stream[i] = np.uint64(rng.integers(0, 2 ** 63))
+                e = np.empty(5)
+                fill_normals(self.wind_stream, i, e)
+                self.turb_x[i] = Lp @ e  # the stationary distribution: no transient at the start
+                self.air[i, 0:3] = mean + self.turb_frame[i] @ (C @ self.turb_x[i])
+                self.turbulent[i] = True
+            drawn["wind_mean_m_s"] = mean.copy()
+        if noise is not None:
+            self.noise_std[i] = noise.std
+            self.noise_bias[i] = rng.normal(0.0, 1.0, 12) * np.array(noise.bias_std)
+            self.noise_stream[i] = np.uint64(rng.integers(0, 2 ** 63))
+            self.noisy[i] = True
+            _measure_rows(self.vehicles.state, self.routes, self.progress, self.obstacles,
+                          self.rules.observed_obstacles, self.noisy, self.noise_std, self.noise_bias,
+                          self.noise_stream, self.obs, i, i + 1)
+            drawn["sensor_bias"] = self.noise_bias[i].copy()
+        if self.obs_queue is not None:
+            self.obs_queue[i] = self._current_observations()[i]
+        return drawn
 
     # ------------------------------------------------------------------ step
     def step(self, thrust_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -184,12 +263,31 @@ class QuadBatch:
         """
         cmd, clipped, out, pg = self._cmd, self._clipped, self.out, self.progress
         _clip_to_box(thrust_cmd, self.f_min, self.f_max, cmd, clipped)
+        if self.cmd_queue is not None:  # action delay: this command lands d steps from now
+            q = self.cmd_queue
+            q[:, :-1] = q[:, 1:]
+            q[:, -1] = cmd
+            cmd[:] = q[:, 0]
         pg.prev_velocity[:] = self.vehicles.state[:, 3:6]
+        noisy = self.noisy.any()
+        if noisy:  # the previous step's velocity as the agent saw it
+            pg.prev_velocity[self.noisy] = self.obs[self.noisy, 3:6]
+        if self.turbulent.any():
+            advance_wind(self.turbulent, self.wind_stream, self.turb_x, self.turb_Ad, self.turb_Ld,
+                         self.turb_C, self.turb_frame, self.wind_mean, self.air)
         dynamics.advance(self.vehicles, cmd, self.routes.disturbance, self.obstacles, self.world,
-                         out.record)
+                         out.record, self.air if self._air_model else dynamics.NO_AIR)
         pg.steps[:] += 1
         _after_physics(self.vehicles, self.obstacles, self.world, self.routes, pg, self.rules, cmd,
                        out, self.obs)
+        if noisy:
+            _measure_rows(self.vehicles.state, self.routes, pg, self.obstacles,
+                          self.rules.observed_obstacles, self.noisy, self.noise_std, self.noise_bias,
+                          self.noise_stream, self.obs, 0, self.n)
+        if self.obs_queue is not None:
+            oq = self.obs_queue
+            oq[:, :-1] = oq[:, 1:]
+            oq[:, -1] = self._current_observations()
         state, rec = self.vehicles.state, out.record
         info = {
             "position": state[:, 0:3].copy(),
@@ -212,14 +310,20 @@ class QuadBatch:
             "action_clipped": clipped.copy(),
             "out_of_bounds": out.left_box.copy(),
             "time_s": pg.steps * self.T,
+            "wind_m_s": self.air[:, 0:3].copy(),
         }
         return out.reward.copy(), out.terminated.copy(), out.truncated.copy(), info
 
     # ------------------------------------------------------------------ views
     def observations(self) -> np.ndarray:
-        """(n, obs_dim) observations of the config's kind (``wpmpc_gym.observation``). The paper
-        observation is the core's own buffer, not a copy: callers cast it to the spaces' dtype,
-        which copies (the envs do)."""
+        """(n, obs_dim) observations of the config's kind (``wpmpc_gym.observation``), as the
+        agent receives them (``observation_delay_steps`` old). The paper observation is the core's
+        own buffer, not a copy: callers cast it to the spaces' dtype, which copies (the envs do)."""
+        if self.obs_queue is not None:
+            return self.obs_queue[:, 0]
+        return self._current_observations()
+
+    def _current_observations(self) -> np.ndarray:
         if self.cfg.observation == "paper":
             return self.obs
         if self.cfg.append_paper_observation:
@@ -368,3 +472,29 @@ def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out
         fill_paper_row(obs[v], s, wv, q, j, pg.last_reached[v], rt.ref_speed[v], pg.prev_thrust[v],
                        pg.to_obstacle[v], out.nearest[v] >= 0)
     dynamics.realized_thrust(vehicles, out.realized)
+
+
+@functools.lru_cache(maxsize=64)
+def _dryden(turbulence: str, altitude_m: float, V: float, T: float):
+    """``realism.dryden_discrete``, cached: a batch of episodes shares a handful of (class, V)."""
+    return dryden_discrete(turbulence, altitude_m, V, T)
+
+
+@numba.njit(cache=True)
+def _measure_rows(state, routes, progress, obstacles, n_slots, noisy, std, bias, stream, obs, v0, v1):
+    """The paper observation rows of the noisy vehicles among v0 <= v < v1, rebuilt from the
+    measured state (``realism.measured_state``): every entry derived from the position, velocity,
+    attitude and body rates, the vector to the obstacle and the obstacle slots included. The
+    truth (``progress.to_obstacle``, the reward, the info) is left as it is."""
+    meas = np.empty(state.shape[1])
+    to = np.empty(3)
+    work = obstacle_workspace(obstacles.n_faces.shape[1])
+    rt, pg = routes, progress
+    for v in range(v0, v1):
+        if not noisy[v]:
+            continue
+        measured_state(state[v], std[v], bias[v], stream, v, meas)
+        nearest, _ = observe_obstacles(obs[v], meas[0], meas[1], meas[2], obstacles.normals[v],
+                                       obstacles.offsets[v], obstacles.n_faces[v], n_slots, to, work)
+        fill_paper_row(obs[v], meas, rt.waypoints[v], rt.n_waypoints[v], pg.wp_index[v],
+                       pg.last_reached[v], rt.ref_speed[v], pg.prev_thrust[v], to, nearest >= 0)

@@ -92,6 +92,9 @@ from .vehicle import (
     param_tuple,
 )
 
+#: still air: the (w_G, diag(D)) tuple of a step without the air model
+_NO_AIR = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
 #: Vehicles per SIMD block (8 float64 lanes of an AVX-512 register, two of AVX2).
 BLOCK = 8
 #: From this many vehicles on, blocks are stepped on all of numba's threads.
@@ -99,11 +102,34 @@ PARALLEL_MIN_VEHICLES = 32
 
 
 @numba.njit(cache=True, inline="always")
-def _deriv(y, wrench, fd, p):
+def _drag(vx, vy, vz, qw, qx, qy, qz, air):
+    """The body drag force in G (N): f = -R D R^T (v - w), air = (w_G (m/s), diag(D) (N s/m))."""
+    rx, ry, rz = vx - air[0], vy - air[1], vz - air[2]
+    # rotation matrix R(q) (B -> G), rows
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    bx = -air[3] * (r00 * rx + r10 * ry + r20 * rz)  # -D R^T v_air, in B
+    by = -air[4] * (r01 * rx + r11 * ry + r21 * rz)
+    bz = -air[5] * (r02 * rx + r12 * ry + r22 * rz)
+    return (r00 * bx + r01 * by + r02 * bz, r10 * bx + r11 * by + r12 * bz,
+            r20 * bx + r21 * by + r22 * bz)
+
+
+@numba.njit(cache=True, inline="always")
+def _deriv(y, wrench, fd, p, air, use_air):
     """Time derivative of the rigid body: y = (v_G, q, w_B) as a 10-tuple (m/s, 1, rad/s).
 
-    wrench = (T along z_B in N, tau_B in N m), fd = f_d in G (N), p the vehicle's parameters.
-    Returns (v', q', w_B') as a 10-tuple (the position derivative is v, not repeated).
+    wrench = (T along z_B in N, tau_B in N m), fd = f_d in G (N), p the vehicle's parameters;
+    with ``use_air`` (a constant at each call site: the branch compiles away), the body drag of
+    ``air`` (``_drag``) is added to f_d. Returns (v', q', w_B') as a 10-tuple (the position
+    derivative is v, not repeated).
     """
     vx, vy, vz, qw, qx, qy, qz, wx, wy, wz = y
     thrust, tx, ty, tz = wrench
@@ -115,9 +141,13 @@ def _deriv(y, wrench, fd, p):
     ax = 2.0 * (qx * qz + qw * qy) * thrust
     ay = 2.0 * (qy * qz - qw * qx) * thrust
     az = (1.0 - 2.0 * (qx * qx + qy * qy)) * thrust
-    dvx = (ax + fd[0]) * inv_m
-    dvy = (ay + fd[1]) * inv_m
-    dvz = (az + fd[2]) * inv_m - p[P_G]
+    fx, fy, fz = fd[0], fd[1], fd[2]
+    if use_air:
+        dx, dy, dz = _drag(vx, vy, vz, qw, qx, qy, qz, air)
+        fx, fy, fz = fx + dx, fy + dy, fz + dz
+    dvx = (ax + fx) * inv_m
+    dvy = (ay + fy) * inv_m
+    dvz = (az + fz) * inv_m - p[P_G]
     dqw = 0.5 * (-qx * wx - qy * wy - qz * wz)
     dqx = 0.5 * (qw * wx + qy * wz - qz * wy)
     dqy = 0.5 * (qw * wy - qx * wz + qz * wx)
@@ -158,9 +188,10 @@ def _lag(c, o, lag):
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _rk4_step(x, cmd, fd, p, dt, lag_half, lag_full):
+def _rk4_step(x, cmd, fd, p, dt, lag_half, lag_full, air, use_air):
     """One fourth-order step of the 17 states x (tuple, columns S_*) under held rotor commands
-    cmd (4-tuple, rad/s) and the disturbance fd (3-tuple, N, G).
+    cmd (4-tuple, rad/s) and the disturbance fd (3-tuple, N, G); with ``use_air``, the body
+    drag in the wind of ``air`` (6-tuple: w_G, diag(D)) at every stage.
 
     The rotor speeds at t, t + dt/2 and t + dt are the motor lag's exact solution; each RK4 stage
     uses the wrench of its own time. Returns the 17 new states, the quaternion renormalized.
@@ -172,13 +203,13 @@ def _rk4_step(x, cmd, fd, p, dt, lag_half, lag_full):
     end = _lag(cmd, o, lag_full)
     w0, wh, w1 = _wrench(o, p), _wrench(half, p), _wrench(end, p)
     a = 0.5 * dt
-    k1 = _deriv(y, w0, fd, p)             # at t
+    k1 = _deriv(y, w0, fd, p, air, use_air)             # at t
     y2 = _stage(y, a, k1)
-    k2 = _deriv(y2, wh, fd, p)            # at t + dt/2
+    k2 = _deriv(y2, wh, fd, p, air, use_air)            # at t + dt/2
     y3 = _stage(y, a, k2)
-    k3 = _deriv(y3, wh, fd, p)            # at t + dt/2
+    k3 = _deriv(y3, wh, fd, p, air, use_air)            # at t + dt/2
     y4 = _stage(y, dt, k3)
-    k4 = _deriv(y4, w1, fd, p)            # at t + dt
+    k4 = _deriv(y4, w1, fd, p, air, use_air)            # at t + dt
     b = dt / 6.0
     # the position's stage derivatives are the stage velocities
     rx += b * (y[0] + 2.0 * y2[0] + 2.0 * y3[0] + y4[0])
@@ -216,10 +247,16 @@ def _store(x, j, s):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v0, v1):
+def _advance_block(vehicles, thrust_cmd, dist_force, air, obstacles, world, record, v0, v1):
     """``advance`` for vehicles v0 <= v < v1 (at most BLOCK), in structure-of-arrays form."""
     state, params = vehicles.state, vehicles.params
     m = v1 - v0
+    use_air = air.shape[0] > 0
+    ab = np.zeros((6, BLOCK))  # each lane's wind (m/s, G) and drag coefficients (N s/m, B)
+    if use_air:
+        for j in range(m):
+            for k in range(6):
+                ab[k, j] = air[v0 + j, k]
     dt = world.dt
     n_slots, n_face_max = obstacles.normals.shape[1], obstacles.normals.shape[2]
     x = np.empty((STATE_DIM, BLOCK))  # the block's states, vehicle index innermost
@@ -294,14 +331,25 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
                 block_active[o] = block_active[o] or active[o, j]
     for _ in range(world.n_sub):
         # the physics step: one branch-free loop over the block's vehicles (SIMD across them)
-        for j in range(m):
-            p = lane_params(pb, j)
-            s = _load(x, j)
-            tx, ty, tz = attitude_torque_xyz(s[6], s[7], s[8], s[9], s[10], s[11], s[12],
-                                             qd[0, j], qd[1, j], qd[2, j], qd[3, j], p)
-            cmd = mix4(t_cmd[j], tx, ty, tz, p)
-            _store(x, j, _rk4_step(s, cmd, (fd[0, j], fd[1, j], fd[2, j]), p, dt,
-                                   lag_half[j], lag_full[j]))
+        if use_air:  # the same loop with the body drag in each lane's wind
+            for j in range(m):
+                p = lane_params(pb, j)
+                s = _load(x, j)
+                tx, ty, tz = attitude_torque_xyz(s[6], s[7], s[8], s[9], s[10], s[11], s[12],
+                                                 qd[0, j], qd[1, j], qd[2, j], qd[3, j], p)
+                cmd = mix4(t_cmd[j], tx, ty, tz, p)
+                _store(x, j, _rk4_step(s, cmd, (fd[0, j], fd[1, j], fd[2, j]), p, dt,
+                                       lag_half[j], lag_full[j],
+                                       (ab[0, j], ab[1, j], ab[2, j], ab[3, j], ab[4, j], ab[5, j]), True))
+        else:
+            for j in range(m):
+                p = lane_params(pb, j)
+                s = _load(x, j)
+                tx, ty, tz = attitude_torque_xyz(s[6], s[7], s[8], s[9], s[10], s[11], s[12],
+                                                 qd[0, j], qd[1, j], qd[2, j], qd[3, j], p)
+                cmd = mix4(t_cmd[j], tx, ty, tz, p)
+                _store(x, j, _rk4_step(s, cmd, (fd[0, j], fd[1, j], fd[2, j]), p, dt,
+                                       lag_half[j], lag_full[j], _NO_AIR, False))
         # collision record: signed distance max_i(Theta_i r - theta_i) of each obstacle
         for j in range(m):
             sd_step[j] = np.inf
@@ -346,23 +394,28 @@ def _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record, v
 
 
 @numba.njit(cache=True)
-def _advance_serial(vehicles, thrust_cmd, dist_force, obstacles, world, record):
+def _advance_serial(vehicles, thrust_cmd, dist_force, air, obstacles, world, record):
     n = vehicles.state.shape[0]
     for b in range((n + BLOCK - 1) // BLOCK):
-        _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record,
+        _advance_block(vehicles, thrust_cmd, dist_force, air, obstacles, world, record,
                        b * BLOCK, min(n, (b + 1) * BLOCK))
 
 
 @numba.njit(cache=True, parallel=True)
-def _advance_parallel(vehicles, thrust_cmd, dist_force, obstacles, world, record):
+def _advance_parallel(vehicles, thrust_cmd, dist_force, air, obstacles, world, record):
     n = vehicles.state.shape[0]
     for b in numba.prange((n + BLOCK - 1) // BLOCK):
-        _advance_block(vehicles, thrust_cmd, dist_force, obstacles, world, record,
+        _advance_block(vehicles, thrust_cmd, dist_force, air, obstacles, world, record,
                        b * BLOCK, min(n, (b + 1) * BLOCK))
 
 
+#: ``advance``'s air argument for still air and no drag: the kernels take the drag-free path
+NO_AIR = np.zeros((0, 6))
+
+
 def advance(vehicles: Vehicles, thrust_cmd: np.ndarray, dist_force: np.ndarray,
-            obstacles: ObstacleSet, world: World, record: np.ndarray) -> None:
+            obstacles: ObstacleSet, world: World, record: np.ndarray,
+            air: np.ndarray = NO_AIR) -> None:
     """Advance every vehicle by ``world.n_sub`` physics steps of ``world.dt`` s under the inner loop.
 
     Args:
@@ -370,6 +423,10 @@ def advance(vehicles: Vehicles, thrust_cmd: np.ndarray, dist_force: np.ndarray,
         thrust_cmd: (n, 3) commanded thrust vectors f_bar in G (N), held over the n_sub steps;
             f_bar must be non-zero (the env clips it to a box with f_z >= f_min,z > 0).
         dist_force: (n, 3) disturbance forces f_d in G (N).
+        air: (n, 6) each vehicle's wind w_G (m/s) and body drag coefficients diag(D) (N s/m),
+            held over the period: the drag f_G = -R D R^T (v_G - w_G) acts at every RK4 stage;
+            ``NO_AIR`` ((0, 6), the default): no drag term at all (bit for bit the drag-free
+            physics).
         obstacles: each vehicle's K padded obstacles; a slot with n_faces 0 is empty.
         world: physics step, steps per call and the position box.
         record: (n, REC_DIM) output (``records.REC_*``): min over the steps of the signed
@@ -382,7 +439,9 @@ def advance(vehicles: Vehicles, thrust_cmd: np.ndarray, dist_force: np.ndarray,
         kernel = _advance_parallel
     else:
         kernel = _advance_serial
-    kernel(vehicles, thrust_cmd, dist_force, obstacles, world, record)
+    if air.shape[0] not in (0, vehicles.state.shape[0]) or air.shape[1:] != (6,):
+        raise ValueError(f"air must be (n, 6) or NO_AIR, got shape {air.shape}")
+    kernel(vehicles, thrust_cmd, dist_force, air, obstacles, world, record)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -407,7 +466,7 @@ def advance_open_loop(vehicles, rotor_cmd, dist_force, n_sub, dt):
         for _ in range(n_sub):
             out = _rk4_step((s[0], s[1], s[2], s[3], s[4], s[5], s[6], s[7], s[8], s[9], s[10],
                              s[11], s[12], s[13], s[14], s[15], s[16]), cmd, fd, p, dt,
-                            lag_half, lag_full)
+                            lag_half, lag_full, _NO_AIR, False)
             for k in range(STATE_DIM):
                 s[k] = out[k]
 

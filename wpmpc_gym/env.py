@@ -17,6 +17,7 @@ from .core import QuadBatch
 from .courses import sample_course
 from .mission import Mission, sample_mission
 from .observation import obs_dim, paper_bounds, rl_bounds
+from .vehicle import param_vector
 
 #: pygame importable (the `render` extra): the human render mode is offered
 _HAS_PYGAME = importlib.util.find_spec("pygame") is not None
@@ -29,7 +30,8 @@ SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust
 #: and the batched envs alike (the rest is the simulation, fixed at construction).
 MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle", "obstacles",
                 "disturbance_force_n", "random_mission", "initial_position_noise_m",
-                "mission_options", "course_difficulty")
+                "mission_options", "course_difficulty", "vehicle_randomization", "wind",
+                "sensor_noise")
 
 
 def action_space(cfg: EnvConfig) -> gym.spaces.Box:
@@ -82,7 +84,18 @@ def start_episode(core: QuadBatch, i: int, cfg: EnvConfig, rng: np.random.Genera
     mission = Mission.from_config(cfg)
     a = cfg.initial_position_noise_m
     noise = rng.uniform(-a, a, 3) if a > 0 else np.zeros(3)
-    core.reset_vehicle(i, mission, noise)
+    # the real world's draws after the mission's and the start noise's, only for the features
+    # that are on: the defaults draw exactly what they always drew (wpmpc_gym.realism)
+    randomization, wind, sensor_noise = cfg.realism
+    drawn: dict = {}
+    if randomization is not None:
+        vehicle, changes = randomization.draw(rng, cfg.vehicle)
+        drawn.update({f"vehicle_{k}": np.array(v) if isinstance(v, tuple) else v for k, v in changes.items()})
+        core.reset_vehicle(i, mission, noise, params=param_vector(vehicle), hover_params=core.default_params)
+    else:
+        core.reset_vehicle(i, mission, noise)
+    drawn.update(core.reset_realism(i, wind, sensor_noise, rng))
+    core.episode_draws[i] = drawn
     return mission
 
 
@@ -278,7 +291,8 @@ class WaypointQuadEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return obs, {"position": pos.copy(), "velocity": self._core.state[0, 3:6].copy(),
-                     "waypoint_index": int(self._core.progress.wp_index[0])}
+                     "waypoint_index": int(self._core.progress.wp_index[0]),
+                     **self._core.episode_draws[0]}
 
     def step(self, action):
         if self.mission is None:

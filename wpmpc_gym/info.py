@@ -2,7 +2,10 @@
 
 The single env returns scalars / (3,) arrays; the batched envs return (n,) / (n, 3) arrays
 (gymnasium's vector env adds the ``_key`` masks). ``reset`` returns only ``position``,
-``velocity`` and ``waypoint_index``. The single env adds ``reached_flags``.
+``velocity`` and ``waypoint_index``, plus what the episode drew for the real-world features that
+are on (``wpmpc_gym.realism``): ``vehicle_<field>`` per randomized vehicle field,
+``wind_mean_m_s``, ``sensor_bias`` (12: position, velocity, attitude, body rates). With sensor
+noise on, ``position`` and ``velocity`` here stay the truth. The single env adds ``reached_flags``.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ INFO_KEYS: dict[str, tuple[str, str]] = {
     "action_clipped": ("bool", "the action lay outside the thrust box and was clipped"),
     "out_of_bounds": ("bool", "the vehicle left the position box (the episode terminates)"),
     "time_s": ("s", "time since the start of the episode"),
+    "wind_m_s": ("m/s", "wind velocity w_G over the step, frame G (0 in still air; ``wpmpc_gym.realism``)"),
 }
 
 #: The single env's addition: (q,) bool, waypoint i has been reached.

@@ -138,8 +138,13 @@ class EpisodeBatch:
 
     def reset_infos(self) -> dict[str, np.ndarray]:
         """The reset info of every env, batched: the single env's keys, (n, ...) arrays."""
-        return {"position": self.core.state[:, 0:3].copy(), "velocity": self.core.state[:, 3:6].copy(),
+        info = {"position": self.core.state[:, 0:3].copy(), "velocity": self.core.state[:, 3:6].copy(),
                 "waypoint_index": self.core.progress.wp_index.copy()}
+        draws = self.core.episode_draws
+        for k in sorted({k for d in draws for k in d}):  # the realism draws, where every env has them
+            if all(k in d for d in draws):
+                info[k] = np.array([d[k] for d in draws])
+        return info
 
     def thrust(self, actions: Any) -> np.ndarray:
         if not self.started.all():
