@@ -237,3 +237,20 @@ def test_wind_and_noise_are_mission_keys_and_delays_are_not():
     with pytest.raises(ConfigError, match="gym.make"):
         env.reset(options={"action_delay_steps": 1})
     assert math.isfinite(float(env.step(HOVER)[1]))
+
+
+def test_the_randomized_parameter_row_is_the_drawn_vehicles():
+    from wpmpc_gym.vehicle import param_vector
+
+    cfg = env_config(vehicle_randomization={k: [0.7, 1.3] for k in realism.RANDOMIZABLE})
+    rnd = cfg.realism[0]
+    vehicle, changes = rnd.draw(np.random.default_rng(5), cfg.vehicle)
+    np.testing.assert_allclose(rnd.param_row(param_vector(cfg.vehicle), changes), param_vector(vehicle),
+                               rtol=1e-15)
+
+
+def test_the_realism_benchmark_runs_quick(capsys):
+    from benchmarks import realism as bench
+
+    bench.main(["--quick", "--vehicles", "16"])
+    assert "Ratio on / off" in capsys.readouterr().out

@@ -129,6 +129,7 @@ class QuadBatch:
         self.noise_std = np.zeros((n, 12))
         self.noise_bias = np.zeros((n, 12))
         self.noise_stream = np.zeros(n, dtype=np.uint64)
+        self._pending = np.zeros(n, dtype=bool)  # reset since the last observations()/step()
         #: per vehicle, what its episode drew (the realism features' values: the reset info)
         self.episode_draws: list[dict] = [{} for _ in range(n)]
         da = cfg.action_delay_steps
@@ -229,9 +230,10 @@ class QuadBatch:
             self.wind_mean[i] = mean
             self.air[i, 0:3] = mean
             if wind.turbulent:
-                V = max(math.hypot(float(np.linalg.norm(mean)), float(self.routes.ref_speed[i])),
-                        MIN_AIRSPEED_M_S)
-                Ad, Ld, C, Lp = _dryden(wind.turbulence, wind.altitude_m, round(V, 9), self.T)
+                # V to 0.1 m/s: the discretization (a matrix exponential) is cached per value
+                V = round(max(math.hypot(float(np.linalg.norm(mean)), float(self.routes.ref_speed[i])),
+                              MIN_AIRSPEED_M_S), 1)
+                Ad, Ld, C, Lp = _dryden(wind.turbulence, wind.altitude_m, V, self.T)
                 self.turb_Ad[i], self.turb_Ld[i], self.turb_C[i] = Ad, Ld, C
                 self.turb_frame[i] = wind_frame(mean, rng)
                 self.wind_stream[i] = np.uint64(rng.integers(0, 2 ** 63))
@@ -246,13 +248,26 @@ class QuadBatch:
             self.noise_bias[i] = rng.normal(0.0, 1.0, 12) * np.array(noise.bias_std)
             self.noise_stream[i] = np.uint64(rng.integers(0, 2 ** 63))
             self.noisy[i] = True
-            _measure_rows(self.vehicles.state, self.routes, self.progress, self.obstacles,
-                          self.rules.observed_obstacles, self.noisy, self.noise_std, self.noise_bias,
-                          self.noise_stream, self.obs, i, i + 1)
             drawn["sensor_bias"] = self.noise_bias[i].copy()
-        if self.obs_queue is not None:
-            self.obs_queue[i] = self._current_observations()[i]
+        # the measured reset observation and the delay queue's fill wait for the next
+        # observations() or step(): one compiled pass for every vehicle reset in between
+        self._pending[i] = self.noisy[i] or self.obs_queue is not None
         return drawn
+
+    def _flush_resets(self) -> None:
+        """The reset observations of the vehicles reset since the last call: measured (sensor
+        noise) and copied into every slot of the delay queue."""
+        pend = self._pending
+        if not pend.any():
+            return
+        mask = pend & self.noisy
+        if mask.any():
+            _measure_rows(self.vehicles.state, self.routes, self.progress, self.obstacles,
+                          self.rules.observed_obstacles, mask, self.noise_std, self.noise_bias,
+                          self.noise_stream, self.obs)
+        if self.obs_queue is not None:
+            self.obs_queue[pend] = self._current_observations()[pend][:, None, :]
+        pend[:] = False
 
     # ------------------------------------------------------------------ step
     def step(self, thrust_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -261,6 +276,7 @@ class QuadBatch:
         The command must be finite (checked by the callers); it is clipped to the thrust box.
         Returns rewards (n,), terminated (n,), truncated (n,), info dict of (n, ...) arrays.
         """
+        self._flush_resets()
         cmd, clipped, out, pg = self._cmd, self._clipped, self.out, self.progress
         _clip_to_box(thrust_cmd, self.f_min, self.f_max, cmd, clipped)
         if self.cmd_queue is not None:  # action delay: this command lands d steps from now
@@ -271,7 +287,7 @@ class QuadBatch:
         pg.prev_velocity[:] = self.vehicles.state[:, 3:6]
         noisy = self.noisy.any()
         if noisy:  # the previous step's velocity as the agent saw it
-            pg.prev_velocity[self.noisy] = self.obs[self.noisy, 3:6]
+            np.copyto(pg.prev_velocity, self.obs[:, 3:6], where=self.noisy[:, None])
         if self.turbulent.any():
             advance_wind(self.turbulent, self.wind_stream, self.turb_x, self.turb_Ad, self.turb_Ld,
                          self.turb_C, self.turb_frame, self.wind_mean, self.air)
@@ -283,7 +299,7 @@ class QuadBatch:
         if noisy:
             _measure_rows(self.vehicles.state, self.routes, pg, self.obstacles,
                           self.rules.observed_obstacles, self.noisy, self.noise_std, self.noise_bias,
-                          self.noise_stream, self.obs, 0, self.n)
+                          self.noise_stream, self.obs)
         if self.obs_queue is not None:
             oq = self.obs_queue
             oq[:, :-1] = oq[:, 1:]
@@ -319,6 +335,7 @@ class QuadBatch:
         """(n, obs_dim) observations of the config's kind (``wpmpc_gym.observation``), as the
         agent receives them (``observation_delay_steps`` old). The paper observation is the core's
         own buffer, not a copy: callers cast it to the spaces' dtype, which copies (the envs do)."""
+        self._flush_resets()
         if self.obs_queue is not None:
             return self.obs_queue[:, 0]
         return self._current_observations()
@@ -474,15 +491,15 @@ def _after_physics(vehicles, obstacles, world, routes, progress, rules, cmd, out
     dynamics.realized_thrust(vehicles, out.realized)
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=4096)
 def _dryden(turbulence: str, altitude_m: float, V: float, T: float):
     """``realism.dryden_discrete``, cached: a batch of episodes shares a handful of (class, V)."""
     return dryden_discrete(turbulence, altitude_m, V, T)
 
 
 @numba.njit(cache=True)
-def _measure_rows(state, routes, progress, obstacles, n_slots, noisy, std, bias, stream, obs, v0, v1):
-    """The paper observation rows of the noisy vehicles among v0 <= v < v1, rebuilt from the
+def _measure_rows(state, routes, progress, obstacles, n_slots, noisy, std, bias, stream, obs):
+    """The paper observation rows of the vehicles of the mask ``noisy``, rebuilt from the
     measured state (``realism.measured_state``): every entry derived from the position, velocity,
     attitude and body rates, the vector to the obstacle and the obstacle slots included. The
     truth (``progress.to_obstacle``, the reward, the info) is left as it is."""
@@ -490,7 +507,7 @@ def _measure_rows(state, routes, progress, obstacles, n_slots, noisy, std, bias,
     to = np.empty(3)
     work = obstacle_workspace(obstacles.n_faces.shape[1])
     rt, pg = routes, progress
-    for v in range(v0, v1):
+    for v in range(state.shape[0]):
         if not noisy[v]:
             continue
         measured_state(state[v], std[v], bias[v], stream, v, meas)

@@ -17,7 +17,6 @@ from .core import QuadBatch
 from .courses import sample_course
 from .mission import Mission, sample_mission
 from .observation import obs_dim, paper_bounds, rl_bounds
-from .vehicle import param_vector
 
 #: pygame importable (the `render` extra): the human render mode is offered
 _HAS_PYGAME = importlib.util.find_spec("pygame") is not None
@@ -89,9 +88,10 @@ def start_episode(core: QuadBatch, i: int, cfg: EnvConfig, rng: np.random.Genera
     randomization, wind, sensor_noise = cfg.realism
     drawn: dict = {}
     if randomization is not None:
-        vehicle, changes = randomization.draw(rng, cfg.vehicle)
+        changes = randomization.draw_values(rng, cfg.vehicle)
         drawn.update({f"vehicle_{k}": np.array(v) if isinstance(v, tuple) else v for k, v in changes.items()})
-        core.reset_vehicle(i, mission, noise, params=param_vector(vehicle), hover_params=core.default_params)
+        core.reset_vehicle(i, mission, noise, params=randomization.param_row(core.default_params, changes),
+                           hover_params=core.default_params)
     else:
         core.reset_vehicle(i, mission, noise)
     drawn.update(core.reset_realism(i, wind, sensor_noise, rng))
@@ -190,6 +190,10 @@ class WaypointQuadEnv(gym.Env):
     | random_mission | False | - | a seeded random mission at every reset |
     | mission_options | {} | - | keyword arguments of ``mission.sample_mission`` (the mission distribution) |
     | hold_radius_m | 1.0 | m | radius of the hold term and the "held" metric |
+    | vehicle_randomization | {} | 1 | {vehicle field: [lo, hi]}: factors drawn per episode (``wpmpc_gym.realism``; the nominal hover stays the action map's centre) |
+    | wind | None | m/s | {mean_m_s or mean_speed_m_s, turbulence, altitude_m}: mean wind plus Dryden turbulence, acting through ``vehicle.drag_coefficients_n_s_m`` |
+    | sensor_noise | None | SI | "nominal" or {scale, std, bias_std}: white noise plus a per-episode bias on position, velocity, attitude and body rates in the observation (the truth stays in info) |
+    | action_delay_steps / observation_delay_steps | 0 / 0 | control steps | the action applied d steps late; the observation d steps old (construction only) |
     | vehicle.* | the paper's quadrotor | SI | ``VehicleConfig`` |
     | reward.* | see ``wpmpc_gym.reward`` | - | ``RewardConfig`` |
 
@@ -238,6 +242,10 @@ class WaypointQuadEnv(gym.Env):
       ``WaypointQuadCourse-v0`` (``wpmpc_gym/courses.py``); the RL layout rl@4 for several
       observed obstacles (M = 1 keeps rl@3). With the defaults the spaces, observations, rewards,
       dynamics and every committed episode are unchanged; the id is kept.
+    * v0, after 0.5 (unreleased): the real world, each feature off by default
+      (``wpmpc_gym.realism``): vehicle randomization, wind through a body drag, sensor noise,
+      action and observation delays; one info key (``wind_m_s``) and the episode's draws in the
+      reset info. With the defaults every committed episode is unchanged (re-flown).
 
     ## Example
     >>> import gymnasium as gym, wpmpc_gym

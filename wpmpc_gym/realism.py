@@ -47,8 +47,8 @@ samples have the continuous process's statistics; each episode starts in the sta
 distribution. u is along the mean wind's horizontal direction (a direction drawn per episode when
 the mean is zero), v horizontal across it, w vertical. V, the speed the frozen field passes the
 vehicle at, is taken constant per episode: V = max(sqrt(|w_mean|^2 + v_ref^2), 1 m/s), the
-airspeed of a vehicle flying its route at v_ref (a documented simplification: the field's time
-scale then does not follow the vehicle's speed within an episode).
+airspeed of a vehicle flying its route at v_ref, rounded to 0.1 m/s (a documented simplification:
+the field's time scale then does not follow the vehicle's speed within an episode).
 """
 
 from __future__ import annotations
@@ -94,12 +94,33 @@ class Randomization:
     def draw(self, rng: np.random.Generator, vehicle: VehicleConfig) -> tuple[VehicleConfig, dict]:
         """The episode's vehicle and the drawn values {field: value} (one uniform draw per field,
         in ``RANDOMIZABLE`` order)."""
+        changes = self.draw_values(rng, vehicle)
+        return dataclasses.replace(vehicle, **changes), changes
+
+    def draw_values(self, rng: np.random.Generator, vehicle: VehicleConfig) -> dict[str, Any]:
+        """The drawn values {field: value} alone (``draw`` without building the config)."""
         changes: dict[str, Any] = {}
         for name, lo, hi in self.ranges:
             k = float(rng.uniform(lo, hi))
             v = getattr(vehicle, name)
             changes[name] = tuple(k * x for x in v) if isinstance(v, tuple) else k * v
-        return dataclasses.replace(vehicle, **changes), changes
+        return changes
+
+    def param_row(self, nominal: np.ndarray, changes: dict[str, Any]) -> np.ndarray:
+        """The (13,) parameter row (``vehicle.param_vector``) of the nominal row with ``changes``."""
+        from .vehicle import P_ARM, P_JX, P_KF, P_KT, P_MASS, P_TAU, P_WMAX
+
+        row = nominal.copy()
+        cols = {"mass_kg": P_MASS, "arm_length_m": P_ARM, "motor_time_constant_s": P_TAU,
+                "thrust_coefficient_n_s2": P_KF, "torque_coefficient_n_m_s2": P_KT}
+        for name, v in changes.items():
+            if name == "inertia_kg_m2":
+                row[P_JX:P_JX + 3] = v
+            elif name == "max_rotor_speed_rpm":
+                row[P_WMAX] = v * 2.0 * math.pi / 60.0
+            else:
+                row[cols[name]] = v
+        return row
 
 
 @dataclass(frozen=True)
@@ -213,9 +234,25 @@ def check_delay(v: Any, name: str) -> None:
         raise ConfigError(f"{name} must be an int in [0, {MAX_DELAY_STEPS}] (control steps), got {v!r}")
 
 
-provide("parse_randomization", parse_randomization)
-provide("parse_wind", parse_wind)
-provide("parse_sensor_noise", parse_sensor_noise)
+_PARSED: dict[tuple[str, str], Any] = {}
+
+
+def _memo(parse):
+    """``parse`` memoized on the repr of its (plain-data) input: random missions re-validate the
+    config at every reset, and these fields rarely change between episodes."""
+    def wrapped(d: Any) -> Any:
+        key = (parse.__name__, repr(d))
+        if key not in _PARSED:
+            if len(_PARSED) > 4096:
+                _PARSED.clear()
+            _PARSED[key] = parse(d)
+        return _PARSED[key]
+    return wrapped
+
+
+provide("parse_randomization", _memo(parse_randomization))
+provide("parse_wind", _memo(parse_wind))
+provide("parse_sensor_noise", _memo(parse_sensor_noise))
 provide("check_delay", check_delay)
 
 
@@ -387,12 +424,10 @@ def measured_state(s, std, bias, stream, v, out):
 def wind_frame(mean: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
     """(3, 3) columns u, v, w in G: u along the mean's horizontal direction (drawn when the mean
     has none), v horizontal across it, w up."""
-    h = np.array([mean[0], mean[1], 0.0])
-    n = float(np.linalg.norm(h))
+    n = math.hypot(float(mean[0]), float(mean[1]))
     if n > 1e-9:
-        u = h / n
+        c, s = float(mean[0]) / n, float(mean[1]) / n
     else:
         a = 0.0 if rng is None else float(rng.uniform(0.0, 2.0 * math.pi))
-        u = np.array([math.cos(a), math.sin(a), 0.0])
-    w = np.array([0.0, 0.0, 1.0])
-    return np.column_stack([u, np.cross(w, u), w])
+        c, s = math.cos(a), math.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])  # u, v = z x u, w = z
