@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ON = dict(vehicle_randomization={"mass_kg": [0.75, 1.25], "inertia_kg_m2": [0.8, 1.2],
                                  "motor_time_constant_s": [1.0, 4.0]},
           wind={"mean_speed_m_s": [0.0, 2.0], "turbulence": "moderate"},
-          vehicle={"drag_coefficients_n_s_m": [0.3, 0.3, 0.1]},
+          vehicle={"drag_coefficients_n_s_m": [0.1, 0.1, 0.05]},
           sensor_noise="nominal", action_delay_steps=1, observation_delay_steps=1)
 
 

@@ -254,3 +254,30 @@ def test_the_realism_benchmark_runs_quick(capsys):
 
     bench.main(["--quick", "--vehicles", "16"])
     assert "Ratio on / off" in capsys.readouterr().out
+
+
+def test_the_push_has_its_size_in_a_drawn_horizontal_direction_and_is_the_last_draw():
+    env = gym.make("WaypointQuad-v0", random_mission=True, mission_options={"p_disturbance": 0.0},
+                   push_force_n=0.8)
+    plain = gym.make("WaypointQuad-v0", random_mission=True, mission_options={"p_disturbance": 0.0})
+    dirs = []
+    for seed in range(6):
+        _, info = env.reset(seed=seed)
+        _, info0 = plain.reset(seed=seed)
+        p = info["push_n"]
+        assert p[2] == 0 and np.isclose(np.linalg.norm(p), 0.8)
+        np.testing.assert_array_equal(info["position"], info0["position"])  # same mission and start
+        np.testing.assert_array_equal(env.unwrapped._core.routes.disturbance[0], p)
+        dirs.append(math.atan2(p[1], p[0]))
+    assert np.ptp(dirs) > 1.0
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(push_force_n=1.5), "push_force_n"),
+    (dict(push_force_n=-0.1), "push_force_n"),
+    (dict(vehicle_randomization={"mass_kg": [1.0, 2.1]}), "cannot hover"),
+    (dict(vehicle_randomization={"motor_time_constant_s": [1.0, 50.0]}), "stable range"),
+])
+def test_pushes_and_randomized_vehicles_beyond_the_vehicles_limits_are_refused(kw, match):
+    with pytest.raises(ConfigError, match=match):
+        env_config(**kw)

@@ -183,6 +183,7 @@ class EnvConfig:
     vehicle_randomization: dict = field(default_factory=dict)  # {vehicle field: [lo, hi] factor}
     wind: Any = None  # {mean_m_s | mean_speed_m_s, turbulence, altitude_m}; None: still air
     sensor_noise: Any = None  # "nominal" or {scale, std, bias_std}; None: exact observation
+    push_force_n: float = 0.0  # a constant horizontal push of this size, direction drawn per episode
     action_delay_steps: int = 0  # the action applied this many control steps late (0-3)
     observation_delay_steps: int = 0  # the observation this many control steps old (0-3)
     vehicle: VehicleConfig = field(default_factory=VehicleConfig)
@@ -223,7 +224,39 @@ class EnvConfig:
         if wind is not None and not any(c > 0 for c in self.vehicle.drag_coefficients_n_s_m):
             raise ConfigError("wind acts through the body drag, and vehicle.drag_coefficients_n_s_m is "
                               "(0, 0, 0): give the vehicle its drag (configs/realism.yaml has an example)")
+        push = self.push_force_n
+        fl, fh = np.array(self.thrust_min_n, dtype=float), np.array(self.thrust_max_n, dtype=float)
+        authority = min(-fl[0], fh[0], -fl[1], fh[1])  # the weaker horizontal direction
+        if not (is_real(push) and math.isfinite(push) and 0 <= push <= authority):
+            raise ConfigError(f"push_force_n must be a number in [0, {authority:g}] N (the horizontal "
+                              f"thrust authority), got {push!r}")
+        if rnd is not None:
+            self._check_randomized_vehicles(rnd)
         return rnd, wind, noise
+
+    def _check_randomized_vehicles(self, rnd: Any) -> None:
+        """The extreme vehicles of ``vehicle_randomization`` against the vehicle's checks: the
+        weight under the thrust box, the thrust box within the rotors, the inner loop stable."""
+        for end in (1, 2):  # every factor at its low end, then at its high end
+            changes = {}
+            for name, *rng_ in rnd.ranges:
+                v = getattr(self.vehicle, name)
+                k = rng_[end - 1]
+                changes[name] = tuple(k * x for x in v) if isinstance(v, tuple) else k * v
+            v = dataclasses.replace(self.vehicle, **changes)
+            weight = v.mass_kg * v.gravity_m_s2
+            if self.thrust_max_n[2] <= weight or self.thrust_min_n[2] >= weight:
+                raise ConfigError(f"vehicle_randomization {dict(self.vehicle_randomization)} draws a "
+                                  f"{v.mass_kg:.3g} kg vehicle that cannot hover in the thrust box "
+                                  f"(weight {weight:.3g} N, thrust_n z in [{self.thrust_min_n[2]}, "
+                                  f"{self.thrust_max_n[2]}])")
+            if max(abs(x) for x in (*self.thrust_min_n, *self.thrust_max_n)) > v.rotor_thrust_limit_n():
+                raise ConfigError(f"vehicle_randomization {dict(self.vehicle_randomization)} draws rotors "
+                                  f"that cannot give the thrust box ({v.rotor_thrust_limit_n():.3g} N)")
+            if not v.attitude_kd_1_s > v.motor_time_constant_s * v.attitude_kp_1_s2:
+                raise ConfigError(f"vehicle_randomization {dict(self.vehicle_randomization)} draws a motor "
+                                  f"time constant of {v.motor_time_constant_s:.3g} s, outside the inner "
+                                  "loop's stable range (Kd > tau Kp)")
 
     @property
     def realism(self) -> tuple:

@@ -30,7 +30,7 @@ SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust
 MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle", "obstacles",
                 "disturbance_force_n", "random_mission", "initial_position_noise_m",
                 "mission_options", "course_difficulty", "vehicle_randomization", "wind",
-                "sensor_noise")
+                "sensor_noise", "push_force_n")
 
 
 def action_space(cfg: EnvConfig) -> gym.spaces.Box:
@@ -95,6 +95,17 @@ def start_episode(core: QuadBatch, i: int, cfg: EnvConfig, rng: np.random.Genera
     else:
         core.reset_vehicle(i, mission, noise)
     drawn.update(core.reset_realism(i, wind, sensor_noise, rng))
+    if cfg.push_force_n > 0:  # the last draw: a push in a random horizontal direction
+        a = float(rng.uniform(0.0, 2.0 * math.pi))
+        push = cfg.push_force_n * np.array([math.cos(a), math.sin(a), 0.0])
+        total = core.routes.disturbance[i] + push
+        authority = np.maximum(-core.f_min[:2], core.f_max[:2])
+        if np.any(np.abs(total[:2]) > authority):
+            raise ConfigError(f"push_force_n={cfg.push_force_n} N on top of the mission's f_d "
+                              f"{core.routes.disturbance[i].tolist()} N exceeds the horizontal thrust "
+                              f"authority {authority.tolist()} N")
+        core.routes.disturbance[i] = total
+        drawn["push_n"] = push
     core.episode_draws[i] = drawn
     return mission
 
@@ -193,6 +204,7 @@ class WaypointQuadEnv(gym.Env):
     | vehicle_randomization | {} | 1 | {vehicle field: [lo, hi]}: factors drawn per episode (``wpmpc_gym.realism``; the nominal hover stays the action map's centre) |
     | wind | None | m/s | {mean_m_s or mean_speed_m_s, turbulence, altitude_m}: mean wind plus Dryden turbulence, acting through ``vehicle.drag_coefficients_n_s_m`` |
     | sensor_noise | None | SI | "nominal" or {scale, std, bias_std}: white noise plus a per-episode bias on position, velocity, attitude and body rates in the observation (the truth stays in info) |
+    | push_force_n | 0 | N | a constant horizontal push of this size in a direction drawn per episode, added to f_d |
     | action_delay_steps / observation_delay_steps | 0 / 0 | control steps | the action applied d steps late; the observation d steps old (construction only) |
     | vehicle.* | the paper's quadrotor | SI | ``VehicleConfig`` |
     | reward.* | see ``wpmpc_gym.reward`` | - | ``RewardConfig`` |

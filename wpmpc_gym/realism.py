@@ -20,6 +20,8 @@ Four config fields of ``EnvConfig`` (``wpmpc_gym.config``), parsed and checked h
   from (both layouts, and every derived entry: the vector to the obstacle, the leg errors). The
   truth stays in ``info`` (``position``, ``velocity``). ``"nominal"`` is ``NOMINAL_NOISE``;
   ``{scale: 2}`` doubles it; ``{std: {...}, bias_std: {...}}`` per channel.
+* ``push_force_n`` (mission key): a constant horizontal force of this size (N) in a direction
+  drawn per episode, added to the mission's f_d (the robustness grid's push axis; the last draw).
 * ``action_delay_steps`` / ``observation_delay_steps`` (construction): the action applied d
   control steps late (the hover thrust before the first d), the observation d steps old.
 

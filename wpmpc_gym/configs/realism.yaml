@@ -2,9 +2,11 @@
 #   gym.make("WaypointQuad-v0", config="configs/realism.yaml")
 # Every value here is a choice for this example, not the paper's (the paper's world is exact).
 vehicle:
-  # linear body drag diag(D), N s/m in B: the order of rotor drag of a 1 kg quadrotor; the wind
-  # acts through it
-  drag_coefficients_n_s_m: [0.3, 0.3, 0.1]
+  # linear body drag diag(D), N s/m in B; the wind acts through it. Chosen against the paper's
+  # thrust box, not measured: its +-1 N horizontal authority caps the airspeed at 1 N / D, 10 m/s
+  # here, above the fastest reference speed (6 m/s); 0.3, the order of rotor drag reported for
+  # real 1 kg quadrotors with far larger tilt authority, would cap it at 3.3 m/s
+  drag_coefficients_n_s_m: [0.1, 0.1, 0.05]
 env:
   vehicle_randomization:          # factors on the vehicle, drawn per episode
     mass_kg: [0.75, 1.25]
