@@ -238,7 +238,7 @@ class EnvConfig:
         """The extreme vehicles of ``vehicle_randomization`` against the vehicle's checks: the
         weight under the thrust box, the thrust box within the rotors, the inner loop stable."""
         for end in (1, 2):  # every factor at its low end, then at its high end
-            changes = {}
+            changes: dict[str, Any] = {}
             for name, *rng_ in rnd.ranges:
                 v = getattr(self.vehicle, name)
                 k = rng_[end - 1]

@@ -4,8 +4,9 @@ The single env returns scalars / (3,) arrays; the batched envs return (n,) / (n,
 (gymnasium's vector env adds the ``_key`` masks). ``reset`` returns only ``position``,
 ``velocity`` and ``waypoint_index``, plus what the episode drew for the real-world features that
 are on (``wpmpc_gym.realism``): ``vehicle_<field>`` per randomized vehicle field,
-``wind_mean_m_s``, ``sensor_bias``, ``push_n`` (the push's vector, N) (12: position, velocity, attitude, body rates). With sensor
-noise on, ``position`` and ``velocity`` here stay the truth. The single env adds ``reached_flags``.
+``wind_mean_m_s``, ``sensor_bias`` (12: position, velocity, attitude, body rates), ``push_n``
+(the push's vector, N). With sensor noise on, ``position`` and ``velocity`` here stay the truth.
+The single env adds ``reached_flags``.
 """
 
 from __future__ import annotations

@@ -17,7 +17,14 @@ from ..envinfo import config_path_of, env_config_of
 from .condensed import BackendFactory, CondensedMPC, Guidance, Plan
 from .config import TERMINAL_SPEED_HEADROOM_M_S, MPCConfig, layered_config
 from .faces import FACE_CODES, select_face_kernel
-from .model import lag_decay, lag_time_constants, velocity_form_state
+from .model import (
+    kalman_gain,
+    lag_decay,
+    lag_time_constants,
+    prediction_matrices,
+    realized_acceleration,
+    velocity_form_state,
+)
 from .reference import reference, reference_kernel
 from .status import FaceReason, SolveStatus
 
@@ -73,6 +80,31 @@ class MPCAgent:
             e = lag_decay(self.T, self.lag_s)
             self._lag_gain = np.where(e > 0, (1 - e) / np.where(e > 0, e, 1.0), 0.0)
         self.terminal = predictive and self.cfg.obstacle_avoidance and self.cfg.terminal_braking
+        # the real world: the delay predicted over, the disturbance estimated (both default to on
+        # in the predictive mode, off in the paper's: it stays literal)
+        comp = self.cfg.delay_compensation if self.cfg.delay_compensation is not None else predictive
+        #: control steps between the observed state and the landing of this step's action
+        self.delay = (env_cfg.action_delay_steps + env_cfg.observation_delay_steps) if comp else 0
+        est = self.cfg.disturbance_estimate
+        self.estimate = est if est is not None else False  # (default: the ablation decides)
+        M1 = prediction_matrices(self.T, 1, self.lag_s)
+        self._At, self._Bt = M1["At"], M1["Bt"]  # z+ = At z + Bt Delta u (velocity form)
+        self._sent: list[list[np.ndarray]] = []  # per env: the last `delay` inputs u sent, oldest first
+        self._dist: list[np.ndarray] = []  # per env: the disturbance estimate (m/s^2, G)
+        self._a_prev: list[np.ndarray | None] = []  # per env: the realized acceleration a step ago
+        # the measurement filter: by default on in the predictive mode when the env declares sensor
+        # noise, with the declared stds (the designer knows the sensor's specification)
+        noise = env_cfg.realism[2]
+        mf = self.cfg.measurement_filter
+        self.filtering = bool(mf) if mf is not None else (predictive and noise is not None)
+        p_std, v_std = self.cfg.filter_position_std_m, self.cfg.filter_velocity_std_m_s
+        if mf is None and noise is not None:
+            p_std = max(math.hypot(noise.std[0], noise.bias_std[0]), 1e-4)
+            v_std = max(math.hypot(noise.std[3], noise.bias_std[3]), 1e-4)
+        #: the filter's steady-state gain (2, 2) per axis: [position; velocity] from their measurement
+        self._kf_gain = kalman_gain(self.T, p_std, v_std, self.cfg.filter_acceleration_std_m_s2) \
+            if self.filtering else None
+        self._kf: list[np.ndarray | None] = []  # per env: the filtered [r; v] (6,)
         self.qps: list[CondensedMPC] = []
         self._prev_x: list[np.ndarray | None] = []
         self._prev_plan: list[np.ndarray | None] = []
@@ -103,6 +135,10 @@ class MPCAgent:
                                  self.terminal, self.slots, **self._qp_options())
                      for _ in range(n)]
         self._prev_x = [None] * n
+        self._sent = [[np.zeros(3) for _ in range(self.delay)] for _ in range(n)]  # hover: u = 0
+        self._dist = [np.zeros(3) for _ in range(n)]
+        self._a_prev = [None] * n
+        self._kf = [None] * n
         self._prev_plan = [None] * n
         self._detour = [None] * n
         self._face_cache = [[None] * self.slots for _ in range(n)]
@@ -140,6 +176,10 @@ class MPCAgent:
         detour point, the solver state and the step counters (as in a newly built agent)."""
         for i in range(len(self.qps)) if index is None else [index]:
             self._prev_x[i] = None
+            self._sent[i] = [np.zeros(3) for _ in range(self.delay)]
+            self._dist[i] = np.zeros(3)
+            self._a_prev[i] = None
+            self._kf[i] = None
             self._prev_plan[i] = None
             self._detour[i] = None
             self.qps[i].reset()
@@ -182,6 +222,8 @@ class MPCAgent:
         return (actions[0] if single else actions), None
 
     def _act(self, i: int, o: np.ndarray) -> np.ndarray:
+        if self.filtering:
+            o = self._filtered(i, o)
         y = o[ob.OBS_POSITION]
         prev = self._prev_x[i]
         lag = self.lag_s is not None
@@ -192,6 +234,11 @@ class MPCAgent:
         velocity_form_state(o, _ZERO6 if prev is None else prev, prev is not None, self.mass, self.g,
                              self._lag_gain if lag else _ZERO3, lag, u_prev, z)
         self._prev_x[i] = o[0:6].copy()  # [r; r'] of eq. (6): OBS_POSITION then OBS_VELOCITY
+        if self.estimate:
+            self._estimate_disturbance(i, o, prev)
+        if self.delay:
+            z, u_prev, o = self._over_the_delay(i, o, z, u_prev)
+            y = o[ob.OBS_POSITION]
         w = o[ob.OBS_WAYPOINT]
         hold = bool(o[ob.OBS_LAST_REACHED])
         v_ref = float(o[ob.OBS_REFERENCE_SPEED])
@@ -201,6 +248,8 @@ class MPCAgent:
         sol = self._solve(i, qp, z, u_prev, g, o)
         self._prev_plan[i] = sol.Y
         u = u_prev + sol.dU[:3]
+        if self.delay:
+            self._sent[i] = self._sent[i][1:] + [u.copy()]
         f = self.mass * (u - self.g)  # eq. (7) inverted
         f = np.minimum(np.maximum(f, self.f_min), self.f_max)  # solver tolerance only
         c = self.counters[i]
@@ -211,6 +260,76 @@ class MPCAgent:
         self.last_plans[i] = Plan(sol.Y, ybar, face, reason, sol.status, sol.qp_status,
                                   sol.iterations, sol.solve_time_s, f.copy(), g.detour)
         return to_normalized(f, self.f_min, self.f_max, self.f_hover) if self.normalized else f
+
+    def _filtered(self, i: int, o: np.ndarray) -> np.ndarray:
+        """The observation with its position and velocity replaced by the measurement filter's
+        (``mpc.measurement_filter``): per axis x = [r; v] predicted over T with the realized
+        acceleration (the mean of its last two values, plus the disturbance estimate when on),
+        then corrected by the steady-state Kalman gain towards the measured [r; v]."""
+        x = self._kf[i]
+        meas = o[0:6]
+        if x is None:
+            x = meas.copy()
+        else:
+            a_now = realized_acceleration(o, self.mass, self.g)
+            a_prev = self._a_prev[i] if self._a_prev[i] is not None else a_now
+            a = 0.5 * (a_now + a_prev) + (self._dist[i] if self.estimate else 0.0)
+            T = self.T
+            r = x[0:3] + T * x[3:6] + 0.5 * T * T * a
+            v = x[3:6] + T * a
+            K = self._kf_gain
+            assert K is not None  # built with the filter on
+            er, ev = meas[0:3] - r, meas[3:6] - v
+            x = np.concatenate([r + K[0, 0] * er + K[0, 1] * ev, v + K[1, 0] * er + K[1, 1] * ev])
+            if not self.estimate:
+                self._a_prev[i] = a_now
+        self._kf[i] = x
+        o = o.copy()
+        o[0:6] = x
+        return o
+
+    def _estimate_disturbance(self, i: int, o: np.ndarray, prev: np.ndarray | None) -> None:
+        """Update env i's lumped disturbance estimate d (m/s^2, G): the velocity change over the
+        last step less the acceleration the rotors realized (the mean of its values at the two
+        observations, ``realized_acceleration``: attitude and thrust, gravity included), filtered
+        by d += gain (residual - d). A constant push f_d reads as f_d / m; model error (mass,
+        drag, lag) as the share of it the design model misses."""
+        a_now = realized_acceleration(o, self.mass, self.g)
+        a_prev = self._a_prev[i]
+        if prev is not None and a_prev is not None:
+            resid = (o[ob.OBS_VELOCITY] - prev[3:6]) / self.T - 0.5 * (a_now + a_prev)
+            self._dist[i] += self.cfg.disturbance_gain * (resid - self._dist[i])
+        self._a_prev[i] = a_now
+
+    def disturbance(self, i: int = 0) -> np.ndarray:
+        """Env i's disturbance estimate (m/s^2, G; zeros when ``disturbance_estimate`` is off)."""
+        return self._dist[i].copy() if i < len(self._dist) else np.zeros(3)
+
+    def _over_the_delay(self, i: int, o: np.ndarray, z: np.ndarray, u_prev: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The state this step's action lands on: z rolled ``delay`` steps ahead through the
+        design model (velocity form, z+ = At z + Bt Delta u) with the inputs sent since the
+        observed state (already in flight), u_{k-1} the last of them, and the observation with
+        the predicted position, velocity and previous thrust (what the guidance reads)."""
+        z = z.copy()
+        v = o[ob.OBS_VELOCITY].copy()
+        up = u_prev
+        for u in self._sent[i]:
+            z = self._At @ z + self._Bt @ (u - up)
+            up = u
+            v = v + z[3:6]  # Delta v of the step
+        o = o.copy()
+        o[ob.OBS_POSITION] = z[-3:]
+        o[ob.OBS_VELOCITY] = v
+        o[ob.OBS_PREV_THRUST] = self.mass * (up - self.g)
+        return z, up.copy(), o
+
+    def _braking_along(self, i: int, n: np.ndarray, a_box: float) -> float:
+        """The braking a (m/s^2) along unit n that the thrust box's ``a_box`` leaves with the
+        disturbance estimate: a_box + n . d (a push along n helps), at least 10 % of a_box."""
+        if not self.estimate:
+            return a_box
+        return max(a_box + float(n @ self._dist[i]), 0.1 * a_box)
 
     def _guidance(self, i: int, o: np.ndarray, y: np.ndarray, w: np.ndarray, hold: bool,
                   v_ref: float, N: int) -> Guidance:
@@ -351,7 +470,8 @@ class MPCAgent:
             planes[s] = (n_i, c_i)
             if self.terminal:
                 n_t = n_i[-1]
-                a_n = cfg.braking_fraction * float(np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max)))
+                a_n = self._braking_along(i, n_t, cfg.braking_fraction * float(
+                    np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max))))
                 s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
                 terminal[s] = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
         if all(p is None for p in planes):
@@ -384,7 +504,7 @@ class MPCAgent:
             self._detour[i] = None
         targets = [w] if detour is None else ([detour, w] if through else [detour])
         if cfg.speed_governor and not hold:
-            a_g = cfg.governor_braking_fraction * self.braking
+            a_g = cfg.governor_braking_fraction * self._weakest_braking(i)
             start = y if len(targets) == 1 else targets[-2]
             v_end = min(av.overshoot_speed(start, targets[-1], normals, offsets, cfg.governor_margin_m,
                                            v_ref, a_g) for normals, offsets, _ in obstacles)
@@ -398,6 +518,13 @@ class MPCAgent:
         else:  # on to w only when that leg clears the obstacle; else stop at the detour point
             ybar = av.polyline_reference(y, targets, v_ref, self.T, N)
         return ybar, detour
+
+    def _weakest_braking(self, i: int) -> float:
+        """The weakest braking over the directions (m/s^2): the thrust box's, less the
+        disturbance estimate's size (it may push against any of them), at least 10 % of it."""
+        if not self.estimate:
+            return self.braking
+        return max(self.braking - float(np.linalg.norm(self._dist[i])), 0.1 * self.braking)
 
     def _activation_distance(self, speed: float) -> float:
         """The predictive mode's perception distance at ``speed`` (m/s): beta, or, with

@@ -62,6 +62,23 @@ class MPCConfig:
     # the inner loop's lag in the design model: None = on in the predictive mode, off in the paper's
     lag_model: bool | None = None
     lag_time_constant_s: float | None = None  # horizontal thrust lag; None: K_d / K_p of the vehicle
+    # the real world (wpmpc_gym.realism): None = off in the paper's mode, on in the predictive one
+    # predict over the env's action + observation delay with the inputs already sent
+    delay_compensation: bool | None = None
+    # a lumped disturbance (m/s^2) estimated from the velocity residual: the braking the terminal
+    # rows and the governor count on is the thrust box's plus the estimate's along the direction;
+    # None = off (results/robustness: no gain under a push)
+    disturbance_estimate: bool | None = None
+    disturbance_gain: float = 0.1  # the estimate's filter gain per control step (0, 1]
+    # a steady-state Kalman filter on position and velocity (per axis, the double integrator
+    # driven by the realized acceleration) before the velocity-form state; None = on in the
+    # predictive mode when the env declares sensor noise (then with its declared stds)
+    measurement_filter: bool | None = None
+    # the filter's noise model when set by hand: measurement std of position (m) and velocity
+    # (m/s), and the acceleration it does not model (m/s^2, white)
+    filter_position_std_m: float = 0.02
+    filter_velocity_std_m_s: float = 0.05
+    filter_acceleration_std_m_s2: float = 0.5
     solver: str = "osqp"  # "osqp" or "daqp"
     osqp: dict = field(default_factory=lambda: {
         "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 20000, "polishing": False,
@@ -100,6 +117,14 @@ class MPCConfig:
             check_bool(self.lag_model, "mpc.lag_model")
         if self.plan_activation is not None:
             check_bool(self.plan_activation, "mpc.plan_activation")
+        for k in ("filter_position_std_m", "filter_velocity_std_m_s", "filter_acceleration_std_m_s2"):
+            if not _finite(getattr(self, k)) or getattr(self, k) <= 0:
+                raise ConfigError(f"mpc.{k} must be a finite number > 0, got {getattr(self, k)!r}")
+        for k in ("delay_compensation", "disturbance_estimate", "measurement_filter"):
+            if getattr(self, k) is not None:
+                check_bool(getattr(self, k), f"mpc.{k}")
+        if not _finite(self.disturbance_gain) or not 0 < self.disturbance_gain <= 1:
+            raise ConfigError(f"mpc.disturbance_gain must be a number in (0, 1], got {self.disturbance_gain!r}")
         tau = self.lag_time_constant_s
         if tau is not None and (not _finite(tau) or not 0 < tau <= 10):
             raise ConfigError(f"mpc.lag_time_constant_s must be a number in (0, 10] s or null, got {tau!r}")

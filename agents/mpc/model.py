@@ -154,3 +154,18 @@ def realized_acceleration(o: np.ndarray, mass_kg: float, g: np.ndarray) -> np.nd
     _realized_acceleration(np.ascontiguousarray(o, dtype=float), float(mass_kg),
                            np.ascontiguousarray(g, dtype=float), out)
     return out
+
+
+def kalman_gain(T: float, position_std_m: float, velocity_std_m_s: float,
+                acceleration_std_m_s2: float) -> np.ndarray:
+    """The steady-state Kalman gain (2, 2) of one axis of x = [r; v], x+ = [[1, T], [0, 1]] x +
+    [T^2/2; T] a, a known up to white noise of std ``acceleration_std_m_s2``, both r and v
+    measured with the stated stds (the discrete algebraic Riccati equation, scipy)."""
+    from scipy.linalg import solve_discrete_are
+
+    A = np.array([[1.0, T], [0.0, 1.0]])
+    G = np.array([[0.5 * T * T], [T]])
+    Q = G @ G.T * acceleration_std_m_s2 ** 2
+    R = np.diag([position_std_m ** 2, velocity_std_m_s ** 2])
+    P = solve_discrete_are(A.T, np.eye(2), Q + 1e-12 * np.eye(2), R)  # the prior covariance
+    return P @ np.linalg.inv(P + R)

@@ -18,13 +18,13 @@ axes:
     - {label: "motor tau x8", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, vehicle_randomization: {motor_time_constant_s: [8.0, 8.0]}}}
     - {label: "push 0.5 N", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, push_force_n: 0.5}}
     - {label: "push 1.0 N", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, push_force_n: 1.0}}
-    - {label: "drag, still air", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}}}
-    - {label: "turbulence light", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}, wind: {turbulence: light}}}
-    - {label: "turbulence moderate", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}, wind: {turbulence: moderate}}}
-    - {label: "turbulence severe", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}, wind: {turbulence: severe}}}
+    - {label: "drag, still air", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}}
+    - {label: "turbulence light", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, wind: {turbulence: light}}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}}
+    - {label: "turbulence moderate", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, wind: {turbulence: moderate}}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}}
+    - {label: "turbulence severe", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, wind: {turbulence: severe}}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}}
     - {label: "noise nominal", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, sensor_noise: nominal}}
     - {label: "noise x2", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, sensor_noise: {scale: 2.0}}}
     - {label: "delay 1 step", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, action_delay_steps: 1}}
     - {label: "delay 2 steps", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, action_delay_steps: 2}}
     - {label: "corner: mass x1.25 + push 1.0 N", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, vehicle_randomization: {mass_kg: [1.25, 1.25]}, push_force_n: 1.0}}
-    - {label: "corner: the target's limits at once", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, vehicle_randomization: {mass_kg: [1.25, 1.25], motor_time_constant_s: [4.0, 4.0]}, push_force_n: 1.0, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}, wind: {turbulence: moderate}, sensor_noise: nominal, action_delay_steps: 1}}
+    - {label: "corner: the target's limits at once", env: {random_mission: true, initial_position_noise_m: 0.2, mission_options: {p_disturbance: 0.0}, vehicle_randomization: {mass_kg: [1.25, 1.25], motor_time_constant_s: [4.0, 4.0]}, push_force_n: 1.0, wind: {turbulence: moderate}, sensor_noise: nominal, action_delay_steps: 1}, vehicle: {drag_coefficients_n_s_m: [0.1, 0.1, 0.05]}}

@@ -1,0 +1,164 @@
+"""The robustness grid (issue 33): each agent on ``configs/scenarios/robustness.yaml`` (100 random
+missions, seeds 940000-940099, in the nominal world, with one real-world perturbation at a time,
+and two combined corners), drawn as robustness curves; ``results/robustness/README.md``.
+
+    python -m experiments.studies.robustness [--workers 2]          # fly what is missing, then report
+    python -m experiments.studies.robustness --report-only          # the table and curves from the CSVs
+
+Each agent's episodes go to ``results/robustness/<folder>/episodes.csv`` through the ordinary
+evaluation (``python -m experiments.evaluate --scenarios robustness ...``, the command is printed);
+a folder that exists is read, not flown again (``--overwrite`` flies it again).
+
+Per cell and agent: success, collided and left-the-box rates (%) with 95 % bootstrap intervals
+over the missions, and the median cross-track RMS (m). The curves: success against each axis's
+level, one line per agent, the nominal cell as every axis's first point.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..evaluation.report import bootstrap_ci
+
+SCENARIOS = "configs/scenarios/robustness.yaml"
+#: (folder, label, evaluate arguments); the PPO run is the comparison's chosen one
+AGENTS: list[tuple[str, str, list[str]]] = [
+    ("mpc_predictive", "predictive MPC (its defaults: delay compensation, measurement filter where "
+     "the env declares noise)", ["--mpc", "avoidance=predictive"]),
+    ("mpc_predictive_uncompensated", "predictive MPC without the real-world parts (as before them)",
+     ["--mpc", "avoidance=predictive", "--mpc", "delay_compensation=false", "--mpc", "measurement_filter=false"]),
+    ("mpc_predictive_estimate", "predictive MPC with the disturbance estimate (ablation)",
+     ["--mpc", "avoidance=predictive", "--mpc", "disturbance_estimate=true"]),
+    ("ppo", "PPO (results/ppo, CHOSEN)", ["--agent", "results/ppo/seed{chosen}"]),
+]
+#: the curves: axis -> [(cell label, level)], the nominal cell first
+AXES: dict[str, list[tuple[str, float]]] = {
+    "mass factor": [("nominal", 1.0), ("mass x0.75", 0.75), ("mass x1.25", 1.25), ("mass x1.5", 1.5)],
+    "motor time constant factor": [("nominal", 1.0), ("motor tau x4", 4.0), ("motor tau x8", 8.0)],
+    "push [N]": [("nominal", 0.0), ("push 0.5 N", 0.5), ("push 1.0 N", 1.0)],
+    "turbulence (0 none, drag on from 1)": [("nominal", 0.0), ("drag, still air", 1.0),
+                                            ("turbulence light", 2.0), ("turbulence moderate", 3.0),
+                                            ("turbulence severe", 4.0)],
+    "sensor noise (x nominal)": [("nominal", 0.0), ("noise nominal", 1.0), ("noise x2", 2.0)],
+    "action delay [steps]": [("nominal", 0.0), ("delay 1 step", 1.0), ("delay 2 steps", 2.0)],
+}
+
+
+def read(folder: Path) -> dict[str, list[dict]]:
+    """episodes.csv rows by cell label."""
+    out: dict[str, list[dict]] = {}
+    with open(folder / "episodes.csv") as f:
+        for row in csv.DictReader(f):
+            out.setdefault(row["cell"], []).append(row)
+    return out
+
+
+def rates(rows: list[dict]) -> dict[str, tuple[float, float, float]]:
+    succ = np.array([100.0 * (int(r["waypoints_reached"]) == int(r["n_waypoints"]) and r["collision"] != "True")
+                     for r in rows])
+    col = np.array([100.0 * (r["collision"] == "True") for r in rows])
+    box = np.array([100.0 * (int(r["position_box_violations"]) > 0) for r in rows])
+    ct = np.array([float(r["cross_track_rms_m"]) for r in rows])
+    return {"success": bootstrap_ci(succ, "mean"), "collided": bootstrap_ci(col, "mean"),
+            "left box": bootstrap_ci(box, "mean"), "cross-track": bootstrap_ci(ct, "median")}
+
+
+def fmt(t: tuple[float, float, float], digits: int = 0) -> str:
+    e, lo, hi = t
+    return f"{e:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def fly(folder: Path, args: list[str], workers: int, overwrite: bool) -> None:
+    from ..evaluation.evaluate import main as evaluate_main
+
+    if (folder / "episodes.csv").exists() and not overwrite:
+        return
+    argv = ["--scenarios", SCENARIOS, *args, "--out", str(folder), "--workers", str(workers),
+            "--quiet", "--no-figures"] + (["--overwrite"] if overwrite else [])
+    print("python -m experiments.evaluate " + " ".join(argv), flush=True)
+    rc = evaluate_main(argv)
+    if rc:
+        raise SystemExit(f"the evaluation of {folder} failed ({rc})")
+
+
+def report(out: Path, agents: list[tuple[str, str]]) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = {label: read(out / folder) for folder, label in agents if (out / folder / "episodes.csv").exists()}
+    cells = list(next(iter(data.values())))
+    lines = ["# Robustness grid", "",
+             "Produced by `python -m experiments.studies.robustness` (its docstring): "
+             f"`{SCENARIOS}`, 100 random missions per cell (seeds 940000-940099, the random_heldout "
+             "family without its own random push), the same missions and starts in every cell. Cells: "
+             "estimate [95 % bootstrap interval over missions]; cross-track: median over missions of "
+             "the RMS distance to the route (m). Drag (0.1, 0.1, 0.05 N s/m, configs/realism.yaml) "
+             "only in the drag and turbulence cells. The agents' models are the nominal vehicle's in "
+             "every cell.", ""]
+    for label, by_cell in data.items():
+        lines += [f"## {label}", "", "| cell | success [%] | collided [%] | left the box [%] | cross-track [m] |",
+                  "|---|---|---|---|---|"]
+        for c in cells:
+            r = rates(by_cell[c])
+            lines.append(f"| {c} | {fmt(r['success'])} | {fmt(r['collided'])} | {fmt(r['left box'])} | "
+                         f"{fmt(r['cross-track'], 2)} |")
+        lines.append("")
+    fig, axs = plt.subplots(2, 3, figsize=(13, 7))
+    for ax, (axis, points) in zip(axs.ravel(), AXES.items()):
+        for label, by_cell in data.items():
+            xs, ys, lo, hi = [], [], [], []
+            for cell, level in points:
+                if cell in by_cell:
+                    e, a, b = rates(by_cell[cell])["success"]
+                    xs.append(level)
+                    ys.append(e)
+                    lo.append(e - a)
+                    hi.append(b - e)
+            ax.errorbar(xs, ys, yerr=[lo, hi], marker="o", capsize=3, label=label)
+        ax.set_xlabel(axis)
+        ax.set_ylabel("success [%]")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+    axs[0, 0].legend(fontsize=8)
+    fig.suptitle("Success against each perturbation (95 % bootstrap intervals, 100 missions per point)")
+    fig.tight_layout()
+    fig.savefig(out / "robustness.png", dpi=100)
+    plt.close(fig)
+    lines += ["![success against each perturbation](robustness.png)", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default="results/robustness")
+    ap.add_argument("--overwrite", action="store_true", help="fly every agent again")
+    ap.add_argument("--report-only", action="store_true", help="read the CSVs, fly nothing")
+    ap.add_argument("--only", action="append", default=[], help="fly only these folders")
+    args = ap.parse_args(argv)
+    from .compare import chosen_seed
+
+    out = Path(args.out)
+    chosen = chosen_seed(Path("results/ppo"))
+    agents = [(f, label, [a.format(chosen=chosen) for a in extra]) for f, label, extra in AGENTS]
+    if not args.report_only:
+        for folder, _, extra in agents:
+            if not args.only or folder in args.only:
+                fly(out / folder, extra, args.workers, args.overwrite)
+    text = report(out, [(f, label) for f, label, _ in agents])
+    from wpmpc_gym.files import write_atomic
+
+    write_atomic(out / "README.md", text)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
