@@ -230,12 +230,15 @@ def test_bad_realism_configs_are_refused_by_name(kw, match):
         env_config(**kw)
 
 
-def test_wind_and_noise_are_mission_keys_and_delays_are_not():
+def test_wind_push_and_randomization_are_mission_keys_and_the_sensor_and_delays_are_not():
     env = gym.make("WaypointQuad-v0", **STILL, vehicle=DRAG)
-    _, info = env.reset(seed=0, options={"wind": {"mean_m_s": [0.5, 0, 0]}, "sensor_noise": "nominal"})
-    assert "sensor_bias" in info and np.allclose(info["wind_mean_m_s"], [0.5, 0, 0])
-    with pytest.raises(ConfigError, match="gym.make"):
-        env.reset(options={"action_delay_steps": 1})
+    _, info = env.reset(seed=0, options={"wind": {"mean_m_s": [0.5, 0, 0]}, "push_force_n": 0.3,
+                                         "vehicle_randomization": {"mass_kg": [1.1, 1.2]}})
+    assert np.allclose(info["wind_mean_m_s"], [0.5, 0, 0]) and np.isclose(np.linalg.norm(info["push_n"]), 0.3)
+    assert 1.1 <= info["vehicle_mass_kg"] <= 1.2
+    for key, value in (("action_delay_steps", 1), ("sensor_noise", "nominal")):
+        with pytest.raises(ConfigError, match="gym.make"):
+            env.reset(options={key: value})
     assert math.isfinite(float(env.step(HOVER)[1]))
 
 

@@ -30,7 +30,7 @@ SPACE_KEYS = ("normalize_actions", "max_obstacle_faces", "thrust_min_n", "thrust
 MISSION_KEYS = ("waypoints_m", "reference_speed_m_s", "detection_radius_m", "obstacle", "obstacles",
                 "disturbance_force_n", "random_mission", "initial_position_noise_m",
                 "mission_options", "course_difficulty", "vehicle_randomization", "wind",
-                "sensor_noise", "push_force_n")
+                "push_force_n")
 
 
 def action_space(cfg: EnvConfig) -> gym.spaces.Box:
@@ -203,7 +203,7 @@ class WaypointQuadEnv(gym.Env):
     | hold_radius_m | 1.0 | m | radius of the hold term and the "held" metric |
     | vehicle_randomization | {} | 1 | {vehicle field: [lo, hi]}: factors drawn per episode (``wpmpc_gym.realism``; the nominal hover stays the action map's centre) |
     | wind | None | m/s | {mean_m_s or mean_speed_m_s, turbulence, altitude_m}: mean wind plus Dryden turbulence, acting through ``vehicle.drag_coefficients_n_s_m`` |
-    | sensor_noise | None | SI | "nominal" or {scale, std, bias_std}: white noise plus a per-episode bias on position, velocity, attitude and body rates in the observation (the truth stays in info) |
+    | sensor_noise | None | SI | "nominal" or {scale, std, bias_std}: white noise plus a per-episode bias on position, velocity, attitude and body rates in the observation (the truth stays in info; construction only) |
     | push_force_n | 0 | N | a constant horizontal push of this size in a direction drawn per episode, added to f_d |
     | action_delay_steps / observation_delay_steps | 0 / 0 | control steps | the action applied d steps late; the observation d steps old (construction only) |
     | vehicle.* | the paper's quadrotor | SI | ``VehicleConfig`` |

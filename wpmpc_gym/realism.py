@@ -15,7 +15,8 @@ Four config fields of ``EnvConfig`` (``wpmpc_gym.config``), parsed and checked h
   f_G = -R D R^T (v_G - w_G), inside the compiled physics at every RK4 stage (``dynamics.py``).
   The turbulence is the Dryden model of MIL-F-8785C at low altitude (below), sampled exactly
   at the control period and held over it.
-* ``sensor_noise`` (mission key): Gaussian white noise plus a bias drawn per episode, on the
+* ``sensor_noise`` (construction, like the rest of the sensor and vehicle model: an agent
+  built from the env's config knows its specification): Gaussian white noise plus a bias drawn per episode, on the
   position, velocity, attitude (a rotation vector, rad) and body rates the observation is built
   from (both layouts, and every derived entry: the vector to the obstacle, the leg errors). The
   truth stays in ``info`` (``position``, ``velocity``). ``"nominal"`` is ``NOMINAL_NOISE``;

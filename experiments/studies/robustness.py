@@ -1,6 +1,7 @@
 """The robustness grid (issue 33): each agent on ``configs/scenarios/robustness.yaml`` (100 random
 missions, seeds 940000-940099, in the nominal world, with one real-world perturbation at a time,
-and two combined corners), drawn as robustness curves; ``results/robustness/README.md``.
+and two combined corners), drawn as robustness curves: ``results/robustness/grid.md`` and
+``robustness.png`` (discussed in ``results/robustness/README.md``).
 
     python -m experiments.studies.robustness [--workers 2]          # fly what is missing, then report
     python -m experiments.studies.robustness --report-only          # the table and curves from the CSVs
@@ -155,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     text = report(out, [(f, label) for f, label, _ in agents])
     from wpmpc_gym.files import write_atomic
 
-    write_atomic(out / "README.md", text)
+    write_atomic(out / "grid.md", text)
     print(text)
     return 0
 
