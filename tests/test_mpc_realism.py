@@ -71,3 +71,24 @@ def test_the_disturbance_estimate_converges_to_a_constant_push():
     for _ in range(60):
         obs, *_ = env.step(mpc.predict(obs)[0])
     np.testing.assert_allclose(mpc.disturbance(0), push / 1.0, atol=0.05)  # f_d / m, m = 1 kg
+
+
+def test_the_robustness_study_flies_a_cell_and_draws_its_report(tmp_path):
+    from experiments.studies import robustness as study
+
+    line = study.trial("delay 1 step", 2, {}, workers=1)
+    assert "success 2 / 2" in line
+    # the report from two agents' episode files of two cells
+    import csv
+
+    cols = ["cell", "waypoints_reached", "n_waypoints", "collision", "position_box_violations", "cross_track_rms_m"]
+    for folder in ("mpc_predictive", "ppo"):
+        (tmp_path / folder).mkdir()
+        with open(tmp_path / folder / "episodes.csv", "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for cell, ok in (("nominal", 3), ("push 1.0 N", 1)):
+                w.writerow([cell, ok, 3, "False", 0, 0.5])
+                w.writerow([cell, 3, 3, "False", 0, 0.4])
+    text = study.report(tmp_path, [("mpc_predictive", "MPC"), ("ppo", "PPO")])
+    assert "| push 1.0 N | 50 [" in text and (tmp_path / "robustness.png").exists()

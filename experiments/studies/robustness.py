@@ -5,6 +5,7 @@ and two combined corners), drawn as robustness curves: ``results/robustness/grid
 
     python -m experiments.studies.robustness [--workers 2]          # fly what is missing, then report
     python -m experiments.studies.robustness --report-only          # the table and curves from the CSVs
+    python -m experiments.studies.robustness --trial '{"horizon": 40, "solver": "daqp"}' --cell "push 1.0 N"
 
 Each agent's episodes go to ``results/robustness/<folder>/episodes.csv`` through the ordinary
 evaluation (``python -m experiments.evaluate --scenarios robustness ...``, the command is printed);
@@ -36,7 +37,12 @@ AGENTS: list[tuple[str, str, list[str]]] = [
     ("mpc_predictive_estimate", "predictive MPC with the disturbance estimate (ablation)",
      ["--mpc", "avoidance=predictive", "--mpc", "disturbance_estimate=true"]),
     ("ppo", "PPO (results/ppo, CHOSEN)", ["--agent", "results/ppo/seed{chosen}"]),
+    ("ppo_robust", "PPO trained in the randomized family (results/ppo_robust, CHOSEN)",
+     ["--agent", "results/ppo_robust/seed{chosen_robust}"]),
 ]
+#: the curves' legend: short names of the agents' labels
+SHORT = {label: short for (_, label, _), short in zip(AGENTS, ("predictive MPC", "MPC without its real-world parts",
+                                                              "MPC + disturbance estimate", "PPO", "PPO, randomized"))}
 #: the curves: axis -> [(cell label, level)], the nominal cell first
 AXES: dict[str, list[tuple[str, float]]] = {
     "mass factor": [("nominal", 1.0), ("mass x0.75", 0.75), ("mass x1.25", 1.25), ("mass x1.5", 1.5)],
@@ -127,13 +133,32 @@ def report(out: Path, agents: list[tuple[str, str]]) -> str:
         ax.set_ylabel("success [%]")
         ax.set_ylim(-2, 102)
         ax.grid(alpha=0.3)
-    axs[0, 0].legend(fontsize=8)
+    handles, labels = axs[0, 0].get_legend_handles_labels()
+    fig.legend(handles, [SHORT.get(lb, lb) for lb in labels], loc="lower center", ncol=len(labels), fontsize=9)
     fig.suptitle("Success against each perturbation (95 % bootstrap intervals, 100 missions per point)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05, 1, 1))
     fig.savefig(out / "robustness.png", dpi=100)
     plt.close(fig)
     lines += ["![success against each perturbation](robustness.png)", ""]
     return "\n".join(lines)
+
+
+def trial(cell: str, missions: int, options: dict, workers: int) -> str:
+    """The predictive MPC with ``options`` (MPCConfig keys) on the first ``missions`` missions of
+    one cell: a quick variant check (results/robustness/README.md quotes these)."""
+    from ..evaluation.report import success
+    from ..evaluation.runner import evaluate
+    from ..evaluation.scenarios import ScenarioSet, scenario_set
+
+    full = scenario_set(SCENARIOS)
+    picked = [sc for sc in full.scenarios if sc.labels.get("cell") == cell][:missions]
+    if not picked:
+        raise SystemExit(f"no cell {cell!r} in {SCENARIOS}")
+    eps = evaluate(ScenarioSet(full.path, full.base, picked, full.raw), "mpc", progress=False,
+                   workers=workers, mpc_overrides={"avoidance": "predictive", **options})
+    ok = sum(success(e.metrics) for e in eps)
+    box = sum(e.metrics["position_box_violations"] > 0 for e in eps)
+    return f"{cell}, first {len(eps)} missions, MPC options {options}: success {ok} / {len(eps)}, left the box {box}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,12 +168,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overwrite", action="store_true", help="fly every agent again")
     ap.add_argument("--report-only", action="store_true", help="read the CSVs, fly nothing")
     ap.add_argument("--only", action="append", default=[], help="fly only these folders")
+    ap.add_argument("--trial", metavar="JSON", help="a variant check: MPC options as JSON (with --cell)")
+    ap.add_argument("--cell", default="push 1.0 N")
+    ap.add_argument("--missions", type=int, default=30)
     args = ap.parse_args(argv)
+    if args.trial is not None:
+        import json
+
+        print(trial(args.cell, args.missions, json.loads(args.trial), args.workers))
+        return 0
     from .compare import chosen_seed
 
     out = Path(args.out)
     chosen = chosen_seed(Path("results/ppo"))
-    agents = [(f, label, [a.format(chosen=chosen) for a in extra]) for f, label, extra in AGENTS]
+    robust = chosen_seed(Path("results/ppo_robust"))
+    agents = [(f, label, [a.format(chosen=chosen, chosen_robust=robust) for a in extra]) for f, label, extra in AGENTS]
     if not args.report_only:
         for folder, _, extra in agents:
             if not args.only or folder in args.only:
