@@ -130,6 +130,8 @@ class QuadBatch:
         self.noise_bias = np.zeros((n, 12))
         self.noise_stream = np.zeros(n, dtype=np.uint64)
         self._pending = np.zeros(n, dtype=bool)  # reset since the last observations()/step()
+        # any() of the three masks, kept as Python flags at every reset: a step reads them only
+        self._any_pending = self._any_noisy = self._any_turbulent = False
         #: per vehicle, what its episode drew (the realism features' values: the reset info)
         self.episode_draws: list[dict] = [{} for _ in range(n)]
         da = cfg.action_delay_steps
@@ -252,14 +254,17 @@ class QuadBatch:
         # the measured reset observation and the delay queue's fill wait for the next
         # observations() or step(): one compiled pass for every vehicle reset in between
         self._pending[i] = self.noisy[i] or self.obs_queue is not None
+        self._any_pending = self._any_pending or bool(self._pending[i])
+        self._any_noisy = bool(self.noisy.any())
+        self._any_turbulent = bool(self.turbulent.any())
         return drawn
 
     def _flush_resets(self) -> None:
         """The reset observations of the vehicles reset since the last call: measured (sensor
         noise) and copied into every slot of the delay queue."""
-        pend = self._pending
-        if not pend.any():
+        if not self._any_pending:
             return
+        pend = self._pending
         mask = pend & self.noisy
         if mask.any():
             _measure_rows(self.vehicles.state, self.routes, self.progress, self.obstacles,
@@ -268,6 +273,7 @@ class QuadBatch:
         if self.obs_queue is not None:
             self.obs_queue[pend] = self._current_observations()[pend][:, None, :]
         pend[:] = False
+        self._any_pending = False
 
     # ------------------------------------------------------------------ step
     def step(self, thrust_cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict]:
@@ -285,10 +291,10 @@ class QuadBatch:
             q[:, -1] = cmd
             cmd[:] = q[:, 0]
         pg.prev_velocity[:] = self.vehicles.state[:, 3:6]
-        noisy = self.noisy.any()
+        noisy = self._any_noisy
         if noisy:  # the previous step's velocity as the agent saw it
             np.copyto(pg.prev_velocity, self.obs[:, 3:6], where=self.noisy[:, None])
-        if self.turbulent.any():
+        if self._any_turbulent:
             advance_wind(self.turbulent, self.wind_stream, self.turb_x, self.turb_Ad, self.turb_Ld,
                          self.turb_C, self.turb_frame, self.wind_mean, self.air)
         dynamics.advance(self.vehicles, cmd, self.routes.disturbance, self.obstacles, self.world,

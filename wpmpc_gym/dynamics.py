@@ -246,6 +246,19 @@ def _store(x, j, s):
     x[13, j], x[14, j], x[15, j], x[16, j] = s[13], s[14], s[15], s[16]
 
 
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _lane_step(x, j, pb, qd, t_cmd, fd, dt, lag_half, lag_full, air, use_air):
+    """One physics step of lane j of a block (structure of arrays x, parameter columns pb): the
+    inner loop, the mixer and the RK4 step; ``use_air`` a constant at each call site."""
+    p = lane_params(pb, j)
+    s = _load(x, j)
+    tx, ty, tz = attitude_torque_xyz(s[6], s[7], s[8], s[9], s[10], s[11], s[12],
+                                     qd[0, j], qd[1, j], qd[2, j], qd[3, j], p)
+    cmd = mix4(t_cmd[j], tx, ty, tz, p)
+    _store(x, j, _rk4_step(s, cmd, (fd[0, j], fd[1, j], fd[2, j]), p, dt, lag_half[j], lag_full[j],
+                           air, use_air))
+
+
 @numba.njit(cache=True, error_model="numpy")
 def _advance_block(vehicles, thrust_cmd, dist_force, air, obstacles, world, record, v0, v1):
     """``advance`` for vehicles v0 <= v < v1 (at most BLOCK), in structure-of-arrays form."""
@@ -333,23 +346,11 @@ def _advance_block(vehicles, thrust_cmd, dist_force, air, obstacles, world, reco
         # the physics step: one branch-free loop over the block's vehicles (SIMD across them)
         if use_air:  # the same loop with the body drag in each lane's wind
             for j in range(m):
-                p = lane_params(pb, j)
-                s = _load(x, j)
-                tx, ty, tz = attitude_torque_xyz(s[6], s[7], s[8], s[9], s[10], s[11], s[12],
-                                                 qd[0, j], qd[1, j], qd[2, j], qd[3, j], p)
-                cmd = mix4(t_cmd[j], tx, ty, tz, p)
-                _store(x, j, _rk4_step(s, cmd, (fd[0, j], fd[1, j], fd[2, j]), p, dt,
-                                       lag_half[j], lag_full[j],
-                                       (ab[0, j], ab[1, j], ab[2, j], ab[3, j], ab[4, j], ab[5, j]), True))
+                _lane_step(x, j, pb, qd, t_cmd, fd, dt, lag_half, lag_full,
+                           (ab[0, j], ab[1, j], ab[2, j], ab[3, j], ab[4, j], ab[5, j]), True)
         else:
             for j in range(m):
-                p = lane_params(pb, j)
-                s = _load(x, j)
-                tx, ty, tz = attitude_torque_xyz(s[6], s[7], s[8], s[9], s[10], s[11], s[12],
-                                                 qd[0, j], qd[1, j], qd[2, j], qd[3, j], p)
-                cmd = mix4(t_cmd[j], tx, ty, tz, p)
-                _store(x, j, _rk4_step(s, cmd, (fd[0, j], fd[1, j], fd[2, j]), p, dt,
-                                       lag_half[j], lag_full[j], _NO_AIR, False))
+                _lane_step(x, j, pb, qd, t_cmd, fd, dt, lag_half, lag_full, _NO_AIR, False)
         # collision record: signed distance max_i(Theta_i r - theta_i) of each obstacle
         for j in range(m):
             sd_step[j] = np.inf
