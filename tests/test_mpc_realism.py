@@ -92,3 +92,12 @@ def test_the_robustness_study_flies_a_cell_and_draws_its_report(tmp_path):
                 w.writerow([cell, 3, 3, "False", 0, 0.4])
     text = study.report(tmp_path, [("mpc_predictive", "MPC"), ("ppo", "PPO")])
     assert "| push 1.0 N | 50 [" in text and (tmp_path / "robustness.png").exists()
+
+
+def test_the_thrust_authority_study_writes_its_table(tmp_path):
+    from experiments.studies import thrust_authority
+
+    out = tmp_path / "t.md"
+    thrust_authority.main(["--missions", "1", "--out", str(out)])
+    text = out.read_text()
+    assert text.count("| nominal |") == 2 and text.count("| push 1.0 N |") == 2
