@@ -238,11 +238,7 @@ class EnvConfig:
         """The extreme vehicles of ``vehicle_randomization`` against the vehicle's checks: the
         weight under the thrust box, the thrust box within the rotors, the inner loop stable."""
         for end in (1, 2):  # every factor at its low end, then at its high end
-            changes: dict[str, Any] = {}
-            for name, *rng_ in rnd.ranges:
-                v = getattr(self.vehicle, name)
-                k = rng_[end - 1]
-                changes[name] = tuple(k * x for x in v) if isinstance(v, tuple) else k * v
+            changes = rnd.at(self.vehicle, [r[end] for r in rnd.ranges])
             v = dataclasses.replace(self.vehicle, **changes)
             weight = v.mass_kg * v.gravity_m_s2
             if self.thrust_max_n[2] <= weight or self.thrust_min_n[2] >= weight:

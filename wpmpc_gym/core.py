@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any
 
 import numba
 import numpy as np
 
 from . import dynamics
-from .config import MAX_WAYPOINTS, EnvConfig
+from .config import MAX_WAYPOINTS, ConfigError, EnvConfig
 from .mission import Mission, segment_distance, switch_step
 from .observation import fill_face_rows, fill_obstacle_slots, fill_paper_row, obs_dim, rl_observation
 from .obstacle import to_each_of_set, to_nearest_of_set
@@ -112,7 +111,7 @@ class QuadBatch:
         self._cmd = np.zeros((n, 3))
         self._clipped = np.zeros(n, dtype=bool)
         # the real world (wpmpc_gym.realism): every array exists, each feature is off per vehicle
-        # until an episode turns it on (wind and sensor noise are mission keys)
+        # until an episode turns it on (wind, push and randomization are mission keys)
         drag = np.array(cfg.vehicle.drag_coefficients_n_s_m, dtype=float)
         self.air = np.zeros((n, 6))  # wind w_G (m/s), drag diag(D) (N s/m): dynamics.advance
         self.air[:, 3:6] = drag
@@ -217,10 +216,12 @@ class QuadBatch:
         if self.cmd_queue is not None:
             self.cmd_queue[i] = veh.hover_thrust[i]  # at rest before the first command lands
 
-    def reset_realism(self, i: int, wind: Any, noise: Any, rng: np.random.Generator) -> dict:
-        """Vehicle i's wind and sensor noise for the episode (``realism.Wind`` / ``SensorNoise``
-        or None), drawn from the episode's generator (wind first); call after ``reset_vehicle``.
-        Returns what was drawn: {"wind_mean_m_s": (3,), "sensor_bias": (12,)} as applicable."""
+    def reset_realism(self, i: int, cfg: EnvConfig, rng: np.random.Generator) -> dict:
+        """Vehicle i's wind, sensor noise and push for the episode of ``cfg`` (``cfg.realism``,
+        ``cfg.push_force_n``), drawn from the episode's generator in that order, each only when
+        on; call after ``reset_vehicle``. Returns what was drawn: {"wind_mean_m_s": (3,),
+        "sensor_bias": (12,), "push_n": (3,)} as applicable."""
+        _, wind, noise = cfg.realism
         drawn: dict = {}
         if wind is not None:
             if wind.mean_speed_m_s is not None:
@@ -251,6 +252,17 @@ class QuadBatch:
             self.noise_stream[i] = np.uint64(rng.integers(0, 2 ** 63))
             self.noisy[i] = True
             drawn["sensor_bias"] = self.noise_bias[i].copy()
+        if cfg.push_force_n > 0:  # a push in a random horizontal direction, on top of the mission's f_d
+            a = float(rng.uniform(0.0, 2.0 * math.pi))
+            push = cfg.push_force_n * np.array([math.cos(a), math.sin(a), 0.0])
+            total = self.routes.disturbance[i] + push
+            authority = np.maximum(-self.f_min[:2], self.f_max[:2])
+            if np.any(np.abs(total[:2]) > authority):
+                raise ConfigError(f"push_force_n={cfg.push_force_n} N on top of the mission's f_d "
+                                  f"{self.routes.disturbance[i].tolist()} N exceeds the horizontal "
+                                  f"thrust authority {authority.tolist()} N")
+            self.routes.disturbance[i] = total
+            drawn["push_n"] = push
         # the measured reset observation and the delay queue's fill wait for the next
         # observations() or step(): one compiled pass for every vehicle reset in between
         self._pending[i] = self.noisy[i] or self.obs_queue is not None

@@ -203,13 +203,13 @@ def _rk4_step(x, cmd, fd, p, dt, lag_half, lag_full, air, use_air):
     end = _lag(cmd, o, lag_full)
     w0, wh, w1 = _wrench(o, p), _wrench(half, p), _wrench(end, p)
     a = 0.5 * dt
-    k1 = _deriv(y, w0, fd, p, air, use_air)             # at t
+    k1 = _deriv(y, w0, fd, p, air, use_air)  # at t
     y2 = _stage(y, a, k1)
-    k2 = _deriv(y2, wh, fd, p, air, use_air)            # at t + dt/2
+    k2 = _deriv(y2, wh, fd, p, air, use_air)  # at t + dt/2
     y3 = _stage(y, a, k2)
-    k3 = _deriv(y3, wh, fd, p, air, use_air)            # at t + dt/2
+    k3 = _deriv(y3, wh, fd, p, air, use_air)  # at t + dt/2
     y4 = _stage(y, dt, k3)
-    k4 = _deriv(y4, w1, fd, p, air, use_air)            # at t + dt
+    k4 = _deriv(y4, w1, fd, p, air, use_air)  # at t + dt
     b = dt / 6.0
     # the position's stage derivatives are the stage velocities
     rx += b * (y[0] + 2.0 * y2[0] + 2.0 * y3[0] + y4[0])

@@ -85,7 +85,7 @@ def start_episode(core: QuadBatch, i: int, cfg: EnvConfig, rng: np.random.Genera
     noise = rng.uniform(-a, a, 3) if a > 0 else np.zeros(3)
     # the real world's draws after the mission's and the start noise's, only for the features
     # that are on: the defaults draw exactly what they always drew (wpmpc_gym.realism)
-    randomization, wind, sensor_noise = cfg.realism
+    randomization = cfg.realism[0]
     drawn: dict = {}
     if randomization is not None:
         changes = randomization.draw_values(rng, cfg.vehicle)
@@ -94,18 +94,7 @@ def start_episode(core: QuadBatch, i: int, cfg: EnvConfig, rng: np.random.Genera
                            hover_params=core.default_params)
     else:
         core.reset_vehicle(i, mission, noise)
-    drawn.update(core.reset_realism(i, wind, sensor_noise, rng))
-    if cfg.push_force_n > 0:  # the last draw: a push in a random horizontal direction
-        a = float(rng.uniform(0.0, 2.0 * math.pi))
-        push = cfg.push_force_n * np.array([math.cos(a), math.sin(a), 0.0])
-        total = core.routes.disturbance[i] + push
-        authority = np.maximum(-core.f_min[:2], core.f_max[:2])
-        if np.any(np.abs(total[:2]) > authority):
-            raise ConfigError(f"push_force_n={cfg.push_force_n} N on top of the mission's f_d "
-                              f"{core.routes.disturbance[i].tolist()} N exceeds the horizontal thrust "
-                              f"authority {authority.tolist()} N")
-        core.routes.disturbance[i] = total
-        drawn["push_n"] = push
+    drawn.update(core.reset_realism(i, cfg, rng))
     core.episode_draws[i] = drawn
     return mission
 

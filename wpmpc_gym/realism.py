@@ -102,9 +102,12 @@ class Randomization:
 
     def draw_values(self, rng: np.random.Generator, vehicle: VehicleConfig) -> dict[str, Any]:
         """The drawn values {field: value} alone (``draw`` without building the config)."""
+        return self.at(vehicle, [float(rng.uniform(lo, hi)) for _, lo, hi in self.ranges])
+
+    def at(self, vehicle: VehicleConfig, factors: list[float]) -> dict[str, Any]:
+        """{field: value} of ``vehicle`` with each range's field scaled by its factor (in order)."""
         changes: dict[str, Any] = {}
-        for name, lo, hi in self.ranges:
-            k = float(rng.uniform(lo, hi))
+        for (name, _, _), k in zip(self.ranges, factors):
             v = getattr(vehicle, name)
             changes[name] = tuple(k * x for x in v) if isinstance(v, tuple) else k * v
         return changes

@@ -80,8 +80,8 @@ class MPCAgent:
             e = lag_decay(self.T, self.lag_s)
             self._lag_gain = np.where(e > 0, (1 - e) / np.where(e > 0, e, 1.0), 0.0)
         self.terminal = predictive and self.cfg.obstacle_avoidance and self.cfg.terminal_braking
-        # the real world: the delay predicted over, the disturbance estimated (both default to on
-        # in the predictive mode, off in the paper's: it stays literal)
+        # the real world: the delay predicted over (by default in the predictive mode), the
+        # disturbance estimated (off by default); the paper mode stays literal
         comp = self.cfg.delay_compensation if self.cfg.delay_compensation is not None else predictive
         #: control steps between the observed state and the landing of this step's action
         self.delay = (env_cfg.action_delay_steps + env_cfg.observation_delay_steps) if comp else 0
@@ -222,8 +222,12 @@ class MPCAgent:
         return (actions[0] if single else actions), None
 
     def _act(self, i: int, o: np.ndarray) -> np.ndarray:
+        # the rotors' acceleration now (attitude and thrust: the filter leaves them as they are),
+        # read by the measurement filter and the disturbance estimate
+        reads_a = self.filtering or self.estimate
+        a_now = realized_acceleration(o, self.mass, self.g) if reads_a else _ZERO3
         if self.filtering:
-            o = self._filtered(i, o)
+            o = self._filtered(i, o, a_now)
         y = o[ob.OBS_POSITION]
         prev = self._prev_x[i]
         lag = self.lag_s is not None
@@ -235,7 +239,9 @@ class MPCAgent:
                              self._lag_gain if lag else _ZERO3, lag, u_prev, z)
         self._prev_x[i] = o[0:6].copy()  # [r; r'] of eq. (6): OBS_POSITION then OBS_VELOCITY
         if self.estimate:
-            self._estimate_disturbance(i, o, prev)
+            self._estimate_disturbance(i, o, prev, a_now)
+        if reads_a:
+            self._a_prev[i] = a_now
         if self.delay:
             z, u_prev, o = self._over_the_delay(i, o, z, u_prev)
             y = o[ob.OBS_POSITION]
@@ -261,7 +267,7 @@ class MPCAgent:
                                   sol.iterations, sol.solve_time_s, f.copy(), g.detour)
         return to_normalized(f, self.f_min, self.f_max, self.f_hover) if self.normalized else f
 
-    def _filtered(self, i: int, o: np.ndarray) -> np.ndarray:
+    def _filtered(self, i: int, o: np.ndarray, a_now: np.ndarray) -> np.ndarray:
         """The observation with its position and velocity replaced by the measurement filter's
         (``mpc.measurement_filter``): per axis x = [r; v] predicted over T with the realized
         acceleration (the mean of its last two values, plus the disturbance estimate when on),
@@ -271,7 +277,6 @@ class MPCAgent:
         if x is None:
             x = meas.copy()
         else:
-            a_now = realized_acceleration(o, self.mass, self.g)
             a_prev = self._a_prev[i] if self._a_prev[i] is not None else a_now
             a = 0.5 * (a_now + a_prev) + (self._dist[i] if self.estimate else 0.0)
             T = self.T
@@ -281,25 +286,22 @@ class MPCAgent:
             assert K is not None  # built with the filter on
             er, ev = meas[0:3] - r, meas[3:6] - v
             x = np.concatenate([r + K[0, 0] * er + K[0, 1] * ev, v + K[1, 0] * er + K[1, 1] * ev])
-            if not self.estimate:
-                self._a_prev[i] = a_now
         self._kf[i] = x
         o = o.copy()
         o[0:6] = x
         return o
 
-    def _estimate_disturbance(self, i: int, o: np.ndarray, prev: np.ndarray | None) -> None:
+    def _estimate_disturbance(self, i: int, o: np.ndarray, prev: np.ndarray | None,
+                              a_now: np.ndarray) -> None:
         """Update env i's lumped disturbance estimate d (m/s^2, G): the velocity change over the
         last step less the acceleration the rotors realized (the mean of its values at the two
         observations, ``realized_acceleration``: attitude and thrust, gravity included), filtered
         by d += gain (residual - d). A constant push f_d reads as f_d / m; model error (mass,
         drag, lag) as the share of it the design model misses."""
-        a_now = realized_acceleration(o, self.mass, self.g)
         a_prev = self._a_prev[i]
         if prev is not None and a_prev is not None:
             resid = (o[ob.OBS_VELOCITY] - prev[3:6]) / self.T - 0.5 * (a_now + a_prev)
             self._dist[i] += self.cfg.disturbance_gain * (resid - self._dist[i])
-        self._a_prev[i] = a_now
 
     def disturbance(self, i: int = 0) -> np.ndarray:
         """Env i's disturbance estimate (m/s^2, G; zeros when ``disturbance_estimate`` is off)."""
