@@ -4,8 +4,9 @@ Each variant runs in its own process (its own torch or XLA thread setting, nothi
 off-policy model on the SAC training env (8 batched envs, rl@3, normalized actions), its replay
 buffer filled with 4,096 random transitions, then ``model.train(gradient_steps, batch_size=256)``
 timed after a warm-up call (JAX's jit compile, torch's first allocations). Nets: 256 x 256 for the
-actor and each critic; SB3's defaults otherwise (CrossQ: its batch renormalization, no target
-net). Variants: SB3's SAC with 1 and 2 torch threads, sb3-contrib's TQC and CrossQ (2 threads),
+actor and each critic (and SB3's SAC with the shipped file's 128 x 128); SB3's defaults
+otherwise (CrossQ: its batch renormalization, no target net). Variants: SB3's SAC with 1 and 2
+torch threads, sb3-contrib's TQC and CrossQ (2 threads),
 SBX's SAC, TQC and CrossQ (JAX on the CPU, 1 and 2 XLA threads). Repeats interleave the variants so
 that the machine's drift hits all alike; the table gives the median per variant and its ratio to
 SB3 SAC with 2 threads measured in the same run.
@@ -23,23 +24,26 @@ import subprocess
 import sys
 import time
 
-#: (label, library, algorithm, threads)
+#: (label, library, algorithm, threads, hidden width of the two layers)
 VARIANTS = (
-    ("SB3 SAC, torch 1 thread", "sb3", "SAC", 1),
-    ("SB3 SAC, torch 2 threads", "sb3", "SAC", 2),
-    ("sb3-contrib TQC, torch 2 threads", "sb3_contrib", "TQC", 2),
-    ("sb3-contrib CrossQ, torch 2 threads", "sb3_contrib", "CrossQ", 2),
-    ("SBX SAC, JAX 1 thread", "sbx", "SAC", 1),
-    ("SBX SAC, JAX 2 threads", "sbx", "SAC", 2),
-    ("SBX TQC, JAX 2 threads", "sbx", "TQC", 2),
-    ("SBX CrossQ, JAX 2 threads", "sbx", "CrossQ", 2),
+    ("SB3 SAC, torch 1 thread", "sb3", "SAC", 1, 256),
+    ("SB3 SAC, torch 2 threads", "sb3", "SAC", 2, 256),
+    ("sb3-contrib TQC, torch 2 threads", "sb3_contrib", "TQC", 2, 256),
+    ("sb3-contrib CrossQ, torch 2 threads", "sb3_contrib", "CrossQ", 2, 256),
+    ("SBX SAC, JAX 1 thread", "sbx", "SAC", 1, 256),
+    ("SBX SAC, JAX 2 threads", "sbx", "SAC", 2, 256),
+    ("SBX TQC, JAX 2 threads", "sbx", "TQC", 2, 256),
+    ("SBX CrossQ, JAX 2 threads", "sbx", "CrossQ", 2, 256),
+    # the shipped SAC file's nets (configs/sac/sac.yaml), beside the 256 x 256 reference
+    ("SB3 SAC, torch 1 thread, 128 x 128 nets", "sb3", "SAC", 1, 128),
+    ("SB3 SAC, torch 2 threads, 128 x 128 nets", "sb3", "SAC", 2, 128),
 )
 BASELINE = "SB3 SAC, torch 2 threads"
 BATCH = 256
 NET = [256, 256]
 
 
-def _one(lib: str, algo: str, threads: int, steps: int) -> float:
+def _one(lib: str, algo: str, threads: int, steps: int, width: int = 256) -> float:
     """Gradient steps per second of one variant (runs in a fresh process)."""
     import numpy as np
 
@@ -60,7 +64,7 @@ def _one(lib: str, algo: str, threads: int, steps: int) -> float:
         cls = getattr(mod, algo)
     env = WaypointQuadSB3VecEnv(8, config="paper", random_mission=True, observation="rl",
                                 normalize_actions=True, dtype="float32")
-    kwargs = {"net_arch": {"pi": NET, "qf": NET}}
+    kwargs = {"net_arch": {"pi": [width] * 2, "qf": [width] * 2}}
     model = cls("MlpPolicy", env, batch_size=BATCH, buffer_size=100_000, learning_starts=10**9,
                 train_freq=1, gradient_steps=1, policy_kwargs=kwargs, seed=0, verbose=0)
     model.learn(total_timesteps=4096)  # learning_starts not reached: random actions fill the buffer
@@ -114,19 +118,19 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(_ceiling(args.steps)))
         return
     if args.one:
-        lib, algo, threads = args.one.split(":")
-        print(json.dumps({"rate": _one(lib, algo, int(threads), args.steps)}))
+        lib, algo, threads, width = args.one.split(":")
+        print(json.dumps({"rate": _one(lib, algo, int(threads), args.steps, int(width))}))
         return
     rates: dict[str, list[float]] = {v[0]: [] for v in VARIANTS}
     for rep in range(args.repeats):
-        for label, lib, algo, threads in VARIANTS:
+        for label, lib, algo, threads, width in VARIANTS:
             env = dict(os.environ)
             if lib == "sbx":  # XLA's CPU thread pools: one or both cores
                 env["XLA_FLAGS"] = (f"--xla_cpu_multi_thread_eigen={'true' if threads > 1 else 'false'} "
                                     f"intra_op_parallelism_threads={threads}")
                 env["JAX_PLATFORMS"] = "cpu"
             out = subprocess.run([sys.executable, "-m", "benchmarks.offpolicy_updates", "--steps",
-                                  str(args.steps), "--one", f"{lib}:{algo}:{threads}"],
+                                  str(args.steps), "--one", f"{lib}:{algo}:{threads}:{width}"],
                                  capture_output=True, text=True, env=env, check=False)
             if out.returncode != 0:
                 raise RuntimeError(f"{label} failed:\n{out.stderr[-2000:]}")
@@ -139,7 +143,7 @@ def main(argv: list[str] | None = None) -> None:
                          capture_output=True, text=True, check=True)
     ceil = json.loads(out.stdout.strip().splitlines()[-1])
     base = float(np.median(rates[BASELINE]))
-    lines = ["# Off-policy gradient steps per second (batch 256, 256 x 256 nets)", "",
+    lines = ["# Off-policy gradient steps per second (batch 256, 256 x 256 nets unless named)", "",
              f"Produced by `python -m benchmarks.offpolicy_updates --repeats {args.repeats} --steps "
              f"{args.steps}` on {platform.machine()} ({os.cpu_count()} cores), nothing else running: "
              "each variant in its own process, its replay buffer filled with random transitions of the "
@@ -151,7 +155,7 @@ def main(argv: list[str] | None = None) -> None:
         r = np.array(rates[label])
         lines.append(f"| {label} | {np.median(r):.0f} | {r.min():.0f} | {r.max():.0f} | "
                      f"{np.median(r) / base:.2f} |")
-    best = max(float(np.median(r)) for r in rates.values())
+    best = max(float(np.median(rates[v[0]])) for v in VARIANTS if v[4] == 256)
     lines += ["", f"The arithmetic: one SAC gradient step at these sizes is {ceil['flops'] / 1e9:.2f} GFLOP "
               "(torch's FlopCounterMode over SB3's `train` step: critics, targets and actor, forward and "
               f"backward); this machine multiplies float32 matrices of the nets' size at "

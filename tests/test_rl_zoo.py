@@ -26,4 +26,9 @@ def test_rl_zoo_trains_2000_steps_from_the_shipped_file(algo, tmp_path):
     run = saved[0].parent
     assert (run / "WaypointQuad-v0" / "vecnormalize.pkl").is_file()
     args = (run / "WaypointQuad-v0" / "config.yml").read_text()
-    assert "p_paper_like" in args and "clip_reward" in args
+    assert "p_paper_like" in args
+    # PPO's reward normalization; SAC's fixed reward scale and discounted termination charge
+    if algo == "ppo":
+        assert "clip_reward" in args
+    else:
+        assert "termination_discount" in args and "norm_reward: false" in args

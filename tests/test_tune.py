@@ -21,7 +21,9 @@ def test_a_short_study_writes_its_outputs_and_starts_from_the_files_values(tmp_p
     assert trials[0].params == pytest.approx(file_values(zoo))  # trial 0: the shipped values
     assert trials[1].params != trials[0].params
     best = yaml.safe_load((out / "best.yaml").read_text())
-    assert best["WaypointQuad-v0"]["n_epochs"] == study.best_trial.params["n_epochs"]
+    # the best: the highest final success, ties to the higher final validation return
+    top = max(trials, key=lambda t: (t.value, t.user_attrs["last_validation_return"]))
+    assert best["WaypointQuad-v0"]["n_epochs"] == top.params["n_epochs"]
     load_config(out / "best.yaml")  # the written file is a valid training config
     # the outputs can be rewritten from study.db alone (the study records its arguments)
     written = {f: (out / f).read_text() for f in ("summary.md", "trials.csv", "best.yaml")}
@@ -58,3 +60,19 @@ def test_ctrl_c_in_a_study_writes_the_finished_trials(tmp_path, monkeypatch, cap
     assert [t.state.name for t in study.get_trials()][:1] == ["COMPLETE"] and len(calls) == 2
     for f in ("trials.csv", "summary.md", "best.yaml"):
         assert (out / f).is_file(), f
+
+
+def test_the_sac_space_writes_gamma_into_the_termination_charge():
+    """A SAC trial's gamma is also its reward's termination_discount (the charge stays the
+    discounted bound of the critic it trains); trial 0 is the file's own values."""
+    from experiments.training.train import load_config
+    from experiments.training.tune import SPACES, apply, file_values
+
+    zoo, _, _ = load_config("configs/sac/sac.yaml")
+    values = file_values(zoo, "SAC")
+    assert set(values) == set(SPACES["SAC"]) == {"gamma", "learning_starts"}
+    z = apply(zoo, {"gamma": 0.98, "learning_starts": 2000}, "SAC")
+    assert (z["gamma"], z["learning_starts"]) == (0.98, 2000)
+    assert z["env_kwargs"]["reward"]["termination_discount"] == 0.98
+    assert zoo["env_kwargs"]["reward"]["termination_discount"] == zoo["gamma"]  # the input is not changed
+    assert apply(zoo, values, "SAC") == zoo

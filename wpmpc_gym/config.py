@@ -135,6 +135,10 @@ class RewardConfig:
     collision_entry: float = 500.0  # once, at the first entry into the obstacle (reward.py: why 500)
     out_of_bounds: float = 100.0  # once, when the vehicle leaves the position box
     effort: float = 0.02  # per squared change of the hover-centred normalized thrust
+    # the termination charge's discount d: the bound for each of the n steps left, summed as
+    # sum_{k<n} d^k; 1: the undiscounted n x bound (PPO's files); an off-policy file sets its gamma
+    termination_discount: float = 1.0
+    scale: float = 1.0  # a fixed factor on the whole reward (an off-policy critic's scale)
 
     def validate(self) -> None:
         for f in fields(self):
@@ -143,6 +147,11 @@ class RewardConfig:
                 raise ConfigError(f"reward.{f.name} must be a finite number >= 0, got {v!r}")
         if self.clearance_scale_m <= 0:
             raise ConfigError(f"reward.clearance_scale_m must be > 0, got {self.clearance_scale_m!r}")
+        if not 0 < self.termination_discount <= 1:
+            raise ConfigError("reward.termination_discount must be in (0, 1] (1: the undiscounted "
+                              f"charge), got {self.termination_discount!r}")
+        if self.scale <= 0:
+            raise ConfigError(f"reward.scale must be > 0, got {self.scale!r}")
 
 
 @dataclass(frozen=True)

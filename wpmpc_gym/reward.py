@@ -24,6 +24,13 @@ Weights are the ``reward`` section of the config (``RewardConfig``; defaults in 
 | termination | on any termination before the time limit (box exit, or a collision with terminate_on_collision): - (steps left) x (time + 3 speed + 2 cross_track + clearance), the most the per-step costs could have charged | - |
 | effort [0.02] | - w sum of squared changes of the hover-centred normalized thrust | 12 w |
 
+Two fields shape the whole rather than a term: ``termination_discount`` d [1] sums the
+termination charge as bound x sum_{k<n} d^k over the n steps left (1: n x bound, as above;
+d = gamma: the discounted value of paying the bound for every step left, which is what a
+bootstrapping critic would have learned had the episode gone on, instead of a one-step charge
+up to about -2,400 that swamps it), and ``scale`` [1] multiplies the whole reward (a fixed
+scale for an off-policy learner, in place of running normalization of replayed rewards).
+
 With the defaults a completed route nets roughly its bonuses plus the hold term, hovering in place
 pays the time and speed costs for the whole episode (-1.5 per step, -600 over 40 s), and dropping
 out of the box pays its penalty plus the bound for every step left (about -1,800 at once).
@@ -62,10 +69,11 @@ from .config import RewardConfig
 # Index of each weight in the vector the compiled step reads (the RewardConfig field order).
 (W_PROGRESS, W_TIME, W_SPEED, W_CROSS_TRACK, W_CLEARANCE, W_CLEARANCE_SCALE, W_WAYPOINT_BONUS,
  W_SUCCESS_BONUS, W_HOLD, W_COLLISION, W_PENETRATION, W_COLLISION_ENTRY, W_OUT_OF_BOUNDS,
- W_EFFORT) = range(14)
+ W_EFFORT, W_TERMINATION_DISCOUNT, W_SCALE) = range(16)
 assert tuple(f.name for f in fields(RewardConfig)) == (
     "progress", "time", "speed", "cross_track", "clearance", "clearance_scale_m", "waypoint_bonus",
-    "success_bonus", "hold", "collision", "penetration", "collision_entry", "out_of_bounds", "effort")
+    "success_bonus", "hold", "collision", "penetration", "collision_entry", "out_of_bounds", "effort",
+    "termination_discount", "scale")
 
 
 #: Cap of the relative speed error in the speed term.
@@ -73,7 +81,7 @@ SPEED_ERROR_CAP = 3.0
 
 
 def weight_vector(weights: RewardConfig) -> np.ndarray:
-    """The (14,) float64 weight vector of ``step_reward``, in RewardConfig's field order."""
+    """The (16,) float64 weight vector of ``step_reward``, in RewardConfig's field order."""
     return np.array(astuple(weights), dtype=float)
 
 
@@ -119,5 +127,12 @@ def step_reward(wt, t, hold_radius_m):
     if t[T_LEFT_BOX]:
         r -= wt[W_OUT_OF_BOUNDS]
     if t[T_TERMINATED]:
-        r -= bound * t[T_STEPS_LEFT]
-    return r - wt[W_EFFORT] * t[T_ACTION_CHANGE]
+        d = wt[W_TERMINATION_DISCOUNT]
+        if d == 1.0:
+            r -= bound * t[T_STEPS_LEFT]
+        else:  # the discounted sum of the bound over the steps left, sum_{k<n} d^k
+            r -= bound * (1.0 - d ** t[T_STEPS_LEFT]) / (1.0 - d)
+    r -= wt[W_EFFORT] * t[T_ACTION_CHANGE]
+    if wt[W_SCALE] != 1.0:
+        r *= wt[W_SCALE]
+    return r

@@ -64,7 +64,8 @@ ALGO_KEYS = {
             "clip_range", "clip_range_vf", "ent_coef", "vf_coef", "max_grad_norm", "target_kl"),
     "SAC": ("learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma",
             "train_freq", "gradient_steps", "ent_coef", "target_update_interval", "target_entropy",
-            "use_sde", "sde_sample_freq", "use_sde_at_warmup"),
+            "use_sde", "sde_sample_freq", "use_sde_at_warmup",
+            "n_steps"),  # SAC's n-step returns (SB3's NStepReplayBuffer), not PPO's rollout length
 }
 #: Keys RL Zoo reads itself (not algorithm arguments).
 ZOO_KEYS = ("policy", "n_envs", "n_timesteps", "normalize", "env_kwargs", "policy_kwargs")
@@ -213,6 +214,13 @@ class Trainer:
     def make_env(self, n: int, **extra: Any):
         return _make_env(self.base, self.privileged, self.env_overrides, n, **extra)
 
+    def validation_env(self, n: int, **extra: Any):
+        """The validation env: the training env's, its return in the reward's own units (the
+        reward's ``scale`` and ``termination_discount`` set to 1), so that validation returns
+        compare between files (an off-policy file scales its reward)."""
+        reward = {**dict(self.env_overrides.get("reward") or {}), "scale": 1.0, "termination_discount": 1.0}
+        return self.make_env(n, reward=reward, **extra)
+
     def training_env(self) -> Any:
         """A picklable builder of the training env stack (a pipelined run's worker builds its own)."""
         rf = self.ours.replay_failures
@@ -263,7 +271,7 @@ class Trainer:
                          policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
         start, count = self.ours.validation_range()
         callback = training_callbacks(
-            self, lambda m, env: validate_policy(m, env, self.make_env, start, count))
+            self, lambda m, env: validate_policy(m, env, self.validation_env, start, count))
         t0 = time.perf_counter() - (self.resume or {}).get("wall_time_s", 0.0)
         if self.algorithm == "PPO":
             # PPO collects whole rollouts of n_steps x n_envs: the total is rounded up to them,

@@ -1,25 +1,29 @@
 # SAC comparator: an RL Zoo hyperparameter file, loaded unchanged by
 #   python -m rl_zoo3.train --algo sac --env WaypointQuad-v0 --gym-packages wpmpc_gym -conf configs/sac/sac.yaml
 # and by `python -m experiments.train --config configs/sac/sac.yaml` (which reads `wpmpc` too).
-# The same training env and conventions as PPO (configs/ppo/ppo.yaml).
+# The training env is PPO's (configs/ppo/ppo.yaml) except for two reward fields an off-policy
+# critic needs (results/sac/README.md): a fixed scale instead of running normalization, and the
+# termination charge discounted by gamma. gamma and learning_starts: the search in
+# results/sac_tuning/ (python -m experiments.tune --config configs/sac/sac.yaml).
 WaypointQuad-v0:
   policy: MlpPolicy
-  n_envs: 32
-  n_timesteps: 10000000          # upper bound; the wall-clock budget ends the run
+  n_envs: 8
+  n_timesteps: 3000000           # upper bound; the wall-clock budget ends the run
   learning_rate: 3.0e-4
   buffer_size: 1000000
   learning_starts: 10000
   batch_size: 256
   tau: 0.005
-  gamma: 0.995                   # PPO's
-  train_freq: 1                  # every vector step (32 env steps) ...
-  gradient_steps: 2              # ... 2 gradient steps (update-bound)
+  gamma: 0.99
+  train_freq: 1                  # every vector step (8 env steps) ...
+  gradient_steps: 8              # ... 8 gradient steps: one per transition (SB3 counts train_freq per vector step)
   ent_coef: auto
-  # PPO's normalization: SB3's off-policy algorithms store raw rewards and normalize them at
-  # sampling time with the current statistics
-  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 1000.0}
-  # PPO's network sizes (the 0.4 runs' 256x256 spent 91 % of their 10 minutes in updates)
-  policy_kwargs: {net_arch: {pi: [64, 64], qf: [128, 128]}}
+  # observations normalized (replayed observations with the current statistics); rewards not:
+  # their scale is fixed by reward.scale below
+  normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
+  # 128 x 128 (PPO's critic): 2.1x the gradient steps per second of 256 x 256 at one torch thread
+  # (138 against 66 here; results/sac/README.md)
+  policy_kwargs: {net_arch: [128, 128]}
   env_kwargs:
     config: paper
     random_mission: true
@@ -30,13 +34,18 @@ WaypointQuad-v0:
     dtype: float32
     terminate_on_collision: true
     hold_time_s: 5.0
-    reward: {cross_track: 1.0, hold: 1.0}
+    # PPO's weights; scale 0.1 puts a success at 10 and a step's costs below 0.6; the termination
+    # charge as the discounted bound over the steps left (at most 4.4 / (1 - 0.99) x 0.1 = 60, not
+    # a one-step -240)
+    reward: {cross_track: 1.0, hold: 1.0, termination_discount: 0.99, scale: 0.1}
 wpmpc:
   algorithm: SAC
-  wall_clock_budget_min: 10          # PPO's budget
+  curriculum:                    # PPO's first stage, shortened in proportion to the run
+    - {until_steps: 200000, mission_options: {p_paper_like: 0.5, corner_fraction: 0.5, leg_offset_m: 0.6, speed_m_s: [1.0, 5.0], max_disturbance_n: 0.5}}
+  wall_clock_budget_min: 60
   torch_threads: 2
-  adapt_torch_threads: true      # before each update, at most the cores other processes left free
+  adapt_torch_threads: true
   validation_seeds: {start: 200000, count: 256}
-  eval_freq_steps: 200000
-  checkpoint_freq_steps: 2000000
+  eval_freq_steps: 50000
+  checkpoint_freq_steps: 200000
   tensorboard: false
