@@ -1,0 +1,127 @@
+algorithm: SAC
+library: stable-baselines3 2.9.2
+seed: 0
+config_file: results/sac_tuning/nstep3.yaml
+hyperparameters:
+  policy: MlpPolicy
+  n_envs: 8
+  n_timesteps: 3000000
+  learning_rate: 0.0003
+  buffer_size: 1000000
+  learning_starts: 30000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.98
+  train_freq: 1
+  gradient_steps: 8
+  ent_coef: auto
+  normalize:
+    norm_obs: true
+    norm_reward: false
+    clip_obs: 10.0
+  policy_kwargs:
+    net_arch:
+    - 128
+    - 128
+    use_sde: false
+  env_kwargs:
+    config: paper
+    random_mission: true
+    mission_options:
+      p_paper_like: 0.5
+      speed_m_s:
+      - 1.0
+      - 6.0
+      max_disturbance_n: 0.7
+    initial_position_noise_m: 0.2
+    observation: rl
+    normalize_actions: true
+    dtype: float32
+    terminate_on_collision: true
+    hold_time_s: 5.0
+    reward:
+      cross_track: 1.0
+      hold: 1.0
+      termination_discount: 0.98
+      scale: 0.1
+  n_steps: 3
+wpmpc:
+  algorithm: SAC
+  curriculum:
+  - until_steps: 200000
+    mission_options:
+      p_paper_like: 0.5
+      corner_fraction: 0.5
+      leg_offset_m: 0.6
+      speed_m_s:
+      - 1.0
+      - 5.0
+      max_disturbance_n: 0.5
+  wall_clock_budget_min: 60
+  torch_threads: 1
+  adapt_torch_threads: false
+  validation_seeds:
+    start: 200000
+    count: 256
+  eval_freq_steps: 50000
+  checkpoint_freq_steps: 200000
+  tensorboard: false
+  max_action_std: null
+  privileged_critic: false
+  pipelined: false
+  replay_failures: null
+  safety_filter: null
+env:
+  random_mission: true
+  mission_options:
+    p_paper_like: 0.5
+    speed_m_s:
+    - 1.0
+    - 6.0
+    max_disturbance_n: 0.7
+  initial_position_noise_m: 0.2
+  observation: rl
+  normalize_actions: true
+  dtype: float32
+  terminate_on_collision: true
+  hold_time_s: 5.0
+  reward:
+    cross_track: 1.0
+    hold: 1.0
+    termination_discount: 0.98
+    scale: 0.1
+  config: paper
+observation_layout: rl@3
+wpmpc_gym_version: 0.5.0
+commit: 421d86548caaa5ab38f1b1144633728e3982ca0b
+normalize: true
+env_steps: 80000
+wall_time_s: 442.2
+env_steps_per_s: 180.9
+time_split_s:
+  rollout: 10.6
+  update: 428.4
+  validation: 2.5
+best_validation_success: 0.0
+best_at_steps: 80000
+last_validation_success: 0.0
+last_validation_collided: 0.03125
+first_at_97_percent: null
+training_episodes: 493
+training_episodes_collided: 13
+validation_seeds:
+  start: 200000
+  count: 256
+train_seed_base: 10000000
+machine:
+  platform: Linux-6.18.44-fc-v2836-x86_64-with-glibc2.36
+  processor: x86_64
+  cpus: 2
+  python: 3.11.7
+  torch: 2.13.0+cpu
+  torch_threads: 1
+files:
+  last_model.zip: sha256:2326ef9982d302c684a555dfd51ae234f4af877a7ded09134442c601102b175c
+  last_vecnormalize.pkl: sha256:b2e55c19bd8bea89123d1de19985c92236af0cb42d500c1e9d0595da393f6fa2
+  model.zip: sha256:2326ef9982d302c684a555dfd51ae234f4af877a7ded09134442c601102b175c
+  vecnormalize.pkl: sha256:b2e55c19bd8bea89123d1de19985c92236af0cb42d500c1e9d0595da393f6fa2
