@@ -4,6 +4,7 @@ turns which on by default."""
 
 import gymnasium as gym
 import numpy as np
+import pytest
 
 import wpmpc_gym  # noqa: F401
 from agents import MPCAgent
@@ -98,6 +99,36 @@ def test_the_thrust_authority_study_writes_its_table(tmp_path):
     from experiments.studies import thrust_authority
 
     out = tmp_path / "t.md"
-    thrust_authority.main(["--missions", "1", "--out", str(out)])
+    thrust_authority.main(["--missions", "1", "--out", str(out), "--grid", str(tmp_path / "none")])
     text = out.read_text()
     assert text.count("| nominal |") == 2 and text.count("| push 1.0 N |") == 2
+
+
+def test_the_push_read_back_is_the_one_the_grid_flew():
+    """The authority table resets the push 1.0 N cell's env with a mission's seed: that env is
+    the one the evaluation builds from the grid's scenario file, so the push is the flown one."""
+    import gymnasium as gym
+
+    from experiments.evaluation.scenarios import load_scenarios
+    from experiments.studies.thrust_authority import push_authority_left
+
+    base, scenarios, _ = load_scenarios("configs/scenarios/robustness.yaml")
+    cell = [sc for sc in scenarios if sc.labels.get("cell") == "push 1.0 N"][:3]
+    for sc in cell:
+        env = gym.make("WaypointQuad-v0", config=str(base), **sc.env, vehicle=sc.vehicle)
+        _, info = env.reset(seed=sc.seed)
+        push = np.asarray(info["push_n"])
+        assert np.hypot(push[0], push[1]) == pytest.approx(1.0)
+        assert push_authority_left(sc.seed) == 1.0 - np.max(np.abs(push[:2]))
+
+
+def test_the_robustness_report_counts_collisions(tmp_path):
+    """episodes.csv writes booleans as yes/no: the grid's rates read them as such (its first
+    version compared them with "True" and counted no collision at all)."""
+    from experiments.studies.robustness import rates, read
+
+    head = "cell,seed,waypoints_reached,n_waypoints,collision,position_box_violations,cross_track_rms_m\n"
+    rows = ["a,1,3,3,no,0,0.1", "a,2,3,3,yes,0,0.1", "a,3,2,3,no,1,0.1", "a,4,3,3,no,0,0.1"]
+    (tmp_path / "episodes.csv").write_text(head + "\n".join(rows) + "\n")
+    r = rates(read(tmp_path)["a"])
+    assert r["success"][0] == 50.0 and r["collided"][0] == 25.0 and r["left box"][0] == 25.0

@@ -180,6 +180,28 @@ def timing_markdown(episodes: list) -> str:
             f"{np.nanmax([e.metrics['compute_max_ms'] for e in episodes]):.3f} ms\n")
 
 
+def parse_value(v: str) -> Any:
+    """A value of episodes.csv as ``_fmt`` wrote it: yes/no as bool, then int, float or the text."""
+    if v in ("yes", "no"):
+        return v == "yes"
+    try:
+        return int(v)
+    except ValueError:
+        try:
+            return float(v)
+        except ValueError:
+            return v
+
+
+def read_episodes_csv(path: Any) -> list[dict]:
+    """The rows of an ``episodes.csv``, typed (``parse_value``): the metrics of each episode, as
+    the report functions (``success``, ``AGGREGATES``) read them."""
+    import csv
+
+    with open(path, newline="") as fh:
+        return [{k: parse_value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
 def _fmt(v: Any) -> str:
     if isinstance(v, (bool, np.bool_)):
         return "yes" if v else "no"

@@ -25,14 +25,13 @@ then writes
 from __future__ import annotations
 
 import argparse
-import csv
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
 from ..evaluation.evaluate import write_outputs
-from ..evaluation.report import AGGREGATES, bootstrap_ci, success
+from ..evaluation.report import AGGREGATES, bootstrap_ci, read_episodes_csv, success
 from ..evaluation.runner import evaluate
 
 TIERS = ("easy", "medium", "hard")
@@ -85,24 +84,6 @@ def _rates(rows: list[dict]) -> dict[str, tuple[float, float, float]]:
         if a.short in ROWS:
             out[a.short] = bootstrap_ci(np.array([a.fn(r) for r in rows]), a.stat)
     return out
-
-
-def _value(v: str):
-    """A value of episodes.csv (booleans are written yes/no)."""
-    if v in ("yes", "no"):
-        return v == "yes"
-    try:
-        return int(v)
-    except ValueError:
-        try:
-            return float(v)
-        except ValueError:
-            return v
-
-
-def _rows(episodes_csv: Path) -> list[dict]:
-    with open(episodes_csv, newline="") as fh:
-        return [{k: _value(v) for k, v in r.items()} for r in csv.DictReader(fh)]
 
 
 def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: str, sub: str) -> list:
@@ -213,7 +194,7 @@ def _tables(out: Path, agents: list) -> None:
             f = out / folder / sub / "episodes.csv"
             if not f.is_file():
                 continue
-            rows = _rows(f)
+            rows = read_episodes_csv(f)
             causes = Counter(cause(m) for m in rows if not success(m))
             fail_lines.append(f"| {label} | {sum(causes.values())} / {len(rows)} | "
                               + ", ".join(f"{c} {n}" for c, n in causes.most_common()) + " |")
@@ -223,7 +204,7 @@ def _tables(out: Path, agents: list) -> None:
             f = out / folder / sub / "episodes.csv"
             if not f.is_file():
                 continue
-            rows = _rows(f)
+            rows = read_episodes_csv(f)
             r = _rates(rows)
             cells = [f"{r[k][0]:.0f} [{r[k][1]:.0f}, {r[k][2]:.0f}]" for k in ROWS]
             clear = np.nanmedian([float(m["min_clearance_m"]) for m in rows])

@@ -19,13 +19,12 @@ level, one line per agent, the nominal cell as every axis's first point.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from ..evaluation.report import bootstrap_ci
+from ..evaluation.report import bootstrap_ci, read_episodes_csv, success
 
 SCENARIOS = "configs/scenarios/robustness.yaml"
 #: (folder, label, evaluate arguments); the PPO run is the comparison's chosen one
@@ -57,18 +56,19 @@ AXES: dict[str, list[tuple[str, float]]] = {
 
 
 def read(folder: Path) -> dict[str, list[dict]]:
-    """episodes.csv rows by cell label."""
+    """episodes.csv rows (typed: yes/no as bool) by cell label."""
     out: dict[str, list[dict]] = {}
-    with open(folder / "episodes.csv") as f:
-        for row in csv.DictReader(f):
-            out.setdefault(row["cell"], []).append(row)
+    for row in read_episodes_csv(folder / "episodes.csv"):
+        out.setdefault(str(row["cell"]), []).append(row)
     return out
 
 
 def rates(rows: list[dict]) -> dict[str, tuple[float, float, float]]:
-    succ = np.array([100.0 * (int(r["waypoints_reached"]) == int(r["n_waypoints"]) and r["collision"] != "True")
-                     for r in rows])
-    col = np.array([100.0 * (r["collision"] == "True") for r in rows])
+    """Success, collided and left-the-box rates (%) and the median cross-track, with intervals;
+    ``rows`` typed as ``read`` returns them (the CSV's collision column is yes/no: read as text,
+    every collision counted as none, which this study's first report did)."""
+    succ = np.array([100.0 * success(r) for r in rows])
+    col = np.array([100.0 * bool(r["collision"]) for r in rows])
     box = np.array([100.0 * (int(r["position_box_violations"]) > 0) for r in rows])
     ct = np.array([float(r["cross_track_rms_m"]) for r in rows])
     return {"success": bootstrap_ci(succ, "mean"), "collided": bootstrap_ci(col, "mean"),

@@ -12,6 +12,13 @@ agent, on the first missions of the robustness grid's nominal and 1.0 N push cel
 control step, the larger of |f_x| and |f_y| of ``info["thrust_realized_n"]`` (the rotors' thrust
 vector at the end of the step, G), its median, 95th percentile and maximum, and the share of
 steps beyond 1.05 N.
+
+Then, from the robustness grid's own episodes (``results/robustness/<agent>/episodes.csv``, the
+100 missions of the 1.0 N push cell, flown by ``experiments.studies.robustness``), each agent's
+success against the authority the push leaves in the box: 1 N minus the push's larger horizontal
+component (the push's direction is drawn per episode; it is read back here by resetting the
+cell's env with the mission's seed, the draw the grid flew). A push along an axis leaves the
+box nothing on that axis to hold against it.
 """
 
 from __future__ import annotations
@@ -54,10 +61,47 @@ def realized(agent_name: str, extra: dict, missions: int) -> np.ndarray:
     return np.array(out)
 
 
+#: Bins of the authority the 1.0 N push leaves on its stronger axis, N: [low, high).
+AUTHORITY_BINS = ((0.0, 0.05), (0.05, 0.1), (0.1, 0.2), (0.2, 0.3))
+#: The grid's agent folders (results/robustness/<folder>) and their names in the table.
+GRID_AGENTS = {"mpc_predictive": "predictive MPC", "ppo": "PPO (results/ppo)",
+               "ppo_robust": "PPO trained randomized"}
+
+
+def push_authority_left(seed: int) -> float:
+    """1 N minus the larger horizontal component of the push the 1.0 N cell draws for ``seed``."""
+    env = gym.make("WaypointQuad-v0", config="paper", random_mission=True, initial_position_noise_m=0.2,
+                   mission_options={"p_disturbance": 0.0}, push_force_n=1.0)
+    _, info = env.reset(seed=seed)
+    return 1.0 - float(np.max(np.abs(np.asarray(info["push_n"])[:2])))
+
+
+def authority_rows(grid: Path) -> list[str]:
+    """Success per authority bin and agent, from the grid's push 1.0 N episodes."""
+    from ..evaluation.report import read_episodes_csv, success
+
+    rows: list[str] = []
+    left: dict[int, float] = {}
+    for folder, name in GRID_AGENTS.items():
+        path = grid / folder / "episodes.csv"
+        if not path.is_file():
+            continue
+        eps = [r for r in read_episodes_csv(path) if r["cell"] == "push 1.0 N"]
+        ok = np.array([success(r) for r in eps])
+        a = np.array([left.setdefault(int(r["seed"]), push_authority_left(int(r["seed"]))) for r in eps])
+        cells = []
+        for lo, hi in AUTHORITY_BINS:
+            m = (a >= lo) & (a < hi)
+            cells.append(f"{int(ok[m].sum())} / {int(m.sum())}" if m.any() else "-")
+        rows.append(f"| {name} | " + " | ".join(cells) + f" | {int(ok.sum())} / {len(ok)} |")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--missions", type=int, default=20)
     ap.add_argument("--out", default="results/robustness/thrust_authority.md")
+    ap.add_argument("--grid", default="results/robustness", help="the robustness grid's agent folders")
     args = ap.parse_args(argv)
     rows = []
     for cell, extra in CELLS.items():
@@ -72,6 +116,15 @@ def main(argv: list[str] | None = None) -> int:
              f"{SEED0}-{SEED0 + args.missions - 1}; the box allows 1 N on each horizontal axis.", "",
              "| cell | agent | control steps | median max(abs f_x, abs f_y) [N] | 95th percentile | max | "
              "steps beyond 1.05 N [%] |", "|---|---|---|---|---|---|---|", *rows, ""]
+    auth = authority_rows(Path(args.grid))
+    if auth:
+        lines += ["## The 1.0 N push cell by the authority the push leaves", "",
+                  f"Missions succeeded / flown in the grid's push 1.0 N cell (`{args.grid}/<agent>/episodes.csv`), "
+                  "by the authority the push leaves in the box on its stronger horizontal axis (1 N minus "
+                  "that component; the push's direction drawn per episode, read back by a reset with "
+                  "the mission's seed).", "",
+                  "| agent | " + " | ".join(f"[{lo:.2f}, {hi:.2f}) N" for lo, hi in AUTHORITY_BINS) + " | all |",
+                  "|---|" + "---|" * (len(AUTHORITY_BINS) + 1), *auth, ""]
     from wpmpc_gym.files import write_atomic
 
     write_atomic(Path(args.out), "\n".join(lines))
