@@ -290,3 +290,18 @@ def test_the_hold_split_of_the_cross_track_error(tmp_path):
                  "--limit", "1", "--out", str(out)]) == 0
     row = out.read_text().splitlines()[-1]
     assert row.startswith("| velocity |") and float(row.split("|")[2]) == pytest.approx(m["all"], abs=0.005)
+
+
+def test_a_learner_that_did_not_learn_the_task_stays_out_of_the_headline_tables(tmp_path):
+    """compare.learned_the_task: the chosen run's best validation success against
+    HEADLINE_MIN_VALIDATION, read from its run.yaml."""
+    import yaml
+
+    from experiments.studies import compare
+
+    for name, best in (("good", compare.HEADLINE_MIN_VALIDATION), ("bad", compare.HEADLINE_MIN_VALIDATION - 0.01)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "run.yaml").write_text(yaml.safe_dump(
+            {"best_validation_success": best, "best_at_steps": 1, "env_steps": 1, "wall_time_s": 1.0,
+             "validation_seeds": {"start": 200000, "count": 256}}))
+    assert compare.learned_the_task(tmp_path / "good") and not compare.learned_the_task(tmp_path / "bad")

@@ -50,6 +50,10 @@ SETS: list[tuple[str, tuple[str, ...]]] = [("heldout", HELDOUT), ("fresh", (FRES
                                            ("adversarial", (ADVERSARIAL,))]
 #: Missions per rliable task (consecutive seeds of a set).
 TASK_BLOCK = 10
+#: A learned algorithm's chosen seed is a row of the headline tables only if its run learned the
+#: task (best validation success at least this; run.yaml): a learner that did not is reported
+#: across its seeds in its own section (issue 34: "keep SAC out of the headline table").
+HEADLINE_MIN_VALIDATION = 0.9
 
 #: (label, agent spec, MPC overrides)
 MPC_AGENTS: list[tuple[str, str, dict]] = [
@@ -331,6 +335,13 @@ def chosen_seed(runs_dir: Path) -> int | None:
     return int(f.read_text().split()[0]) if f.is_file() else None
 
 
+def learned_the_task(run: Path) -> bool:
+    """The run's best validation success reached HEADLINE_MIN_VALIDATION (its run.yaml)."""
+    from ..training.train import read_run
+
+    return float(read_run(run / "run.yaml")["best_validation_success"]) >= HEADLINE_MIN_VALIDATION
+
+
 def trained_seeds(runs_dir: Path) -> list[int]:
     return sorted(int(p.name[4:]) for p in runs_dir.glob("seed*") if (p / "run.yaml").is_file()
                   and (p / "model.zip").is_file())
@@ -342,6 +353,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1, help="local worker processes")
     ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (seed*/)")
     ap.add_argument("--sac", default="results/sac", help="folder of the SAC runs (seed*/)")
+    ap.add_argument("--robustness", default="results/robustness",
+                    help="the robustness grid's agent folders (read, not flown: experiments.studies.robustness)")
     ap.add_argument("--out", default="results/comparison",
                     help="folder of the per-agent results; the table goes beside it (<out>.md)")
     ap.add_argument("--overwrite", action="store_true",
@@ -376,10 +389,13 @@ def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
     """Fly every agent over every set into the claimed ``out`` and write the table."""
     agents = [*MPC_AGENTS]
     learned: dict[str, tuple[Path, list[int], int | None]] = {}
+    headless: list[str] = []  # algorithms whose chosen run did not learn the task
     for algo, folder in (("PPO", Path(args.ppo)), ("SAC", Path(args.sac))):
         seeds, chosen = trained_seeds(folder), chosen_seed(folder)
         learned[algo] = (folder, seeds, chosen)
-        if chosen is not None:
+        if chosen is not None and not learned_the_task(folder / f"seed{chosen}"):
+            headless.append(algo)
+        elif chosen is not None:
             agents.append((f"{algo} (seed {chosen}, chosen on validation)", str(folder / f"seed{chosen}"), {}))
             if algo == "PPO":
                 last = folder / f"seed{chosen}" / "last_model.zip"
@@ -400,7 +416,7 @@ def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
     spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
     for algo, (folder, seeds, chosen) in learned.items():
         for s_ in seeds:
-            shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen else None
+            shown = f"{algo} (seed {s_}, chosen on validation)" if s_ == chosen and algo not in headless else None
             runs: dict[str, list[Episode]] = {}
             if shown is None:
                 agent_folders.add(f"{algo.lower()}_seed{s_}")
@@ -447,9 +463,16 @@ def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
              "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
              *table([row(k, v) for k, v in results["adversarial"].items()]), ""]
     lines += filter_section(results)
+    from .robustness import summary_section
+
+    lines += summary_section(Path(args.robustness))
     for algo, per_seed in spread.items():
         if per_seed:
-            lines += [f"## {algo} across training seeds", "", *seed_spread(algo, per_seed), ""]
+            note = ([f"Not in the tables above: its chosen run (seed {learned[algo][2]}) did not learn the task "
+                     f"(best validation success below {HEADLINE_MIN_VALIDATION:.0%}; "
+                     f"`{learned[algo][0]}/README.md` says what was tried).", ""]
+                    if algo in headless else [])
+            lines += [f"## {algo} across training seeds", "", *note, *seed_spread(algo, per_seed), ""]
     if args.videos:
         specs = {label: (spec, mpc) for label, spec, mpc in agents
                  if label in ("MPC, predictive avoidance", "MPC, paper rule, beta = 0.5 m") or "chosen" in label}

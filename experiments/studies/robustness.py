@@ -38,10 +38,13 @@ AGENTS: list[tuple[str, str, list[str]]] = [
     ("ppo", "PPO (results/ppo, CHOSEN)", ["--agent", "results/ppo/seed{chosen}"]),
     ("ppo_robust", "PPO trained in the randomized family (results/ppo_robust, CHOSEN)",
      ["--agent", "results/ppo_robust/seed{chosen_robust}"]),
+    ("ppo_filtered", "PPO (results/ppo, CHOSEN) under the safety filter (agents.SafetyFilter)",
+     ["--agent", "filtered:results/ppo/seed{chosen}"]),
 ]
 #: the curves' legend: short names of the agents' labels
 SHORT = {label: short for (_, label, _), short in zip(AGENTS, ("predictive MPC", "MPC without its real-world parts",
-                                                              "MPC + disturbance estimate", "PPO", "PPO, randomized"))}
+                                                              "MPC + disturbance estimate", "PPO", "PPO, randomized",
+                                                              "PPO under the filter"))}
 #: the curves: axis -> [(cell label, level)], the nominal cell first
 AXES: dict[str, list[tuple[str, float]]] = {
     "mass factor": [("nominal", 1.0), ("mass x0.75", 0.75), ("mass x1.25", 1.25), ("mass x1.5", 1.5)],
@@ -141,6 +144,32 @@ def report(out: Path, agents: list[tuple[str, str]]) -> str:
     plt.close(fig)
     lines += ["![success against each perturbation](robustness.png)", ""]
     return "\n".join(lines)
+
+
+#: The comparison's summary columns: (folder, short name).
+SUMMARY = (("mpc_predictive", "predictive MPC"), ("ppo", "PPO (shipped)"), ("ppo_robust", "PPO, randomized"),
+           ("ppo_filtered", "PPO under the safety filter"))
+
+
+def summary_section(grid: Path) -> list[str]:
+    """The comparison's section on the grid: success / collided (%) per cell for the predictive
+    MPC and the two PPO runs, from the grid's episodes (empty if the grid was not flown)."""
+    data = {name: read(grid / f) for f, name in SUMMARY if (grid / f / "episodes.csv").is_file()}
+    if not data:
+        return []
+    cells = list(next(iter(data.values())))
+    lines = ["## Off the nominal world: the robustness grid (100 missions per cell)", "",
+             f"From `{grid}/<agent>/episodes.csv` (`python -m experiments.studies.robustness`; every agent, "
+             f"the intervals and the curves in `{grid}/grid.md`, the discussion in `{grid}/README.md`). "
+             "Cells: success / collided, % of the same 100 random missions (seeds 940000-940099).", "",
+             "| cell | " + " | ".join(data) + " |", "|---|" + "---|" * len(data)]
+    for c in cells:
+        vals = []
+        for by_cell in data.values():
+            r = rates(by_cell[c]) if c in by_cell else None
+            vals.append(f"{r['success'][0]:.0f} / {r['collided'][0]:.0f}" if r else "-")
+        lines.append(f"| {c} | " + " | ".join(vals) + " |")
+    return lines + [""]
 
 
 def trial(cell: str, missions: int, options: dict, workers: int) -> str:
