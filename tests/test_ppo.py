@@ -154,6 +154,10 @@ def test_train_save_reload_through_the_evaluation_and_fly(tmp_path, algo):
         assert float(last["policy_std"]) == pytest.approx(float(torch.exp(log_std.detach()).mean()), abs=1e-3)
     else:
         assert last["policy_std"] == ""
+        from experiments.studies.offpolicy import critic_check
+
+        c = critic_check(run, 2)  # the critic against the returns it flew (the study's check)
+        assert c["steps"] > 0 and np.isfinite(c["mean_g"]) and -1.0 <= c["correlation"] <= 1.0
     text = (run / "run.yaml").read_text()
     assert "&id" not in text and "*id" not in text  # shared mappings written out, not aliased
     assert yaml.safe_load(text)["env"]["hold_time_s"] == meta["hyperparameters"]["env_kwargs"]["hold_time_s"]

@@ -10,6 +10,17 @@ env steps to the target, SAC over PPO: the issue's sample-efficiency figure) and
 ``<sac>/learning.png`` (success against env steps, log scale, and against wall minutes).
 A run that never reaches the target counts as its last env step in neither median: the table
 says "never" and the ratio is given over the runs that did, with their count.
+
+    python -m experiments.studies.offpolicy --critic results/sac/seed0 [--missions 64]
+
+checks the critic (the issue's diagnostic of the earlier setup, whose critic did not learn the
+value: correlation about -0.1): the run's policy flies ``--missions`` missions of the training
+env (its env section, training rules and reward: terminate on collision, the 5 s hold, the
+scaled reward), seeds from the validation range; at every step the critics' min Q(s, a) is set
+against the discounted return the episode actually collected from that step on (gamma the
+run's), over the steps whose return is known: episodes that terminated, or steps at least 250
+control steps before a truncation (gamma^250 < 1 %). Prints their correlation and the mean of
+Q - G (soft Q includes the entropy bonus the deterministic flight does not collect).
 """
 
 from __future__ import annotations
@@ -109,12 +120,76 @@ def _figure(groups: dict[str, list[Path]], png: Path, target: float) -> None:
     fig.savefig(png)
 
 
+def critic_check(run: Path, missions: int, seed0: int = 200000) -> dict:
+    """Correlation and mean difference of the critics' Q with the realized discounted return."""
+    import torch
+
+    from agents.learned import LearnedAgent
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    from ..training.train import read_run
+
+    meta = read_run(run / "run.yaml")
+    hyper = meta["hyperparameters"]
+    gamma = float(hyper.get("gamma", 0.99))
+    env_kwargs = dict(hyper.get("env_kwargs") or {})
+    base = env_kwargs.pop("config", None)
+    agent = LearnedAgent.load(run)
+    env = WaypointQuadSB3VecEnv(missions, config=base, **env_kwargs)
+    env.seed(seed0)
+    obs = env.reset()
+    done = np.zeros(missions, bool)
+    q_rows: list[list[float]] = [[] for _ in range(missions)]
+    r_rows: list[list[float]] = [[] for _ in range(missions)]
+    truncated = np.zeros(missions, bool)
+    model = agent.model
+    while not done.all():
+        mean, var = agent.obs_mean, agent.obs_var
+        o = obs if mean is None or var is None else np.clip(
+            (obs - mean) / np.sqrt(var + agent.epsilon), -agent.clip_obs, agent.clip_obs)
+        act, _ = model.predict(o.astype(np.float32), deterministic=True)
+        with torch.no_grad():
+            qs = model.critic(torch.as_tensor(o, dtype=torch.float32), torch.as_tensor(act, dtype=torch.float32))
+            q = torch.min(torch.cat(qs, dim=1), dim=1).values.numpy()
+        obs, r, d, infos = env.step(act)
+        for i in np.nonzero(~done)[0]:
+            q_rows[i].append(float(q[i]))
+            r_rows[i].append(float(r[i]))
+            if d[i]:
+                done[i] = True
+                truncated[i] = bool(infos[i].get("TimeLimit.truncated", False))
+    env.close()
+    qs_all, gs_all = [], []
+    for m in range(missions):
+        rr = np.array(r_rows[m])
+        g = np.zeros(len(rr))
+        acc = 0.0
+        for k in range(len(rr) - 1, -1, -1):
+            acc = rr[k] + gamma * acc
+            g[k] = acc
+        keep = int(len(rr) - 250 if truncated[m] else len(rr))
+        qs_all += q_rows[m][:max(keep, 0)]
+        gs_all += list(g[:max(keep, 0)])
+    qa, ga = np.array(qs_all), np.array(gs_all)
+    return {"steps": len(qa), "correlation": float(np.corrcoef(qa, ga)[0, 1]),
+            "mean_q_minus_g": float(np.mean(qa - ga)), "mean_g": float(np.mean(ga)),
+            "terminated": int((~truncated).sum()), "missions": missions}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m experiments.studies.offpolicy", description=__doc__.split("\n")[0])
     ap.add_argument("--sac", default="results/sac", help="folder of the off-policy runs (seed*/)")
     ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (seed*/)")
     ap.add_argument("--target", type=float, default=0.9, help="the validation success to reach, (0, 1]")
+    ap.add_argument("--critic", default=None, help="a run folder: check its critic against realized returns")
+    ap.add_argument("--missions", type=int, default=64, help="missions of the critic check")
     args = ap.parse_args(argv)
+    if args.critic is not None:
+        c = critic_check(Path(args.critic), args.missions)
+        print(f"{args.critic}: {c['steps']} steps of {c['missions']} missions ({c['terminated']} terminated): "
+              f"corr(Q, G) = {c['correlation']:.3f}, mean Q - G = {c['mean_q_minus_g']:.2f} "
+              f"(mean G {c['mean_g']:.2f}, in the training reward's units)")
+        return 0
     if not 0 < args.target <= 1:
         ap.error(f"--target must be in (0, 1], got {args.target}")
     try:
