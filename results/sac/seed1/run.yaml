@@ -1,0 +1,129 @@
+algorithm: SAC
+library: stable-baselines3 2.9.2
+seed: 1
+config_file: configs/sac/sac.yaml
+hyperparameters:
+  policy: MlpPolicy
+  n_envs: 8
+  n_timesteps: 3000000
+  learning_rate: 0.0003
+  buffer_size: 1000000
+  learning_starts: 30000
+  batch_size: 256
+  tau: 0.005
+  gamma: 0.98
+  n_steps: 5
+  train_freq: 1
+  gradient_steps: 8
+  ent_coef: auto
+  normalize:
+    norm_obs: true
+    norm_reward: false
+    clip_obs: 10.0
+  policy_kwargs:
+    net_arch:
+    - 128
+    - 128
+    use_sde: false
+  env_kwargs:
+    config: paper
+    random_mission: true
+    mission_options:
+      p_paper_like: 0.5
+      speed_m_s:
+      - 1.0
+      - 6.0
+      max_disturbance_n: 0.7
+    initial_position_noise_m: 0.2
+    observation: rl
+    normalize_actions: true
+    dtype: float32
+    terminate_on_collision: true
+    hold_time_s: 5.0
+    reward:
+      cross_track: 1.0
+      hold: 1.0
+      termination_discount: 0.98
+      scale: 0.1
+wpmpc:
+  algorithm: SAC
+  curriculum:
+  - until_steps: 200000
+    mission_options:
+      p_paper_like: 0.5
+      corner_fraction: 0.5
+      leg_offset_m: 0.6
+      speed_m_s:
+      - 1.0
+      - 5.0
+      max_disturbance_n: 0.5
+  wall_clock_budget_min: 80
+  torch_threads: 1
+  adapt_torch_threads: true
+  validation_seeds:
+    start: 200000
+    count: 256
+  eval_freq_steps: 50000
+  checkpoint_freq_steps: 200000
+  tensorboard: false
+  max_action_std: null
+  privileged_critic: false
+  pipelined: false
+  replay_failures: null
+  safety_filter: null
+env:
+  random_mission: true
+  mission_options:
+    p_paper_like: 0.5
+    speed_m_s:
+    - 1.0
+    - 6.0
+    max_disturbance_n: 0.7
+  initial_position_noise_m: 0.2
+  observation: rl
+  normalize_actions: true
+  dtype: float32
+  terminate_on_collision: true
+  hold_time_s: 5.0
+  reward:
+    cross_track: 1.0
+    hold: 1.0
+    termination_discount: 0.98
+    scale: 0.1
+  config: paper
+observation_layout: rl@3
+wpmpc_gym_version: 0.5.0
+commit: 80ffe86b8b9bcf697441c4571ad3010125574377
+normalize: true
+env_steps: 405568
+wall_time_s: 4800.1
+env_steps_per_s: 84.5
+time_split_s:
+  rollout: 93.0
+  update: 4686.4
+  validation: 19.9
+best_validation_success: 0.1953125
+best_at_steps: 405568
+last_validation_success: 0.1953125
+last_validation_collided: 0.0234375
+first_at_97_percent: null
+training_episodes: 1539
+training_episodes_collided: 46
+validation_seeds:
+  start: 200000
+  count: 256
+train_seed_base: 20000000
+machine:
+  platform: Linux-6.18.44-fc-v2836-x86_64-with-glibc2.36
+  processor: x86_64
+  cpus: 2
+  python: 3.11.7
+  torch: 2.13.0+cpu
+  torch_threads: 1
+  updates_by_torch_threads:
+    1: 50695
+files:
+  last_model.zip: sha256:cb863685fc81c27e0f8a65ef3b2f3bb1f98ec13821d050a15ba9d1c713ff3f1d
+  last_vecnormalize.pkl: sha256:e4f2c925cf5fcad899bc1bdd11e70fd969337d69a1c2cbd937d77b92656d95b7
+  model.zip: sha256:cb863685fc81c27e0f8a65ef3b2f3bb1f98ec13821d050a15ba9d1c713ff3f1d
+  vecnormalize.pkl: sha256:e4f2c925cf5fcad899bc1bdd11e70fd969337d69a1c2cbd937d77b92656d95b7
