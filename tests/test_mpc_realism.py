@@ -89,8 +89,8 @@ def test_the_robustness_study_flies_a_cell_and_draws_its_report(tmp_path):
             w = csv.writer(f)
             w.writerow(cols)
             for cell, ok in (("nominal", 3), ("push 1.0 N", 1)):
-                w.writerow([cell, ok, 3, "False", 0, 0.5])
-                w.writerow([cell, 3, 3, "False", 0, 0.4])
+                w.writerow([cell, ok, 3, "no", 0, 0.5])  # booleans as the evaluation writes them
+                w.writerow([cell, 3, 3, "no", 0, 0.4])
     text = study.report(tmp_path, [("mpc_predictive", "MPC"), ("ppo", "PPO")])
     assert "| push 1.0 N | 50 [" in text and (tmp_path / "robustness.png").exists()
 
@@ -132,3 +132,6 @@ def test_the_robustness_report_counts_collisions(tmp_path):
     (tmp_path / "episodes.csv").write_text(head + "\n".join(rows) + "\n")
     r = rates(read(tmp_path)["a"])
     assert r["success"][0] == 50.0 and r["collided"][0] == 25.0 and r["left box"][0] == 25.0
+    (tmp_path / "episodes.csv").write_text(head + "a,1,3,3,False,0,0.1\n")  # not the CSV's format
+    with pytest.raises(ValueError, match="collision"):
+        read(tmp_path)

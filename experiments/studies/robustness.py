@@ -62,6 +62,8 @@ def read(folder: Path) -> dict[str, list[dict]]:
     """episodes.csv rows (typed: yes/no as bool) by cell label."""
     out: dict[str, list[dict]] = {}
     for row in read_episodes_csv(folder / "episodes.csv"):
+        if not isinstance(row["collision"], bool):  # a text would count as a collision
+            raise ValueError(f"{folder / 'episodes.csv'}: collision must be yes or no, got {row['collision']!r}")
         out.setdefault(str(row["cell"]), []).append(row)
     return out
 
