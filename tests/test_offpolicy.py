@@ -68,6 +68,7 @@ def test_the_trainer_passes_sac_s_state_dependent_exploration_keys():
     from stable_baselines3.common.buffers import NStepReplayBuffer
 
     assert isinstance(model.replay_buffer, NStepReplayBuffer)  # n-step returns reach SAC too
+    assert model.replay_buffer.n_steps == 3 and model.replay_buffer.gamma == model.gamma
 
 
 def _fly_out_of_the_box(reward: dict) -> tuple[float, int]:
