@@ -24,8 +24,8 @@ WaypointQuad-v0:
   # observations normalized (replayed observations with the current statistics); rewards not:
   # their scale is fixed by reward.scale below
   normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
-  # 128 x 128 (PPO's critic): 2.1x the gradient steps per second of 256 x 256 at one torch thread
-  # (138 against 66 here; results/sac/README.md)
+  # 128 x 128 (PPO's critic): 1.9x the gradient steps per second of 256 x 256 at one torch thread
+  # (147 against 76, results/benchmarks_offpolicy.md)
   policy_kwargs: {net_arch: [128, 128]}
   env_kwargs:
     config: paper
