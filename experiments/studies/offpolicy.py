@@ -144,9 +144,7 @@ def critic_check(run: Path, missions: int, seed0: int = 200000) -> dict:
     truncated = np.zeros(missions, bool)
     model = agent.model
     while not done.all():
-        mean, var = agent.obs_mean, agent.obs_var
-        o = obs if mean is None or var is None else np.clip(
-            (obs - mean) / np.sqrt(var + agent.epsilon), -agent.clip_obs, agent.clip_obs)
+        o = agent.normalize(obs)  # the run's VecNormalize statistics
         act, _ = model.predict(o.astype(np.float32), deterministic=True)
         with torch.no_grad():
             qs = model.critic(torch.as_tensor(o, dtype=torch.float32), torch.as_tensor(act, dtype=torch.float32))

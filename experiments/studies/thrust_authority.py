@@ -24,6 +24,7 @@ box nothing on that axis to hold against it.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 from pathlib import Path
 
@@ -63,15 +64,21 @@ def realized(agent_name: str, extra: dict, missions: int) -> np.ndarray:
 
 #: Bins of the authority the 1.0 N push leaves on its stronger axis, N: [low, high).
 AUTHORITY_BINS = ((0.0, 0.05), (0.05, 0.1), (0.1, 0.2), (0.2, 0.3))
-#: The grid's agent folders (results/robustness/<folder>) and their names in the table.
-GRID_AGENTS = {"mpc_predictive": "predictive MPC", "ppo": "PPO (results/ppo)",
-               "ppo_robust": "PPO trained randomized"}
+@functools.lru_cache(maxsize=1)
+def _push_cell() -> tuple:
+    """(base config, one scenario) of the grid's push 1.0 N cell, from its scenario file."""
+    from ..evaluation.scenarios import load_scenarios
+    from .robustness import SCENARIOS
+
+    base, scenarios, _ = load_scenarios(SCENARIOS)
+    return base, next(sc for sc in scenarios if sc.labels.get("cell") == "push 1.0 N")
 
 
 def push_authority_left(seed: int) -> float:
-    """1 N minus the larger horizontal component of the push the 1.0 N cell draws for ``seed``."""
-    env = gym.make("WaypointQuad-v0", config="paper", random_mission=True, initial_position_noise_m=0.2,
-                   mission_options={"p_disturbance": 0.0}, push_force_n=1.0)
+    """1 N minus the larger horizontal component of the push the grid's 1.0 N cell draws for
+    ``seed``: its env built from the scenario file as the evaluation builds it, then reset."""
+    base, sc = _push_cell()
+    env = gym.make("WaypointQuad-v0", config=str(base), **sc.env, vehicle=sc.vehicle)
     _, info = env.reset(seed=seed)
     return 1.0 - float(np.max(np.abs(np.asarray(info["push_n"])[:2])))
 
@@ -79,10 +86,11 @@ def push_authority_left(seed: int) -> float:
 def authority_rows(grid: Path) -> list[str]:
     """Success per authority bin and agent, from the grid's push 1.0 N episodes."""
     from ..evaluation.report import read_episodes_csv, success
+    from .robustness import SUMMARY
 
     rows: list[str] = []
     left: dict[int, float] = {}
-    for folder, name in GRID_AGENTS.items():
+    for folder, name in SUMMARY:
         path = grid / folder / "episodes.csv"
         if not path.is_file():
             continue

@@ -13,7 +13,7 @@ storage (Optuna's multi-process mode), one torch thread each.
 
 Each trial is one training run of ``experiments.training.train`` (same env, curriculum, VecNormalize and
 validation missions as the shipped runs; seed 0) with a few hyperparameters drawn from a small
-space (``SPACE``), stopped after ``--steps`` env steps. Everything else, including
+space (``SPACES``), stopped after ``--steps`` env steps. Everything else, including
 ``n_timesteps`` (so the linear schedules decay exactly as in a full run), is the file's. The
 objective is the validation success of the policy at the end of the trial (the 256 validation
 missions of the file, disjoint from every evaluation range): "how far does a real run get in its
@@ -63,8 +63,6 @@ SAC_SPACE: dict[str, tuple[str, Any]] = {
     "learning_starts": ("int", [2000, 10000, 30000]),
 }
 SPACES = {"PPO": PPO_SPACE, "SAC": SAC_SPACE}
-#: PPO's space (the name earlier code reads)
-SPACE = PPO_SPACE
 
 
 def _initial(v: Any) -> float:
