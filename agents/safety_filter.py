@@ -70,6 +70,10 @@ class FilterConfig:
     #: chosen on the tuning set: results/safety_filter/tuning.md): the MPC's own
     #: speed-dependent activation, with plan activation
     activation_radius_m: float | None = None
+    #: the most the certified plan's vertical thrust may change per control step, N (0: no
+    #: limit); the pinned check counts from the proposal, every other QP from the applied input
+    #: (``CondensedMPC.certify``'s ``ramp_m_s2``: why)
+    vertical_ramp_n: float = 0.0
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -78,7 +82,7 @@ class FilterConfig:
         if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float))
                               or not math.isfinite(r) or r <= 0):
             raise ConfigError(f"filter.activation_radius_m must be a finite number > 0 or null, got {r!r}")
-        for k in ("regularization", "margin_m", "authority"):
+        for k in ("regularization", "margin_m", "authority", "vertical_ramp_n"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigError(f"filter.{k} must be a finite number, got {v!r}")
@@ -86,6 +90,8 @@ class FilterConfig:
             raise ConfigError(f"filter.regularization must be > 0, got {self.regularization!r}")
         if self.margin_m < 0:
             raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
+        if self.vertical_ramp_n < 0:
+            raise ConfigError(f"filter.vertical_ramp_n must be >= 0 N (0: no limit), got {self.vertical_ramp_n!r}")
         if not 0 < self.authority <= 1:
             raise ConfigError(f"filter.authority must be in (0, 1], got {self.authority!r}")
 
@@ -138,7 +144,7 @@ class _CertifyingMPC(MPCAgent):
                o: np.ndarray) -> Any:
         sol, self.passed[i] = qp.certify(z, u_prev, self.targets[i], g.ybar, g.planes, g.alternatives,
                                          g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
-                                         self.fcfg.fallback == "backup")
+                                         self.fcfg.fallback == "backup", self.fcfg.vertical_ramp_n / self.mass)
         return sol
 
 

@@ -103,6 +103,42 @@ def test_certify_passes_every_input_a_feasible_plan_starts_with_and_moves_the_re
     assert moved == 30
 
 
+def test_the_vertical_ramp_bounds_every_certified_plan_and_leaves_the_other_axes_free():
+    """``certify(..., ramp_m_s2=r)``: a pinned plan's vertical input of step k stays within k r of
+    the proposal, every other plan's within (k + 1) r of u_{k-1}; off (0), the plans are those
+    of the QP without it."""
+    rng = np.random.default_rng(5)
+    filt, plain = _qp(True), _qp(True)
+    N, r = filt.N, 1.5
+    checked = {True: 0, False: 0}
+    for k in range(40):
+        y = rng.uniform(-1, 1, 3)
+        v = rng.uniform(-2, 2, 3)
+        v[0] = -1.0 if k % 2 else abs(v[0])
+        c = y[0] - (rng.uniform(0.52, 0.65) if k % 2 else rng.uniform(0.2, 1.5))
+        u_prev = np.array([0.0, 0.0, rng.uniform(-6.0, 8.0)])
+        z = np.r_[v * 0.1, u_prev * 0.1, y]
+        planes = (np.tile([1.0, 0.0, 0.0], (N, 1)), np.full(N, c))
+        ybar = np.tile(y + np.array([-3.0, 0, 6.0]), (N, 1))  # pulls up: the tracking cost wants a jump
+        target = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), u_prev[2] + rng.uniform(-3, 3)])
+        target[2] = min(max(target[2], -7.81), 10.19)
+        got, ok = filt.certify(z, u_prev, target, ybar, planes, ramp_m_s2=r)
+        if got.status.value not in ("optimal", "inaccurate"):
+            continue
+        U = u_prev + np.cumsum(got.dU.reshape(N, 3), axis=0)
+        steps = np.arange(N)
+        if ok:
+            assert np.array_equal(U[0], u_prev + (target - u_prev))
+            assert np.all(np.abs(U[:, 2] - U[0, 2]) <= steps * r + 1e-6), f"state {k}"
+        else:
+            assert np.all(np.abs(U[:, 2] - u_prev[2]) <= (steps + 1) * r + 1e-6), f"state {k}"
+        checked[ok] += 1
+        off, ok_off = filt.certify(z, u_prev, target, ybar, planes, ramp_m_s2=0.0)
+        ref, ok_ref = plain.certify(z, u_prev, target, ybar, planes)
+        assert ok_off == ok_ref and np.allclose(off.dU, ref.dU, atol=1e-9)
+    assert checked[True] > 5 and checked[False] > 5, checked
+
+
 def test_the_qp_refuses_a_state_of_the_wrong_size():
     with pytest.raises(ValueError, match="z must be"):
         _qp(False).solve(np.zeros(6), np.zeros(3), np.zeros((10, 3)), None)
@@ -161,7 +197,8 @@ def test_filter_specs_and_configs_are_checked():
         AgentSpec.parse("filtered[margin_m]:velocity")
     for bad, msg in (({"authority": 0}, "authority"), ({"margin_m": -1}, "margin_m"),
                      ({"fallback": "hope"}, "fallback"), ({"regularization": float("nan")}, "regularization"),
-                     ({"activation_radius_m": 0}, "activation_radius_m")):
+                     ({"activation_radius_m": 0}, "activation_radius_m"),
+                     ({"vertical_ramp_n": -1.0}, "vertical_ramp_n"), ({"vertical_ramp_n": "fast"}, "vertical_ramp_n")):
         with pytest.raises(ConfigError, match=msg):
             FilterConfig.from_dict(bad)
     env = gym.make("WaypointQuad-v0", **BLOCKED)

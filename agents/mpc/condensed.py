@@ -366,7 +366,8 @@ class CondensedMPC:
                 alternatives: list[Planes] | Callable[[], list[Planes]] | None = None,
                 terminal: Terminal | list[Terminal | None] | None = None,
                 v_now: np.ndarray | None = None, margin_m: float = 0.0,
-                authority: float = 1.0, backup: bool = False) -> tuple[Solution, bool]:
+                authority: float = 1.0, backup: bool = False,
+                ramp_m_s2: float = 0.0) -> tuple[Solution, bool]:
         """The safety filter's step (a QP built with ``cost="filter"``): the constraint set of
         :meth:`solve` at state z, for the proposed input ``u_target`` (3,) (m/s^2, eq. (7)).
 
@@ -387,7 +388,17 @@ class CondensedMPC:
         empty, the MPC's own rows (then the per-face alternatives, then the softened QP); with
         ``backup``, a step where no plan keeps the MPC's rows applies the next input of the last
         certified plan instead of the softened QP's (status ``backup``; the predictive safety
-        filter's fallback of Wabersich & Zeilinger), for at most N - 1 steps."""
+        filter's fallback of Wabersich & Zeilinger), for at most N - 1 steps.
+
+        ``ramp_m_s2`` > 0 (m/s^2 per step): the vertical input of step k may differ from the
+        plan's first input by at most k ``ramp_m_s2`` (the pinned check), or from u_{k-1} by
+        (k + 1) ``ramp_m_s2`` (every other QP of the step, the softened one included): a ramp
+        envelope on the input box's vertical rows. Why: the inner loop applies a thrust
+        magnitude change at once along the body axis it has, while the design model's lag is
+        per axis; a jump of the vertical thrust while tilted accelerates the vehicle sideways
+        along the old tilt (4 m/s^2 measured against the 1 m/s^2 horizontal box,
+        ``results/safety_filter/README.md``), which no decoupled model predicts. Plans that
+        ramp keep the model's error small."""
         if self.cost != "filter":
             raise ValueError("certify() needs a QP built with cost='filter'")
         d = np.asarray(u_target, dtype=float) - u_prev
@@ -411,6 +422,8 @@ class CondensedMPC:
         if np.all(d >= lo - 1e-12) and np.all(d <= hi + 1e-12):  # inside the input box
             lb_p, ub_p = lb_t.copy(), ub_t.copy()
             lb_p[i0:i0 + 3] = ub_p[i0:i0 + 3] = np.minimum(np.maximum(d, lo), hi)
+            if ramp_m_s2 > 0:  # step k within k ramps of the pinned first input
+                self._ramp(lb_p, ub_p, float(ub_p[i0 + 2]), ramp_m_s2, 0)
             res = self._guarded(self.hard, q, lb_p, ub_p, rows)
             if res.x is not None:
                 dU = res.x.copy()
@@ -420,6 +433,13 @@ class CondensedMPC:
                 return Solution(dU, Y, SolveStatus.OPTIMAL, res.status, res.iterations,
                                 res.solve_time_s), True
             iters, t = res.iterations, res.solve_time_s
+        if ramp_m_s2 > 0:  # step k within k + 1 ramps of u_{k-1}: every later QP of the step
+            lb, ub = lb.copy(), ub.copy()
+            self._ramp(lb, ub, 0.0, ramp_m_s2, 1)
+            if tightened:
+                self._ramp(lb_t, ub_t, 0.0, ramp_m_s2, 1)
+            else:
+                lb_t, ub_t = lb, ub
         if tightened:  # the nearest input of the certified set
             res = self._guarded(self.hard, q, lb_t, ub_t, rows)
             iters, t = iters + res.iterations, t + res.solve_time_s
@@ -446,6 +466,14 @@ class CondensedMPC:
         elif sol.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE, SolveStatus.ALTERNATIVE):
             self._keep_backup(u_prev, sol.dU)
         return sol, False
+
+    def _ramp(self, lb: np.ndarray, ub: np.ndarray, centre: float, ramp: float, first: int) -> None:
+        """Narrow the vertical input rows in place: step k's increment from u_{k-1} within
+        ``centre`` +- (k + ``first``) ``ramp`` (m/s^2), inside the box it had."""
+        rows = self._inp0 + 3 * np.arange(self.N) + 2
+        r = ramp * (np.arange(self.N) + first)
+        lb[rows] = np.minimum(np.maximum(lb[rows], centre - r), ub[rows])
+        ub[rows] = np.maximum(np.minimum(ub[rows], centre + r), lb[rows])
 
     def _keep_backup(self, u_prev: np.ndarray, dU: np.ndarray) -> None:
         """Keep a certified plan as the backup: its absolute inputs u_prev + cumsum(dU)."""

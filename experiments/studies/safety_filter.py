@@ -3,6 +3,7 @@ and training with the filter in the loop against training without it: ``training
 
     python -m experiments.studies.safety_filter [--workers 2] [--out results/safety_filter]
     python -m experiments.studies.safety_filter --training   # after the two runs below
+    python -m experiments.studies.safety_filter --ramp       # the vertical ramp: tuning_ramp.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -18,6 +19,12 @@ run ``results/ppo/CHOSEN`` alone, the predictive MPC alone, and the PPO policy u
 (``agents.SafetyFilter``) for each variant of the grid below, and writes one table. The rule:
 the fewest collided missions, then the highest success, then the fewest changed steps; the
 chosen variant is the filter's default (``FilterConfig``), which the table states.
+
+``--ramp`` flies the second grid (``tuning_ramp.md``), the vertical ramp of the certified plans
+(``vertical_ramp_n``: 0, 0.5, 1, 2 N per step; with the tube 0.05 m for 1 and 2) on that set and
+on ``configs/scenarios/filter_tune_stress.yaml`` (five perturbed cells of the robustness grid's
+family, 40 missions each, seeds 930200-930239), where collisions are frequent enough to tell the
+variants apart; the same rule over the 500 missions of both sets.
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -37,6 +44,12 @@ from ..evaluation.report import bootstrap_ci, success
 from ..evaluation.runner import Episode, evaluate
 
 TUNE = "configs/scenarios/filter_tune.yaml"
+STRESS = "configs/scenarios/filter_tune_stress.yaml"
+#: (label, FilterConfig items) of the ramp grid (``--ramp``)
+RAMP_VARIANTS: list[tuple[str, dict]] = [
+    (f"ramp {r} N per step, margin {m} m", {"vertical_ramp_n": r, "margin_m": m})
+    for r, m in ((0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (1.0, 0.05), (2.0, 0.05))
+]
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
     (f"margin {m} m, fallback {f}, every obstacle at every step",
@@ -75,6 +88,51 @@ def score(eps: list[Episode]) -> tuple[int, int, int]:
     m = [e.metrics for e in eps]
     return (sum(bool(x["collision"]) for x in m), sum(not success(x) for x in m),
             sum(x["filter_intervention_steps"] for x in m))
+
+
+def ramp_grid(out: Path, run: str, seed: int, workers: int) -> int:
+    """The ramp grid on the tuning set and the stress set (module docstring): ``tuning_ramp.md``."""
+    from agents.safety_filter import FilterConfig
+    from wpmpc_gym.files import write_atomic
+
+    sets = ((TUNE, "tuning set (300)"), (STRESS, "stress set (200)"))
+    rows = []
+    for label, spec, mpc in ((f"PPO (seed {seed}) alone", run, {}),
+                             ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
+        for path, name in sets:
+            eps = evaluate(path, spec, progress=False, workers=workers, mpc_overrides=mpc)
+            rows.append(summary(f"{label}, {name}", eps, False))
+            print(rows[-1], flush=True)
+    scored = []
+    for label, options in RAMP_VARIANTS:
+        both: list[Episode] = []
+        for path, name in sets:
+            eps = evaluate(path, spec_of(run, options), progress=False, workers=workers)
+            rows.append(summary(f"PPO under the filter: {label}, {name}", eps, True))
+            print(rows[-1], flush=True)
+            both += eps
+        scored.append((score(both), label, options))
+    best = min(scored, key=lambda t: t[0])
+    default = FilterConfig()
+    is_default = all(getattr(default, k) == v for k, v in best[2].items())
+    lines = ["# The safety filter's vertical ramp, on its tuning sets", "",
+             "Produced by `python -m experiments.studies.safety_filter --ramp` (see its docstring): "
+             f"`{TUNE}` (300 missions, seeds 930000-930149) and `{STRESS}` (200 missions: delay 1 and "
+             "2 steps, sensor noise, mass x1.25, push 0.5 N; seeds 930200-930239). Columns as in "
+             "`tuning.md`.", "",
+             "| agent | missions | success [%] | collided [%] | steps changed [%] | no certified plan / 1,000 "
+             "| compute / step [ms] |", "|---|---|---|---|---|---|---|", *rows, "",
+             "Chosen by the rule over both sets (fewest collided, then most successful missions, then "
+             f"fewest changed steps): **{best[1]}** ({best[0][0]} collided, {best[0][1]} failed, "
+             f"{best[0][2]} changed steps of 500 missions); "
+             f"{'the filter defaults to it' if is_default else 'NOT the default of FilterConfig'} "
+             "(`agents/safety_filter.py`).", "",
+             "| variant | collided | failed | changed steps |", "|---|---|---|---|",
+             *[f"| {lab} | {k[0]} | {k[1]} | {k[2]} |" for k, lab, _ in scored], ""]
+    out.mkdir(parents=True, exist_ok=True)
+    write_atomic(out / "tuning_ramp.md", "\n".join(lines))
+    print("\n".join(lines))
+    return 0
 
 
 def training(out: Path, workers: int) -> int:
@@ -146,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="results/safety_filter")
     ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (CHOSEN names the seed)")
     ap.add_argument("--training", action="store_true", help="the training comparison (module docstring)")
+    ap.add_argument("--ramp", action="store_true", help="the vertical ramp grid (module docstring)")
     args = ap.parse_args(argv)
     if args.training:
         return training(Path(args.out), args.workers)
@@ -157,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     if seed is None:
         ap.error(f"{args.ppo} has no CHOSEN run")
     run = str(Path(args.ppo) / f"seed{seed}")
+    if args.ramp:
+        return ramp_grid(Path(args.out), run, seed, args.workers)
     rows = []
     for label, spec, mpc in ((f"PPO (seed {seed}) alone", run, {}),
                              ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
