@@ -74,6 +74,14 @@ class FilterConfig:
     #: limit); the pinned check counts from the proposal, every other QP from the applied input
     #: (``CondensedMPC.certify``'s ``ramp_m_s2``: why)
     vertical_ramp_n: float = 0.0
+    #: after a step the filter changed, this many steps follow the last plan instead of the
+    #: proposal (each step's target: the plan's next input, certified as a proposal is): the
+    #: MPC's continuation flies the vehicle away from the edge of the certified set (0: off)
+    handover_steps: int = 0
+    #: the braking guard (0: off): a proposal whose next predicted state could not stop short
+    #: of an active obstacle's plane at this share of the thrust box's braking along its normal,
+    #: after the lag's delay, is not applied: the step follows the last plan (a handover step)
+    guard_braking_fraction: float = 0.0
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -82,7 +90,7 @@ class FilterConfig:
         if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float))
                               or not math.isfinite(r) or r <= 0):
             raise ConfigError(f"filter.activation_radius_m must be a finite number > 0 or null, got {r!r}")
-        for k in ("regularization", "margin_m", "authority", "vertical_ramp_n"):
+        for k in ("regularization", "margin_m", "authority", "vertical_ramp_n", "guard_braking_fraction"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ConfigError(f"filter.{k} must be a finite number, got {v!r}")
@@ -90,6 +98,11 @@ class FilterConfig:
             raise ConfigError(f"filter.regularization must be > 0, got {self.regularization!r}")
         if self.margin_m < 0:
             raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
+        h = self.handover_steps
+        if isinstance(h, bool) or not isinstance(h, int) or h < 0:
+            raise ConfigError(f"filter.handover_steps must be an integer >= 0, got {h!r}")
+        if not 0 <= self.guard_braking_fraction <= 1:
+            raise ConfigError(f"filter.guard_braking_fraction must be in [0, 1], got {self.guard_braking_fraction!r}")
         if self.vertical_ramp_n < 0:
             raise ConfigError(f"filter.vertical_ramp_n must be >= 0 N (0: no limit), got {self.vertical_ramp_n!r}")
         if not 0 < self.authority <= 1:
@@ -135,6 +148,19 @@ class _CertifyingMPC(MPCAgent):
         self.margin_m, self.authority = fcfg.margin_m, fcfg.authority
         self.targets = np.zeros((0, 3))
         self.passed = np.zeros(0, dtype=bool)
+        #: per env: steps of handover left, and the last plan's inputs (N, 3), m/s^2 (or None)
+        self._handover: list[int] = []
+        self._plan_inputs: list[np.ndarray | None] = []
+
+    def setup(self, n: int) -> None:
+        if len(self.qps) != n:
+            self._handover, self._plan_inputs = [0] * n, [None] * n
+        super().setup(n)
+
+    def reset(self, index: int | None = None) -> None:
+        super().reset(index)
+        for i in range(len(self._handover)) if index is None else [index]:
+            self._handover[i], self._plan_inputs[i] = 0, None
 
     def _qp_options(self) -> dict[str, Any]:
         return {"cost": "filter", "filter_regularization": self.fcfg.regularization,
@@ -142,10 +168,44 @@ class _CertifyingMPC(MPCAgent):
 
     def _solve(self, i: int, qp: CondensedMPC, z: np.ndarray, u_prev: np.ndarray, g: Guidance,
                o: np.ndarray) -> Any:
-        sol, self.passed[i] = qp.certify(z, u_prev, self.targets[i], g.ybar, g.planes, g.alternatives,
-                                         g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
-                                         self.fcfg.fallback == "backup", self.fcfg.vertical_ramp_n / self.mass)
+        plan = self._plan_inputs[i]
+        handing_over = plan is not None and (
+            self._handover[i] > 0 or not self._guard_holds(z, u_prev, self.targets[i], o, g))
+        target = plan[1] if plan is not None and handing_over else self.targets[i]
+        sol, passed = qp.certify(z, u_prev, target, g.ybar, g.planes, g.alternatives,
+                                 g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
+                                 self.fcfg.fallback == "backup", self.fcfg.vertical_ramp_n / self.mass)
+        # a handover step applies the plan's input, not the proposal: a changed step
+        self.passed[i] = passed and not handing_over
+        if handing_over:
+            self._handover[i] = max(self._handover[i] - 1, 0)
+        elif not passed:
+            self._handover[i] = self.fcfg.handover_steps
+        self._plan_inputs[i] = u_prev + np.cumsum(sol.dU.reshape(-1, 3), axis=0)
         return sol
+
+
+    def _guard_holds(self, z: np.ndarray, u_prev: np.ndarray, u: np.ndarray, o: np.ndarray,
+                     g: Guidance) -> bool:
+        """The braking guard: after input u (m/s^2) for one step (the design model), the
+        distance d to each active obstacle's step-1 plane covers the closing speed s over the
+        lag plus its stopping distance at ``guard_braking_fraction`` of the box's braking along
+        the plane's normal: d >= s tau + s^2 / (2 a)."""
+        frac = self.fcfg.guard_braking_fraction
+        if frac <= 0 or g.planes is None:
+            return True
+        z1 = self._At @ z + self._Bt @ (u - u_prev)
+        y1, v1 = z1[-3:], o[ob.OBS_VELOCITY] + z1[3:6]
+        tau = 0.0 if self.lag_s is None else float(np.max(self.lag_s))
+        for block in g.planes:
+            if block is None:
+                continue
+            n, c = block[0][0], float(block[1][0])
+            s = max(-float(n @ v1), 0.0)
+            a = frac * float(np.sum(np.maximum(n * self.u_min, n * self.u_max)))
+            if a <= 0 or float(n @ y1) - c < s * tau + s * s / (2.0 * a):
+                return False
+        return True
 
 
 class SafetyFilter:

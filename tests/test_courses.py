@@ -143,3 +143,27 @@ def test_a_tier_curriculum_changes_the_courses_of_the_next_resets():
         venv.set_episode_fields(course_difficulty="brutal")
     with pytest.raises(ConfigError, match=r"curriculum\[0\]"):
         TrainingOptions(curriculum=({"until_steps": 10, "difficulty": "easy"},)).validate()
+
+
+def test_the_comparisons_course_section_reads_each_agents_episodes(tmp_path):
+    """experiments.studies.courses.summary_section: one row per set, success / collided (%) of each
+    agent's episodes.csv, '-' where a set was not flown; nothing when no agent was."""
+    import csv
+    import shutil
+    from pathlib import Path
+
+    from experiments.studies.courses import summary_section
+
+    assert summary_section(tmp_path) == []
+    src = Path("results/courses/velocity/hard/episodes.csv")
+    (tmp_path / "velocity" / "hard").mkdir(parents=True)
+    shutil.copy(src, tmp_path / "velocity" / "hard" / "episodes.csv")
+    rows = list(csv.DictReader(src.open()))
+    hit = sum(r["collision"] in ("yes", "True", "true", "1") for r in rows)
+    ok = sum(r["collision"] not in ("yes", "True", "true", "1") and r["waypoints_reached"] == r["n_waypoints"]
+             for r in rows)
+    lines = summary_section(tmp_path)
+    assert lines[4] == "| set | velocity tracker |"
+    body = {line.split(" | ")[0][2:]: line.split(" | ")[1].rstrip(" |") for line in lines[6:-1]}
+    assert body["hard course"] == f"{100 * ok / len(rows):.0f} / {100 * hit / len(rows):.0f}"
+    assert body["easy course"] == "-"

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import wpmpc_gym  # noqa: F401
+from wpmpc_gym import observation as ob
 from wpmpc_gym.config import ConfigError, EnvConfig, env_config
 from wpmpc_gym.core import observe_obstacles, obstacle_workspace
 from wpmpc_gym.observation import OBS_FACES, OBS_HAS_OBSTACLE, OBS_TO_OBSTACLE, obs_dim, obstacle_slot
@@ -31,7 +32,7 @@ def test_one_obstacle_form_or_the_other():
                        ({"obstacles": [A, {"box_min_m": [1, 1]}], "max_obstacles": 2}, r"obstacles\[1\]"),
                        ({"obstacles": A}, "must be a list"),
                        ({"max_obstacles": 0}, "max_obstacles must be an int >= 1"),
-                       ({"observed_obstacles": 2}, "exceeds max_obstacles")):
+                       ({"observed_obstacles": 0}, "observed_obstacles must be an int >= 1")):
         with pytest.raises(ConfigError, match=match):
             env_config(**bad)
     with pytest.raises(ConfigError, match="pass obstacle=None"):
@@ -39,6 +40,24 @@ def test_one_obstacle_form_or_the_other():
     with pytest.raises(ConfigError, match="waypoint 2 .* inside obstacle 1"):
         gym.make("WaypointQuad-v0", max_obstacles=2, obstacles=[A, {"box_min_m": [7, 4, 4], "box_max_m": [9, 6, 6]}]
                  ).reset(seed=0)
+
+
+def test_slots_past_the_missions_obstacles_stay_empty():
+    """observed_obstacles > max_obstacles (a course-trained policy on a one-obstacle mission):
+    slot 0 is the one obstacle's, entry for entry as with one slot, the further slots empty."""
+    one = gym.make("WaypointQuad-v0", random_mission=True, observation="rl")
+    four = gym.make("WaypointQuad-v0", random_mission=True, observation="rl", observed_obstacles=4)
+    o1, _ = one.reset(seed=4)
+    o4, _ = four.reset(seed=4)
+    F = one.unwrapped.config.max_obstacle_faces
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        assert np.array_equal(o4[:len(o1)], o1)
+        assert o4[ob.rl_any_leg_blocked(F)] == o1[ob.RL_LEG_BLOCKED]  # the one obstacle is all of them
+        assert not np.any(o4[ob.rl_slot(1, F):])
+        a = rng.uniform(-1, 1, 3)
+        o1, *_ = one.step(a)
+        o4, *_ = four.step(a)
 
 
 def test_the_default_env_keeps_its_spaces():

@@ -49,6 +49,43 @@ def test_the_filter_keeps_the_blind_tracker_out_of_the_box_and_passes_certified_
     assert f.decision(0)["intervened"] in (True, False)
 
 
+def _first_change_and_clearance(env, f):
+    """(first changed step, steps inside the box, smallest clearance (m)) of one episode."""
+    obs, _ = env.reset(seed=0)
+    f.reset()
+    first, inside, clearance, k = None, 0, np.inf, 0
+    while True:
+        a, _ = f.predict(obs)
+        if first is None and f.last_intervened[0]:
+            first = k
+        obs, _, term, trunc, info = env.step(a)
+        inside += int(info["inside_obstacle"])
+        p = obs[-f.paper_dim:]
+        clearance = min(clearance, float(np.linalg.norm(p[ob.OBS_TO_OBSTACLE])))
+        k += 1
+        if term or trunc:
+            return first, inside, clearance
+
+
+def test_the_braking_guard_intervenes_earlier_and_a_handover_follows_the_plan():
+    """``guard_braking_fraction``: a proposal whose next state could not stop short of the
+    plane at that share of the braking is not applied, so the filter steps in earlier and keeps
+    the blind tracker further from the box; ``handover_steps``: each change is followed by that
+    many steps of the plan's own inputs (counted as changed)."""
+    env = gym.make("WaypointQuad-v0", **BLOCKED)
+    plain = SafetyFilter.for_env(VelocityTrackingAgent(env), env)
+    guarded = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"guard_braking_fraction": 0.3})
+    f0, in0, c0 = _first_change_and_clearance(env, plain)
+    f1, in1, c1 = _first_change_and_clearance(env, guarded)
+    assert in0 == 0 and in1 == 0
+    assert f0 is not None and f1 is not None and f1 < f0
+    assert c1 > c0 + 0.05, (c0, c1)
+    handed = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"handover_steps": 5})
+    _, in2, _ = _first_change_and_clearance(env, handed)
+    assert in2 == 0
+    assert handed.diagnostics(0)["filter_intervention_steps"] >= plain.diagnostics(0)["filter_intervention_steps"] + 5
+
+
 def _qp(filter_cost: bool) -> CondensedMPC:
     cfg = MPCConfig(horizon=10, solver="daqp", avoidance="predictive")
     return CondensedMPC(cfg, 0.1, 1.0, 9.81, np.full(3, -50.0), np.full(3, 50.0), np.array([-1.0, -1, 2]),
@@ -198,7 +235,9 @@ def test_filter_specs_and_configs_are_checked():
     for bad, msg in (({"authority": 0}, "authority"), ({"margin_m": -1}, "margin_m"),
                      ({"fallback": "hope"}, "fallback"), ({"regularization": float("nan")}, "regularization"),
                      ({"activation_radius_m": 0}, "activation_radius_m"),
-                     ({"vertical_ramp_n": -1.0}, "vertical_ramp_n"), ({"vertical_ramp_n": "fast"}, "vertical_ramp_n")):
+                     ({"vertical_ramp_n": -1.0}, "vertical_ramp_n"), ({"vertical_ramp_n": "fast"}, "vertical_ramp_n"),
+                     ({"handover_steps": -1}, "handover_steps"), ({"handover_steps": 2.5}, "handover_steps"),
+                     ({"guard_braking_fraction": 1.5}, "guard_braking_fraction")):
         with pytest.raises(ConfigError, match=msg):
             FilterConfig.from_dict(bad)
     env = gym.make("WaypointQuad-v0", **BLOCKED)

@@ -300,9 +300,9 @@ class EnvConfig:
                 raise ConfigError(f"{name} must be an int >= 1, got {v!r}")
         if self.max_obstacles > MAX_OBSTACLES:
             raise ConfigError(f"max_obstacles must be <= {MAX_OBSTACLES}, got {self.max_obstacles}")
-        if self.observed_obstacles > self.max_obstacles:
-            raise ConfigError(f"observed_obstacles={self.observed_obstacles} exceeds max_obstacles="
-                              f"{self.max_obstacles}: a slot would never hold an obstacle")
+        # observed_obstacles may exceed max_obstacles: the slots past the mission's obstacles stay
+        # empty, as on a course with fewer obstacles than slots (a policy trained on courses flies
+        # one-obstacle missions with the slots it was trained with)
         if self.course_difficulty is not None:
             tiers = provided("course_tiers")
             check_choice(self.course_difficulty, "course_difficulty (difficulty)", tuple(tiers))

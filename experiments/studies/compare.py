@@ -355,6 +355,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sac", default="results/sac", help="folder of the SAC runs (seed*/)")
     ap.add_argument("--robustness", default="results/robustness",
                     help="the robustness grid's agent folders (read, not flown: experiments.studies.robustness)")
+    ap.add_argument("--courses", default="results/courses",
+                    help="the course study's agent folders (read, not flown: experiments.studies.courses)")
     ap.add_argument("--out", default="results/comparison",
                     help="folder of the per-agent results; the table goes beside it (<out>.md)")
     ap.add_argument("--overwrite", action="store_true",
@@ -466,6 +468,9 @@ def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
     from .robustness import summary_section
 
     lines += summary_section(Path(args.robustness))
+    from .courses import summary_section as courses_section
+
+    lines += courses_section(Path(args.courses))
     for algo, per_seed in spread.items():
         if per_seed:
             note = ([f"Not in the tables above: its chosen run (seed {learned[algo][2]}) did not learn the task "

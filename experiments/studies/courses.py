@@ -57,6 +57,10 @@ AGENTS: tuple[tuple[str, str, str, dict], ...] = (
      "results/courses/ppo_curriculum/seed0", {}),
     ("ppo_courses_seed0_filtered", "PPO seed 0 (courses) under the safety filter (agents.SafetyFilter)",
      "filtered:results/courses/ppo/seed0", {}),
+    ("ppo_rl4_seed0", "PPO seed 0, rl@4 (4 nearest), medium then hard, no obs. normalization (results/courses/ppo_rl4)",
+     "results/courses/ppo_rl4/seed0", {}),
+    ("ppo_rl4_seed0_filtered", "PPO seed 0 (rl@4) under the safety filter (agents.SafetyFilter)",
+     "filtered:results/courses/ppo_rl4/seed0", {}),
     ("velocity", "velocity tracking (obstacle-blind)", "velocity", {}),
 )
 ROWS = ("success", "collided", "left the box")
@@ -164,6 +168,37 @@ def main(argv: list[str] | None = None) -> int:
                 gallery(failed[sub], set_label, out / f"gallery_{sub}.png")
     _tables(out, [a for a in AGENTS if (out / a[0]).is_dir()])
     return 0
+
+
+#: (folder, short name) of the agents in the comparison's course section
+SUMMARY = (("mpc_predictive", "predictive MPC"), ("mpc_paper_rule", "paper rule per obstacle"),
+           ("ppo_rl4_seed0", "PPO rl@4 (courses)"), ("ppo_courses_seed0", "PPO rl@3 (courses)"),
+           ("ppo_seed3", "PPO (one box)"), ("ppo_rl4_seed0_filtered", "PPO rl@4 + filter"),
+           ("velocity", "velocity tracker"))
+
+
+def summary_section(out: Path) -> list[str]:
+    """The comparison's section on the course sets: success / collided (%) per set for the
+    agents of ``SUMMARY``, from ``out``'s episodes (empty if the study was not flown)."""
+    have = [(f, name) for f, name in SUMMARY if (out / f).is_dir()]
+    if not have:
+        return []
+    lines = ["## Courses: several obstacles per mission (100 held-out missions per set)", "",
+             f"From `{out}/<agent>/<set>/episodes.csv` (`python -m experiments.studies.courses`; every agent "
+             f"and the intervals in `{out}/table.md`, the causes in `{out}/failures.md`, the discussion in "
+             f"`{out}/README.md`). Cells: success / collided, %.", "",
+             "| set | " + " | ".join(name for _, name in have) + " |", "|---|" + "---|" * len(have)]
+    for sub, _, set_label in SETS:
+        vals = []
+        for f, _ in have:
+            csv = out / f / sub / "episodes.csv"
+            if not csv.is_file():
+                vals.append("-")
+                continue
+            r = _rates(read_episodes_csv(csv))
+            vals.append(f"{r['success'][0]:.0f} / {r['collided'][0]:.0f}")
+        lines.append(f"| {set_label} | " + " | ".join(vals) + " |")
+    return lines + [""]
 
 
 def _tables(out: Path, agents: list) -> None:

@@ -3,7 +3,8 @@ and training with the filter in the loop against training without it: ``training
 
     python -m experiments.studies.safety_filter [--workers 2] [--out results/safety_filter]
     python -m experiments.studies.safety_filter --training   # after the two runs below
-    python -m experiments.studies.safety_filter --ramp       # the vertical ramp: tuning_ramp.md
+    python -m experiments.studies.safety_filter --grid ramp   # the vertical ramp: tuning_ramp.md
+    python -m experiments.studies.safety_filter --grid guard  # the braking guard: tuning_guard.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -20,11 +21,13 @@ run ``results/ppo/CHOSEN`` alone, the predictive MPC alone, and the PPO policy u
 the fewest collided missions, then the highest success, then the fewest changed steps; the
 chosen variant is the filter's default (``FilterConfig``), which the table states.
 
-``--ramp`` flies the second grid (``tuning_ramp.md``), the vertical ramp of the certified plans
-(``vertical_ramp_n``: 0, 0.5, 1, 2 N per step; with the tube 0.05 m for 1 and 2) on that set and
-on ``configs/scenarios/filter_tune_stress.yaml`` (five perturbed cells of the robustness grid's
+``--grid <name>`` flies a later grid (``tuning_<name>.md``, ``GRIDS``) on that set and on
+``configs/scenarios/filter_tune_stress.yaml`` (five perturbed cells of the robustness grid's
 family, 40 missions each, seeds 930200-930239), where collisions are frequent enough to tell the
-variants apart; the same rule over the 500 missions of both sets.
+variants apart, with the same rule over the 500 missions of both sets: ``ramp``, the vertical
+ramp of the certified plans (``vertical_ramp_n``: 0, 0.5, 1, 2 N per step; with the tube 0.05 m
+for 1 and 2); ``guard``, the braking guard (``guard_braking_fraction``: 0, 0.25, 0.5, 0.75; with a
+handover of 5 steps for 0.5).
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -45,11 +48,15 @@ from ..evaluation.runner import Episode, evaluate
 
 TUNE = "configs/scenarios/filter_tune.yaml"
 STRESS = "configs/scenarios/filter_tune_stress.yaml"
-#: (label, FilterConfig items) of the ramp grid (``--ramp``)
-RAMP_VARIANTS: list[tuple[str, dict]] = [
-    (f"ramp {r} N per step, margin {m} m", {"vertical_ramp_n": r, "margin_m": m})
-    for r, m in ((0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (1.0, 0.05), (2.0, 0.05))
-]
+#: (title, [(label, FilterConfig items)]) of the later grids (``--grid <name>``)
+GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
+    "ramp": ("vertical ramp", [
+        (f"ramp {r} N per step, margin {m} m", {"vertical_ramp_n": r, "margin_m": m})
+        for r, m in ((0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (1.0, 0.05), (2.0, 0.05))]),
+    "guard": ("braking guard", [
+        (f"guard {f}, handover {h} steps", {"guard_braking_fraction": f, "handover_steps": h})
+        for f, h in ((0.0, 0), (0.25, 0), (0.5, 0), (0.75, 0), (0.5, 5))]),
+}
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
     (f"margin {m} m, fallback {f}, every obstacle at every step",
@@ -66,7 +73,7 @@ def spec_of(run: str, options: dict) -> str:
     return f"filtered[{items}]:{run}"
 
 
-def summary(label: str, eps: list[Episode], filtered: bool) -> str:
+def summary(label: str, eps: list[Episode], filtered: bool, compute: bool = True) -> str:
     m = [e.metrics for e in eps]
     est = {}
     for name, fn in (("success", lambda x: 100.0 * success(x)), ("collided", lambda x: 100.0 * bool(x["collision"]))):
@@ -78,9 +85,10 @@ def summary(label: str, eps: list[Episode], filtered: bool) -> str:
         infeasible = f"{1000.0 * sum(x['filter_infeasible_steps'] for x in m) / steps:.1f}"
     else:
         changed = infeasible = "-"
-    ms = float(np.median([x["compute_median_ms"] for x in m]))
-    return (f"| {label} | {len(m)} | {est['success']} | {est['collided']} | {changed} | {infeasible} | "
-            f"{ms:.3f} |")
+    row = f"| {label} | {len(m)} | {est['success']} | {est['collided']} | {changed} | {infeasible} |"
+    if not compute:
+        return row
+    return row + f" {float(np.median([x['compute_median_ms'] for x in m])):.3f} |"
 
 
 def score(eps: list[Episode]) -> tuple[int, int, int]:
@@ -90,8 +98,8 @@ def score(eps: list[Episode]) -> tuple[int, int, int]:
             sum(x["filter_intervention_steps"] for x in m))
 
 
-def ramp_grid(out: Path, run: str, seed: int, workers: int) -> int:
-    """The ramp grid on the tuning set and the stress set (module docstring): ``tuning_ramp.md``."""
+def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
+    """A later grid on the tuning set and the stress set (module docstring): ``tuning_<name>.md``."""
     from agents.safety_filter import FilterConfig
     from wpmpc_gym.files import write_atomic
 
@@ -101,27 +109,29 @@ def ramp_grid(out: Path, run: str, seed: int, workers: int) -> int:
                              ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
         for path, name in sets:
             eps = evaluate(path, spec, progress=False, workers=workers, mpc_overrides=mpc)
-            rows.append(summary(f"{label}, {name}", eps, False))
+            rows.append(summary(f"{label}, {name}", eps, False, compute=False))
             print(rows[-1], flush=True)
     scored = []
-    for label, options in RAMP_VARIANTS:
+    title, variants = GRIDS[name]
+    for label, options in variants:
         both: list[Episode] = []
         for path, name in sets:
             eps = evaluate(path, spec_of(run, options), progress=False, workers=workers)
-            rows.append(summary(f"PPO under the filter: {label}, {name}", eps, True))
+            rows.append(summary(f"PPO under the filter: {label}, {name}", eps, True, compute=False))
             print(rows[-1], flush=True)
             both += eps
         scored.append((score(both), label, options))
     best = min(scored, key=lambda t: t[0])
     default = FilterConfig()
     is_default = all(getattr(default, k) == v for k, v in best[2].items())
-    lines = ["# The safety filter's vertical ramp, on its tuning sets", "",
-             "Produced by `python -m experiments.studies.safety_filter --ramp` (see its docstring): "
+    lines = [f"# The safety filter's {title}, on its tuning sets", "",
+             f"Produced by `python -m experiments.studies.safety_filter --grid {name}` (see its docstring): "
              f"`{TUNE}` (300 missions, seeds 930000-930149) and `{STRESS}` (200 missions: delay 1 and "
              "2 steps, sensor noise, mass x1.25, push 0.5 N; seeds 930200-930239). Columns as in "
-             "`tuning.md`.", "",
+             "`tuning.md`, without its compute column (compute is measured alone on the machine, by "
+             "`benchmarks/safety_filter.py`).", "",
              "| agent | missions | success [%] | collided [%] | steps changed [%] | no certified plan / 1,000 "
-             "| compute / step [ms] |", "|---|---|---|---|---|---|---|", *rows, "",
+             "|", "|---|---|---|---|---|---|", *rows, "",
              "Chosen by the rule over both sets (fewest collided, then most successful missions, then "
              f"fewest changed steps): **{best[1]}** ({best[0][0]} collided, {best[0][1]} failed, "
              f"{best[0][2]} changed steps of 500 missions); "
@@ -130,7 +140,7 @@ def ramp_grid(out: Path, run: str, seed: int, workers: int) -> int:
              "| variant | collided | failed | changed steps |", "|---|---|---|---|",
              *[f"| {lab} | {k[0]} | {k[1]} | {k[2]} |" for k, lab, _ in scored], ""]
     out.mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "tuning_ramp.md", "\n".join(lines))
+    write_atomic(out / f"tuning_{name}.md", "\n".join(lines))
     print("\n".join(lines))
     return 0
 
@@ -204,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="results/safety_filter")
     ap.add_argument("--ppo", default="results/ppo", help="folder of the PPO runs (CHOSEN names the seed)")
     ap.add_argument("--training", action="store_true", help="the training comparison (module docstring)")
-    ap.add_argument("--ramp", action="store_true", help="the vertical ramp grid (module docstring)")
+    ap.add_argument("--grid", choices=sorted(GRIDS), help="a later grid (module docstring)")
     args = ap.parse_args(argv)
     if args.training:
         return training(Path(args.out), args.workers)
@@ -216,8 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     if seed is None:
         ap.error(f"{args.ppo} has no CHOSEN run")
     run = str(Path(args.ppo) / f"seed{seed}")
-    if args.ramp:
-        return ramp_grid(Path(args.out), run, seed, args.workers)
+    if args.grid:
+        return later_grid(args.grid, Path(args.out), run, seed, args.workers)
     rows = []
     for label, spec, mpc in ((f"PPO (seed {seed}) alone", run, {}),
                              ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
