@@ -206,8 +206,12 @@ class LearnedAgent:
             try:
                 with open(norm_path, "rb") as fh:
                     vn = pickle.load(fh)
-                mean, var = np.asarray(vn.obs_rms.mean), np.asarray(vn.obs_rms.var)
-                clip, eps = float(vn.clip_obs), float(vn.epsilon)
+                # read through vars(): a pickled VecNormalize has no venv, and its attribute
+                # lookup recurses on a name it lacks (obs_rms, when it did not normalize them)
+                state = vars(vn)
+                if state.get("norm_obs", True):
+                    mean, var = np.asarray(state["obs_rms"].mean), np.asarray(state["obs_rms"].var)
+                    clip, eps = float(state["clip_obs"]), float(state["epsilon"])
             except Exception as exc:
                 raise ConfigError(f"learned agent: cannot read the normalization statistics "
                                   f"{str(norm_path)!r} ({type(exc).__name__}: {exc})") from exc

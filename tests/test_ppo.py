@@ -291,6 +291,28 @@ def test_a_privileged_critic_run_flies_an_env_without_the_disturbance(tmp_path):
     assert agent.privileged_dim == 3 and agent.model.observation_space.shape == (89,)
 
 
+def test_a_run_without_observation_normalization_loads_and_reads_raw_observations(tmp_path):
+    """norm_obs false (the rl@4 course file): the saved VecNormalize holds no observation
+    statistics; the learned agent loads it (it used to recurse in the pickled wrapper's
+    attribute lookup) and hands the policy the raw observation."""
+    from experiments.training.train import train_seed
+
+    cfg = yaml.safe_load(_tiny_config(tmp_path).read_text())
+    cfg["WaypointQuad-v0"]["normalize"]["norm_obs"] = False
+    p = tmp_path / "raw.yaml"
+    p.write_text(yaml.safe_dump(cfg))
+    train_seed(str(p), 0, str(tmp_path / "seed0"), total_steps=1024)
+    from agents.learned import LearnedAgent
+
+    agent = LearnedAgent.load(tmp_path / "seed0")
+    env = gym.make("WaypointQuad-v0", random_mission=True, observation="rl", normalize_actions=True, dtype="float32")
+    obs, _ = env.reset(seed=3)
+    assert agent.obs_mean is None and agent.obs_var is None
+    raw, _ = agent.model.predict(np.repeat(obs[None], 16, axis=0), deterministic=True)  # its 16-row batch
+    got, _ = agent.predict(obs)
+    assert np.allclose(got, raw[0], atol=1e-6)
+
+
 def test_training_config_keys_of_the_std_cap_and_the_privileged_critic_are_checked(tmp_path):
     from experiments.training.train import load_config
 
