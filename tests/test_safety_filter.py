@@ -2,6 +2,8 @@
 are replaced by a plan that keeps the rows, the env emits both observations, specs and configs
 are checked."""
 
+from pathlib import Path
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -332,3 +334,33 @@ def test_training_collisions_are_counted_from_the_training_envs_infos():
         counter.locals = {"dones": dones, "infos": infos}
         counter._on_step()
     assert counter.episodes >= 2 and counter.collided == counter.episodes
+
+
+def test_the_trace_prints_every_step_with_the_models_error_and_the_checks_of_infeasible_steps(tmp_path):
+    """experiments.studies.filter_trace on a box across the leg with the obstacle-blind tracker
+    under the filter: a row per step, changed steps marked, the design model's one-step error
+    finite, and the rows of no certified plan carry the two checks (the QP itself is left
+    unchanged: the wrapped certify is restored afterwards)."""
+    import yaml
+
+    from experiments.studies.filter_trace import trace
+
+    f = tmp_path / "blocked.yaml"
+    f.write_text(yaml.safe_dump({"base_config": str(Path("configs/paper.yaml").resolve()), "axes": {"leg": [
+        {"label": "blocked", "env": {"waypoints_m": BLOCKED["waypoints"], "reference_speed_m_s": 3.0,
+                                     "time_limit_s": 12, "obstacle": BLOCKED["obstacle"]}}]}}))
+    before = CondensedMPC.certify
+    lines = trace(str(f), "blocked", 0, "filtered:velocity", 0, 60)
+    assert CondensedMPC.certify is before
+    rows = [line.split(" | ") for line in lines if line.startswith("| ") and line[2].isdigit()]
+    assert [int(r[0][2:]) for r in rows] == list(range(len(rows))) and len(rows) == 61
+    for r in rows:
+        err = np.array(r[9].strip("[]").split(), dtype=float)
+        assert err.shape == (3,) and np.all(np.isfinite(err))
+        if r[8] in ("soft_fallback", "hold_fallback"):
+            assert "feasible without obstacle rows" in r[10]
+        else:
+            assert r[10].strip(" |") == ""
+    assert any(r[7] == "yes" for r in rows)  # the filter changed the blind tracker somewhere
+    with pytest.raises(SystemExit, match="not a filtered agent"):
+        trace(str(f), "blocked", 0, "velocity")

@@ -1,0 +1,160 @@
+"""One mission under the safety filter, step by step: why its certified set emptied.
+
+    python -m experiments.studies.filter_trace --scenarios robustness --label nominal --seed 940010 \
+        --agent filtered:results/ppo/seed3 [--from 10] [--to 25]
+
+Flies the mission of the scenario file whose labels include ``--label`` and whose seed is
+``--seed`` with the filtered agent, and prints per step: the clearance to the nearest obstacle
+(m), the speed and the closing speed towards it (m/s), the tilt of the body axis (degrees), the
+proposal and the applied thrust (N, frame G), whether the filter changed it and the QP's status
+(``soft_fallback``: no plan kept the rows), and the design model's one-step error: the realized
+acceleration at the next step (``agents.mpc.model.realized_acceleration``, from the observation)
+less the design model's prediction of it from this step's state and applied input (m/s^2, G).
+Infeasible steps are checked twice more: the same step's QP with its obstacle rows dropped, and
+with the state the design model predicted from the previous step in place of the measured one
+(``feasible without obstacle rows`` / ``from the predicted state``): which rows and which error
+emptied the set. ``results/safety_filter/README.md`` quotes the mission above.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from agents.mpc import condensed
+from agents.mpc.model import lag_decay, realized_acceleration
+from wpmpc_gym import observation as ob
+
+from ..evaluation.agent_spec import make_agent_factory
+from ..evaluation.scenarios import scenario_set
+
+
+class _Checks:
+    """Wraps ``CondensedMPC.certify`` to test an infeasible step's QP without its obstacle rows
+    and from the state predicted at the previous step (the filter's own result is unchanged)."""
+
+    def __init__(self, agent: Any):
+        self.mpc = agent.mpc
+        self.prev: dict | None = None
+        self.last: dict[str, bool] = {}
+        self._orig = condensed.CondensedMPC.certify
+        checks = self
+
+        def certify(qp: Any, z: np.ndarray, u_prev: np.ndarray, *args: Any, **kw: Any) -> Any:
+            sol, ok = checks._orig(qp, z, u_prev, *args, **kw)
+            checks.last = {}
+            if sol.status.value in ("soft_fallback", "hold_fallback"):
+                ybar, planes, terminal, v_now = args[1], args[2], args[4], args[5]
+                q, _, lb, ub, rows, _ = qp._step_qp(z, u_prev, ybar, planes, terminal, v_now)
+                w = qp.tracking_weight
+                lb_free = lb.copy()
+                lb_free[qp._obs0:qp._inp0] = -np.inf
+                free = qp._guarded(qp.hard, w * q, lb_free, ub, rows)
+                checks.last["feasible without obstacle rows"] = free.x is not None
+                if checks.prev is not None:
+                    zp = checks.mpc._At @ checks.prev["z"] + checks.mpc._Bt @ checks.prev["du"]
+                    qp_, _, lb_p, ub_p, rows_p, _ = qp._step_qp(zp, u_prev, ybar, planes, terminal,
+                                                                 checks.prev["v"] + zp[3:6])
+                    pred = qp._guarded(qp.hard, w * qp_, lb_p, ub_p, rows_p)
+                    checks.last["from the predicted state"] = pred.x is not None
+            checks.prev = {"z": z.copy(), "du": sol.dU[:3].copy(), "v": args[5].copy()}
+            return sol, ok
+
+        condensed.CondensedMPC.certify = certify  # type: ignore[method-assign,assignment]
+
+    def close(self) -> None:
+        condensed.CondensedMPC.certify = self._orig  # type: ignore[method-assign]
+
+
+def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last: int = 10**9) -> list[str]:
+    """The table's lines (module docstring)."""
+    full = scenario_set(scenarios)
+    picked = [s for s in full.scenarios if s.seed == seed and label in s.labels.values()]
+    if not picked:
+        raise SystemExit(f"no scenario with label {label!r} and seed {seed} in {scenarios}")
+    sc = picked[0]
+    fac = make_agent_factory(spec)
+    env = gym.make("WaypointQuad-v0", config=str(full.base) if full.base else None,
+                   **{**sc.env, **fac.env_overrides}, vehicle=sc.vehicle)
+    agent = fac(env, sc)
+    limit_s = float(env.unwrapped.config.time_limit_s)  # type: ignore[attr-defined]
+    if not hasattr(agent, "mpc") or not hasattr(agent, "paper_dim"):
+        raise SystemExit(f"{spec!r} is not a filtered agent (write filtered:<agent>)")
+    mpc = agent.mpc
+    checks = _Checks(agent)
+    g = np.array([0.0, 0.0, -mpc.env_cfg.vehicle.gravity_m_s2])
+    e = lag_decay(mpc.T, mpc.lag_s) if mpc.lag_s is not None else np.zeros(3)
+    lines = [f"# {sc.name}, seed {seed}, {spec}", "",
+             "| step | clearance [m] | speed [m/s] | closing [m/s] | tilt [deg] | proposal [N] | applied [N] "
+             "| changed | status | model error of a at the next step [m/s^2] | checks |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    obs, _ = env.reset(seed=sc.seed)
+    agent.reset()
+    pending: list[Any] = []
+    try:
+        for k in range(int(limit_s / mpc.T) + 1):
+            p = obs[-agent.paper_dim:]
+            a_now = realized_acceleration(p, mpc.mass, g)
+            if pending:  # the previous step's row, completed with the error of its prediction
+                row, a_pred = pending.pop()
+                row[9] = np.array2string(a_now - a_pred, precision=2, suppress_small=True)
+                if first <= row[0] <= last:
+                    lines.append("| " + " | ".join(str(c) for c in row) + " |")
+            act, _ = agent.predict(obs)
+            plan = mpc.last_plans[0]
+            f = plan.thrust_n if agent.last_intervened[0] else _thrust(agent, agent.last_proposals[0])
+            u = f / mpc.mass + g
+            a_pred = e * a_now + (1 - e) * u  # the lag model: a+ = e a + (1 - e) u, per axis
+            to = p[ob.OBS_TO_OBSTACLE]
+            clr = float(np.linalg.norm(to))
+            closing = float(p[ob.OBS_VELOCITY] @ to) / clr if clr > 1e-9 else 0.0
+            qw, qx, qy = p[ob.OBS_QUATERNION][:3]
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1 - 2 * (qx * qx + qy * qy)))))
+            d = agent.decision(0) or {}
+            pending.append(([k, f"{clr:.2f}", f"{np.linalg.norm(p[ob.OBS_VELOCITY]):.2f}", f"{closing:.2f}",
+                             f"{tilt:.0f}", np.array2string(_thrust(agent, agent.last_proposals[0]), precision=2),
+                             np.array2string(f, precision=2), "yes" if agent.last_intervened[0] else "",
+                             d.get("status", ""), "", "; ".join(f"{n}: {'yes' if v else 'no'}"
+                                                                for n, v in checks.last.items())], a_pred))
+            obs, _, term, trunc, info = env.step(act)
+            if info.get("inside_obstacle"):
+                row, _ = pending.pop()
+                lines.append("| " + " | ".join(str(c) for c in row) + " |")
+                lines.append(f"\nInside an obstacle after step {k}.")
+                break
+            if term or trunc:
+                break
+    finally:
+        checks.close()
+        env.close()
+    return lines
+
+
+def _thrust(agent: Any, a: np.ndarray) -> np.ndarray:
+    """The thrust (N, G) of an action in the env's action space."""
+    from wpmpc_gym.actions import from_normalized
+
+    m = agent.mpc
+    a = np.asarray(a, dtype=float)
+    return from_normalized(np.clip(a, -1.0, 1.0), m.f_min, m.f_max, m.f_hover) if agent.normalized else a
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenarios", required=True, help="scenario file (a name under configs/scenarios or a path)")
+    ap.add_argument("--label", required=True, help="one of the mission's labels (e.g. a robustness cell)")
+    ap.add_argument("--seed", type=int, required=True)
+    ap.add_argument("--agent", required=True, help="filtered:<agent spec>")
+    ap.add_argument("--from", dest="first", type=int, default=0, help="first step printed")
+    ap.add_argument("--to", dest="last", type=int, default=10**9, help="last step printed")
+    args = ap.parse_args(argv)
+    print("\n".join(trace(args.scenarios, args.label, args.seed, args.agent, args.first, args.last)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
