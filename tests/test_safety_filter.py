@@ -364,3 +364,31 @@ def test_the_trace_prints_every_step_with_the_models_error_and_the_checks_of_inf
     assert any(r[7] == "yes" for r in rows)  # the filter changed the blind tracker somewhere
     with pytest.raises(SystemExit, match="not a filtered agent"):
         trace(str(f), "blocked", 0, "velocity")
+
+
+def test_a_later_tuning_grid_scores_both_sets_and_names_the_chosen_variant(tmp_path, monkeypatch):
+    """experiments.studies.safety_filter.later_grid with the evaluation stubbed: every agent on
+    both sets, the rule over the two sets' missions together, the file it writes."""
+    from experiments.evaluation.runner import Episode
+    from experiments.studies import safety_filter as study
+
+    def fake(path, spec, **kw):
+        # variant "b" collides once on the stress set; "a" (the defaults) never
+        hit = "vertical_ramp_n=1" in spec and "stress" in path
+        m = {"collision": False, "waypoints_reached": 3, "n_waypoints": 3, "steps": 10,
+             "filter_intervention_steps": 1, "filter_infeasible_steps": 0, "compute_median_ms": 0.1,
+             "position_box_violations": 0, "held_last_waypoint": True}
+        eps = [Episode(None, dict(m), np.zeros((1, 3)), np.zeros(0, bool), None) for _ in range(3)]
+        if hit:
+            eps[0].metrics["collision"] = True
+        return eps
+
+    monkeypatch.setattr(study, "evaluate", fake)
+    monkeypatch.setitem(study.GRIDS, "t", ("test grid", [("a", {"vertical_ramp_n": 0.0}),
+                                                         ("b", {"vertical_ramp_n": 1.0})]))
+    assert study.later_grid("t", tmp_path, "results/ppo/seed3", 3, 1) == 0
+    text = (tmp_path / "tuning_t.md").read_text()
+    assert "# The safety filter's test grid" in text and "--grid t" in text
+    assert "**a** (0 collided" in text and "the filter defaults to it" in text
+    assert "| b | 1 | 1 | 6 |" in text  # 1 collided, 1 failed, 6 changed steps over both sets
+    assert text.count("stress set (200)") == 4 and text.count("tuning set (300)") == 4

@@ -107,17 +107,17 @@ def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
     rows = []
     for label, spec, mpc in ((f"PPO (seed {seed}) alone", run, {}),
                              ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
-        for path, name in sets:
+        for path, set_name in sets:
             eps = evaluate(path, spec, progress=False, workers=workers, mpc_overrides=mpc)
-            rows.append(summary(f"{label}, {name}", eps, False, compute=False))
+            rows.append(summary(f"{label}, {set_name}", eps, False, compute=False))
             print(rows[-1], flush=True)
     scored = []
     title, variants = GRIDS[name]
     for label, options in variants:
         both: list[Episode] = []
-        for path, name in sets:
+        for path, set_name in sets:
             eps = evaluate(path, spec_of(run, options), progress=False, workers=workers)
-            rows.append(summary(f"PPO under the filter: {label}, {name}", eps, True, compute=False))
+            rows.append(summary(f"PPO under the filter: {label}, {set_name}", eps, True, compute=False))
             print(rows[-1], flush=True)
             both += eps
         scored.append((score(both), label, options))
