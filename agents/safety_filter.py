@@ -7,6 +7,10 @@ model with the inner loop's lag, the thrust and position boxes, a separating pla
 predicted step for every obstacle in range, the braking-aware terminal rows) whether u_L
 admits a plan that keeps every row:
 
+0. the braking guard: if after u_L for one step the vehicle could not stop short of an active
+   obstacle's plane at half the box's braking (after the lag), or the last step was changed
+   (for ``handover_steps``), the step's target is the last plan's next input instead of u_L
+   (a changed step: the MPC's continuation flies it away from the edge of the set);
 1. the QP with u_0 pinned to u_L: feasible -> u_L is applied unchanged (bit for bit);
 2. otherwise min ||u_0 - u_L||^2 + eps J over the same rows, J the MPC's tracking cost of
    eq. (36) (the same QP variables and rows, a different cost: ``CondensedMPC(cost="filter")``;
@@ -76,12 +80,16 @@ class FilterConfig:
     vertical_ramp_n: float = 0.0
     #: after a step the filter changed, this many steps follow the last plan instead of the
     #: proposal (each step's target: the plan's next input, certified as a proposal is): the
-    #: MPC's continuation flies the vehicle away from the edge of the certified set (0: off)
-    handover_steps: int = 0
+    #: MPC's continuation flies the vehicle away from the edge of the certified set (0: off).
+    #: 5 with the guard below: chosen on the tuning sets (results/safety_filter/tuning_guard.md)
+    handover_steps: int = 5
     #: the braking guard (0: off): a proposal whose next predicted state could not stop short
     #: of an active obstacle's plane at this share of the thrust box's braking along its normal,
-    #: after the lag's delay, is not applied: the step follows the last plan (a handover step)
-    guard_braking_fraction: float = 0.0
+    #: after the lag's delay, is not applied: the step follows the last plan (a handover step).
+    #: Why: the certificate holds under the design model, which misses the inner loop's
+    #: thrust-direction lag; a plan on the set's edge at speed is lost to one step of its error
+    #: (results/safety_filter/README.md). 0.5: chosen on the tuning sets (tuning_guard.md)
+    guard_braking_fraction: float = 0.5
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):

@@ -75,14 +75,15 @@ def test_the_braking_guard_intervenes_earlier_and_a_handover_follows_the_plan():
     the blind tracker further from the box; ``handover_steps``: each change is followed by that
     many steps of the plan's own inputs (counted as changed)."""
     env = gym.make("WaypointQuad-v0", **BLOCKED)
-    plain = SafetyFilter.for_env(VelocityTrackingAgent(env), env)
-    guarded = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"guard_braking_fraction": 0.3})
+    off = {"guard_braking_fraction": 0.0, "handover_steps": 0}
+    plain = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter=off)
+    guarded = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={**off, "guard_braking_fraction": 0.3})
     f0, in0, c0 = _first_change_and_clearance(env, plain)
     f1, in1, c1 = _first_change_and_clearance(env, guarded)
     assert in0 == 0 and in1 == 0
     assert f0 is not None and f1 is not None and f1 < f0
     assert c1 > c0 + 0.05, (c0, c1)
-    handed = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"handover_steps": 5})
+    handed = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={**off, "handover_steps": 5})
     _, in2, _ = _first_change_and_clearance(env, handed)
     assert in2 == 0
     assert handed.diagnostics(0)["filter_intervention_steps"] >= plain.diagnostics(0)["filter_intervention_steps"] + 5
