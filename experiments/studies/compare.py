@@ -168,9 +168,12 @@ def filter_section(results: dict[str, dict[str, list[Episode]]]) -> list[str]:
         return []
     return ["## The safety filter's interventions", "",
             "`agents.SafetyFilter` (`--agent filtered:<agent>`): each step the agent's action is applied "
-            "unchanged when a plan starting with it keeps the predictive MPC's rows (its design model, "
-            "the boxes, a separating plane per step for every obstacle, the braking-aware terminal "
-            "rows); otherwise the nearest input that does; with no such plan, the MPC's softened QP. "
+            "unchanged when it passes the braking guard (after it, the vehicle could stop short of every "
+            "active obstacle at half the box's braking) and a plan starting with it keeps the predictive "
+            "MPC's rows (its design model, the boxes, a separating plane per step for every obstacle, "
+            "the braking-aware terminal rows); otherwise the nearest input that does (for 5 steps after "
+            "a change, or when the guard refuses: the last plan's next input); with no such plan, the "
+            "MPC's softened QP. "
             "Changed steps over all steps; the thrust change of a changed step, N; steps with no "
             "plan keeping the rows per 1,000 steps.", "",
             "| agent | set | missions | steps changed [%] | missions with a change [%] | mean change [N] "

@@ -1,7 +1,7 @@
 """The agents on the held-out course sets (``WaypointQuadCourse-v0``'s tiers) and on single
 boxes turned about z: where each one breaks, and why.
 
-    python -m experiments.studies.courses --overwrite    # about 15 minutes on 2 cores
+    python -m experiments.studies.courses --overwrite    # every agent (long; --only re-flies one)
 
 Flies every agent below (the course-trained PPO runs once trained: ``python -m experiments.train
 --config configs/ppo/ppo_courses.yaml --seeds 0 --out results/courses/ppo``, and
