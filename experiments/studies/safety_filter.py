@@ -50,8 +50,10 @@ TUNE = "configs/scenarios/filter_tune.yaml"
 STRESS = "configs/scenarios/filter_tune_stress.yaml"
 #: (title, [(label, FilterConfig items)]) of the later grids (``--grid <name>``)
 GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
+    # flown before the braking guard was the default: its variants keep the guard and handover off
     "ramp": ("vertical ramp", [
-        (f"ramp {r} N per step, margin {m} m", {"vertical_ramp_n": r, "margin_m": m})
+        (f"ramp {r} N per step, margin {m} m",
+         {"vertical_ramp_n": r, "margin_m": m, "guard_braking_fraction": 0.0, "handover_steps": 0})
         for r, m in ((0.0, 0.0), (0.5, 0.0), (1.0, 0.0), (2.0, 0.0), (1.0, 0.05), (2.0, 0.05))]),
     "guard": ("braking guard", [
         (f"guard {f}, handover {h} steps", {"guard_braking_fraction": f, "handover_steps": h})
