@@ -192,7 +192,6 @@ class _CertifyingMPC(MPCAgent):
         self._plan_inputs[i] = u_prev + np.cumsum(sol.dU.reshape(-1, 3), axis=0)
         return sol
 
-
     def _guard_holds(self, z: np.ndarray, u_prev: np.ndarray, u: np.ndarray, o: np.ndarray,
                      g: Guidance) -> bool:
         """The braking guard: after input u (m/s^2) for one step (the design model), the
