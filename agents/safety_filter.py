@@ -52,7 +52,7 @@ from wpmpc_gym.config import ConfigError, EnvConfig
 
 from .envinfo import config_path_of, env_config_of
 from .mpc.agent import MPCAgent
-from .mpc.condensed import CondensedMPC, Guidance
+from .mpc.condensed import CondensedMPC, Guidance, absolute_inputs
 from .mpc.config import MPCConfig, layered_config
 
 
@@ -189,7 +189,7 @@ class _CertifyingMPC(MPCAgent):
             self._handover[i] = max(self._handover[i] - 1, 0)
         elif not passed:
             self._handover[i] = self.fcfg.handover_steps
-        self._plan_inputs[i] = u_prev + np.cumsum(sol.dU.reshape(-1, 3), axis=0)
+        self._plan_inputs[i] = absolute_inputs(u_prev, sol.dU)
         return sol
 
     def _guard_holds(self, z: np.ndarray, u_prev: np.ndarray, u: np.ndarray, o: np.ndarray,
@@ -209,7 +209,7 @@ class _CertifyingMPC(MPCAgent):
                 continue
             n, c = block[0][0], float(block[1][0])
             s = max(-float(n @ v1), 0.0)
-            a = frac * float(np.sum(np.maximum(n * self.u_min, n * self.u_max)))
+            a = frac * self._box_braking(n)
             if a <= 0 or float(n @ y1) - c < s * tau + s * s / (2.0 * a):
                 return False
         return True
@@ -325,10 +325,7 @@ class SafetyFilter:
         if not np.all(np.isfinite(a)):
             raise ValueError("SafetyFilter: the policy proposed a NaN or inf action")
         mpc = self.mpc
-        if self.normalized:
-            f_l = from_normalized(np.clip(a, -1.0, 1.0), mpc.f_min, mpc.f_max, mpc.f_hover)
-        else:
-            f_l = np.minimum(np.maximum(a, mpc.f_min), mpc.f_max)
+        f_l = self.proposal_thrust(a)
         t_policy = time.perf_counter() - t0
         mpc.targets = f_l / mpc.mass + mpc.g  # eq. (7): the proposal as u_L, m/s^2
         mpc.passed = np.zeros(n, dtype=bool)
@@ -350,6 +347,15 @@ class SafetyFilter:
         # the policy's share of the call spread evenly over the rows, plus each row's own QP time
         self.last_row_times_s = mpc.last_row_times_s + t_policy / n
         return (out[0] if single else out), state
+
+    def proposal_thrust(self, a: np.ndarray) -> np.ndarray:
+        """The thrust command (N, frame G; (3,) or (n, 3)) of actions in the env's action space,
+        inside the thrust box (as the env clips them)."""
+        m = self.mpc
+        a = np.asarray(a, dtype=np.float64)
+        if self.normalized:
+            return from_normalized(np.clip(a, -1.0, 1.0), m.f_min, m.f_max, m.f_hover)
+        return np.minimum(np.maximum(a, m.f_min), m.f_max)
 
     def diagnostics(self, i: int = 0) -> dict[str, float]:
         """Env i's per-episode counts (module docstring), with the MPC's QP counters."""

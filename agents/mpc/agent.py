@@ -326,6 +326,11 @@ class MPCAgent:
         o[ob.OBS_PREV_THRUST] = self.mass * (up - self.g)
         return z, up.copy(), o
 
+    def _box_braking(self, n: np.ndarray) -> float:
+        """The largest acceleration along unit n that the input box gives (m/s^2): its support
+        function in the direction n (gravity included, eq. (15))."""
+        return float(np.sum(np.maximum(n * self.u_min, n * self.u_max)))
+
     def _braking_along(self, i: int, n: np.ndarray, a_box: float) -> float:
         """The braking a (m/s^2) along unit n that the thrust box's ``a_box`` leaves with the
         disturbance estimate: a_box + n . d (a push along n helps), at least 10 % of a_box."""
@@ -472,8 +477,7 @@ class MPCAgent:
             planes[s] = (n_i, c_i)
             if self.terminal:
                 n_t = n_i[-1]
-                a_n = self._braking_along(i, n_t, cfg.braking_fraction * float(
-                    np.sum(np.maximum(n_t * self.u_min, n_t * self.u_max))))
+                a_n = self._braking_along(i, n_t, cfg.braking_fraction * self._box_braking(n_t))
                 s_top = max(speed, v_ref) + TERMINAL_SPEED_HEADROOM_M_S
                 terminal[s] = (n_t, float(c_i[-1]), max(a_n, 0.05), s_top)
         if all(p is None for p in planes):

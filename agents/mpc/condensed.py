@@ -46,6 +46,12 @@ class Plan:
     detour: np.ndarray | None = None  # (3,) intermediate target (predictive mode), m
 
 
+def absolute_inputs(u_prev: np.ndarray, dU: np.ndarray) -> np.ndarray:
+    """A plan's inputs u_k..u_{k+N-1} (N, 3), m/s^2, from u_{k-1} (3,) and its increments
+    Delta U (3N,) (the velocity form's variables)."""
+    return u_prev + np.cumsum(dU.reshape(-1, 3), axis=0)
+
+
 @dataclass
 class Solution:
     """One MPC solve: the input increments, the predicted outputs and how they were obtained."""
@@ -476,8 +482,8 @@ class CondensedMPC:
         ub[rows] = np.maximum(np.minimum(ub[rows], centre + r), lb[rows])
 
     def _keep_backup(self, u_prev: np.ndarray, dU: np.ndarray) -> None:
-        """Keep a certified plan as the backup: its absolute inputs u_prev + cumsum(dU)."""
-        self._backup = (u_prev + np.cumsum(dU.reshape(-1, 3), axis=0), 0)
+        """Keep a certified plan as the backup: its absolute inputs."""
+        self._backup = (absolute_inputs(u_prev, dU), 0)
 
     def _step_qp(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
                  planes: Planes | list[Planes | None] | None,

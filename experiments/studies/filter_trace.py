@@ -106,7 +106,8 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
                     lines.append("| " + " | ".join(str(c) for c in row) + " |")
             act, _ = agent.predict(obs)
             plan = mpc.last_plans[0]
-            f = plan.thrust_n if agent.last_intervened[0] else _thrust(agent, agent.last_proposals[0])
+            proposed = agent.proposal_thrust(agent.last_proposals[0])
+            f = plan.thrust_n if agent.last_intervened[0] else proposed
             u = f / mpc.mass + g
             a_pred = e * a_now + (1 - e) * u  # the lag model: a+ = e a + (1 - e) u, per axis
             to = p[ob.OBS_TO_OBSTACLE]
@@ -116,7 +117,7 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
             tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1 - 2 * (qx * qx + qy * qy)))))
             d = agent.decision(0) or {}
             pending.append(([k, f"{clr:.2f}", f"{np.linalg.norm(p[ob.OBS_VELOCITY]):.2f}", f"{closing:.2f}",
-                             f"{tilt:.0f}", np.array2string(_thrust(agent, agent.last_proposals[0]), precision=2),
+                             f"{tilt:.0f}", np.array2string(proposed, precision=2),
                              np.array2string(f, precision=2), "yes" if agent.last_intervened[0] else "",
                              d.get("status", ""), "", "; ".join(f"{n}: {'yes' if v else 'no'}"
                                                                 for n, v in checks.last.items())], a_pred))
@@ -132,15 +133,6 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
         checks.close()
         env.close()
     return lines
-
-
-def _thrust(agent: Any, a: np.ndarray) -> np.ndarray:
-    """The thrust (N, G) of an action in the env's action space."""
-    from wpmpc_gym.actions import from_normalized
-
-    m = agent.mpc
-    a = np.asarray(a, dtype=float)
-    return from_normalized(np.clip(a, -1.0, 1.0), m.f_min, m.f_max, m.f_hover) if agent.normalized else a
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -100,32 +100,50 @@ def score(eps: list[Episode]) -> tuple[int, int, int]:
             sum(x["filter_intervention_steps"] for x in m))
 
 
-def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
-    """A later grid on the tuning set and the stress set (module docstring): ``tuning_<name>.md``."""
-    from agents.safety_filter import FilterConfig
-    from wpmpc_gym.files import write_atomic
-
-    sets = ((TUNE, "tuning set (300)"), (STRESS, "stress set (200)"))
+def fly_grid(sets: tuple[tuple[str, str], ...], run: str, seed: int, variants: list[tuple[str, dict]],
+             workers: int, compute: bool) -> tuple[list[str], list[tuple[tuple[int, int, int], str, dict]]]:
+    """PPO alone, the predictive MPC alone and PPO under each filter variant on every (scenario
+    file, name) of ``sets`` (a row label names the set when there are several): the table's
+    rows, and each variant's (rule key over all its missions, label, options)."""
+    named = len(sets) > 1
     rows = []
     for label, spec, mpc in ((f"PPO (seed {seed}) alone", run, {}),
                              ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
         for path, set_name in sets:
             eps = evaluate(path, spec, progress=False, workers=workers, mpc_overrides=mpc)
-            rows.append(summary(f"{label}, {set_name}", eps, False, compute=False))
+            rows.append(summary(f"{label}, {set_name}" if named else label, eps, False, compute))
             print(rows[-1], flush=True)
     scored = []
-    title, variants = GRIDS[name]
     for label, options in variants:
         both: list[Episode] = []
         for path, set_name in sets:
             eps = evaluate(path, spec_of(run, options), progress=False, workers=workers)
-            rows.append(summary(f"PPO under the filter: {label}, {set_name}", eps, True, compute=False))
+            row = f"PPO under the filter: {label}"
+            rows.append(summary(f"{row}, {set_name}" if named else row, eps, True, compute))
             print(rows[-1], flush=True)
             both += eps
         scored.append((score(both), label, options))
+    return rows, scored
+
+
+def chosen(scored: list[tuple[tuple[int, int, int], str, dict]]) -> tuple[tuple, str]:
+    """The rule's pick (lowest key) and whether ``FilterConfig``'s defaults hold its options."""
+    from agents.safety_filter import FilterConfig
+
     best = min(scored, key=lambda t: t[0])
     default = FilterConfig()
     is_default = all(getattr(default, k) == v for k, v in best[2].items())
+    return best, "the filter defaults to it" if is_default else "NOT the default of FilterConfig"
+
+
+def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
+    """A later grid on the tuning set and the stress set (module docstring): ``tuning_<name>.md``."""
+    from wpmpc_gym.files import write_atomic
+
+    title, variants = GRIDS[name]
+    rows, scored = fly_grid(((TUNE, "tuning set (300)"), (STRESS, "stress set (200)")), run, seed, variants,
+                            workers, compute=False)
+    best, default_note = chosen(scored)
     lines = [f"# The safety filter's {title}, on its tuning sets", "",
              f"Produced by `python -m experiments.studies.safety_filter --grid {name}` (see its docstring): "
              f"`{TUNE}` (300 missions, seeds 930000-930149) and `{STRESS}` (200 missions: delay 1 and "
@@ -136,9 +154,7 @@ def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
              "|", "|---|---|---|---|---|---|", *rows, "",
              "Chosen by the rule over both sets (fewest collided, then most successful missions, then "
              f"fewest changed steps): **{best[1]}** ({best[0][0]} collided, {best[0][1]} failed, "
-             f"{best[0][2]} changed steps of 500 missions); "
-             f"{'the filter defaults to it' if is_default else 'NOT the default of FilterConfig'} "
-             "(`agents/safety_filter.py`).", "",
+             f"{best[0][2]} changed steps of 500 missions); {default_note} (`agents/safety_filter.py`).", "",
              "| variant | collided | failed | changed steps |", "|---|---|---|---|",
              *[f"| {lab} | {k[0]} | {k[1]} | {k[2]} |" for k, lab, _ in scored], ""]
     out.mkdir(parents=True, exist_ok=True)
@@ -220,8 +236,6 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.training:
         return training(Path(args.out), args.workers)
-    from agents.safety_filter import FilterConfig
-
     from .compare import chosen_seed
 
     seed = chosen_seed(Path(args.ppo))
@@ -230,21 +244,8 @@ def main(argv: list[str] | None = None) -> int:
     run = str(Path(args.ppo) / f"seed{seed}")
     if args.grid:
         return later_grid(args.grid, Path(args.out), run, seed, args.workers)
-    rows = []
-    for label, spec, mpc in ((f"PPO (seed {seed}) alone", run, {}),
-                             ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
-        eps = evaluate(TUNE, spec, progress=False, workers=args.workers, mpc_overrides=mpc)
-        rows.append(summary(label, eps, False))
-        print(rows[-1], flush=True)
-    scored = []
-    for label, options in VARIANTS:
-        eps = evaluate(TUNE, spec_of(run, options), progress=False, workers=args.workers)
-        rows.append(summary(f"PPO under the filter: {label}", eps, True))
-        scored.append((score(eps), label, options))
-        print(rows[-1], flush=True)
-    best = min(scored, key=lambda t: t[0])
-    default = FilterConfig()
-    is_default = all(getattr(default, k) == v for k, v in best[2].items())
+    rows, scored = fly_grid(((TUNE, "tuning set"),), run, seed, VARIANTS, args.workers, compute=True)
+    best, default_note = chosen(scored)
     lines = ["# The safety filter's parameters, on its tuning set", "",
              f"Produced by `python -m experiments.studies.safety_filter` (see its docstring): `{TUNE}`, "
              "300 missions (150 random, 150 paper-like with |f_d| up to 0.7 N, seeds 930000-930149). "
@@ -255,8 +256,7 @@ def main(argv: list[str] | None = None) -> int:
              "| compute / step [ms] |", "|---|---|---|---|---|---|---|", *rows, "",
              f"Chosen by the rule (fewest collided, then most successful missions, then fewest changed "
              f"steps): **{best[1]}** ({best[0][0]} collided, {best[0][1]} failed, {best[0][2]} changed "
-             f"steps); {'the filter defaults to it' if is_default else 'NOT the default of FilterConfig'} "
-             "(`agents/safety_filter.py`).", ""]
+             f"steps); {default_note} (`agents/safety_filter.py`).", ""]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     from wpmpc_gym.files import write_atomic
