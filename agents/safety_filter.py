@@ -41,6 +41,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -54,6 +55,7 @@ from .envinfo import config_path_of, env_config_of
 from .mpc.agent import MPCAgent
 from .mpc.condensed import CondensedMPC, Guidance, absolute_inputs
 from .mpc.config import MPCConfig, layered_config
+from .mpc.model import coupling_basis
 
 
 @dataclass
@@ -90,6 +92,13 @@ class FilterConfig:
     #: thrust-direction lag; a plan on the set's edge at speed is lost to one step of its error
     #: (results/safety_filter/README.md). 0.5: chosen on the tuning sets (tuning_guard.md)
     guard_braking_fraction: float = 0.5
+    #: the design model predicts the thrust magnitude's coupling with the tilt: applying an
+    #: input shifts the model's lag state by the jump of the realized horizontal acceleration
+    #: the inner loop gives at once (``agents.mpc.model.magnitude_coupling``; the pinned check
+    #: at the proposal, every other QP re-solved once at its own first input). Why: a vertical
+    #: thrust jump while tilted pushes the vehicle sideways, the design model's per-axis lag
+    #: does not see it, and that error empties the certified set (results/safety_filter/README.md)
+    magnitude_coupling: bool = False
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -115,6 +124,8 @@ class FilterConfig:
             raise ConfigError(f"filter.vertical_ramp_n must be >= 0 N (0: no limit), got {self.vertical_ramp_n!r}")
         if not 0 < self.authority <= 1:
             raise ConfigError(f"filter.authority must be in (0, 1], got {self.authority!r}")
+        if not isinstance(self.magnitude_coupling, bool):
+            raise ConfigError(f"filter.magnitude_coupling must be true or false, got {self.magnitude_coupling!r}")
 
     @classmethod
     def from_dict(cls, d: Any) -> FilterConfig:
@@ -152,13 +163,17 @@ class _CertifyingMPC(MPCAgent):
 
     def __init__(self, env_cfg: EnvConfig, mpc_cfg: MPCConfig, fcfg: FilterConfig):
         super().__init__(env_cfg, mpc_cfg)
+        if fcfg.magnitude_coupling and self.lag_s is None:
+            raise ConfigError("filter.magnitude_coupling needs the MPC's lag model (mpc.lag_model: "
+                              "the coupling shifts its lag state)")
         self.fcfg = fcfg
         self.margin_m, self.authority = fcfg.margin_m, fcfg.authority
         self.targets = np.zeros((0, 3))
         self.passed = np.zeros(0, dtype=bool)
-        #: per env: steps of handover left, and the last plan's inputs (N, 3), m/s^2 (or None)
+        #: per env: steps of handover left, and the last plan's u_{k-1} and Delta U (its inputs:
+        #: ``absolute_inputs``, built only for a handover step), or None
         self._handover: list[int] = []
-        self._plan_inputs: list[np.ndarray | None] = []
+        self._plan_inputs: list[tuple[np.ndarray, np.ndarray] | None] = []
 
     def setup(self, n: int) -> None:
         if len(self.qps) != n:
@@ -177,31 +192,48 @@ class _CertifyingMPC(MPCAgent):
     def _solve(self, i: int, qp: CondensedMPC, z: np.ndarray, u_prev: np.ndarray, g: Guidance,
                o: np.ndarray) -> Any:
         plan = self._plan_inputs[i]
+        shift = self._coupling(o, z.size)
         handing_over = plan is not None and (
-            self._handover[i] > 0 or not self._guard_holds(z, u_prev, self.targets[i], o, g))
-        target = plan[1] if plan is not None and handing_over else self.targets[i]
+            self._handover[i] > 0 or not self._guard_holds(z, u_prev, self.targets[i], o, g, shift))
+        target = absolute_inputs(*plan)[1] if plan is not None and handing_over else self.targets[i]
         sol, passed = qp.certify(z, u_prev, target, g.ybar, g.planes, g.alternatives,
                                  g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
-                                 self.fcfg.fallback == "backup", self.fcfg.vertical_ramp_n / self.mass)
+                                 self.fcfg.fallback == "backup", self.fcfg.vertical_ramp_n / self.mass,
+                                 shift)
         # a handover step applies the plan's input, not the proposal: a changed step
         self.passed[i] = passed and not handing_over
         if handing_over:
             self._handover[i] = max(self._handover[i] - 1, 0)
         elif not passed:
             self._handover[i] = self.fcfg.handover_steps
-        self._plan_inputs[i] = absolute_inputs(u_prev, sol.dU)
+        self._plan_inputs[i] = (u_prev, sol.dU)
         return sol
 
+    def _coupling(self, o: np.ndarray, nz: int) -> Callable[[np.ndarray], np.ndarray] | None:
+        """u -> the shift of z (nz,) when input u is applied (``magnitude_coupling``: z's Delta a,
+        the lag state, jumps by (|u - g_G| - |f_prev| / m) b on the lagged axes), or None."""
+        if not self.fcfg.magnitude_coupling or self.lag_s is None:
+            return None
+        axis, mag_prev = coupling_basis(o, self.mass, self.lag_s)
+        grav = self.g
+
+        def shift(u: np.ndarray) -> np.ndarray:
+            dz = np.zeros(nz)
+            dz[6:9] = (float(np.linalg.norm(u - grav)) - mag_prev) * axis
+            return dz
+        return shift
+
     def _guard_holds(self, z: np.ndarray, u_prev: np.ndarray, u: np.ndarray, o: np.ndarray,
-                     g: Guidance) -> bool:
-        """The braking guard: after input u (m/s^2) for one step (the design model), the
+                     g: Guidance, shift: Callable[[np.ndarray], np.ndarray] | None = None) -> bool:
+        """The braking guard: after input u (m/s^2) for one step (the design model, with the
+        coupling's ``shift`` of its state when on), the
         distance d to each active obstacle's step-1 plane covers the closing speed s over the
         lag plus its stopping distance at ``guard_braking_fraction`` of the box's braking along
         the plane's normal: d >= s tau + s^2 / (2 a)."""
         frac = self.fcfg.guard_braking_fraction
         if frac <= 0 or g.planes is None:
             return True
-        z1 = self._At @ z + self._Bt @ (u - u_prev)
+        z1 = self._At @ (z if shift is None else z + shift(u)) + self._Bt @ (u - u_prev)
         y1, v1 = z1[-3:], o[ob.OBS_VELOCITY] + z1[3:6]
         tau = 0.0 if self.lag_s is None else float(np.max(self.lag_s))
         for block in g.planes:

@@ -89,6 +89,47 @@ def test_the_braking_guard_intervenes_earlier_and_a_handover_follows_the_plan():
     assert handed.diagnostics(0)["filter_intervention_steps"] >= plain.diagnostics(0)["filter_intervention_steps"] + 5
 
 
+def test_the_magnitude_coupling_predicts_the_sideways_push_of_a_thrust_jump_while_tilted():
+    """The env tilted by a horizontal command at low thrust, then the vertical thrust raised at
+    once: the realized acceleration one step later is predicted by the per-axis lag model with
+    the coupling's lag-state jump (``model.magnitude_coupling``) at least twice as well as
+    without it; the jump is zero when the magnitude does not change, and on the unlagged axis."""
+    from agents.mpc.model import lag_decay, lag_time_constants, magnitude_coupling, realized_acceleration
+
+    env = gym.make("WaypointQuad-v0", waypoints=[[0, 0, 20], [30, 0, 20]], reference_speed=3.0,
+                   dtype="float64", time_limit_s=12)
+    cfg = env.unwrapped.config
+    m, g = cfg.vehicle.mass_kg, np.array([0.0, 0.0, -cfg.vehicle.gravity_m_s2])
+    lag = lag_time_constants(cfg)
+    e = lag_decay(cfg.control_period_s, lag)
+    obs, _ = env.reset(seed=0)
+    for _ in range(6):  # tilt: 1 N sideways at 2 N of vertical thrust (about 26 degrees)
+        obs, *_ = env.step(np.array([0.7, 0.7, 2.0]))
+    a_now = realized_acceleration(obs, m, g)
+    f = np.array([-0.3, -0.3, 9.0])  # the vertical thrust raised at once
+    u = f / m + g
+    jump = magnitude_coupling(obs, m, g, u, lag)
+    assert jump[2] == 0.0 and abs(jump[0]) > 0.5 and abs(jump[1]) > 0.5
+    obs2, *_ = env.step(f)
+    a_next = realized_acceleration(obs2, m, g)
+    plain = e * a_now + (1 - e) * u  # the design model: a+ = e a + (1 - e) u, per axis
+    err_plain = np.linalg.norm((a_next - plain)[:2])
+    err_coupled = np.linalg.norm((a_next - plain - e * jump)[:2])
+    assert err_plain > 0.5 and err_coupled < 0.5 * err_plain, (err_plain, err_coupled)
+    same = obs[ob.OBS_PREV_THRUST] / m + g  # the previous command again: no magnitude change
+    assert np.allclose(magnitude_coupling(obs, m, g, same, lag), 0.0, atol=1e-12)
+
+
+def test_the_filter_with_the_coupling_passes_certified_actions_bit_for_bit():
+    env = gym.make("WaypointQuad-v0", **BLOCKED)
+    f = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"magnitude_coupling": True})
+    inside, passed_equal, steps = _fly(env, f)
+    assert inside == 0
+    d = f.diagnostics(0)
+    assert 0 < d["filter_intervention_steps"] < steps
+    assert len(passed_equal) == steps - d["filter_intervention_steps"] and all(passed_equal)
+
+
 def _qp(filter_cost: bool) -> CondensedMPC:
     cfg = MPCConfig(horizon=10, solver="daqp", avoidance="predictive")
     return CondensedMPC(cfg, 0.1, 1.0, 9.81, np.full(3, -50.0), np.full(3, 50.0), np.array([-1.0, -1, 2]),
@@ -141,6 +182,70 @@ def test_certify_passes_every_input_a_feasible_plan_starts_with_and_moves_the_re
             assert np.all(got.Y[:, 0] >= c - 1e-6)  # the certified replacement's plan keeps every row
             moved += 1
     assert moved == 30
+
+
+def test_certify_with_a_coupling_checks_the_proposal_at_its_shift_and_re_solves_at_the_chosen_input():
+    """``certify(coupling=c)``: the pinned check is the check at z + c(u_target); a step it
+    fails is solved at z + c(u_target), then again at z + c(u_0 of that solution)."""
+    filt, ref = _qp(True), _qp(True)
+    N = filt.N
+    n = np.array([1.0, 0.0, 0.0])
+    y, u_prev = np.zeros(3), np.array([0.0, 0.0, 5.0])
+    ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))
+    planes = (np.tile(n, (N, 1)), np.full(N, -0.6))
+    z = np.r_[np.array([-1.0, 0, 0]) * 0.1, u_prev * 0.1, y]  # 1 m/s towards the plane 0.6 m away
+    ok_input = np.array([1.0, 0.0, 5.0])  # braking at once: certified without a shift
+    assert filt.certify(z, u_prev, ok_input, ybar, planes)[1]
+    push = np.zeros(9)
+    push[3] = -0.05  # a velocity increment towards the plane: the same input is not certified
+    sol, ok = filt.certify(z, u_prev, ok_input, ybar, planes, coupling=lambda u: push)
+    want, ok_ref = ref.certify(z + push, u_prev, ok_input, ybar, planes)
+    assert not ok and not ok_ref and np.array_equal(sol.dU, want.dU)
+
+    def c(u):  # a shift that depends on the input: the re-solve must use the chosen one's
+        dz = np.zeros(9)
+        dz[3] = 0.05 * float(u[0])
+        return dz
+    filt2, ref2 = _qp(True), _qp(True)
+    bad = np.array([-1.0, 0.0, 5.0])
+    sol, ok = filt2.certify(z, u_prev, bad, ybar, planes, coupling=c)
+    first, ok_first = ref2.certify(z + c(bad), u_prev, bad, ybar, planes)
+    assert not ok_first
+    # the second pass: the nearest certified input at the chosen input's shift (no pinned check)
+    q_track, Az, lb, ub, lb_t, ub_t, rows, normals, tight = ref2._certify_rows(
+        z + c(u_prev + first.dU[:3]), u_prev, ybar, planes, None, None, 0.0, 1.0)
+    second = ref2._nearest(bad - u_prev, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals,
+                           None, tight, False, 0.0)
+    assert not ok and np.allclose(sol.dU, second.dU, atol=1e-9)
+    assert not np.allclose(first.dU, second.dU, atol=1e-6)  # the re-solve moved the plan
+
+
+def test_the_backup_fallback_applies_the_last_certified_plans_next_inputs_in_turn():
+    """``certify(backup=True)``: where no plan keeps the rows, the next input of the last
+    certified plan (its continuation after it, the last input held), one further input per
+    such step; a new certified plan replaces it."""
+    from agents.mpc.condensed import absolute_inputs
+
+    filt = _qp(True)
+    N = filt.N
+    n = np.array([1.0, 0.0, 0.0])
+    y, u_prev = np.zeros(3), np.array([0.0, 0.0, 5.0])
+    ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))
+    away = (np.tile(n, (N, 1)), np.full(N, -1.0))  # plane 1 m behind, moving away: feasible
+    z_ok = np.r_[np.array([1.0, 0, 0]) * 0.1, u_prev * 0.1, y]
+    sol, ok = filt.certify(z_ok, u_prev, u_prev, ybar, away, backup=True)
+    assert ok
+    U = absolute_inputs(u_prev, sol.dU)
+    # 3 m/s towards a plane 0.1 m away: no plan keeps it (the brake drops 0.5 m in 1 s)
+    close = (np.tile(n, (N, 1)), np.full(N, -0.1))
+    z_bad = np.r_[np.array([-3.0, 0, 0]) * 0.1, u_prev * 0.1, y]
+    for j in (1, 2, 3):
+        got, ok = filt.certify(z_bad, u_prev, u_prev, ybar, close, backup=True)
+        assert not ok and got.status.value == "backup", got.status.value
+        assert np.allclose(u_prev + got.dU[:3], U[j])
+        assert np.allclose(absolute_inputs(u_prev, got.dU)[-1], U[-1])  # the last input held
+    got, ok = filt.certify(z_bad, u_prev, u_prev, ybar, close, backup=False)
+    assert got.status.value == "soft_fallback"
 
 
 def test_the_vertical_ramp_bounds_every_certified_plan_and_leaves_the_other_axes_free():
@@ -240,12 +345,16 @@ def test_filter_specs_and_configs_are_checked():
                      ({"activation_radius_m": 0}, "activation_radius_m"),
                      ({"vertical_ramp_n": -1.0}, "vertical_ramp_n"), ({"vertical_ramp_n": "fast"}, "vertical_ramp_n"),
                      ({"handover_steps": -1}, "handover_steps"), ({"handover_steps": 2.5}, "handover_steps"),
-                     ({"guard_braking_fraction": 1.5}, "guard_braking_fraction")):
+                     ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
+                     ({"magnitude_coupling": 1}, "magnitude_coupling")):
         with pytest.raises(ConfigError, match=msg):
             FilterConfig.from_dict(bad)
     env = gym.make("WaypointQuad-v0", **BLOCKED)
     with pytest.raises(ConfigError, match="predict"):
         SafetyFilter(object(), env.unwrapped.config)
+    with pytest.raises(ConfigError, match="lag model"):  # the coupling shifts the lag state
+        SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"magnitude_coupling": True},
+                             lag_model=False)
 
 
 def test_the_evaluation_records_the_filter_diagnostics(tmp_path):
@@ -356,12 +465,13 @@ def test_the_trace_prints_every_step_with_the_models_error_and_the_checks_of_inf
     rows = [line.split(" | ") for line in lines if line.startswith("| ") and line[2].isdigit()]
     assert [int(r[0][2:]) for r in rows] == list(range(len(rows))) and len(rows) == 61
     for r in rows:
-        err = np.array(r[9].strip("[]").split(), dtype=float)
-        assert err.shape == (3,) and np.all(np.isfinite(err))
+        for col in (9, 10):  # the design model's error, then with the magnitude coupling
+            err = np.array(r[col].strip("[]").split(), dtype=float)
+            assert err.shape == (3,) and np.all(np.isfinite(err))
         if r[8] in ("soft_fallback", "hold_fallback"):
-            assert "feasible without obstacle rows" in r[10]
+            assert "feasible without obstacle rows" in r[11]
         else:
-            assert r[10].strip(" |") == ""
+            assert r[11].strip(" |") == ""
     assert any(r[7] == "yes" for r in rows)  # the filter changed the blind tracker somewhere
     with pytest.raises(SystemExit, match="not a filtered agent"):
         trace(str(f), "blocked", 0, "velocity")

@@ -249,9 +249,10 @@ class CondensedMPC:
         self._term_rows = np.zeros((P * nt, 3 * N))
         self._dyn_src: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._term_off = np.full(nt, -INF)  # inactive terminal rows (one block)
-        #: the safety filter's last certified plan: absolute inputs (N, 3), m/s^2, and how
-        #: many of them have been applied since (``certify``'s backup), or None
-        self._backup: tuple[np.ndarray, int] | None = None
+        #: the safety filter's last certified plan: u_{k-1} (3,) and Delta U (3N,) (its absolute
+        #: inputs, ``absolute_inputs``, built only when the backup is used), and how many of them
+        #: have been applied since (``certify``'s backup), or None
+        self._backup: tuple[np.ndarray, np.ndarray, int] | None = None
 
     def terminal_rows(self, z: np.ndarray, v_now: np.ndarray,
                       terminal: Terminal | None) -> tuple[np.ndarray, np.ndarray]:
@@ -373,7 +374,8 @@ class CondensedMPC:
                 terminal: Terminal | list[Terminal | None] | None = None,
                 v_now: np.ndarray | None = None, margin_m: float = 0.0,
                 authority: float = 1.0, backup: bool = False,
-                ramp_m_s2: float = 0.0) -> tuple[Solution, bool]:
+                ramp_m_s2: float = 0.0,
+                coupling: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[Solution, bool]:
         """The safety filter's step (a QP built with ``cost="filter"``): the constraint set of
         :meth:`solve` at state z, for the proposed input ``u_target`` (3,) (m/s^2, eq. (7)).
 
@@ -404,28 +406,27 @@ class CondensedMPC:
         per axis; a jump of the vertical thrust while tilted accelerates the vehicle sideways
         along the old tilt (4 m/s^2 measured against the 1 m/s^2 horizontal box,
         ``results/safety_filter/README.md``), which no decoupled model predicts. Plans that
-        ramp keep the model's error small."""
+        ramp keep the model's error small.
+
+        ``coupling`` (u -> (nz,) shift of z): the design model's state after input u (m/s^2)
+        is applied, for a model error that depends on the input itself (the safety filter's
+        thrust-magnitude coupling, ``model.magnitude_coupling``). The pinned check uses the shift
+        of ``u_target`` (exact); every later QP is solved twice, at the shift of ``u_target`` and
+        then at the shift of that solution's first input (one fixed-point step of the
+        linearization), the second solution kept."""
         if self.cost != "filter":
             raise ValueError("certify() needs a QP built with cost='filter'")
-        d = np.asarray(u_target, dtype=float) - u_prev
-        q_track, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
-        q = self.tracking_weight * q_track
-        q[:3] -= 2.0 * d  # the gradient of ||dU_0 - d||^2 at 0
-        i0, o0, t0, nv = self._inp0, self._obs0, self._term0, 3 * self.N
-        # the certified set: the rows tightened, so that a plan accepted at its edge stays
-        # feasible under the model error of the next step (module docstring of the filter)
-        tightened = margin_m > 0 or authority < 1.0
-        lb_t, ub_t = (lb.copy(), ub.copy()) if tightened else (lb, ub)
-        if margin_m > 0:  # the rows of step i = 1..N by i margin_m: the tube of a robust MPC
-            lb_t[o0:i0] += np.tile(margin_m * np.arange(1, self.N + 1), self.P)  # -inf stays
-            lb_t[t0:] += margin_m * (self.N + 1)
-        if authority < 1.0:
-            du = 0.5 * (1.0 - authority) * (self.umax_N[3:] - self.umin_N[3:])
-            lb_t[i0 + 3:i0 + nv] += du
-            ub_t[i0 + 3:i0 + nv] -= du
+        u_target = np.asarray(u_target, dtype=float)
+        d = u_target - u_prev
+        z_t = z if coupling is None else z + coupling(u_target)
+        q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened = self._certify_rows(
+            z_t, u_prev, ybar, planes, terminal, v_now, margin_m, authority)
+        i0 = self._inp0
         lo, hi = lb_t[i0:i0 + 3], ub_t[i0:i0 + 3]
         iters, t = 0, 0.0
         if np.all(d >= lo - 1e-12) and np.all(d <= hi + 1e-12):  # inside the input box
+            q = self.tracking_weight * q_track
+            q[:3] -= 2.0 * d  # the gradient of ||dU_0 - d||^2 at 0
             lb_p, ub_p = lb_t.copy(), ub_t.copy()
             lb_p[i0:i0 + 3] = ub_p[i0:i0 + 3] = np.minimum(np.maximum(d, lo), hi)
             if ramp_m_s2 > 0:  # step k within k ramps of the pinned first input
@@ -439,6 +440,49 @@ class CondensedMPC:
                 return Solution(dU, Y, SolveStatus.OPTIMAL, res.status, res.iterations,
                                 res.solve_time_s), True
             iters, t = res.iterations, res.solve_time_s
+        sol = self._nearest(d, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
+                            alternatives, tightened, backup, ramp_m_s2)
+        if coupling is not None:  # once more at the state shift of the input it chose
+            iters, t = iters + sol.iterations, t + sol.solve_time_s
+            z2 = z + coupling(u_prev + sol.dU[:3])
+            q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened = self._certify_rows(
+                z2, u_prev, ybar, planes, terminal, v_now, margin_m, authority)
+            sol = self._nearest(d, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
+                                alternatives, tightened, backup, ramp_m_s2)
+        sol.iterations += iters
+        sol.solve_time_s += t
+        return sol, False
+
+    def _certify_rows(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
+                      planes: Planes | list[Planes | None] | None,
+                      terminal: Terminal | list[Terminal | None] | None, v_now: np.ndarray | None,
+                      margin_m: float, authority: float) -> tuple:
+        """The step's QP (``_step_qp``) with the certified set's bounds: (q_track, calA z, lb, ub,
+        lb_t, ub_t, rows, normals, tightened), lb_t / ub_t the tightened bounds (``certify``)."""
+        q_track, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
+        i0, o0, t0, nv = self._inp0, self._obs0, self._term0, 3 * self.N
+        # the certified set: the rows tightened, so that a plan accepted at its edge stays
+        # feasible under the model error of the next step (module docstring of the filter)
+        tightened = margin_m > 0 or authority < 1.0
+        lb_t, ub_t = (lb.copy(), ub.copy()) if tightened else (lb, ub)
+        if margin_m > 0:  # the rows of step i = 1..N by i margin_m: the tube of a robust MPC
+            lb_t[o0:i0] += np.tile(margin_m * np.arange(1, self.N + 1), self.P)  # -inf stays
+            lb_t[t0:] += margin_m * (self.N + 1)
+        if authority < 1.0:
+            du = 0.5 * (1.0 - authority) * (self.umax_N[3:] - self.umin_N[3:])
+            lb_t[i0 + 3:i0 + nv] += du
+            ub_t[i0 + 3:i0 + nv] -= du
+        return q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened
+
+    def _nearest(self, d: np.ndarray, u_prev: np.ndarray, q_track: np.ndarray, Az: np.ndarray,
+                 lb: np.ndarray, ub: np.ndarray, lb_t: np.ndarray, ub_t: np.ndarray, rows: np.ndarray,
+                 normals_list: list, alternatives: list[Planes] | Callable[[], list[Planes]] | None,
+                 tightened: bool, backup: bool, ramp_m_s2: float) -> Solution:
+        """``certify`` after its pinned check failed: the nearest input of the certified set,
+        else the MPC's own chain (alternatives, the softened QP), else the backup plan."""
+        q = self.tracking_weight * q_track
+        q[:3] -= 2.0 * d
+        iters, t = 0, 0.0
         if ramp_m_s2 > 0:  # step k within k + 1 ramps of u_{k-1}: every later QP of the step
             lb, ub = lb.copy(), ub.copy()
             self._ramp(lb, ub, 0.0, ramp_m_s2, 1)
@@ -453,25 +497,25 @@ class CondensedMPC:
                 Y = (Az + self.calB @ res.x).reshape(self.N, 3)
                 st = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
                 self._keep_backup(u_prev, res.x)
-                return Solution(res.x, Y, st, res.status, iters, t), False
+                return Solution(res.x, Y, st, res.status, iters, t)
         sol = self._solve_chain(q, Az, lb, ub, rows, normals_list, alternatives,
                                 q_track if self.soft_cost == "tracking" else None)
         sol.iterations += iters
         sol.solve_time_s += t
         if sol.status in (SolveStatus.SOFT_FALLBACK, SolveStatus.HOLD_FALLBACK) and backup:
             b = self._backup
-            if b is not None and b[1] + 1 < self.N:
+            if b is not None and b[2] + 1 < self.N:
                 # the last certified plan's next input, and its continuation (the last input held)
-                U, j = b[0], b[1] + 1
+                U, j = absolute_inputs(b[0], b[1]), b[2] + 1
                 U_next = np.vstack([U[j:], np.repeat(U[-1:], j, axis=0)])
                 dU = np.diff(np.vstack([u_prev[None], U_next]), axis=0).reshape(-1)
-                self._backup = (U, j)
+                self._backup = (b[0], b[1], j)
                 Y = (Az + self.calB @ dU).reshape(self.N, 3)
                 return Solution(dU, Y, SolveStatus.BACKUP, sol.qp_status, sol.iterations,
-                                sol.solve_time_s), False
+                                sol.solve_time_s)
         elif sol.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE, SolveStatus.ALTERNATIVE):
             self._keep_backup(u_prev, sol.dU)
-        return sol, False
+        return sol
 
     def _ramp(self, lb: np.ndarray, ub: np.ndarray, centre: float, ramp: float, first: int) -> None:
         """Narrow the vertical input rows in place: step k's increment from u_{k-1} within
@@ -482,8 +526,8 @@ class CondensedMPC:
         ub[rows] = np.maximum(np.minimum(ub[rows], centre + r), lb[rows])
 
     def _keep_backup(self, u_prev: np.ndarray, dU: np.ndarray) -> None:
-        """Keep a certified plan as the backup: its absolute inputs."""
-        self._backup = (absolute_inputs(u_prev, dU), 0)
+        """Keep a certified plan as the backup (its inputs are built when it is used)."""
+        self._backup = (u_prev, dU, 0)
 
     def _step_qp(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
                  planes: Planes | list[Planes | None] | None,

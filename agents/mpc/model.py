@@ -156,6 +156,36 @@ def realized_acceleration(o: np.ndarray, mass_kg: float, g: np.ndarray) -> np.nd
     return out
 
 
+def magnitude_coupling(o: np.ndarray, mass_kg: float, g: np.ndarray, u: np.ndarray,
+                       lag_s: np.ndarray) -> np.ndarray:
+    """The jump of the realized acceleration (m/s^2, frame G; (3,)) when input u (m/s^2, eq. (7))
+    is applied, on the axes the design model lags (``lag_s`` > 0; zero on the others).
+
+    The inner loop changes the thrust magnitude at once (the 10 ms motor lag) along the body
+    axis b the vehicle has, and turns b towards the command's direction with the attitude lag.
+    To first order in that lag the realized horizontal force after a command of magnitude
+    |f| = m |u - g_G| is |f| b_h e^(-t/tau) + f_h (1 - e^(-t/tau)), where the design model's
+    per-axis lag has f_h,prev e^(-t/tau) + f_h (1 - e^(-t/tau)), f_h,prev = |f_prev| b_h: their
+    difference is (|f| - |f_prev|) b_h / m e^(-t/tau), a jump of the lag state at the step's start.
+    Added to the velocity form's Delta a (the state after the jump) it makes the design model
+    predict it; e.g. a vertical thrust jump 2 -> 7 N at 22 degrees of tilt pushes the vehicle
+    sideways at 1.8 m/s^2 (``results/safety_filter/README.md``). The vertical axis (no lag state)
+    keeps its smaller error |f| (b_z - d_z)."""
+    axis, mag_prev = coupling_basis(o, mass_kg, lag_s)
+    return (float(np.linalg.norm(np.asarray(u, dtype=float) - g)) - mag_prev) * axis
+
+
+def coupling_basis(o: np.ndarray, mass_kg: float, lag_s: np.ndarray) -> tuple[np.ndarray, float]:
+    """What :func:`magnitude_coupling` reads from the observation: the body z axis R(q) e_z on
+    the lagged axes (3,) (zero on the others) and the thrust magnitude now over m, |f_prev| / m
+    (m/s^2); the jump for input u is then (|u - g_G| - |f_prev| / m) times the axis."""
+    t0 = _PREV_THRUST0
+    qw, qx, qy, qz = (float(c) for c in o[6:10])  # OBS_QUATERNION
+    b = np.array([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)])
+    mag_prev = math.sqrt(float(o[t0] ** 2 + o[t0 + 1] ** 2 + o[t0 + 2] ** 2)) / mass_kg
+    return np.where(np.asarray(lag_s) > 0, b, 0.0), mag_prev
+
+
 def kalman_gain(T: float, position_std_m: float, velocity_std_m_s: float,
                 acceleration_std_m_s2: float) -> np.ndarray:
     """The steady-state Kalman gain (2, 2) of one axis of x = [r; v], x+ = [[1, T], [0, 1]] x +

@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.mpc import condensed
-from agents.mpc.model import lag_decay, realized_acceleration
+from agents.mpc.model import lag_decay, magnitude_coupling, realized_acceleration
 from wpmpc_gym import observation as ob
 
 from ..evaluation.agent_spec import make_agent_factory
@@ -90,8 +90,9 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
     e = lag_decay(mpc.T, mpc.lag_s) if mpc.lag_s is not None else np.zeros(3)
     lines = [f"# {sc.name}, seed {seed}, {spec}", "",
              "| step | clearance [m] | speed [m/s] | closing [m/s] | tilt [deg] | proposal [N] | applied [N] "
-             "| changed | status | model error of a at the next step [m/s^2] | checks |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| changed | status | model error of a at the next step [m/s^2] | with the magnitude coupling "
+             "[m/s^2] | checks |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     obs, _ = env.reset(seed=sc.seed)
     agent.reset()
     pending: list[Any] = []
@@ -100,8 +101,9 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
             p = obs[-agent.paper_dim:]
             a_now = realized_acceleration(p, mpc.mass, g)
             if pending:  # the previous step's row, completed with the error of its prediction
-                row, a_pred = pending.pop()
+                row, a_pred, a_pred_c = pending.pop()
                 row[9] = np.array2string(a_now - a_pred, precision=2, suppress_small=True)
+                row[10] = np.array2string(a_now - a_pred_c, precision=2, suppress_small=True)
                 if first <= row[0] <= last:
                     lines.append("| " + " | ".join(str(c) for c in row) + " |")
             act, _ = agent.predict(obs)
@@ -110,6 +112,9 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
             f = plan.thrust_n if agent.last_intervened[0] else proposed
             u = f / mpc.mass + g
             a_pred = e * a_now + (1 - e) * u  # the lag model: a+ = e a + (1 - e) u, per axis
+            # ... with the lag state's jump of the thrust magnitude's change (model.magnitude_coupling)
+            a_pred_c = a_pred + e * magnitude_coupling(p, mpc.mass, g, u, mpc.lag_s) \
+                if mpc.lag_s is not None else a_pred
             to = p[ob.OBS_TO_OBSTACLE]
             clr = float(np.linalg.norm(to))
             closing = float(p[ob.OBS_VELOCITY] @ to) / clr if clr > 1e-9 else 0.0
@@ -119,11 +124,12 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
             pending.append(([k, f"{clr:.2f}", f"{np.linalg.norm(p[ob.OBS_VELOCITY]):.2f}", f"{closing:.2f}",
                              f"{tilt:.0f}", np.array2string(proposed, precision=2),
                              np.array2string(f, precision=2), "yes" if agent.last_intervened[0] else "",
-                             d.get("status", ""), "", "; ".join(f"{n}: {'yes' if v else 'no'}"
-                                                                for n, v in checks.last.items())], a_pred))
+                             d.get("status", ""), "", "", "; ".join(f"{n}: {'yes' if v else 'no'}"
+                                                                    for n, v in checks.last.items())],
+                            a_pred, a_pred_c))
             obs, _, term, trunc, info = env.step(act)
             if info.get("inside_obstacle"):
-                row, _ = pending.pop()
+                row, _, _ = pending.pop()
                 lines.append("| " + " | ".join(str(c) for c in row) + " |")
                 lines.append(f"\nInside an obstacle after step {k}.")
                 break

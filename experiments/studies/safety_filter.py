@@ -27,7 +27,9 @@ family, 40 missions each, seeds 930200-930239), where collisions are frequent en
 variants apart, with the same rule over the 500 missions of both sets: ``ramp``, the vertical
 ramp of the certified plans (``vertical_ramp_n``: 0, 0.5, 1, 2 N per step; with the tube 0.05 m
 for 1 and 2); ``guard``, the braking guard (``guard_braking_fraction``: 0, 0.25, 0.5, 0.75; with a
-handover of 5 steps for 0.5).
+handover of 5 steps for 0.5); ``coupling``, the design model's thrust-magnitude coupling
+(``magnitude_coupling``) with the guard and handover (the defaults), with the guard alone, and
+with neither, beside the defaults without it.
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -58,6 +60,11 @@ GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
     "guard": ("braking guard", [
         (f"guard {f}, handover {h} steps", {"guard_braking_fraction": f, "handover_steps": h})
         for f, h in ((0.0, 0), (0.25, 0), (0.5, 0), (0.75, 0), (0.5, 5))]),
+    # the design model's thrust-magnitude coupling, with and without the guard it may replace
+    "coupling": ("thrust-magnitude coupling", [
+        (f"coupling {'on' if c else 'off'}, guard {f}, handover {h} steps",
+         {"magnitude_coupling": c, "guard_braking_fraction": f, "handover_steps": h})
+        for c, f, h in ((False, 0.5, 5), (True, 0.5, 5), (True, 0.5, 0), (True, 0.0, 0))]),
 }
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
