@@ -92,13 +92,14 @@ class FilterConfig:
     #: thrust-direction lag; a plan on the set's edge at speed is lost to one step of its error
     #: (results/safety_filter/README.md). 0.5: chosen on the tuning sets (tuning_guard.md)
     guard_braking_fraction: float = 0.5
-    #: the design model predicts the thrust magnitude's coupling with the tilt: applying an
-    #: input shifts the model's lag state by the jump of the realized horizontal acceleration
-    #: the inner loop gives at once (``agents.mpc.model.magnitude_coupling``; the pinned check
-    #: at the proposal, every other QP re-solved once at its own first input). Why: a vertical
-    #: thrust jump while tilted pushes the vehicle sideways, the design model's per-axis lag
-    #: does not see it, and that error empties the certified set (results/safety_filter/README.md)
-    magnitude_coupling: bool = False
+    #: the design model's thrust-magnitude coupling with the tilt: applying an input shifts the
+    #: model's lag state by the jump of the realized horizontal acceleration the inner loop gives
+    #: at once (``agents.mpc.model.magnitude_coupling``). "off"; "replacement": a changed step's
+    #: QP is solved again at the coupling of the input it chose (kept when certified);
+    #: "all": the proposal's check as well, at the proposal's coupling. Why: a vertical thrust
+    #: jump while tilted pushes the vehicle sideways, the design model's per-axis lag does not
+    #: see it, and that error empties the certified set (results/safety_filter/README.md)
+    magnitude_coupling: str = "off"
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -124,8 +125,11 @@ class FilterConfig:
             raise ConfigError(f"filter.vertical_ramp_n must be >= 0 N (0: no limit), got {self.vertical_ramp_n!r}")
         if not 0 < self.authority <= 1:
             raise ConfigError(f"filter.authority must be in (0, 1], got {self.authority!r}")
-        if not isinstance(self.magnitude_coupling, bool):
-            raise ConfigError(f"filter.magnitude_coupling must be true or false, got {self.magnitude_coupling!r}")
+        if self.magnitude_coupling is False:  # YAML reads an unquoted `off` as false
+            self.magnitude_coupling = "off"
+        if self.magnitude_coupling not in ("off", "replacement", "all"):
+            raise ConfigError("filter.magnitude_coupling must be 'off', 'replacement' or 'all', got "
+                              f"{self.magnitude_coupling!r}")
 
     @classmethod
     def from_dict(cls, d: Any) -> FilterConfig:
@@ -163,7 +167,7 @@ class _CertifyingMPC(MPCAgent):
 
     def __init__(self, env_cfg: EnvConfig, mpc_cfg: MPCConfig, fcfg: FilterConfig):
         super().__init__(env_cfg, mpc_cfg)
-        if fcfg.magnitude_coupling and self.lag_s is None:
+        if fcfg.magnitude_coupling != "off" and self.lag_s is None:
             raise ConfigError("filter.magnitude_coupling needs the MPC's lag model (mpc.lag_model: "
                               "the coupling shifts its lag state)")
         self.fcfg = fcfg
@@ -194,12 +198,13 @@ class _CertifyingMPC(MPCAgent):
         plan = self._plan_inputs[i]
         shift = self._coupling(o, z.size)
         handing_over = plan is not None and (
-            self._handover[i] > 0 or not self._guard_holds(z, u_prev, self.targets[i], o, g, shift))
+            self._handover[i] > 0 or not self._guard_holds(
+                z, u_prev, self.targets[i], o, g, shift if self.fcfg.magnitude_coupling == "all" else None))
         target = absolute_inputs(*plan)[1] if plan is not None and handing_over else self.targets[i]
         sol, passed = qp.certify(z, u_prev, target, g.ybar, g.planes, g.alternatives,
                                  g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
                                  self.fcfg.fallback == "backup", self.fcfg.vertical_ramp_n / self.mass,
-                                 shift)
+                                 shift, self.fcfg.magnitude_coupling == "all")
         # a handover step applies the plan's input, not the proposal: a changed step
         self.passed[i] = passed and not handing_over
         if handing_over:
@@ -212,7 +217,7 @@ class _CertifyingMPC(MPCAgent):
     def _coupling(self, o: np.ndarray, nz: int) -> Callable[[np.ndarray], np.ndarray] | None:
         """u -> the shift of z (nz,) when input u is applied (``magnitude_coupling``: z's Delta a,
         the lag state, jumps by (|u - g_G| - |f_prev| / m) b on the lagged axes), or None."""
-        if not self.fcfg.magnitude_coupling or self.lag_s is None:
+        if self.fcfg.magnitude_coupling == "off" or self.lag_s is None:
             return None
         axis, mag_prev = coupling_basis(o, self.mass, self.lag_s)
         grav = self.g

@@ -120,9 +120,10 @@ def test_the_magnitude_coupling_predicts_the_sideways_push_of_a_thrust_jump_whil
     assert np.allclose(magnitude_coupling(obs, m, g, same, lag), 0.0, atol=1e-12)
 
 
-def test_the_filter_with_the_coupling_passes_certified_actions_bit_for_bit():
+@pytest.mark.parametrize("mode", ["all", "replacement"])
+def test_the_filter_with_the_coupling_passes_certified_actions_bit_for_bit(mode):
     env = gym.make("WaypointQuad-v0", **BLOCKED)
-    f = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"magnitude_coupling": True})
+    f = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"magnitude_coupling": mode})
     inside, passed_equal, steps = _fly(env, f)
     assert inside == 0
     d = f.diagnostics(0)
@@ -346,14 +347,15 @@ def test_filter_specs_and_configs_are_checked():
                      ({"vertical_ramp_n": -1.0}, "vertical_ramp_n"), ({"vertical_ramp_n": "fast"}, "vertical_ramp_n"),
                      ({"handover_steps": -1}, "handover_steps"), ({"handover_steps": 2.5}, "handover_steps"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
-                     ({"magnitude_coupling": 1}, "magnitude_coupling")):
+                     ({"magnitude_coupling": True}, "magnitude_coupling")):
         with pytest.raises(ConfigError, match=msg):
             FilterConfig.from_dict(bad)
+    assert FilterConfig.from_dict({"magnitude_coupling": False}).magnitude_coupling == "off"  # YAML's `off`
     env = gym.make("WaypointQuad-v0", **BLOCKED)
     with pytest.raises(ConfigError, match="predict"):
         SafetyFilter(object(), env.unwrapped.config)
     with pytest.raises(ConfigError, match="lag model"):  # the coupling shifts the lag state
-        SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"magnitude_coupling": True},
+        SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"magnitude_coupling": "replacement"},
                              lag_model=False)
 
 

@@ -46,6 +46,10 @@ class Plan:
     detour: np.ndarray | None = None  # (3,) intermediate target (predictive mode), m
 
 
+#: the statuses of a plan that keeps every hard row (``certify``)
+_CERTIFIED = (SolveStatus.OPTIMAL, SolveStatus.INACCURATE, SolveStatus.ALTERNATIVE)
+
+
 def absolute_inputs(u_prev: np.ndarray, dU: np.ndarray) -> np.ndarray:
     """A plan's inputs u_k..u_{k+N-1} (N, 3), m/s^2, from u_{k-1} (3,) and its increments
     Delta U (3N,) (the velocity form's variables)."""
@@ -375,7 +379,8 @@ class CondensedMPC:
                 v_now: np.ndarray | None = None, margin_m: float = 0.0,
                 authority: float = 1.0, backup: bool = False,
                 ramp_m_s2: float = 0.0,
-                coupling: Callable[[np.ndarray], np.ndarray] | None = None) -> tuple[Solution, bool]:
+                coupling: Callable[[np.ndarray], np.ndarray] | None = None,
+                couple_proposal: bool = True) -> tuple[Solution, bool]:
         """The safety filter's step (a QP built with ``cost="filter"``): the constraint set of
         :meth:`solve` at state z, for the proposed input ``u_target`` (3,) (m/s^2, eq. (7)).
 
@@ -410,15 +415,16 @@ class CondensedMPC:
 
         ``coupling`` (u -> (nz,) shift of z): the design model's state after input u (m/s^2)
         is applied, for a model error that depends on the input itself (the safety filter's
-        thrust-magnitude coupling, ``model.magnitude_coupling``). The pinned check uses the shift
-        of ``u_target`` (exact); every later QP is solved twice, at the shift of ``u_target`` and
-        then at the shift of that solution's first input (one fixed-point step of the
-        linearization), the second solution kept."""
+        thrust-magnitude coupling, ``model.magnitude_coupling``). With ``couple_proposal`` the
+        pinned check, and the first solve of a step it fails, are at the shift of ``u_target``
+        (exact for the pinned check); otherwise at z. A step the pinned check fails is then
+        solved again at the shift of that solution's first input (one fixed-point step of the
+        linearization); the second solution is kept when it is certified (or the first was not)."""
         if self.cost != "filter":
             raise ValueError("certify() needs a QP built with cost='filter'")
         u_target = np.asarray(u_target, dtype=float)
         d = u_target - u_prev
-        z_t = z if coupling is None else z + coupling(u_target)
+        z_t = z + coupling(u_target) if coupling is not None and couple_proposal else z
         q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened = self._certify_rows(
             z_t, u_prev, ybar, planes, terminal, v_now, margin_m, authority)
         i0 = self._inp0
@@ -447,8 +453,10 @@ class CondensedMPC:
             z2 = z + coupling(u_prev + sol.dU[:3])
             q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened = self._certify_rows(
                 z2, u_prev, ybar, planes, terminal, v_now, margin_m, authority)
-            sol = self._nearest(d, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
-                                alternatives, tightened, backup, ramp_m_s2)
+            again = self._nearest(d, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
+                                  alternatives, tightened, False, ramp_m_s2)
+            if again.status in _CERTIFIED or sol.status not in _CERTIFIED:
+                sol = again
         sol.iterations += iters
         sol.solve_time_s += t
         return sol, False
@@ -513,7 +521,7 @@ class CondensedMPC:
                 Y = (Az + self.calB @ dU).reshape(self.N, 3)
                 return Solution(dU, Y, SolveStatus.BACKUP, sol.qp_status, sol.iterations,
                                 sol.solve_time_s)
-        elif sol.status in (SolveStatus.OPTIMAL, SolveStatus.INACCURATE, SolveStatus.ALTERNATIVE):
+        elif sol.status in _CERTIFIED:
             self._keep_backup(u_prev, sol.dU)
         return sol
 

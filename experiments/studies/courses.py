@@ -1,7 +1,7 @@
 """The agents on the held-out course sets (``WaypointQuadCourse-v0``'s tiers) and on single
 boxes turned about z: where each one breaks, and why.
 
-    python -m experiments.studies.courses --overwrite    # every agent (long; --only re-flies one)
+    python -m experiments.studies.courses --overwrite [--workers 2]   # every agent (long; --only re-flies one)
 
 Flies every agent below (the course-trained PPO runs once trained: ``python -m experiments.train
 --config configs/ppo/ppo_courses.yaml --seeds 0 --out results/courses/ppo``, and
@@ -90,11 +90,12 @@ def _rates(rows: list[dict]) -> dict[str, tuple[float, float, float]]:
     return out
 
 
-def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: str, sub: str) -> list:
+def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: str, sub: str,
+         workers: int = 1) -> list:
     """One agent on one set: its folder's files, and the failed episodes (with their paths)."""
     solver = mpc.get("solver")
     overrides = {k: v for k, v in mpc.items() if k != "solver"}
-    episodes = evaluate(scenarios, spec, solver, progress=False,
+    episodes = evaluate(scenarios, spec, solver, progress=False, workers=workers,
                         mpc_overrides=overrides or None)
     flags = "".join(f" --mpc {k}={v}" for k, v in overrides.items()) + (f" --solver {solver}" if solver else "")
     header = (f"# Scenario set `{scenarios}`, agent `{spec}` ({label})\n\n"
@@ -148,7 +149,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overwrite", action="store_true", help="replace the results in --out")
     ap.add_argument("--only", action="append", default=None,
                     help="fly only this agent folder (repeatable); the tables cover every folder present")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="local worker processes per set (the episodes do not depend on it)")
     args = ap.parse_args(argv)
+    if args.workers < 1:
+        ap.error(f"--workers must be >= 1, got {args.workers}")
     out = Path(args.out)
     if not args.reuse and (out / "table.md").exists() and not args.overwrite:
         ap.error(f"--out {str(out)!r} already holds results (table.md): pass --overwrite")
@@ -162,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"skipping {folder}: no run at {spec}")
                 continue
             for sub, scenarios, _ in SETS:
-                failed[sub][folder] = _fly(out, folder, label, spec, mpc, scenarios, sub)
+                failed[sub][folder] = _fly(out, folder, label, spec, mpc, scenarios, sub, args.workers)
         for sub, _, set_label in SETS:
             if not args.only:
                 gallery(failed[sub], set_label, out / f"gallery_{sub}.png")

@@ -28,8 +28,9 @@ variants apart, with the same rule over the 500 missions of both sets: ``ramp``,
 ramp of the certified plans (``vertical_ramp_n``: 0, 0.5, 1, 2 N per step; with the tube 0.05 m
 for 1 and 2); ``guard``, the braking guard (``guard_braking_fraction``: 0, 0.25, 0.5, 0.75; with a
 handover of 5 steps for 0.5); ``coupling``, the design model's thrust-magnitude coupling
-(``magnitude_coupling``) with the guard and handover (the defaults), with the guard alone, and
-with neither, beside the defaults without it.
+(``magnitude_coupling``: on every QP, ``all``, or on a changed step's only, ``replacement``) with
+the guard and handover (the defaults), and on replacements without the handover, beside the
+defaults without it.
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -62,9 +63,9 @@ GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
         for f, h in ((0.0, 0), (0.25, 0), (0.5, 0), (0.75, 0), (0.5, 5))]),
     # the design model's thrust-magnitude coupling, with and without the guard it may replace
     "coupling": ("thrust-magnitude coupling", [
-        (f"coupling {'on' if c else 'off'}, guard {f}, handover {h} steps",
+        (f"coupling {c}, guard {f}, handover {h} steps",
          {"magnitude_coupling": c, "guard_braking_fraction": f, "handover_steps": h})
-        for c, f, h in ((False, 0.5, 5), (True, 0.5, 5), (True, 0.5, 0), (True, 0.0, 0))]),
+        for c, f, h in (("off", 0.5, 5), ("all", 0.5, 5), ("replacement", 0.5, 5), ("replacement", 0.5, 0))]),
 }
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
