@@ -8,12 +8,13 @@
 # - a curriculum: medium courses for 8 M steps, then hard ones (the validation set: hard courses).
 # - max_action_std 1.5: the shipped entropy bonus raised the std to 4.7 in the 30-minute rl@3
 #   curriculum run, which then drifted (results/courses/README.md).
-# The schedule is set by env steps (24 M), not by the wall clock, so that a busy machine slows the
-# run without changing it; the budget is a cap.
+# The schedule is set by env steps (40 M: a 24 M run ended with validation still rising; 82 minutes
+# here), not by the wall clock, so that a busy machine slows the run without changing it; the
+# budget is a cap.
 WaypointQuad-v0:
   policy: MlpPolicy
   n_envs: 256
-  n_timesteps: 24000000
+  n_timesteps: 40000000
   n_steps: 64
   batch_size: 2048
   n_epochs: 4
@@ -41,7 +42,7 @@ WaypointQuad-v0:
     reward: {cross_track: 1.0, hold: 1.0}
 wpmpc:
   algorithm: PPO
-  wall_clock_budget_min: 55
+  wall_clock_budget_min: 100
   curriculum:
     - {until_steps: 8000000, course_difficulty: medium}
   max_action_std: 1.5

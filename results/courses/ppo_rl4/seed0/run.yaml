@@ -5,7 +5,7 @@ config_file: configs/ppo/ppo_courses_rl4.yaml
 hyperparameters:
   policy: MlpPolicy
   n_envs: 256
-  n_timesteps: 24000000
+  n_timesteps: 40000000
   n_steps: 64
   batch_size: 2048
   n_epochs: 4
@@ -50,7 +50,7 @@ wpmpc:
   curriculum:
   - until_steps: 8000000
     course_difficulty: medium
-  wall_clock_budget_min: 55
+  wall_clock_budget_min: 100
   torch_threads: 2
   adapt_torch_threads: true
   validation_seeds:
@@ -80,22 +80,24 @@ env:
   config: paper
 observation_layout: rl@4
 wpmpc_gym_version: 0.5.0
-commit: dee1dbd7eed9382fb4974dad7462d4a9dc9b670a
+commit: 71311ae284f995de1481cec9a739d277308e1ad6
 normalize: true
-env_steps: 24002560
-wall_time_s: 2602.9
-env_steps_per_s: 9221.6
+env_steps: 40009728
+wall_time_s: 4894.0
+env_steps_per_s: 8175.3
 time_split_s:
-  rollout: 1888.6
-  update: 413.1
-  validation: 279.6
-best_validation_success: 0.95703125
-best_at_steps: 24002560
-last_validation_success: 0.95703125
-last_validation_collided: 0.01953125
-first_at_97_percent: null
-training_episodes: 82884
-training_episodes_collided: 5211
+  rollout: 3771.4
+  update: 641.7
+  validation: 448.6
+best_validation_success: 0.984375
+best_at_steps: 38000128
+last_validation_success: 0.96875
+last_validation_collided: 0.02734375
+first_at_97_percent:
+  env_steps: 33000192
+  wall_min: 65.48
+training_episodes: 157479
+training_episodes_collided: 6745
 validation_seeds:
   start: 910000
   count: 256
@@ -108,10 +110,10 @@ machine:
   torch: 2.13.0+cpu
   torch_threads: 2
   updates_by_torch_threads:
-    1: 601
-    2: 864
+    1: 804
+    2: 1638
 files:
-  last_model.zip: sha256:4b2d4ee30d174d7af5c92e33f63d16970a0746bc5119a0ccc2adee6affd036b0
-  last_vecnormalize.pkl: sha256:2b19f0b1ee391cc448f3778d14e5f19bd4fd51095608e2e874d577e06848fd47
-  model.zip: sha256:4b2d4ee30d174d7af5c92e33f63d16970a0746bc5119a0ccc2adee6affd036b0
-  vecnormalize.pkl: sha256:2b19f0b1ee391cc448f3778d14e5f19bd4fd51095608e2e874d577e06848fd47
+  last_model.zip: sha256:33a4eb0e0a8f7fc1701ca312f7139ae9a45da06ac477232fa11ea8976c44a230
+  last_vecnormalize.pkl: sha256:8381620b80d652dbf2619e50d273faa30d682c89d1ea8a77aab7b93fb9c94c64
+  model.zip: sha256:c999b795112121374dfe6105e02442c14f8cf4c9a2889ddadde51389c7d045a6
+  vecnormalize.pkl: sha256:d5a54161ce6ddf663742b02709505b5bb1e60922d5b41a769eb02f22772227ae
