@@ -167,3 +167,34 @@ def test_the_comparisons_course_section_reads_each_agents_episodes(tmp_path):
     body = {line.split(" | ")[0][2:]: line.split(" | ")[1].rstrip(" |") for line in lines[6:-1]}
     assert body["hard course"] == f"{100 * ok / len(rows):.0f} / {100 * hit / len(rows):.0f}"
     assert body["easy course"] == "-"
+
+
+def test_the_galleries_alone_fly_each_agents_first_failures_again_and_check_their_cause(tmp_path, monkeypatch):
+    """``experiments.studies.courses --galleries``: the gallery of a set from the folders'
+    episodes.csv (the first four failed missions flown again); a file whose failure the flight
+    does not reproduce stops the command."""
+    import csv
+    import shutil
+    from pathlib import Path
+
+    from experiments.studies import courses
+
+    velocity = next(a for a in courses.AGENTS if a[0] == "velocity")
+    hard = next(s for s in courses.SETS if s[0] == "hard")
+    monkeypatch.setattr(courses, "AGENTS", (velocity,))
+    monkeypatch.setattr(courses, "SETS", (hard,))
+    (tmp_path / "velocity" / "hard").mkdir(parents=True)
+    src = Path("results/courses/velocity/hard/episodes.csv")
+    dst = tmp_path / "velocity" / "hard" / "episodes.csv"
+    shutil.copy(src, dst)
+    assert courses.main(["--out", str(tmp_path), "--galleries"]) == 0
+    assert (tmp_path / "gallery_hard.png").stat().st_size > 10_000
+    rows = list(csv.DictReader(src.open()))
+    first = next(i for i, r in enumerate(rows) if r["collision"] == "yes")
+    rows[first]["obstacle_hit_kind"] = "sphere"  # a cause the flight will not reproduce
+    with dst.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    with pytest.raises(SystemExit, match="flown again"):
+        courses.main(["--out", str(tmp_path), "--galleries"])

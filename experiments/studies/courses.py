@@ -20,11 +20,16 @@ then writes
   of obstacle was hit, the position box left, stalled short of a waypoint);
 * ``results/courses/gallery_<set>.png``: per set, up to four failed missions per agent, seen
   from above (obstacles red, the path blue, its parts inside an obstacle green).
+
+``--galleries`` draws the galleries alone from the folders as they are: each agent's first four
+failed missions per set (from its ``episodes.csv``) are flown again, one small batch, and each
+must fail as the file says (the same cause), or the command stops; the tables are not touched.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from collections import Counter
 from pathlib import Path
 
@@ -33,6 +38,7 @@ import numpy as np
 from ..evaluation.evaluate import write_outputs
 from ..evaluation.report import AGGREGATES, bootstrap_ci, read_episodes_csv, success
 from ..evaluation.runner import evaluate
+from ..evaluation.scenarios import scenario_set
 
 TIERS = ("easy", "medium", "hard")
 #: (folder, scenario file, label) of every set
@@ -106,6 +112,29 @@ def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: st
     return [e for e in episodes if not success(e.metrics)]
 
 
+def _replay_failures(out: Path, folder: str, spec: str, mpc: dict, scenarios: str, sub: str) -> list:
+    """The first GALLERY_PER_AGENT failed missions of ``out/folder/sub/episodes.csv`` flown
+    again (the episodes, with their paths), each checked to fail for the file's cause."""
+    rows = read_episodes_csv(out / folder / sub / "episodes.csv")
+    sset = scenario_set(scenarios)
+    if len(rows) != len(sset.scenarios) or any(int(r["seed"]) != sc.seed for r, sc in zip(rows, sset.scenarios)):
+        raise SystemExit(f"{out / folder / sub / 'episodes.csv'} is not a run of {scenarios} (its missions "
+                         "differ): fly the study again")
+    picked = [i for i, r in enumerate(rows) if not success(r)][:GALLERY_PER_AGENT]
+    if not picked:
+        return []
+    solver = mpc.get("solver")
+    overrides = {k: v for k, v in mpc.items() if k != "solver"}
+    eps = evaluate(dataclasses.replace(sset, scenarios=[sset.scenarios[i] for i in picked]), spec, solver,
+                   progress=False, mpc_overrides=overrides or None)
+    for i, e in zip(picked, eps):
+        if cause(e.metrics, detail=True) != cause(rows[i], detail=True):
+            raise SystemExit(f"{folder} on {sub}, seed {rows[i]['seed']}: flown again it "
+                             f"{cause(e.metrics, detail=True) or 'succeeded'}, the file says "
+                             f"{cause(rows[i], detail=True)}: fly the study again")
+    return eps
+
+
 def gallery(failed: dict[str, list], set_label: str, path: Path) -> Path | None:
     """Up to GALLERY_PER_AGENT failed missions per agent (rows, named by their folder in
     ``table.md``'s order), seen from above."""
@@ -149,12 +178,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overwrite", action="store_true", help="replace the results in --out")
     ap.add_argument("--only", action="append", default=None,
                     help="fly only this agent folder (repeatable); the tables cover every folder present")
+    ap.add_argument("--galleries", action="store_true",
+                    help="only draw the galleries from the folders' episodes (module docstring)")
     ap.add_argument("--workers", type=int, default=1,
                     help="local worker processes per set (the episodes do not depend on it)")
     args = ap.parse_args(argv)
     if args.workers < 1:
         ap.error(f"--workers must be >= 1, got {args.workers}")
     out = Path(args.out)
+    if args.galleries:
+        present = [a for a in AGENTS if (out / a[0]).is_dir()]
+        for sub, scenarios, set_label in SETS:
+            replayed = {folder: _replay_failures(out, folder, spec, mpc, scenarios, sub)
+                        for folder, _, spec, mpc in present if (out / folder / sub / "episodes.csv").is_file()}
+            gallery(replayed, set_label, out / f"gallery_{sub}.png")
+        return 0
     if not args.reuse and (out / "table.md").exists() and not args.overwrite:
         ap.error(f"--out {str(out)!r} already holds results (table.md): pass --overwrite")
     if not args.reuse:
