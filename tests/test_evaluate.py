@@ -305,3 +305,23 @@ def test_a_learner_that_did_not_learn_the_task_stays_out_of_the_headline_tables(
             {"best_validation_success": best, "best_at_steps": 1, "env_steps": 1, "wall_time_s": 1.0,
              "validation_seeds": {"start": 200000, "count": 256}}))
     assert compare.learned_the_task(tmp_path / "good") and not compare.learned_the_task(tmp_path / "bad")
+
+
+def test_the_code_fingerprint_covers_the_sub_packages(tmp_path):
+    """A change to a file of a sub-package (agents/mpc, experiments/studies) makes the cache's
+    code fingerprint differ, as one to a top-level file does; the same tree gives the same one."""
+    import shutil
+
+    from experiments.evaluation.episode_cache import code_fingerprint
+
+    for pkg in ("wpmpc_gym", "agents", "experiments"):
+        shutil.copytree(ROOT / pkg, tmp_path / pkg, ignore=shutil.ignore_patterns("__pycache__", "*.yaml"))
+    base = code_fingerprint(tmp_path)
+    assert code_fingerprint(tmp_path) == base
+    for rel in ("agents/mpc/condensed.py", "experiments/studies/compare.py", "agents/safety_filter.py"):
+        f = tmp_path / rel
+        text = f.read_text()
+        f.write_text(text + "\n# changed\n")
+        assert code_fingerprint(tmp_path) != base, rel
+        f.write_text(text)
+    assert code_fingerprint(tmp_path) == base

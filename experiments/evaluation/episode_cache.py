@@ -32,14 +32,16 @@ JSON_NAME, NPZ_NAME = "episodes.json", "episodes.npz"
 FORMAT = 1
 
 
-def code_fingerprint() -> str:
-    """sha256 of the ``.py`` files of the packages that fly and measure episodes."""
-    from wpmpc_gym.kernel_cache import fingerprint
-
-    root = Path(__file__).resolve().parents[2]
+def code_fingerprint(root: Path | None = None) -> str:
+    """sha256 of the ``.py`` files of the packages that fly and measure episodes, their
+    sub-packages included (``agents/mpc``, ``experiments/evaluation``, ``experiments/studies``:
+    before 2026-12-18 only each package's top-level files counted, so a change to the MPC's QP
+    did not make a kept cache stale). ``root``: the checkout (default: this one)."""
+    root = Path(__file__).resolve().parents[2] if root is None else Path(root)
     h = hashlib.sha256()
     for pkg in ("wpmpc_gym", "agents", "experiments"):
-        h.update(fingerprint(root / pkg).encode())
+        for p in sorted((root / pkg).rglob("*.py")):
+            h.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
     return h.hexdigest()
 
 
