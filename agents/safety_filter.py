@@ -55,7 +55,7 @@ from .envinfo import config_path_of, env_config_of
 from .mpc.agent import MPCAgent
 from .mpc.condensed import CondensedMPC, Guidance, absolute_inputs
 from .mpc.config import MPCConfig, layered_config
-from .mpc.model import coupling_basis
+from .mpc.model import coupling_basis, magnitude_jump
 
 
 @dataclass
@@ -219,12 +219,11 @@ class _CertifyingMPC(MPCAgent):
         the lag state, jumps by (|u - g_G| - |f_prev| / m) b on the lagged axes), or None."""
         if self.fcfg.magnitude_coupling == "off" or self.lag_s is None:
             return None
-        axis, mag_prev = coupling_basis(o, self.mass, self.lag_s)
-        grav = self.g
+        basis, grav = coupling_basis(o, self.mass, self.lag_s), self.g
 
         def shift(u: np.ndarray) -> np.ndarray:
             dz = np.zeros(nz)
-            dz[6:9] = (float(np.linalg.norm(u - grav)) - mag_prev) * axis
+            dz[6:9] = magnitude_jump(basis, u, grav)
             return dz
         return shift
 

@@ -171,8 +171,7 @@ def magnitude_coupling(o: np.ndarray, mass_kg: float, g: np.ndarray, u: np.ndarr
     predict it; e.g. a vertical thrust jump 2 -> 7 N at 22 degrees of tilt pushes the vehicle
     sideways at 1.8 m/s^2 (``results/safety_filter/README.md``). The vertical axis (no lag state)
     keeps its smaller error |f| (b_z - d_z)."""
-    axis, mag_prev = coupling_basis(o, mass_kg, lag_s)
-    return (float(np.linalg.norm(np.asarray(u, dtype=float) - g)) - mag_prev) * axis
+    return magnitude_jump(coupling_basis(o, mass_kg, lag_s), u, g)
 
 
 def coupling_basis(o: np.ndarray, mass_kg: float, lag_s: np.ndarray) -> tuple[np.ndarray, float]:
@@ -184,6 +183,13 @@ def coupling_basis(o: np.ndarray, mass_kg: float, lag_s: np.ndarray) -> tuple[np
     b = np.array([2 * (qx * qz + qw * qy), 2 * (qy * qz - qw * qx), 1 - 2 * (qx * qx + qy * qy)])
     mag_prev = math.sqrt(float(o[t0] ** 2 + o[t0 + 1] ** 2 + o[t0 + 2] ** 2)) / mass_kg
     return np.where(np.asarray(lag_s) > 0, b, 0.0), mag_prev
+
+
+def magnitude_jump(basis: tuple[np.ndarray, float], u: np.ndarray, g: np.ndarray) -> np.ndarray:
+    """:func:`magnitude_coupling` from its ``coupling_basis`` (read once per step): the jump
+    (|u - g_G| - |f_prev| / m) times the body axis (m/s^2, (3,))."""
+    axis, mag_prev = basis
+    return (float(np.linalg.norm(np.asarray(u, dtype=float) - g)) - mag_prev) * axis
 
 
 def kalman_gain(T: float, position_std_m: float, velocity_std_m_s: float,

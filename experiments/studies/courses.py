@@ -96,11 +96,15 @@ def _rates(rows: list[dict]) -> dict[str, tuple[float, float, float]]:
     return out
 
 
+def _solver_and_overrides(mpc: dict) -> tuple[str | None, dict]:
+    """An agent's MPC items of ``AGENTS``: the QP solver, and the rest (MPC overrides)."""
+    return mpc.get("solver"), {k: v for k, v in mpc.items() if k != "solver"}
+
+
 def _fly(out: Path, folder: str, label: str, spec: str, mpc: dict, scenarios: str, sub: str,
          workers: int = 1) -> list:
     """One agent on one set: its folder's files, and the failed episodes (with their paths)."""
-    solver = mpc.get("solver")
-    overrides = {k: v for k, v in mpc.items() if k != "solver"}
+    solver, overrides = _solver_and_overrides(mpc)
     episodes = evaluate(scenarios, spec, solver, progress=False, workers=workers,
                         mpc_overrides=overrides or None)
     flags = "".join(f" --mpc {k}={v}" for k, v in overrides.items()) + (f" --solver {solver}" if solver else "")
@@ -123,8 +127,7 @@ def _replay_failures(out: Path, folder: str, spec: str, mpc: dict, scenarios: st
     picked = [i for i, r in enumerate(rows) if not success(r)][:GALLERY_PER_AGENT]
     if not picked:
         return []
-    solver = mpc.get("solver")
-    overrides = {k: v for k, v in mpc.items() if k != "solver"}
+    solver, overrides = _solver_and_overrides(mpc)
     eps = evaluate(dataclasses.replace(sset, scenarios=[sset.scenarios[i] for i in picked]), spec, solver,
                    progress=False, mpc_overrides=overrides or None)
     for i, e in zip(picked, eps):

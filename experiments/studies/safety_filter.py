@@ -61,7 +61,7 @@ GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
     "guard": ("braking guard", [
         (f"guard {f}, handover {h} steps", {"guard_braking_fraction": f, "handover_steps": h})
         for f, h in ((0.0, 0), (0.25, 0), (0.5, 0), (0.75, 0), (0.5, 5))]),
-    # the design model's thrust-magnitude coupling, with and without the guard it may replace
+    # the design model's thrust-magnitude coupling (on every QP or on replacements only) beside the defaults
     "coupling": ("thrust-magnitude coupling", [
         (f"coupling {c}, guard {f}, handover {h} steps",
          {"magnitude_coupling": c, "guard_braking_fraction": f, "handover_steps": h})
