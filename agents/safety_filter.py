@@ -100,6 +100,13 @@ class FilterConfig:
     #: jump while tilted pushes the vehicle sideways, the design model's per-axis lag does not
     #: see it, and that error empties the certified set (results/safety_filter/README.md)
     magnitude_coupling: str = "off"
+    #: the slack weights of the softened fallback (per m and per m^2; the MPC's
+    #: ``soft_weight_linear`` and ``soft_weight_quadratic``, 1e3 each, when null). Why: with the
+    #: MPC's weights its fallback trades a violation of the obstacle rows against its tracking
+    #: cost's input smoothness (rho = 20 per (m/s^2)^2), and on hard courses the filter's fallback
+    #: planned metres into an obstacle rather than brake (results/safety_filter/README.md);
+    #: heavier slacks make the fallback minimize the violation first
+    fallback_slack_weight: float | None = None
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -116,6 +123,10 @@ class FilterConfig:
             raise ConfigError(f"filter.regularization must be > 0, got {self.regularization!r}")
         if self.margin_m < 0:
             raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
+        w = self.fallback_slack_weight
+        if w is not None and (isinstance(w, bool) or not isinstance(w, (int, float))
+                              or not math.isfinite(w) or w <= 0):
+            raise ConfigError(f"filter.fallback_slack_weight must be a finite number > 0 or null, got {w!r}")
         h = self.handover_steps
         if isinstance(h, bool) or not isinstance(h, int) or h < 0:
             raise ConfigError(f"filter.handover_steps must be an integer >= 0, got {h!r}")
@@ -158,6 +169,9 @@ def filter_mpc_defaults(fcfg: FilterConfig) -> dict[str, Any]:
     d: dict[str, Any] = {"solver": "daqp", "plan_activation": True, "plan_through": "beyond"}
     if fcfg.activation_radius_m is not None:
         d.update(speed_activation=False, perception_radius_m=float(fcfg.activation_radius_m))
+    if fcfg.fallback_slack_weight is not None:
+        w = float(fcfg.fallback_slack_weight)
+        d.update(soft_weight_linear=w, soft_weight_quadratic=w)
     return d
 
 

@@ -137,6 +137,35 @@ def _qp(filter_cost: bool) -> CondensedMPC:
                         np.array([1.0, 1, 20]), cost="filter" if filter_cost else "tracking")
 
 
+def test_heavier_fallback_slacks_make_the_softened_plan_violate_the_rows_less():
+    """No plan keeps the plane above (3 m/s up towards it, 0.45 m away; cutting the thrust to its
+    2 N minimum stops in 0.58 m): the softened fallback under the tracking cost, with the MPC's
+    slack weights (1e3) and with the filter's heavier ones (fallback_slack_weight), against a
+    reference through the plane. The thrust cut is a large input change, which eq. (36)'s
+    rho = 20 weighs against the slacks."""
+    N = 10
+    violation = {}
+    for w in (1e3, 1e6):
+        cfg = MPCConfig(horizon=N, solver="daqp", avoidance="predictive", soft_weight_linear=w,
+                        soft_weight_quadratic=w)
+        qp = CondensedMPC(cfg, 0.1, 1.0, 9.81, np.full(3, -50.0), np.full(3, 50.0), np.array([-1.0, -1, 2]),
+                          np.array([1.0, 1, 20]), cost="filter", soft_cost="tracking")
+        y, v, u_prev = np.zeros(3), np.array([0.0, 0.0, 3.0]), np.zeros(3)  # hovering thrust
+        z = np.r_[v * 0.1, u_prev * 0.1, y]
+        c = -0.45  # -z >= c: z <= 0.45 m
+        planes = (np.tile([0.0, 0.0, -1.0], (N, 1)), np.full(N, c))
+        ybar = np.tile(y + np.array([0.0, 0, 3.0]), (N, 1))
+        sol, ok = qp.certify(z, u_prev, np.zeros(3), ybar, planes)
+        assert not ok and sol.status.value == "soft_fallback", sol.status.value
+        violation[w] = float(np.sum(np.maximum(sol.Y[:, 2] + c, 0.0)))
+    assert violation[1e6] < 0.9 * violation[1e3], violation  # the heavy slacks brake harder
+    assert FilterConfig(fallback_slack_weight=1e6).fallback_slack_weight == 1e6
+    from agents.safety_filter import filter_mpc_defaults
+    d = filter_mpc_defaults(FilterConfig(fallback_slack_weight=1e6))
+    assert d["soft_weight_linear"] == d["soft_weight_quadratic"] == 1e6
+    assert "soft_weight_linear" not in filter_mpc_defaults(FilterConfig())  # the MPC's own weights
+
+
 def _solver_context(qp: CondensedMPC) -> str:
     """What a failure message needs to tell a solver problem from a filter one."""
     import daqp
@@ -347,7 +376,9 @@ def test_filter_specs_and_configs_are_checked():
                      ({"vertical_ramp_n": -1.0}, "vertical_ramp_n"), ({"vertical_ramp_n": "fast"}, "vertical_ramp_n"),
                      ({"handover_steps": -1}, "handover_steps"), ({"handover_steps": 2.5}, "handover_steps"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
-                     ({"magnitude_coupling": True}, "magnitude_coupling")):
+                     ({"magnitude_coupling": True}, "magnitude_coupling"),
+                     ({"fallback_slack_weight": 0}, "fallback_slack_weight"),
+                     ({"fallback_slack_weight": True}, "fallback_slack_weight")):
         with pytest.raises(ConfigError, match=msg):
             FilterConfig.from_dict(bad)
     assert FilterConfig.from_dict({"magnitude_coupling": False}).magnitude_coupling == "off"  # YAML's `off`
@@ -505,3 +536,29 @@ def test_a_later_tuning_grid_scores_both_sets_and_names_the_chosen_variant(tmp_p
     assert "**a** (0 collided" in text and "the filter defaults to it" in text
     assert "| b | 1 | 1 | 6 |" in text  # 1 collided, 1 failed, 6 changed steps over both sets
     assert text.count("stress set (200)") == 4 and text.count("tuning set (300)") == 4
+
+
+def test_a_grid_on_the_course_tuning_set_flies_its_own_set_and_policy(tmp_path, monkeypatch):
+    """``--grid courses`` (GRID_SETS): one set, the course policy, the rule over that set."""
+    from experiments.evaluation.runner import Episode
+    from experiments.studies import safety_filter as study
+
+    flown = []
+
+    def fake(path, spec, **kw):
+        flown.append((path, spec))
+        m = {"collision": "margin_m=0.05" not in spec and spec.startswith("filtered"),
+             "waypoints_reached": 3, "n_waypoints": 3, "steps": 10, "filter_intervention_steps": 1,
+             "filter_infeasible_steps": 0, "compute_median_ms": 0.1, "position_box_violations": 0,
+             "held_last_waypoint": True}
+        return [Episode(None, dict(m), np.zeros((1, 3)), np.zeros(0, bool), None)]
+
+    monkeypatch.setattr(study, "evaluate", fake)
+    monkeypatch.setitem(study.GRIDS, "t", ("test grid", [("a", {}), ("b", {"margin_m": 0.05})]))
+    monkeypatch.setitem(study.GRID_SETS, "t", study.GRID_SETS["courses"])
+    assert study.later_grid("t", tmp_path, "results/courses/ppo_rl4/seed0", 0, 1) == 0
+    assert {p for p, _ in flown} == {study.COURSES}
+    assert (study.COURSES, "filtered[margin_m=0.05]:results/courses/ppo_rl4/seed0") in flown
+    text = (tmp_path / "tuning_t.md").read_text()
+    assert "over the set" in text and "**b** (0 collided" in text and "of 200 missions" in text
+    assert "NOT the default" in text  # b changes the tube

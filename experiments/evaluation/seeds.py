@@ -22,6 +22,7 @@ evaluation range: ``experiments.training.train`` refuses validation seeds that o
 | 920000-920099 | held-out random missions with a turned box | configs/scenarios/rotated_heldout.yaml |
 | 930000-930149 | the safety filter's tuning set (random and paper-like missions) | configs/scenarios/filter_tune.yaml |
 | 930200-930239 | the safety filter's stress tuning set (perturbed) | configs/scenarios/filter_tune_stress.yaml |
+| 930300-930499 | the safety filter's course tuning set (hard courses) | configs/scenarios/filter_tune_courses.yaml |
 | 940000-940099 | the robustness grid (model error, push, wind, noise, delay) | configs/scenarios/robustness.yaml |
 | 941000-941099 | robustness: hidden cases, never looked at while building agents (reserved) | - |
 | >= 10000000 | training envs' generators (``experiments.training.train.TRAIN_SEED_BASE``) | - |
@@ -42,6 +43,7 @@ EVALUATION_RANGES: tuple[tuple[int, int, str], ...] = (
     (920000, 920099, "the held-out turned-box missions (rotated_heldout)"),
     (930000, 930149, "the safety filter's tuning set (filter_tune)"),
     (930200, 930239, "the safety filter's stress tuning set (filter_tune_stress)"),
+    (930300, 930499, "the safety filter's course tuning set (filter_tune_courses)"),
     (940000, 940099, "the robustness grid (robustness)"),
     (941000, 941099, "the robustness grid's hidden cases (reserved)"),
 )

@@ -5,6 +5,8 @@ and training with the filter in the loop against training without it: ``training
     python -m experiments.studies.safety_filter --training   # after the two runs below
     python -m experiments.studies.safety_filter --grid ramp   # the vertical ramp: tuning_ramp.md
     python -m experiments.studies.safety_filter --grid guard  # the braking guard: tuning_guard.md
+    python -m experiments.studies.safety_filter --grid courses  # on hard courses: tuning_courses.md
+    python -m experiments.studies.safety_filter --grid fallback  # the same set: tuning_fallback.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -30,7 +32,13 @@ for 1 and 2); ``guard``, the braking guard (``guard_braking_fraction``: 0, 0.25,
 handover of 5 steps for 0.5); ``coupling``, the design model's thrust-magnitude coupling
 (``magnitude_coupling``: on every QP, ``all``, or on a changed step's only, ``replacement``) with
 the guard and handover (the defaults), and on replacements without the handover, beside the
-defaults without it.
+defaults without it; ``courses``, on ``configs/scenarios/filter_tune_courses.yaml`` (200 hard
+courses, seeds 930300-930499) with the course policy ``results/courses/ppo_rl4/CHOSEN`` instead
+(the set where the filter made that policy collide most): the defaults, the tube
+(``margin_m`` 0.02, 0.05), a reserve of authority (``authority`` 0.8), a stricter guard (0.25)
+and the coupling on every QP, each one change from the defaults; ``fallback``, on the same set,
+the softened fallback's slack weights (``fallback_slack_weight`` 1e6 against the MPC's 1e3),
+the authority reserve and the tube, alone and combined.
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -48,9 +56,13 @@ import numpy as np
 
 from ..evaluation.report import bootstrap_ci, success
 from ..evaluation.runner import Episode, evaluate
+from ..evaluation.scenarios import scenario_set
 
 TUNE = "configs/scenarios/filter_tune.yaml"
 STRESS = "configs/scenarios/filter_tune_stress.yaml"
+COURSES = "configs/scenarios/filter_tune_courses.yaml"
+#: the one-box grids' sets: the tuning set and the stress set (500 missions)
+ONE_BOX_SETS = ((TUNE, "tuning set (300)"), (STRESS, "stress set (200)"))
 #: (title, [(label, FilterConfig items)]) of the later grids (``--grid <name>``)
 GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
     # flown before the braking guard was the default: its variants keep the guard and handover off
@@ -66,6 +78,31 @@ GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
         (f"coupling {c}, guard {f}, handover {h} steps",
          {"magnitude_coupling": c, "guard_braking_fraction": f, "handover_steps": h})
         for c, f, h in (("off", 0.5, 5), ("all", 0.5, 5), ("replacement", 0.5, 5), ("replacement", 0.5, 0))]),
+    # on hard courses with the course policy (GRID_SETS): the defaults, the tube, a reserve of
+    # authority, a stricter guard and the coupling, each one change from the defaults
+    "courses": ("variants on hard courses", [
+        ("the defaults", {}),
+        ("tube 0.02 m per step", {"margin_m": 0.02}),
+        ("tube 0.05 m per step", {"margin_m": 0.05}),
+        ("authority 0.8 after the first input", {"authority": 0.8}),
+        ("guard 0.25", {"guard_braking_fraction": 0.25}),
+        ("coupling all", {"magnitude_coupling": "all"})]),
+    # the softened fallback's slack weights (fallback_slack_weight; the MPC's are 1e3), alone and
+    # with the courses grid's two best, on the same set
+    "fallback": ("fallback's slack weights on hard courses", [
+        ("the defaults", {}),
+        ("slack 1e6", {"fallback_slack_weight": 1e6}),
+        ("authority 0.8", {"authority": 0.8}),
+        ("tube 0.05 m per step", {"margin_m": 0.05}),
+        ("slack 1e6, authority 0.8", {"fallback_slack_weight": 1e6, "authority": 0.8}),
+        ("slack 1e6, tube 0.05 m per step", {"fallback_slack_weight": 1e6, "margin_m": 0.05}),
+        ("slack 1e6, authority 0.8, tube 0.05 m per step",
+         {"fallback_slack_weight": 1e6, "authority": 0.8, "margin_m": 0.05})]),
+}
+#: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``
+GRID_SETS: dict[str, tuple[tuple[tuple[str, str], ...], str]] = {
+    "courses": (((COURSES, "hard courses (200)"),), "results/courses/ppo_rl4"),
+    "fallback": (((COURSES, "hard courses (200)"),), "results/courses/ppo_rl4"),
 }
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
@@ -149,20 +186,26 @@ def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
     from wpmpc_gym.files import write_atomic
 
     title, variants = GRIDS[name]
-    rows, scored = fly_grid(((TUNE, "tuning set (300)"), (STRESS, "stress set (200)")), run, seed, variants,
-                            workers, compute=False)
+    sets = GRID_SETS[name][0] if name in GRID_SETS else ONE_BOX_SETS
+    rows, scored = fly_grid(sets, run, seed, variants, workers, compute=False)
     best, default_note = chosen(scored)
+    n_missions = sum(len(scenario_set(path).scenarios) for path, _ in sets)
+    if sets == ONE_BOX_SETS:
+        where = (f"`{TUNE}` (300 missions, seeds 930000-930149) and `{STRESS}` (200 missions: delay 1 and "
+                 "2 steps, sensor noise, mass x1.25, push 0.5 N; seeds 930200-930239)")
+    else:
+        where = " and ".join(f"`{path}` ({label})" for path, label in sets) + f", the policy `{run}`"
     lines = [f"# The safety filter's {title}, on its tuning sets", "",
              f"Produced by `python -m experiments.studies.safety_filter --grid {name}` (see its docstring): "
-             f"`{TUNE}` (300 missions, seeds 930000-930149) and `{STRESS}` (200 missions: delay 1 and "
-             "2 steps, sensor noise, mass x1.25, push 0.5 N; seeds 930200-930239). Columns as in "
+             f"{where}. Columns as in "
              "`tuning.md`, without its compute column (compute is measured alone on the machine, by "
              "`benchmarks/safety_filter.py`).", "",
              "| agent | missions | success [%] | collided [%] | steps changed [%] | no certified plan / 1,000 "
              "|", "|---|---|---|---|---|---|", *rows, "",
-             "Chosen by the rule over both sets (fewest collided, then most successful missions, then "
+             f"Chosen by the rule over {'both sets' if len(sets) > 1 else 'the set'} (fewest collided, "
+             "then most successful missions, then "
              f"fewest changed steps): **{best[1]}** ({best[0][0]} collided, {best[0][1]} failed, "
-             f"{best[0][2]} changed steps of 500 missions); {default_note} (`agents/safety_filter.py`).", "",
+             f"{best[0][2]} changed steps of {n_missions} missions); {default_note} (`agents/safety_filter.py`).", "",
              "| variant | collided | failed | changed steps |", "|---|---|---|---|",
              *[f"| {lab} | {k[0]} | {k[1]} | {k[2]} |" for k, lab, _ in scored], ""]
     out.mkdir(parents=True, exist_ok=True)
@@ -246,10 +289,11 @@ def main(argv: list[str] | None = None) -> int:
         return training(Path(args.out), args.workers)
     from .compare import chosen_seed
 
-    seed = chosen_seed(Path(args.ppo))
+    ppo = GRID_SETS[args.grid][1] if args.grid in GRID_SETS else args.ppo
+    seed = chosen_seed(Path(ppo))
     if seed is None:
-        ap.error(f"{args.ppo} has no CHOSEN run")
-    run = str(Path(args.ppo) / f"seed{seed}")
+        ap.error(f"{ppo} has no CHOSEN run")
+    run = str(Path(ppo) / f"seed{seed}")
     if args.grid:
         return later_grid(args.grid, Path(args.out), run, seed, args.workers)
     rows, scored = fly_grid(((TUNE, "tuning set"),), run, seed, VARIANTS, args.workers, compute=True)
