@@ -503,6 +503,8 @@ def test_the_trace_prints_every_step_with_the_models_error_and_the_checks_of_inf
             assert err.shape == (3,) and np.all(np.isfinite(err))
         if r[8] in ("soft_fallback", "hold_fallback"):
             assert "feasible without obstacle rows" in r[11]
+            # the last plan, shifted, breaks rows here (else its own shift would have been certified)
+            assert "last plan breaks: obstacle 0 steps" in r[11] or int(r[0][2:]) == 0
         else:
             assert r[11].strip(" |") == ""
     assert any(r[7] == "yes" for r in rows)  # the filter changed the blind tracker somewhere
@@ -562,3 +564,11 @@ def test_a_grid_on_the_course_tuning_set_flies_its_own_set_and_policy(tmp_path, 
     text = (tmp_path / "tuning_t.md").read_text()
     assert "over the set" in text and "**b** (0 collided" in text and "of 200 missions" in text
     assert "NOT the default" in text  # b changes the tube
+    # a set with a runs folder of its own flies that folder's chosen run there, the others the run given
+    flown.clear()
+    monkeypatch.setitem(study.GRID_SETS, "t", study.GRID_SETS["final"])
+    assert study.later_grid("t", tmp_path, "results/ppo/seed3", 3, 1) == 0
+    assert ("filtered[margin_m=0.05]:results/courses/ppo_rl4/seed0" in {sp for p, sp in flown if p == study.COURSES})
+    assert {sp for p, sp in flown if p == study.TUNE} == {"results/ppo/seed3", "mpc", "filtered[]:results/ppo/seed3",
+                                                          "filtered[margin_m=0.05]:results/ppo/seed3"}
+    assert "over all 3 sets" in (tmp_path / "tuning_t.md").read_text()

@@ -13,7 +13,12 @@ less the design model's prediction of it from this step's state and applied inpu
 Infeasible steps are checked twice more: the same step's QP with its obstacle rows dropped, and
 with the state the design model predicted from the previous step in place of the measured one
 (``feasible without obstacle rows`` / ``from the predicted state``): which rows and which error
-emptied the set. ``results/safety_filter/README.md`` quotes the mission above.
+emptied the set. They also name the rows the last step's plan, shifted by a step (its last input
+held), breaks at this step's QP, from the measured state and from the predicted one (``last plan
+breaks``): rows broken only from the measured state were lost to the model's one-step error; rows
+broken from the predicted state too are rows that changed between the steps (an obstacle newly
+observed or activated, planes re-derived, the position box the plan runs into).
+``results/safety_filter/README.md`` quotes the missions it traced.
 """
 
 from __future__ import annotations
@@ -56,18 +61,51 @@ class _Checks:
                 free = qp._guarded(qp.hard, w * q, lb_free, ub, rows)
                 checks.last["feasible without obstacle rows"] = free.x is not None
                 if checks.prev is not None:
+                    shifted = np.concatenate([checks.prev["dU"][3:], np.zeros(3)])
+                    broken = _broken_rows(qp, rows, lb, ub, shifted)
                     zp = checks.mpc._At @ checks.prev["z"] + checks.mpc._Bt @ checks.prev["du"]
                     qp_, _, lb_p, ub_p, rows_p, _ = qp._step_qp(zp, u_prev, ybar, planes, terminal,
                                                                  checks.prev["v"] + zp[3:6])
                     pred = qp._guarded(qp.hard, w * qp_, lb_p, ub_p, rows_p)
                     checks.last["from the predicted state"] = pred.x is not None
-            checks.prev = {"z": z.copy(), "du": sol.dU[:3].copy(), "v": args[5].copy()}
+                    checks.last["last plan breaks"] = (
+                        f"{broken or 'none'} (from the predicted state: "
+                        f"{_broken_rows(qp, rows_p, lb_p, ub_p, shifted) or 'none'})")
+            checks.prev = {"z": z.copy(), "du": sol.dU[:3].copy(), "dU": sol.dU.copy(), "v": args[5].copy()}
             return sol, ok
 
         condensed.CondensedMPC.certify = certify  # type: ignore[method-assign,assignment]
 
     def close(self) -> None:
         condensed.CondensedMPC.certify = self._orig  # type: ignore[method-assign]
+
+
+def _broken_rows(qp: Any, rows: np.ndarray, lb: np.ndarray, ub: np.ndarray, dU: np.ndarray,
+                 tol: float = 1e-6) -> str:
+    """The rows of the QP (its dynamic rows' values ``rows``, bounds ``lb``, ``ub``) that the plan
+    ``dU`` (3N,) breaks by more than ``tol``, grouped: "obstacle 1 steps 5-7 (0.15 m), box z
+    steps 17-19 (1.1 m), terminal 0 (0.3)", with the largest violation of each group."""
+    A = qp.A_hard.copy()
+    A[qp.obs_rows] = rows
+    r = A @ dU
+    viol = np.maximum(lb - r, r - ub)
+    N, groups = qp.N, {}
+    for j in np.nonzero(viol > tol)[0].tolist():
+        if j < qp._obs0:
+            key, step = f"box {'xyz'[j % 3]}", j // 3
+        elif j < qp._inp0:
+            p, step = divmod(j - qp._obs0, N)
+            key = f"obstacle {p}"
+        elif j < qp._term0:
+            key, step = f"thrust {'xyz'[(j - qp._inp0) % 3]}", (j - qp._inp0) // 3
+        else:
+            key, step = f"terminal {(j - qp._term0) // qp.n_term}", -1
+        g = groups.setdefault(key, [[], 0.0])
+        if step >= 0:
+            g[0].append(step)
+        g[1] = max(g[1], float(viol[j]))
+    return ", ".join(f"{k}" + (f" steps {min(s)}-{max(s)}" if s else "") + f" ({v:.2f})"
+                     for k, (s, v) in groups.items())
 
 
 def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last: int = 10**9) -> list[str]:
@@ -124,8 +162,9 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
             pending.append(([k, f"{clr:.2f}", f"{np.linalg.norm(p[ob.OBS_VELOCITY]):.2f}", f"{closing:.2f}",
                              f"{tilt:.0f}", np.array2string(proposed, precision=2),
                              np.array2string(f, precision=2), "yes" if agent.last_intervened[0] else "",
-                             d.get("status", ""), "", "", "; ".join(f"{n}: {'yes' if v else 'no'}"
-                                                                    for n, v in checks.last.items())],
+                             d.get("status", ""), "", "", "; ".join(
+                                 f"{n}: {v if isinstance(v, str) else ('yes' if v else 'no')}"
+                                 for n, v in checks.last.items())],
                             a_pred, a_pred_c))
             obs, _, term, trunc, info = env.step(act)
             if info.get("inside_obstacle"):

@@ -7,6 +7,7 @@ and training with the filter in the loop against training without it: ``training
     python -m experiments.studies.safety_filter --grid guard  # the braking guard: tuning_guard.md
     python -m experiments.studies.safety_filter --grid courses  # on hard courses: tuning_courses.md
     python -m experiments.studies.safety_filter --grid fallback  # the same set: tuning_fallback.md
+    python -m experiments.studies.safety_filter --grid final  # courses and one box: tuning_final.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -38,7 +39,9 @@ courses, seeds 930300-930499) with the course policy ``results/courses/ppo_rl4/C
 (``margin_m`` 0.02, 0.05), a reserve of authority (``authority`` 0.8), a stricter guard (0.25)
 and the coupling on every QP, each one change from the defaults; ``fallback``, on the same set,
 the softened fallback's slack weights (``fallback_slack_weight`` 1e6 against the MPC's 1e3),
-the authority reserve and the tube, alone and combined.
+the authority reserve and the tube, alone and combined; ``final``, the fallback grid's
+combinations on the course set (with the course policy) and the two one-box sets (with the
+shipped PPO) together, the rule over the 700 missions.
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -98,11 +101,21 @@ GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
         ("slack 1e6, tube 0.05 m per step", {"fallback_slack_weight": 1e6, "margin_m": 0.05}),
         ("slack 1e6, authority 0.8, tube 0.05 m per step",
          {"fallback_slack_weight": 1e6, "authority": 0.8, "margin_m": 0.05})]),
+    # the fallback grid's combinations on the course set (its policy) and the one-box sets (the
+    # shipped PPO) together: the rule over the 700 missions decides the defaults
+    "final": ("heavy fallback slacks with a reserve, on hard courses and one box", [
+        ("the defaults", {}),
+        ("slack 1e6, authority 0.8", {"fallback_slack_weight": 1e6, "authority": 0.8}),
+        ("slack 1e6, tube 0.05 m per step", {"fallback_slack_weight": 1e6, "margin_m": 0.05}),
+        ("slack 1e6, authority 0.8, tube 0.05 m per step",
+         {"fallback_slack_weight": 1e6, "authority": 0.8, "margin_m": 0.05})]),
 }
-#: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``
-GRID_SETS: dict[str, tuple[tuple[tuple[str, str], ...], str]] = {
+#: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
+#: a runs folder, flies that folder's chosen run on it instead
+GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
     "courses": (((COURSES, "hard courses (200)"),), "results/courses/ppo_rl4"),
     "fallback": (((COURSES, "hard courses (200)"),), "results/courses/ppo_rl4"),
+    "final": (((COURSES, "hard courses (200)", "results/courses/ppo_rl4"), *ONE_BOX_SETS), "results/ppo"),
 }
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
@@ -145,24 +158,28 @@ def score(eps: list[Episode]) -> tuple[int, int, int]:
             sum(x["filter_intervention_steps"] for x in m))
 
 
-def fly_grid(sets: tuple[tuple[str, str], ...], run: str, seed: int, variants: list[tuple[str, dict]],
+def fly_grid(sets: tuple[tuple[str, ...], ...], run: str, seed: int, variants: list[tuple[str, dict]],
              workers: int, compute: bool) -> tuple[list[str], list[tuple[tuple[int, int, int], str, dict]]]:
     """PPO alone, the predictive MPC alone and PPO under each filter variant on every (scenario
-    file, name) of ``sets`` (a row label names the set when there are several): the table's
-    rows, and each variant's (rule key over all its missions, label, options)."""
+    file, name) of ``sets`` (a row label names the set when there are several; a third item
+    names the PPO run of that set instead of ``run``): the table's rows, and each variant's
+    (rule key over all its missions, label, options)."""
     named = len(sets) > 1
     rows = []
-    for label, spec, mpc in ((f"PPO (seed {seed}) alone", run, {}),
-                             ("predictive MPC alone", "mpc", {"avoidance": "predictive"})):
-        for path, set_name in sets:
+    for agent in ("ppo", "mpc"):
+        for path, set_name, *own in sets:
+            if agent == "ppo":
+                label, spec, mpc = f"PPO ({own[0] if own else f'seed {seed}'}) alone", own[0] if own else run, {}
+            else:
+                label, spec, mpc = "predictive MPC alone", "mpc", {"avoidance": "predictive"}
             eps = evaluate(path, spec, progress=False, workers=workers, mpc_overrides=mpc)
             rows.append(summary(f"{label}, {set_name}" if named else label, eps, False, compute))
             print(rows[-1], flush=True)
     scored = []
     for label, options in variants:
         both: list[Episode] = []
-        for path, set_name in sets:
-            eps = evaluate(path, spec_of(run, options), progress=False, workers=workers)
+        for path, set_name, *own in sets:
+            eps = evaluate(path, spec_of(own[0] if own else run, options), progress=False, workers=workers)
             row = f"PPO under the filter: {label}"
             rows.append(summary(f"{row}, {set_name}" if named else row, eps, True, compute))
             print(rows[-1], flush=True)
@@ -181,20 +198,29 @@ def chosen(scored: list[tuple[tuple[int, int, int], str, dict]]) -> tuple[tuple,
     return best, "the filter defaults to it" if is_default else "NOT the default of FilterConfig"
 
 
+def _sets_word(n: int) -> str:
+    return "the set" if n == 1 else ("both sets" if n == 2 else f"all {n} sets")
+
+
 def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
     """A later grid on the tuning set and the stress set (module docstring): ``tuning_<name>.md``."""
     from wpmpc_gym.files import write_atomic
 
+    from .compare import chosen_seed
+
     title, variants = GRIDS[name]
     sets = GRID_SETS[name][0] if name in GRID_SETS else ONE_BOX_SETS
+    # a set's own runs folder: its chosen run
+    sets = tuple((p, lab, *[f"{f}/seed{chosen_seed(Path(f))}" for f in own]) for p, lab, *own in sets)
     rows, scored = fly_grid(sets, run, seed, variants, workers, compute=False)
     best, default_note = chosen(scored)
-    n_missions = sum(len(scenario_set(path).scenarios) for path, _ in sets)
+    n_missions = sum(len(scenario_set(path).scenarios) for path, *_ in sets)
     if sets == ONE_BOX_SETS:
         where = (f"`{TUNE}` (300 missions, seeds 930000-930149) and `{STRESS}` (200 missions: delay 1 and "
                  "2 steps, sensor noise, mass x1.25, push 0.5 N; seeds 930200-930239)")
     else:
-        where = " and ".join(f"`{path}` ({label})" for path, label in sets) + f", the policy `{run}`"
+        where = " and ".join(f"`{path}` ({label}; the policy `{own[0] if own else run}`)"
+                             for path, label, *own in sets)
     lines = [f"# The safety filter's {title}, on its tuning sets", "",
              f"Produced by `python -m experiments.studies.safety_filter --grid {name}` (see its docstring): "
              f"{where}. Columns as in "
@@ -202,7 +228,7 @@ def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
              "`benchmarks/safety_filter.py`).", "",
              "| agent | missions | success [%] | collided [%] | steps changed [%] | no certified plan / 1,000 "
              "|", "|---|---|---|---|---|---|", *rows, "",
-             f"Chosen by the rule over {'both sets' if len(sets) > 1 else 'the set'} (fewest collided, "
+             f"Chosen by the rule over {_sets_word(len(sets))} (fewest collided, "
              "then most successful missions, then "
              f"fewest changed steps): **{best[1]}** ({best[0][0]} collided, {best[0][1]} failed, "
              f"{best[0][2]} changed steps of {n_missions} missions); {default_note} (`agents/safety_filter.py`).", "",
