@@ -65,8 +65,9 @@ class FilterConfig:
     #: weight of eq. (36)'s tracking cost in the filter's, against ||u_0 - u_L||^2 (m/s^2)^2
     regularization: float = 1e-3
     #: tightening of the obstacle rows per predicted step for certification (step i: i times
-    #: it; the terminal rows: N + 1 times), m
-    margin_m: float = 0.0
+    #: it; the terminal rows: N + 1 times), m. 0.05 with the heavy fallback slacks below: chosen
+    #: on the tuning sets, hard courses and one box (results/safety_filter/tuning_final.md)
+    margin_m: float = 0.05
     #: share of the thrust box's width the certified plan may use after its first input
     authority: float = 1.0
     #: when no plan keeps the rows: "mpc", the MPC's own softened QP (its tracking cost), or
@@ -105,8 +106,9 @@ class FilterConfig:
     #: MPC's weights its fallback trades a violation of the obstacle rows against its tracking
     #: cost's input smoothness (rho = 20 per (m/s^2)^2), and on hard courses the filter's fallback
     #: planned metres into an obstacle rather than brake (results/safety_filter/README.md);
-    #: heavier slacks make the fallback minimize the violation first
-    fallback_slack_weight: float | None = None
+    #: heavier slacks make the fallback minimize the violation first. 1e6 with the tube above:
+    #: chosen on the tuning sets (results/safety_filter/tuning_final.md)
+    fallback_slack_weight: float | None = 1e6
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):

@@ -75,7 +75,7 @@ def test_the_braking_guard_intervenes_earlier_and_a_handover_follows_the_plan():
     the blind tracker further from the box; ``handover_steps``: each change is followed by that
     many steps of the plan's own inputs (counted as changed)."""
     env = gym.make("WaypointQuad-v0", **BLOCKED)
-    off = {"guard_braking_fraction": 0.0, "handover_steps": 0}
+    off = {"guard_braking_fraction": 0.0, "handover_steps": 0, "margin_m": 0.0}  # the guard alone
     plain = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter=off)
     guarded = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={**off, "guard_braking_fraction": 0.3})
     f0, in0, c0 = _first_change_and_clearance(env, plain)
@@ -163,7 +163,7 @@ def test_heavier_fallback_slacks_make_the_softened_plan_violate_the_rows_less():
     from agents.safety_filter import filter_mpc_defaults
     d = filter_mpc_defaults(FilterConfig(fallback_slack_weight=1e6))
     assert d["soft_weight_linear"] == d["soft_weight_quadratic"] == 1e6
-    assert "soft_weight_linear" not in filter_mpc_defaults(FilterConfig())  # the MPC's own weights
+    assert "soft_weight_linear" not in filter_mpc_defaults(FilterConfig(fallback_slack_weight=None))  # the MPC's
 
 
 def _solver_context(qp: CondensedMPC) -> str:
@@ -549,26 +549,26 @@ def test_a_grid_on_the_course_tuning_set_flies_its_own_set_and_policy(tmp_path, 
 
     def fake(path, spec, **kw):
         flown.append((path, spec))
-        m = {"collision": "margin_m=0.05" not in spec and spec.startswith("filtered"),
+        m = {"collision": "margin_m=0.02" not in spec and spec.startswith("filtered"),
              "waypoints_reached": 3, "n_waypoints": 3, "steps": 10, "filter_intervention_steps": 1,
              "filter_infeasible_steps": 0, "compute_median_ms": 0.1, "position_box_violations": 0,
              "held_last_waypoint": True}
         return [Episode(None, dict(m), np.zeros((1, 3)), np.zeros(0, bool), None)]
 
     monkeypatch.setattr(study, "evaluate", fake)
-    monkeypatch.setitem(study.GRIDS, "t", ("test grid", [("a", {}), ("b", {"margin_m": 0.05})]))
+    monkeypatch.setitem(study.GRIDS, "t", ("test grid", [("a", {}), ("b", {"margin_m": 0.02})]))
     monkeypatch.setitem(study.GRID_SETS, "t", study.GRID_SETS["courses"])
     assert study.later_grid("t", tmp_path, "results/courses/ppo_rl4/seed0", 0, 1) == 0
     assert {p for p, _ in flown} == {study.COURSES}
-    assert (study.COURSES, "filtered[margin_m=0.05]:results/courses/ppo_rl4/seed0") in flown
+    assert (study.COURSES, "filtered[margin_m=0.02]:results/courses/ppo_rl4/seed0") in flown
     text = (tmp_path / "tuning_t.md").read_text()
     assert "over the set" in text and "**b** (0 collided" in text and "of 200 missions" in text
-    assert "NOT the default" in text  # b changes the tube
+    assert "NOT the default" in text  # b changes the tube (0.05 m)
     # a set with a runs folder of its own flies that folder's chosen run there, the others the run given
     flown.clear()
     monkeypatch.setitem(study.GRID_SETS, "t", study.GRID_SETS["final"])
     assert study.later_grid("t", tmp_path, "results/ppo/seed3", 3, 1) == 0
-    assert ("filtered[margin_m=0.05]:results/courses/ppo_rl4/seed0" in {sp for p, sp in flown if p == study.COURSES})
+    assert ("filtered[margin_m=0.02]:results/courses/ppo_rl4/seed0" in {sp for p, sp in flown if p == study.COURSES})
     assert {sp for p, sp in flown if p == study.TUNE} == {"results/ppo/seed3", "mpc", "filtered[]:results/ppo/seed3",
-                                                          "filtered[margin_m=0.05]:results/ppo/seed3"}
+                                                          "filtered[margin_m=0.02]:results/ppo/seed3"}
     assert "over all 3 sets" in (tmp_path / "tuning_t.md").read_text()

@@ -110,6 +110,15 @@ GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
         ("slack 1e6, authority 0.8, tube 0.05 m per step",
          {"fallback_slack_weight": 1e6, "authority": 0.8, "margin_m": 0.05})]),
 }
+#: The defaults a grid was flown with, pinned in its variants so that a rerun flies the same
+#: filter after the defaults moved on ("the defaults" in a grid's labels are these): before the
+#: tube and the heavy fallback slacks (tuning_final.md chose them), and before the guard too
+#: for the first grid (VARIANTS) and the ramp grid (which pins the guard itself).
+BEFORE_TUBE: dict = {"margin_m": 0.0, "fallback_slack_weight": None}
+BEFORE_GUARD: dict = {**BEFORE_TUBE, "guard_braking_fraction": 0.0, "handover_steps": 0}
+for _name in ("ramp", "guard", "coupling", "courses", "fallback", "final"):
+    _title, _variants = GRIDS[_name]
+    GRIDS[_name] = (_title, [(lab, {**BEFORE_TUBE, **opts}) for lab, opts in _variants])
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
 GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
@@ -125,6 +134,7 @@ VARIANTS: list[tuple[str, dict]] = [
 ] + [(f"margin {m} m, fallback {f}, the MPC's activation",
       {"margin_m": m, "fallback": f, "activation_radius_m": None})
      for m, f in ((0.0, "mpc"), (0.0, "backup"), (0.05, "nearest"))]
+VARIANTS = [(lab, {**BEFORE_GUARD, **opts}) for lab, opts in VARIANTS]  # flown before the guard
 
 
 def spec_of(run: str, options: dict) -> str:
