@@ -572,3 +572,40 @@ def test_a_grid_on_the_course_tuning_set_flies_its_own_set_and_policy(tmp_path, 
     assert {sp for p, sp in flown if p == study.TUNE} == {"results/ppo/seed3", "mpc", "filtered[]:results/ppo/seed3",
                                                           "filtered[margin_m=0.02]:results/ppo/seed3"}
     assert "over all 3 sets" in (tmp_path / "tuning_t.md").read_text()
+
+
+def test_the_collision_tally_traces_each_collided_mission_and_reads_its_onset(tmp_path, monkeypatch):
+    """filter_trace.collisions: a row per collided mission of an episodes.csv, flown again (a
+    mission that does not collide again says so); the onset of the last run of fallback steps
+    before the entry, and whether the last plan broke rows from the measured state only (the
+    one-step error) or from the predicted state too (rows that changed)."""
+    import yaml
+
+    from experiments.studies import filter_trace
+
+    f = tmp_path / "blocked.yaml"
+    f.write_text(yaml.safe_dump({"base_config": str(Path("configs/paper.yaml").resolve()),
+                                 "seeds": {"start": 0, "count": 2}, "axes": {"leg": [
+        {"label": "blocked", "env": {"waypoints_m": BLOCKED["waypoints"], "reference_speed_m_s": 3.0,
+                                     "time_limit_s": 12, "obstacle": BLOCKED["obstacle"]}}]}}))
+    csv = tmp_path / "episodes.csv"
+    csv.write_text("leg,seed,collision\nblocked,0,yes\nblocked,1,no\n")
+    safe = filter_trace.collisions(str(f), str(csv), "filtered:velocity")  # flown: it keeps out
+    assert len([r for r in safe if r.startswith("| blocked")]) == 1
+    assert "no collision when flown again" in safe[-1]
+
+    def row(k, status, checks=""):
+        return (f"| {k} | 0.{9 - k} | 2.0 | 1.0 | 3 | [0 0 9] | [0 0 9] | yes | {status} | [0 0 0] | [0 0 0] "
+                f"| {checks} |")
+
+    def fake(scenarios, label, seed, spec, first=0, last=10**9):
+        broke = ("last plan breaks: obstacle 0 steps 2-2 (0.12) (from the predicted state: "
+                 + ("none)" if seed == 0 else "obstacle 0 steps 1-1 (0.05))"))
+        return [row(0, "soft_fallback", "x"), row(1, "optimal"), row(2, "soft_fallback", broke),
+                row(3, "soft_fallback", "y"), "\nInside an obstacle after step 3."]
+
+    monkeypatch.setattr(filter_trace, "trace", fake)
+    csv.write_text("leg,seed,collision\nblocked,0,yes\nblocked,1,yes\n")
+    rows = [r for r in filter_trace.collisions(str(f), str(csv), "filtered:velocity") if r.startswith("| blocked")]
+    assert rows[0].startswith("| blocked | 0 | 2 | 1 | 0.7 | 2.0 |") and rows[0].endswith("| the one-step error |")
+    assert rows[1].startswith("| blocked | 1 | 2 | 1 |") and rows[1].endswith("| rows that changed |")

@@ -2,6 +2,15 @@
 
     python -m experiments.studies.filter_trace --scenarios robustness --label nominal --seed 940010 \
         --agent filtered:results/ppo/seed3 [--from 10] [--to 25]
+    python -m experiments.studies.filter_trace --scenarios course_hard_heldout \
+        --collisions results/courses/ppo_rl4_seed0_filtered/hard/episodes.csv \
+        --agent filtered:results/courses/ppo_rl4/seed0
+
+The second form traces every collided mission of an evaluation's ``episodes.csv`` (flown again
+with the agent given) and prints one row each: the step at which the filter's last run of steps
+without a certified plan before the entry began (its onset), the clearance and speed there, and
+which rows the plan of the step before broke at the onset: from the measured state only (the
+model's one-step error emptied the set), or from the predicted state too (the rows changed).
 
 Flies the mission of the scenario file whose labels include ``--label`` and whose seed is
 ``--seed`` with the filtered agent, and prints per step: the clearance to the nearest obstacle
@@ -25,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -180,15 +190,63 @@ def trace(scenarios: str, label: str, seed: int, spec: str, first: int = 0, last
     return lines
 
 
+def collisions(scenarios: str, episodes_csv: str, spec: str) -> list[str]:
+    """The table of the second form (module docstring): one row per collided mission."""
+    from ..evaluation.report import read_episodes_csv
+
+    full = scenario_set(scenarios)
+    lines = [f"# Collided missions of {episodes_csv} under {spec}", "",
+             "| mission | seed | onset step | steps to entry | clearance [m] | speed [m/s] | last plan breaks "
+             "at the onset | reading |", "|---|---|---|---|---|---|---|---|"]
+    for row in read_episodes_csv(Path(episodes_csv)):
+        if str(row.get("collision")) not in ("yes", "True", "1"):
+            continue
+        seed = int(row["seed"])
+        sc = [s for s in full.scenarios if s.seed == seed
+              and all(str(row.get(axis)) == str(v) for axis, v in s.labels.items())]
+        if not sc:
+            raise SystemExit(f"no scenario of {scenarios} matches seed {seed} and {row}")
+        label = next(iter(sc[0].labels.values()))
+        flown = trace(scenarios, label, seed, spec)
+        if not any(r.startswith("Inside an obstacle") or r.startswith("\nInside an obstacle") for r in flown):
+            lines.append(f"| {label} | {seed} | - | - | - | - | - | no collision when flown again |")
+            continue
+        steps = [r.split(" | ") for r in flown if r.startswith("| ") and r[2].isdigit()]
+        entry = int(steps[-1][0][2:])
+        status = {int(r[0][2:]): r for r in steps}
+        onset = None
+        for k in range(entry, -1, -1):  # the start of the last run of fallback steps
+            if status[k][8] in ("soft_fallback", "hold_fallback"):
+                onset = k
+            elif onset is not None:
+                break
+        if onset is None:
+            lines.append(f"| {label} | {seed} | - | - | - | - | - | entered under a certified plan |")
+            continue
+        r = status[onset]
+        breaks = r[11].split("last plan breaks: ", 1)[-1].strip(" |") if "last plan breaks" in r[11] else "-"
+        reading = ("the one-step error" if breaks.endswith("(from the predicted state: none)")
+                   else "rows that changed")
+        lines.append(f"| {label} | {seed} | {onset} | {entry - onset} | {r[1]} | {r[2]} | {breaks} | {reading} |")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenarios", required=True, help="scenario file (a name under configs/scenarios or a path)")
-    ap.add_argument("--label", required=True, help="one of the mission's labels (e.g. a robustness cell)")
-    ap.add_argument("--seed", type=int, required=True)
+    ap.add_argument("--label", help="one of the mission's labels (e.g. a robustness cell)")
+    ap.add_argument("--seed", type=int)
+    ap.add_argument("--collisions", metavar="EPISODES_CSV",
+                    help="trace every collided mission of this episodes.csv (module docstring)")
     ap.add_argument("--agent", required=True, help="filtered:<agent spec>")
     ap.add_argument("--from", dest="first", type=int, default=0, help="first step printed")
     ap.add_argument("--to", dest="last", type=int, default=10**9, help="last step printed")
     args = ap.parse_args(argv)
+    if args.collisions:
+        print("\n".join(collisions(args.scenarios, args.collisions, args.agent)))
+        return 0
+    if args.label is None or args.seed is None:
+        ap.error("--label and --seed name the mission (or give --collisions)")
     print("\n".join(trace(args.scenarios, args.label, args.seed, args.agent, args.first, args.last)))
     return 0
 
