@@ -109,6 +109,11 @@ class FilterConfig:
     #: heavier slacks make the fallback minimize the violation first. 1e6 with the tube above:
     #: chosen on the tuning sets (results/safety_filter/tuning_final.md)
     fallback_slack_weight: float | None = 1e6
+    #: the per-step planes pushed out by half the predicted steps' length next to each point
+    #: (the MPC's ``intersample_margin``): the path between two predicted points keeps the
+    #: margin too, not only the points (a policy at 5-7 m/s cut hull corners between samples
+    #: under certified plans on easy courses, results/safety_filter/README.md)
+    intersample_margin: bool = False
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -138,6 +143,8 @@ class FilterConfig:
             raise ConfigError(f"filter.vertical_ramp_n must be >= 0 N (0: no limit), got {self.vertical_ramp_n!r}")
         if not 0 < self.authority <= 1:
             raise ConfigError(f"filter.authority must be in (0, 1], got {self.authority!r}")
+        if not isinstance(self.intersample_margin, (bool, np.bool_)):
+            raise ConfigError(f"filter.intersample_margin must be true or false, got {self.intersample_margin!r}")
         if self.magnitude_coupling is False:  # YAML reads an unquoted `off` as false
             self.magnitude_coupling = "off"
         if self.magnitude_coupling not in ("off", "replacement", "all"):
@@ -171,6 +178,8 @@ def filter_mpc_defaults(fcfg: FilterConfig) -> dict[str, Any]:
     d: dict[str, Any] = {"solver": "daqp", "plan_activation": True, "plan_through": "beyond"}
     if fcfg.activation_radius_m is not None:
         d.update(speed_activation=False, perception_radius_m=float(fcfg.activation_radius_m))
+    if fcfg.intersample_margin:
+        d["intersample_margin"] = True
     if fcfg.fallback_slack_weight is not None:
         w = float(fcfg.fallback_slack_weight)
         d.update(soft_weight_linear=w, soft_weight_quadratic=w)

@@ -201,3 +201,47 @@ def test_plan_activation_keeps_a_climb_out_of_the_box_above():
     assert runs[False]["collision"] and runs[False]["qp_fallback_steps"] > 0
     assert not runs[None]["collision"]
     assert runs[None]["waypoints_reached"] == runs[None]["n_waypoints"]
+
+
+def test_the_intersample_margin_pushes_each_plane_out_by_half_its_longer_step():
+    """``intersample_margin``: every per-step plane of the predictive mode moves out by half the
+    longer of the two predicted steps next to its point (the previous plan, shifted). Why: the
+    distance to a convex obstacle is 1-Lipschitz, so a chord whose ends keep m + L/2 keeps m
+    along its length, while one whose ends keep only m may cut the corner."""
+    from agents.avoidance import path_distance
+    from agents.mpc.agent import _half_steps
+
+    env = gym.make("WaypointQuad-v0", waypoints=[[0, 0, 2], [6, 0.3, 2]], reference_speed=3.0,
+                   obstacle={"box_min_m": [2.5, -0.5, 1.4], "box_max_m": [3.5, 0.5, 2.6]})
+    agents = {flag: MPCAgent.from_env(env, avoidance="predictive", solver="daqp", intersample_margin=flag)
+              for flag in (False, True)}
+    obs, _ = env.reset(seed=0)
+    for _ in range(60):  # the plain agent flies; both read the same observations
+        a, _ = agents[False].predict(obs)
+        agents[True].predict(obs)
+        obs, *_ = env.step(a)
+        o = np.asarray(obs, dtype=float)
+        gs = {f: ag._guidance(0, o, o[0:3], np.array([6.0, 0.3, 2.0]), False, 3.0, ag.cfg.horizon)
+              for f, ag in agents.items()}
+        if gs[False].planes is not None and gs[False].planes[0] is not None:
+            break
+    else:
+        raise AssertionError("the box never became active")
+    prev = agents[False]._prev_plan[0]
+    (n0, c0), (n1, c1) = gs[False].planes[0], gs[True].planes[0]
+    shifted = np.vstack([prev[1:], prev[-1:]])
+    # no plane before this step: both planned alike so far, so their planes share points and normals
+    assert np.array_equal(agents[True]._prev_plan[0], prev) and np.array_equal(n0, n1)
+    np.testing.assert_allclose(c1 - c0, _half_steps(o[0:3], shifted), atol=1e-12)
+    assert np.all(c1 - c0 > 0.01)  # under way: every plane moved out by centimetres
+    # the Lipschitz argument at a corner of the unit cube: ends t out of two faces
+    normals, offsets = np.vstack([np.eye(3), -np.eye(3)]), np.array([1.0, 1, 1, 0, 0, 0])
+
+    def chord(t: float) -> np.ndarray:
+        a, b = np.array([1.0 + t, 0.5, 0.5]), np.array([0.5, 1.0 + t, 0.5])
+        return a[None] + np.linspace(0, 1, 401)[:, None] * (b - a)[None]
+
+    assert path_distance(chord(0.2), normals, offsets) == 0.0  # ends 0.2 out: the chord cuts in
+    t = 1.9  # t >= 0.2 + L / 2 with L = sqrt(2) (0.5 + t): the ends keep the margin plus half the step
+    assert t >= 0.2 + np.sqrt(2) * (0.5 + t) / 2
+    assert path_distance(chord(t), normals, offsets) >= 0.2

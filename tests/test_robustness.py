@@ -210,3 +210,32 @@ def test_random_missions_of_any_valid_distribution_build_and_step(seed, options)
     for _ in range(10):
         obs, r, *_ = env.step(env.action_space.sample())
         assert np.all(np.isfinite(obs)) and np.isfinite(r)
+
+
+def test_the_grid_report_checks_the_filter_against_its_parts_per_cell():
+    """experiments.studies.robustness.filter_against_parts: per cell, collided <= the lower of
+    PPO's and the MPC's, success >= the higher minus 1 point; the counts over the cells."""
+    from experiments.studies.robustness import AGENTS, filter_against_parts
+
+    label = {folder: lab for folder, lab, _ in AGENTS}
+
+    def rows(ok: int, hit: int) -> list[dict]:  # 100 missions: ok succeed, hit collide, the rest fail
+        r = [{"waypoints_reached": 3, "n_waypoints": 3, "collision": False, "position_box_violations": 0,
+              "cross_track_rms_m": 0.1} for _ in range(100)]
+        for i in range(ok, 100):
+            r[i]["waypoints_reached"] = 2
+        for i in range(100 - hit, 100):
+            r[i]["collision"] = True
+        return r
+
+    # cell a: the filter meets both; b: collides more than the MPC; c: 2 points below PPO
+    data = {label["mpc_predictive"]: {"a": rows(99, 0), "b": rows(99, 0), "c": rows(90, 1)},
+            label["ppo"]: {"a": rows(100, 0), "b": rows(100, 1), "c": rows(99, 1)},
+            label["ppo_filtered"]: {"a": rows(99, 0), "b": rows(99, 1), "c": rows(97, 0)}}
+    text = "\n".join(filter_against_parts(data, ["a", "b", "c"]))
+    assert "| a | 99 / 0 | 100 / 0 | 99 / 0 | yes | yes |" in text
+    assert "| b | 99 / 0 | 99 / 1 | 99 / 1 | **no** | yes |" in text
+    assert "| c | 90 / 1 | 99 / 1 | 97 / 0 | yes | **no** |" in text
+    assert "**2 of 3** cells, success >= the higher minus 1 in **2 of 3**" in text
+    assert "the MPC 1, PPO 2, the filter 1" in text
+    assert filter_against_parts({k: v for k, v in data.items() if k != label["ppo"]}, ["a"]) == []

@@ -474,6 +474,8 @@ class MPCAgent:
                 n1, c1 = av.separating_planes(y[None], normals, offsets)
                 n_i, c_i = np.repeat(n1, N, axis=0), np.repeat(c1, N)
             c_i = c_i + cfg.safety_margin_m
+            if cfg.intersample_margin and pts is not None:
+                c_i = c_i + _half_steps(y, pts)
             planes[s] = (n_i, c_i)
             if self.terminal:
                 n_t = n_i[-1]
@@ -557,6 +559,17 @@ class MPCAgent:
             alts.append((np.broadcast_to(normals[j], (N, 3)),
                          np.full(N, float(offsets[j]) + self.cfg.safety_margin_m)))
         return alts
+
+
+def _half_steps(y: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Half the longer of the two predicted steps next to each point of ``pts`` (N, 3), m (the
+    first one's from the vehicle at y; the last one's, the two steps before it, as the shifted
+    plan repeats its last point): ``intersample_margin``. The distance to a convex obstacle is
+    1-Lipschitz, so a chord of length L whose ends keep m + L/2 from the obstacle keeps m along
+    its length."""
+    seg = np.sqrt(np.sum(np.diff(np.vstack([y[None], pts]), axis=0) ** 2, axis=1))  # (N,)
+    after = np.append(seg[1:], seg[-2] if len(seg) > 1 else seg[-1])
+    return 0.5 * np.maximum(seg, after)
 
 
 def _new_counter() -> dict[str, int]:

@@ -52,6 +52,11 @@ class MPCConfig:
     # with plan activation, the plan points that take the vehicle's own plane: "inside" (those
     # inside an obstacle) or "beyond" (from the first inside one on: past the obstacle too)
     plan_through: str = "inside"
+    # the per-step planes of the predictive mode pushed out by half the length of the predicted
+    # steps next to each point (those of the previous plan, shifted): a convex obstacle's distance
+    # along a step's chord can dip below both ends' by half its length, so at speed the points
+    # keep the margin while the path between them cuts a corner (0.7 m per step at 7 m/s)
+    intersample_margin: bool = False
     # predictive mode, braking awareness (MPCAgent._predictive, agents.avoidance.polyline_reference)
     terminal_braking: bool = True  # the plan must end where it can still stop short of its plane
     terminal_segments: int = 8  # K: chords of the stopping-distance parabola (K + 1 rows)
@@ -117,6 +122,7 @@ class MPCConfig:
             check_bool(self.lag_model, "mpc.lag_model")
         if self.plan_activation is not None:
             check_bool(self.plan_activation, "mpc.plan_activation")
+        check_bool(self.intersample_margin, "mpc.intersample_margin")
         for k in ("filter_position_std_m", "filter_velocity_std_m_s", "filter_acceleration_std_m_s2"):
             if not _finite(getattr(self, k)) or getattr(self, k) <= 0:
                 raise ConfigError(f"mpc.{k} must be a finite number > 0, got {getattr(self, k)!r}")

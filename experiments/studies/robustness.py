@@ -98,6 +98,36 @@ def fly(folder: Path, args: list[str], workers: int, overwrite: bool) -> None:
         raise SystemExit(f"the evaluation of {folder} failed ({rc})")
 
 
+def filter_against_parts(data: dict[str, dict], cells: list[str]) -> list[str]:
+    """The safety filter's targets per cell (issue 35): collided <= the lower of its parts (PPO
+    and the predictive MPC), success >= the higher minus 1 point; [] unless all three flew."""
+    mpc, ppo, filt = (next((lab for folder, lab, _ in AGENTS if folder == f), "") for f in
+                      ("mpc_predictive", "ppo", "ppo_filtered"))
+    if not all(lab in data for lab in (mpc, ppo, filt)):
+        return []
+    lines = ["## The safety filter against its parts", "",
+             "Per cell, success / collided (%) of the predictive MPC, PPO and PPO under the filter, and "
+             "whether the filter meets its targets: collided <= the lower of its parts, success >= the "
+             "higher minus 1 point.", "",
+             "| cell | predictive MPC | PPO | under the filter | collided <= lower | success >= higher - 1 |",
+             "|---|---|---|---|---|---|"]
+    met_c = met_s = 0
+    for c in cells:
+        r = {k: rates(data[lab][c]) for k, lab in (("m", mpc), ("p", ppo), ("f", filt))}
+        s_, k_ = {k: v["success"][0] for k, v in r.items()}, {k: v["collided"][0] for k, v in r.items()}
+        ok_c = k_["f"] <= min(k_["m"], k_["p"]) + 1e-9
+        ok_s = s_["f"] >= max(s_["m"], s_["p"]) - 1.0 - 1e-9
+        met_c, met_s = met_c + ok_c, met_s + ok_s
+        lines.append(f"| {c} | {s_['m']:.0f} / {k_['m']:.0f} | {s_['p']:.0f} / {k_['p']:.0f} | "
+                     f"{s_['f']:.0f} / {k_['f']:.0f} | {'yes' if ok_c else '**no**'} | {'yes' if ok_s else '**no**'} |")
+    n_coll = {k: sum(bool(r["collision"]) for c in cells for r in data[lab][c])
+              for k, lab in (("m", mpc), ("p", ppo), ("f", filt))}
+    lines += ["", f"Collided <= the lower part in **{met_c} of {len(cells)}** cells, success >= the higher "
+              f"minus 1 in **{met_s} of {len(cells)}**; collided missions over the grid: the MPC "
+              f"{n_coll['m']:.0f}, PPO {n_coll['p']:.0f}, the filter {n_coll['f']:.0f}.", ""]
+    return lines
+
+
 def report(out: Path, agents: list[tuple[str, str]]) -> str:
     import matplotlib
 
@@ -122,6 +152,7 @@ def report(out: Path, agents: list[tuple[str, str]]) -> str:
             lines.append(f"| {c} | {fmt(r['success'])} | {fmt(r['collided'])} | {fmt(r['left box'])} | "
                          f"{fmt(r['cross-track'], 2)} |")
         lines.append("")
+    lines += filter_against_parts(data, cells)
     fig, axs = plt.subplots(2, 3, figsize=(13, 7))
     for ax, (axis, points) in zip(axs.ravel(), AXES.items()):
         for label, by_cell in data.items():
