@@ -198,3 +198,28 @@ def test_the_galleries_alone_fly_each_agents_first_failures_again_and_check_thei
         w.writerows(rows)
     with pytest.raises(SystemExit, match="flown again"):
         courses.main(["--out", str(tmp_path), "--galleries"])
+
+
+def test_the_course_table_checks_each_filtered_agent_against_its_parts(tmp_path):
+    """experiments.studies.courses._filter_against_parts: per set, the filtered agent against
+    the policy it wraps and the predictive MPC; the count of sets where each target holds."""
+    from experiments.studies.courses import FILTER_PARTS, SETS, _filter_against_parts
+
+    filt, policy = FILTER_PARTS[1]
+    header = "mission,seed,waypoints_reached,n_waypoints,collision,position_box_violations\n"
+
+    def write(folder: str, sub: str, ok: int, hit: int) -> None:  # 10 missions
+        rows = [f"m,{i},{3 if i < ok else 2},3,{'yes' if i >= 10 - hit else 'no'},0" for i in range(10)]
+        (tmp_path / folder / sub).mkdir(parents=True, exist_ok=True)
+        (tmp_path / folder / sub / "episodes.csv").write_text(header + "\n".join(rows) + "\n")
+
+    first, second = SETS[0][0], SETS[1][0]
+    for folder, a, b in ((filt, (9, 0), (7, 1)), (policy, (9, 0), (9, 1)), ("mpc_predictive", (9, 1), (8, 1))):
+        write(folder, first, *a)
+        write(folder, second, *b)
+    text = "\n".join(_filter_against_parts(tmp_path, {}))
+    assert f"| {filt} | {SETS[0][2]} | 90 / 0 | 90 / 0 | 90 / 10 | yes | yes |" in text
+    assert f"| {filt} | {SETS[1][2]} | 70 / 10 | 90 / 10 | 80 / 10 | yes | **no** |" in text
+    assert f"| {filt} | **met on** | | | | 2 of 2 | 1 of 2 |" in text
+    assert FILTER_PARTS[0][0] not in text  # no folders: no rows
+    assert _filter_against_parts(tmp_path / "none", {}) == []

@@ -70,6 +70,9 @@ AGENTS: tuple[tuple[str, str, str, dict], ...] = (
     ("velocity", "velocity tracking (obstacle-blind)", "velocity", {}),
 )
 ROWS = ("success", "collided", "left the box")
+#: (filtered agent's folder, the policy's folder it wraps): checked against the policy and the
+#: predictive MPC (issue 35's targets) in table.md
+FILTER_PARTS = (("ppo_courses_seed0_filtered", "ppo_courses_seed0"), ("ppo_rl4_seed0_filtered", "ppo_rl4_seed0"))
 GALLERY_PER_AGENT = 4
 
 
@@ -247,6 +250,40 @@ def summary_section(out: Path) -> list[str]:
     return lines + [""]
 
 
+def _filter_against_parts(out: Path, labels: dict[str, str]) -> list[str]:
+    """Each filtered agent of FILTER_PARTS against its parts per set: collided <= the lower of the
+    policy's and the predictive MPC's, success >= the higher minus 1 point (table.md's last part)."""
+    def rates(folder: str, sub: str) -> tuple[float, float] | None:
+        f = out / folder / sub / "episodes.csv"
+        if not f.is_file():
+            return None
+        r = _rates(read_episodes_csv(f))
+        return r["success"][0], r["collided"][0]
+
+    lines = ["", "## The safety filter against its parts", "",
+             "Success / collided (%) of each filtered agent, the policy it wraps and the predictive MPC "
+             "(per obstacle), and whether the filter meets its targets: collided <= the lower of its parts, "
+             "success >= the higher minus 1 point.", "",
+             "| filtered agent | set | under the filter | policy alone | predictive MPC | collided <= lower "
+             "| success >= higher - 1 |", "|---|---|---|---|---|---|---|"]
+    found = False
+    for filt, policy in FILTER_PARTS:
+        met_c = met_s = n = 0
+        for sub, _, set_label in SETS:
+            f, p, m = rates(filt, sub), rates(policy, sub), rates("mpc_predictive", sub)
+            if f is None or p is None or m is None:
+                continue
+            ok_c, ok_s = f[1] <= min(p[1], m[1]) + 1e-9, f[0] >= max(p[0], m[0]) - 1.0 - 1e-9
+            met_c, met_s, n = met_c + ok_c, met_s + ok_s, n + 1
+            lines.append(f"| {labels.get(filt, filt)} | {set_label} | {f[0]:.0f} / {f[1]:.0f} | {p[0]:.0f} / "
+                         f"{p[1]:.0f} | {m[0]:.0f} / {m[1]:.0f} | {'yes' if ok_c else '**no**'} | "
+                         f"{'yes' if ok_s else '**no**'} |")
+        if n:
+            found = True
+            lines.append(f"| {labels.get(filt, filt)} | **met on** | | | | {met_c} of {n} | {met_s} of {n} |")
+    return lines if found else []
+
+
 def _tables(out: Path, agents: list) -> None:
     """table.md and failures.md from the folders' episodes.csv."""
     lines = ["# The agents on the held-out courses", "",
@@ -292,6 +329,7 @@ def _tables(out: Path, agents: list) -> None:
             kinds = Counter(m.get("obstacle_hit_kind") or "?" for m in rows if m["collision"])
             hits = ", ".join(f"{k} {n}" for k, n in kinds.most_common()) or "-"
             lines.append(f"| {label} | {set_label} | " + " | ".join(cells) + f" | {clear:.2f} | {hits} |")
+    lines += _filter_against_parts(out, {folder: label for folder, label, _, _ in agents})
     (out / "table.md").write_text("\n".join(lines) + "\n")
     (out / "failures.md").write_text("\n".join(fail_lines))
     print("\n".join(lines))
