@@ -55,7 +55,7 @@ class _Checks:
     def __init__(self, agent: Any):
         self.mpc = agent.mpc
         self.prev: dict | None = None
-        self.last: dict[str, bool] = {}
+        self.last: dict[str, bool | str] = {}
         self._orig = condensed.CondensedMPC.certify
         checks = self
 
@@ -99,7 +99,8 @@ def _broken_rows(qp: Any, rows: np.ndarray, lb: np.ndarray, ub: np.ndarray, dU: 
     A[qp.obs_rows] = rows
     r = A @ dU
     viol = np.maximum(lb - r, r - ub)
-    N, groups = qp.N, {}
+    N = qp.N
+    groups: dict[str, list] = {}
     for j in np.nonzero(viol > tol)[0].tolist():
         if j < qp._obs0:
             key, step = f"box {'xyz'[j % 3]}", j // 3
