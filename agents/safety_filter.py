@@ -68,6 +68,9 @@ class FilterConfig:
     #: it; the terminal rows: N + 1 times), m. 0.05 with the heavy fallback slacks below: chosen
     #: on the tuning sets, hard courses and one box (results/safety_filter/tuning_final.md)
     margin_m: float = 0.05
+    #: the tube's tightening of any row at most this, m (null: no cap; the terminal rows take
+    #: (N + 1) margin_m = 1.05 m otherwise, which holds back plans ending near a face)
+    margin_cap_m: float | None = None
     #: share of the thrust box's width the certified plan may use after its first input
     authority: float = 1.0
     #: when no plan keeps the rows: "mpc", the MPC's own softened QP (its tracking cost), or
@@ -130,6 +133,10 @@ class FilterConfig:
             raise ConfigError(f"filter.regularization must be > 0, got {self.regularization!r}")
         if self.margin_m < 0:
             raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
+        cap = self.margin_cap_m
+        if cap is not None and (isinstance(cap, bool) or not isinstance(cap, (int, float))
+                                or not math.isfinite(cap) or cap <= 0):
+            raise ConfigError(f"filter.margin_cap_m must be a finite number > 0 or null, got {cap!r}")
         w = self.fallback_slack_weight
         if w is not None and (isinstance(w, bool) or not isinstance(w, (int, float))
                               or not math.isfinite(w) or w <= 0):
@@ -229,7 +236,8 @@ class _CertifyingMPC(MPCAgent):
         sol, passed = qp.certify(z, u_prev, target, g.ybar, g.planes, g.alternatives,
                                  g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
                                  self.fcfg.fallback == "backup", self.fcfg.vertical_ramp_n / self.mass,
-                                 shift, self.fcfg.magnitude_coupling == "all")
+                                 shift, self.fcfg.magnitude_coupling == "all",
+                                 math.inf if self.fcfg.margin_cap_m is None else float(self.fcfg.margin_cap_m))
         # a handover step applies the plan's input, not the proposal: a changed step
         self.passed[i] = passed and not handing_over
         if handing_over:

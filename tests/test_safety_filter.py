@@ -378,6 +378,7 @@ def test_filter_specs_and_configs_are_checked():
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
                      ({"magnitude_coupling": True}, "magnitude_coupling"),
                      ({"fallback_slack_weight": 0}, "fallback_slack_weight"),
+                     ({"margin_cap_m": 0}, "margin_cap_m"), ({"margin_cap_m": "big"}, "margin_cap_m"),
                      ({"fallback_slack_weight": True}, "fallback_slack_weight")):
         with pytest.raises(ConfigError, match=msg):
             FilterConfig.from_dict(bad)
@@ -609,3 +610,23 @@ def test_the_collision_tally_traces_each_collided_mission_and_reads_its_onset(tm
     rows = [r for r in filter_trace.collisions(str(f), str(csv), "filtered:velocity") if r.startswith("| blocked")]
     assert rows[0].startswith("| blocked | 0 | 2 | 1 | 0.7 | 2.0 |") and rows[0].endswith("| the one-step error |")
     assert rows[1].startswith("| blocked | 1 | 2 | 1 |") and rows[1].endswith("| rows that changed |")
+
+
+def test_the_tube_tightens_step_i_by_i_margins_up_to_its_cap():
+    """``certify``'s tube: the obstacle rows of step i = 1..N tightened by i margin_m, the
+    terminal rows by (N + 1) margin_m, each at most ``margin_cap_m``; -inf bounds stay."""
+    qp = CondensedMPC(MPCConfig(horizon=10, solver="daqp", avoidance="predictive"), 0.1, 1.0, 9.81,
+                      np.full(3, -50.0), np.full(3, 50.0), np.array([-1.0, -1, 2]), np.array([1.0, 1, 20]),
+                      cost="filter", terminal=True)
+    N = qp.N
+    z, u_prev, ybar = np.r_[np.zeros(6), np.zeros(3)], np.zeros(3), np.zeros((N, 3))
+    planes = (np.tile([1.0, 0.0, 0.0], (N, 1)), np.full(N, -2.0))
+    term = (np.array([1.0, 0.0, 0.0]), -2.0, 1.0, 3.0)
+    for cap, want_obs, want_term in ((np.inf, 0.05 * np.arange(1, N + 1), 0.05 * (N + 1)),
+                                     (0.3, np.minimum(0.05 * np.arange(1, N + 1), 0.3), 0.3)):
+        out = qp._certify_rows(z, u_prev, ybar, planes, term, np.zeros(3), 0.05, 1.0, cap)
+        lb, lb_t = out[2], out[4]
+        o0, i0, t0 = qp._obs0, qp._inp0, qp._term0
+        np.testing.assert_allclose(lb_t[o0:i0] - lb[o0:i0], want_obs, atol=1e-12)
+        np.testing.assert_allclose(lb_t[t0:] - lb[t0:], want_term, atol=1e-12)
+        assert np.array_equal(lb_t[:o0], lb[:o0])  # the position box untouched

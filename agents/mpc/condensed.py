@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -380,7 +381,7 @@ class CondensedMPC:
                 authority: float = 1.0, backup: bool = False,
                 ramp_m_s2: float = 0.0,
                 coupling: Callable[[np.ndarray], np.ndarray] | None = None,
-                couple_proposal: bool = True) -> tuple[Solution, bool]:
+                couple_proposal: bool = True, margin_cap_m: float = math.inf) -> tuple[Solution, bool]:
         """The safety filter's step (a QP built with ``cost="filter"``): the constraint set of
         :meth:`solve` at state z, for the proposed input ``u_target`` (3,) (m/s^2, eq. (7)).
 
@@ -419,14 +420,16 @@ class CondensedMPC:
         pinned check, and the first solve of a step it fails, are at the shift of ``u_target``
         (exact for the pinned check); otherwise at z. A step the pinned check fails is then
         solved again at the shift of that solution's first input (one fixed-point step of the
-        linearization); the second solution is kept when it is certified (or the first was not)."""
+        linearization); the second solution is kept when it is certified (or the first was not).
+
+        ``margin_cap_m``: the tube's tightening of any row at most this (m; the default: none)."""
         if self.cost != "filter":
             raise ValueError("certify() needs a QP built with cost='filter'")
         u_target = np.asarray(u_target, dtype=float)
         d = u_target - u_prev
         z_t = z + coupling(u_target) if coupling is not None and couple_proposal else z
         q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened = self._certify_rows(
-            z_t, u_prev, ybar, planes, terminal, v_now, margin_m, authority)
+            z_t, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m)
         i0 = self._inp0
         lo, hi = lb_t[i0:i0 + 3], ub_t[i0:i0 + 3]
         iters, t = 0, 0.0
@@ -452,7 +455,7 @@ class CondensedMPC:
             iters, t = iters + sol.iterations, t + sol.solve_time_s
             z2 = z + coupling(u_prev + sol.dU[:3])
             q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened = self._certify_rows(
-                z2, u_prev, ybar, planes, terminal, v_now, margin_m, authority)
+                z2, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m)
             again = self._nearest(d, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
                                   alternatives, tightened, False, ramp_m_s2)
             if again.status in _CERTIFIED or sol.status not in _CERTIFIED:
@@ -464,7 +467,7 @@ class CondensedMPC:
     def _certify_rows(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
                       planes: Planes | list[Planes | None] | None,
                       terminal: Terminal | list[Terminal | None] | None, v_now: np.ndarray | None,
-                      margin_m: float, authority: float) -> tuple:
+                      margin_m: float, authority: float, margin_cap_m: float = math.inf) -> tuple:
         """The step's QP (``_step_qp``) with the certified set's bounds: (q_track, calA z, lb, ub,
         lb_t, ub_t, rows, normals, tightened), lb_t / ub_t the tightened bounds (``certify``)."""
         q_track, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
@@ -474,8 +477,9 @@ class CondensedMPC:
         tightened = margin_m > 0 or authority < 1.0
         lb_t, ub_t = (lb.copy(), ub.copy()) if tightened else (lb, ub)
         if margin_m > 0:  # the rows of step i = 1..N by i margin_m: the tube of a robust MPC
-            lb_t[o0:i0] += np.tile(margin_m * np.arange(1, self.N + 1), self.P)  # -inf stays
-            lb_t[t0:] += margin_m * (self.N + 1)
+            lb_t[o0:i0] += np.tile(np.minimum(margin_m * np.arange(1, self.N + 1), margin_cap_m),
+                                   self.P)  # -inf stays
+            lb_t[t0:] += min(margin_m * (self.N + 1), margin_cap_m)
         if authority < 1.0:
             du = 0.5 * (1.0 - authority) * (self.umax_N[3:] - self.umin_N[3:])
             lb_t[i0 + 3:i0 + nv] += du

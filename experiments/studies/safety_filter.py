@@ -9,6 +9,7 @@ and training with the filter in the loop against training without it: ``training
     python -m experiments.studies.safety_filter --grid fallback  # the same set: tuning_fallback.md
     python -m experiments.studies.safety_filter --grid final  # courses and one box: tuning_final.md
     python -m experiments.studies.safety_filter --grid intersample  # the same: tuning_intersample.md
+    python -m experiments.studies.safety_filter --grid tube_cap  # the same: tuning_tube_cap.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -44,7 +45,9 @@ the authority reserve and the tube, alone and combined; ``final``, the fallback 
 combinations on the course set (with the course policy) and the two one-box sets (with the
 shipped PPO) together, the rule over the 700 missions; ``intersample``, on the same three sets,
 the defaults it chose against them with the inter-sample margin (``intersample_margin``: each
-per-step plane pushed out by half the predicted steps next to its point).
+per-step plane pushed out by half the predicted steps next to its point); ``tube_cap``, the same
+sets, the tube's tightening capped at 0.3 and 0.5 m (``margin_cap_m``; uncapped, the terminal
+rows take 1.05 m, which stalls plans that end near a face).
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -123,10 +126,15 @@ for _name in ("ramp", "guard", "coupling", "courses", "fallback", "final"):
     _title, _variants = GRIDS[_name]
     GRIDS[_name] = (_title, [(lab, {**BEFORE_TUBE, **opts}) for lab, opts in _variants])
 #: the defaults tuning_final.md chose, pinned in the grids flown after it
-AFTER_FINAL: dict = {"margin_m": 0.05, "fallback_slack_weight": 1e6, "intersample_margin": False}
+AFTER_FINAL: dict = {"margin_m": 0.05, "fallback_slack_weight": 1e6, "intersample_margin": False,
+                     "margin_cap_m": None}
 GRIDS["intersample"] = ("inter-sample margin, on hard courses and one box", [
     (lab, {**AFTER_FINAL, **opts}) for lab, opts in (
         ("the defaults (tube 0.05 m, slacks 1e6)", {}), ("the inter-sample margin", {"intersample_margin": True}))])
+GRIDS["tube_cap"] = ("the tube's cap, on hard courses and one box", [
+    (lab, {**AFTER_FINAL, **opts}) for lab, opts in (
+        ("the defaults (tube 0.05 m, no cap)", {}), ("tube capped at 0.3 m", {"margin_cap_m": 0.3}),
+        ("tube capped at 0.5 m", {"margin_cap_m": 0.5}))])
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
 GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
@@ -134,6 +142,7 @@ GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
     "fallback": (((COURSES, "hard courses (200)"),), "results/courses/ppo_rl4"),
     "final": (((COURSES, "hard courses (200)", "results/courses/ppo_rl4"), *ONE_BOX_SETS), "results/ppo"),
     "intersample": (((COURSES, "hard courses (200)", "results/courses/ppo_rl4"), *ONE_BOX_SETS), "results/ppo"),
+    "tube_cap": (((COURSES, "hard courses (200)", "results/courses/ppo_rl4"), *ONE_BOX_SETS), "results/ppo"),
 }
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
