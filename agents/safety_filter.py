@@ -11,15 +11,16 @@ admits a plan that keeps every row:
    obstacle's plane at half the box's braking (after the lag), or the last step was changed
    (for ``handover_steps``), the step's target is the last plan's next input instead of u_L
    (a changed step: the MPC's continuation flies it away from the edge of the set);
-1. the QP with u_0 pinned to u_L: feasible -> u_L is applied unchanged (bit for bit);
+1. the QP with u_0 pinned to u_L over the certified set (the rows tightened by a tube: step i's
+   obstacle rows by i ``margin_m``): feasible -> u_L is applied unchanged (bit for bit);
 2. otherwise min ||u_0 - u_L||^2 + eps J over the same rows, J the MPC's tracking cost of
    eq. (36) (the same QP variables and rows, a different cost: ``CondensedMPC(cost="filter")``;
    then the per-face alternatives) -> the nearest certified input. The small eps J makes the
    rest of the plan the MPC's own continuation (towards the waypoint, round the obstacles):
    the backup plan that certifies u_L, and the plan the next step's separating planes come
-   from;
-3. infeasible -> the MPC's softened QP under that cost (box, obstacle and terminal rows soft,
-   thrust box hard): the input closest to u_L among those that violate the rows least.
+   from (an empty certified set: the same cost over the MPC's own, untightened rows);
+3. infeasible -> the MPC's softened QP (box, obstacle and terminal rows soft, thrust box hard),
+   with slacks weighted ``fallback_slack_weight`` (1e6: the violation is minimized first).
 
 Units: u is the acceleration command of eq. (7), m/s^2 (u = f / m + g); the deviations the
 diagnostics report are of the thrust command, N, frame G.
