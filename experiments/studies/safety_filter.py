@@ -137,12 +137,13 @@ GRIDS["tube_cap"] = ("the tube's cap, on hard courses and one box", [
         ("tube capped at 0.5 m", {"margin_cap_m": 0.5}))])
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
+COURSE_POLICY = "results/courses/ppo_rl4"
+#: the course set with the course policy and the one-box sets with the shipped PPO (700 missions)
+COURSES_AND_ONE_BOX = (((COURSES, "hard courses (200)", COURSE_POLICY), *ONE_BOX_SETS), "results/ppo")
 GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
-    "courses": (((COURSES, "hard courses (200)"),), "results/courses/ppo_rl4"),
-    "fallback": (((COURSES, "hard courses (200)"),), "results/courses/ppo_rl4"),
-    "final": (((COURSES, "hard courses (200)", "results/courses/ppo_rl4"), *ONE_BOX_SETS), "results/ppo"),
-    "intersample": (((COURSES, "hard courses (200)", "results/courses/ppo_rl4"), *ONE_BOX_SETS), "results/ppo"),
-    "tube_cap": (((COURSES, "hard courses (200)", "results/courses/ppo_rl4"), *ONE_BOX_SETS), "results/ppo"),
+    "courses": (((COURSES, "hard courses (200)"),), COURSE_POLICY),
+    "fallback": (((COURSES, "hard courses (200)"),), COURSE_POLICY),
+    "final": COURSES_AND_ONE_BOX, "intersample": COURSES_AND_ONE_BOX, "tube_cap": COURSES_AND_ONE_BOX,
 }
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
