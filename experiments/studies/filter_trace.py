@@ -207,7 +207,13 @@ def collisions(scenarios: str, episodes_csv: str, spec: str) -> list[str]:
               and all(str(row.get(axis)) == str(v) for axis, v in s.labels.items())]
         if not sc:
             raise SystemExit(f"no scenario of {scenarios} matches seed {seed} and {row}")
-        label = next(iter(sc[0].labels.values()))
+        # a label that, with the seed, names this mission only (trace() picks by one label)
+        same_seed = [s for s in full.scenarios if s.seed == seed]
+        unique = [v for v in sc[0].labels.values()
+                  if sum(v in s.labels.values() for s in same_seed) == 1]
+        if not unique:
+            raise SystemExit(f"seed {seed} of {scenarios}: no single label names {sc[0].labels} alone")
+        label = unique[0]
         flown = trace(scenarios, label, seed, spec)
         if not any(r.startswith("Inside an obstacle") or r.startswith("\nInside an obstacle") for r in flown):
             lines.append(f"| {label} | {seed} | - | - | - | - | - | no collision when flown again |")
