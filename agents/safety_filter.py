@@ -122,10 +122,11 @@ class FilterConfig:
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
             raise ConfigError(f"filter.fallback must be 'backup', 'mpc' or 'nearest', got {self.fallback!r}")
-        r = self.activation_radius_m
-        if r is not None and (isinstance(r, bool) or not isinstance(r, (int, float))
-                              or not math.isfinite(r) or r <= 0):
-            raise ConfigError(f"filter.activation_radius_m must be a finite number > 0 or null, got {r!r}")
+        for k in ("activation_radius_m", "margin_cap_m", "fallback_slack_weight"):  # > 0 or null
+            v = getattr(self, k)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                                  or not math.isfinite(v) or v <= 0):
+                raise ConfigError(f"filter.{k} must be a finite number > 0 or null, got {v!r}")
         for k in ("regularization", "margin_m", "authority", "vertical_ramp_n", "guard_braking_fraction"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -134,14 +135,6 @@ class FilterConfig:
             raise ConfigError(f"filter.regularization must be > 0, got {self.regularization!r}")
         if self.margin_m < 0:
             raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
-        cap = self.margin_cap_m
-        if cap is not None and (isinstance(cap, bool) or not isinstance(cap, (int, float))
-                                or not math.isfinite(cap) or cap <= 0):
-            raise ConfigError(f"filter.margin_cap_m must be a finite number > 0 or null, got {cap!r}")
-        w = self.fallback_slack_weight
-        if w is not None and (isinstance(w, bool) or not isinstance(w, (int, float))
-                              or not math.isfinite(w) or w <= 0):
-            raise ConfigError(f"filter.fallback_slack_weight must be a finite number > 0 or null, got {w!r}")
         h = self.handover_steps
         if isinstance(h, bool) or not isinstance(h, int) or h < 0:
             raise ConfigError(f"filter.handover_steps must be an integer >= 0, got {h!r}")
@@ -205,6 +198,7 @@ class _CertifyingMPC(MPCAgent):
                               "the coupling shifts its lag state)")
         self.fcfg = fcfg
         self.margin_m, self.authority = fcfg.margin_m, fcfg.authority
+        self.margin_cap_m = math.inf if fcfg.margin_cap_m is None else float(fcfg.margin_cap_m)
         self.targets = np.zeros((0, 3))
         self.passed = np.zeros(0, dtype=bool)
         #: per env: steps of handover left, and the last plan's u_{k-1} and Delta U (its inputs:
@@ -237,8 +231,7 @@ class _CertifyingMPC(MPCAgent):
         sol, passed = qp.certify(z, u_prev, target, g.ybar, g.planes, g.alternatives,
                                  g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
                                  self.fcfg.fallback == "backup", self.fcfg.vertical_ramp_n / self.mass,
-                                 shift, self.fcfg.magnitude_coupling == "all",
-                                 math.inf if self.fcfg.margin_cap_m is None else float(self.fcfg.margin_cap_m))
+                                 shift, self.fcfg.magnitude_coupling == "all", self.margin_cap_m)
         # a handover step applies the plan's input, not the proposal: a changed step
         self.passed[i] = passed and not handing_over
         if handing_over:

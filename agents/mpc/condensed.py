@@ -244,6 +244,7 @@ class CondensedMPC:
         self._no_normals = np.zeros((P, 1, 3))
         self._no_offsets = np.zeros((P, 1))
         self._no_active = np.zeros(P, dtype=np.bool_)
+        self._tube_cache: tuple[tuple[float, float], np.ndarray, float] | None = None
         self._clear_rows()
 
     def _clear_rows(self) -> None:
@@ -477,14 +478,24 @@ class CondensedMPC:
         tightened = margin_m > 0 or authority < 1.0
         lb_t, ub_t = (lb.copy(), ub.copy()) if tightened else (lb, ub)
         if margin_m > 0:  # the rows of step i = 1..N by i margin_m: the tube of a robust MPC
-            lb_t[o0:i0] += np.tile(np.minimum(margin_m * np.arange(1, self.N + 1), margin_cap_m),
-                                   self.P)  # -inf stays
-            lb_t[t0:] += min(margin_m * (self.N + 1), margin_cap_m)
+            rows_tube, term_tube = self._tube(margin_m, margin_cap_m)
+            lb_t[o0:i0] += rows_tube  # -inf stays
+            lb_t[t0:] += term_tube
         if authority < 1.0:
             du = 0.5 * (1.0 - authority) * (self.umax_N[3:] - self.umin_N[3:])
             lb_t[i0 + 3:i0 + nv] += du
             ub_t[i0 + 3:i0 + nv] -= du
         return q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened
+
+    def _tube(self, margin_m: float, margin_cap_m: float) -> tuple[np.ndarray, float]:
+        """The tube's tightening of the obstacle rows (P N,: step i by i margin_m) and of the
+        terminal rows ((N + 1) margin_m), each at most margin_cap_m; built once per pair (the
+        filter asks the same every step)."""
+        key = (margin_m, margin_cap_m)
+        if self._tube_cache is None or self._tube_cache[0] != key:
+            rows = np.tile(np.minimum(margin_m * np.arange(1, self.N + 1), margin_cap_m), self.P)
+            self._tube_cache = (key, rows, min(margin_m * (self.N + 1), margin_cap_m))
+        return self._tube_cache[1], self._tube_cache[2]
 
     def _nearest(self, d: np.ndarray, u_prev: np.ndarray, q_track: np.ndarray, Az: np.ndarray,
                  lb: np.ndarray, ub: np.ndarray, lb_t: np.ndarray, ub_t: np.ndarray, rows: np.ndarray,

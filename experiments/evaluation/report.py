@@ -64,6 +64,14 @@ def success(m: dict) -> bool:
     return m["waypoints_reached"] == m["n_waypoints"] and not m["collision"]
 
 
+def filter_targets(filtered: tuple[float, float], parts: list[tuple[float, float]]) -> tuple[bool, bool]:
+    """The safety filter's targets on one set (issue 35), from (success %, collided %) of the
+    filtered agent and of the agents it combines: collided <= the lowest of theirs, success >=
+    the highest minus 1 point."""
+    return (filtered[1] <= min(c for _, c in parts) + 1e-9,
+            filtered[0] >= max(s for s, _ in parts) - 1.0 - 1e-9)
+
+
 class Aggregate(NamedTuple):
     """One row of the aggregate table: its name, the per-episode value, the statistic over
     episodes ("mean" for rates in %, "median" otherwise), and the short name and unit the

@@ -36,7 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from ..evaluation.evaluate import write_outputs
-from ..evaluation.report import AGGREGATES, bootstrap_ci, read_episodes_csv, success
+from ..evaluation.report import AGGREGATES, bootstrap_ci, filter_targets, read_episodes_csv, success
 from ..evaluation.runner import evaluate
 from ..evaluation.scenarios import scenario_set
 
@@ -273,7 +273,7 @@ def _filter_against_parts(out: Path, labels: dict[str, str]) -> list[str]:
             f, p, m = rates(filt, sub), rates(policy, sub), rates("mpc_predictive", sub)
             if f is None or p is None or m is None:
                 continue
-            ok_c, ok_s = f[1] <= min(p[1], m[1]) + 1e-9, f[0] >= max(p[0], m[0]) - 1.0 - 1e-9
+            ok_c, ok_s = filter_targets(f, [p, m])
             met_c, met_s, n = met_c + ok_c, met_s + ok_s, n + 1
             lines.append(f"| {labels.get(filt, filt)} | {set_label} | {f[0]:.0f} / {f[1]:.0f} | {p[0]:.0f} / "
                          f"{p[1]:.0f} | {m[0]:.0f} / {m[1]:.0f} | {'yes' if ok_c else '**no**'} | "

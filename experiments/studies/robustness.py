@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..evaluation.report import bootstrap_ci, read_episodes_csv, success
+from ..evaluation.report import bootstrap_ci, filter_targets, read_episodes_csv, success
 
 SCENARIOS = "configs/scenarios/robustness.yaml"
 #: (folder, label, evaluate arguments); the PPO run is the comparison's chosen one
@@ -115,8 +115,7 @@ def filter_against_parts(data: dict[str, dict], cells: list[str]) -> list[str]:
     for c in cells:
         r = {k: rates(data[lab][c]) for k, lab in (("m", mpc), ("p", ppo), ("f", filt))}
         s_, k_ = {k: v["success"][0] for k, v in r.items()}, {k: v["collided"][0] for k, v in r.items()}
-        ok_c = k_["f"] <= min(k_["m"], k_["p"]) + 1e-9
-        ok_s = s_["f"] >= max(s_["m"], s_["p"]) - 1.0 - 1e-9
+        ok_c, ok_s = filter_targets((s_["f"], k_["f"]), [(s_["m"], k_["m"]), (s_["p"], k_["p"])])
         met_c, met_s = met_c + ok_c, met_s + ok_s
         lines.append(f"| {c} | {s_['m']:.0f} / {k_['m']:.0f} | {s_['p']:.0f} / {k_['p']:.0f} | "
                      f"{s_['f']:.0f} / {k_['f']:.0f} | {'yes' if ok_c else '**no**'} | {'yes' if ok_s else '**no**'} |")
