@@ -242,7 +242,7 @@ def test_certify_with_a_coupling_checks_the_proposal_at_its_shift_and_re_solves_
     first, ok_first = ref2.certify(z + c(bad), u_prev, bad, ybar, planes)
     assert not ok_first
     # the second pass: the nearest certified input at the chosen input's shift (no pinned check)
-    q_track, Az, lb, ub, lb_t, ub_t, rows, normals, tight = ref2._certify_rows(
+    q_track, Az, lb, ub, lb_t, ub_t, rows, normals, tight, _ = ref2._certify_rows(
         z + c(u_prev + first.dU[:3]), u_prev, ybar, planes, None, None, 0.0, 1.0)
     second = ref2._nearest(bad - u_prev, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals,
                            None, tight, False, 0.0)
@@ -630,3 +630,51 @@ def test_the_tube_tightens_step_i_by_i_margins_up_to_its_cap():
         np.testing.assert_allclose(lb_t[o0:i0] - lb[o0:i0], want_obs, atol=1e-12)
         np.testing.assert_allclose(lb_t[t0:] - lb[t0:], want_term, atol=1e-12)
         assert np.array_equal(lb_t[:o0], lb[:o0])  # the position box untouched
+
+
+@pytest.mark.parametrize("margin_m, authority", [(0.0, 1.0), (0.05, 1.0), (0.05, 0.8), (0.0, 0.6)])
+def test_the_compiled_certify_vectors_repeat_the_numpy_arithmetic_bit_for_bit(margin_m, authority):
+    """``_certify_vectors`` (one compiled pass) against the numpy it replaced, element by element:
+    the tube, the authority's narrowing, the pinned bounds and cost, the inside test; on bounds
+    holding infinities, -0.0 and values on the input rows' edges."""
+    from agents.mpc.condensed import _EMPTY, _certify_vectors
+    rng = np.random.default_rng(7)
+    qp = CondensedMPC(MPCConfig(horizon=10, solver="daqp", avoidance="predictive"), 0.1, 1.0, 9.81,
+                      np.full(3, -50.0), np.full(3, 50.0), np.array([-1.0, -1, 2]), np.array([1.0, 1, 20]),
+                      terminal=True, n_obstacles=2, cost="filter")
+    i0, o0, t0 = qp._inp0, qp._obs0, qp._term0
+    assert t0 < qp.A_hard.shape[0]  # terminal rows present
+    n, nq = qp.A_hard.shape[0], 3 * qp.N
+    for trial in range(40):
+        lb, ub = rng.normal(size=n), rng.normal(size=n) + 3.0
+        lb[rng.random(n) < 0.2] = -1e30
+        ub[rng.random(n) < 0.2] = 1e30
+        lb[rng.random(n) < 0.1] = -0.0
+        q_track, w = rng.normal(size=nq), float(rng.random())
+        d = rng.normal(size=3)
+        if trial % 4 == 1:
+            d = lb[i0:i0 + 3].copy()  # on the edge
+        elif trial % 4 == 2:
+            d = ub[i0:i0 + 3] + 1.0  # outside
+        # the numpy of before
+        tube, term = qp._tube(margin_m, np.inf) if margin_m > 0 else (_EMPTY, 0.0)
+        lb_r, ub_r = lb.copy(), ub.copy()
+        if margin_m > 0:
+            lb_r[o0:i0] += tube
+            lb_r[t0:] += term
+        du = _EMPTY
+        if authority < 1.0:
+            du = 0.5 * (1.0 - authority) * (qp.umax_N[3:] - qp.umin_N[3:])
+            lb_r[i0 + 3:i0 + nq] += du
+            ub_r[i0 + 3:i0 + nq] -= du
+        lo, hi = lb_r[i0:i0 + 3], ub_r[i0:i0 + 3]
+        inside_r = bool(np.all(d >= lo - 1e-12) and np.all(d <= hi + 1e-12))
+        q_r = w * q_track
+        q_r[:3] -= 2.0 * d
+        lb_pr, ub_pr = lb_r.copy(), ub_r.copy()
+        lb_pr[i0:i0 + 3] = ub_pr[i0:i0 + 3] = np.minimum(np.maximum(d, lo), hi)
+        out = [np.empty(n) for _ in range(4)] + [np.empty(nq)]
+        inside = _certify_vectors(lb, ub, q_track, w, d, tube, term, du, o0, i0, t0, *out)
+        assert inside == inside_r
+        for got, want in zip(out, (lb_r, ub_r, lb_pr, ub_pr, q_r)):
+            assert got.tobytes() == want.tobytes()  # to the bit, the sign of zero included

@@ -456,17 +456,22 @@ class MPCAgent:
         if obstacles[0][2] > reach and not follow:  # the nearest is beyond: so are the others
             return Guidance(ybar, -1, FaceReason.BEYOND_BETA, None, detour)
         prev = self._prev_plan[i]
-        # the previous plan shifted by one step (its last point repeated); the reference
-        # before there is a plan
-        plan = ybar if prev is None else np.vstack([prev[1:], prev[-1:]])
-        pts = plan if cfg.per_step_planes else None
+        # the previous plan shifted by one step (its last point repeated), built only for an
+        # active obstacle; the reference before there is a plan. Its distance to an obstacle
+        # is its points' from 1 on (the repeated point adds none)
+        near = ybar if prev is None else (prev[1:] if len(prev) > 1 else prev)
+        plan = ybar if prev is None else None
         planes: list = [None] * self.slots
         terminal: list = [None] * self.slots
         for s, (normals, offsets, dist) in enumerate(obstacles):
-            if dist > reach and not (follow and av.path_distance(plan, normals, offsets) <= cfg.activation_base_m):
+            if dist > reach and not (follow and av.path_distance(near, normals, offsets) <= cfg.activation_base_m):
                 if follow:
                     continue
                 break  # nearest first: the rest are beyond too
+            if plan is None:
+                assert prev is not None
+                plan = np.concatenate((prev[1:], prev[-1:]))
+            pts = plan if cfg.per_step_planes else None
             if pts is not None:
                 n_i, c_i = av.separating_planes(pts, normals, offsets, y if follow else None,
                                                 cfg.plan_through == "beyond")

@@ -92,6 +92,9 @@ def as_blocks(value: Any, n_blocks: int) -> list:
 
 # ------------------------------------------------------------------ the QP
 
+_EMPTY = np.zeros(0)
+_ZERO3 = np.zeros(3)
+
 
 @numba.njit(cache=True)
 def _qp_vectors(Cz, qy, z, ybar, box, u_prev, normals, offsets, active, out):
@@ -139,6 +142,50 @@ def _qp_vectors(Cz, qy, z, ybar, box, u_prev, normals, offsets, active, out):
     for r in range(m):
         out[lb0 + m + P * N + r] = box[2, r] - u_prev[r % 3]
         out[ub0 + m + P * N + r] = box[3, r] - u_prev[r % 3]
+
+
+@numba.njit(cache=True)
+def _certify_vectors(lb, ub, q_track, weight, d, tube, term_tube, du, o0, i0, t0,
+                     lb_t, ub_t, lb_p, ub_p, q):
+    """The safety filter's vectors at one step, in one pass (``CondensedMPC.certify``).
+
+    From the MPC's bounds ``lb``, ``ub`` (rows [position box; obstacle blocks from ``o0``;
+    input box from ``i0``; terminal rows from ``t0``]): the certified set's ``lb_t``, ``ub_t``
+    (the obstacle rows raised by ``tube`` (P N), the terminal rows by ``term_tube``, the input
+    rows of steps 1..N-1 narrowed by ``du`` (3N - 3) on each side), and the pinned check's
+    ``lb_p``, ``ub_p`` (those, with u_0's increment fixed to ``d`` clipped into its rows) and
+    linear cost ``q`` = weight q_track - 2 d on u_0 (the gradient of ||dU_0 - d||^2 at 0).
+    Returns whether d lies inside u_0's rows (1e-12 m/s^2 of tolerance). The same arithmetic,
+    element by element, as the numpy it replaces (a filtered episode is unchanged to the bit).
+    """
+    n = lb.shape[0]
+    for k in range(n):
+        lb_t[k] = lb[k]
+        ub_t[k] = ub[k]
+    if tube.shape[0] > 0:  # an empty tube: no tightening (not + 0.0, which turns -0.0 to 0.0)
+        for k in range(tube.shape[0]):
+            lb_t[o0 + k] = lb[o0 + k] + tube[k]
+        for k in range(t0, n):
+            lb_t[k] = lb[k] + term_tube
+    for k in range(du.shape[0]):
+        lb_t[i0 + 3 + k] = lb[i0 + 3 + k] + du[k]
+        ub_t[i0 + 3 + k] = ub[i0 + 3 + k] - du[k]
+    for k in range(q_track.shape[0]):
+        q[k] = weight * q_track[k]
+    inside = True
+    for k in range(3):
+        q[k] = q[k] - 2.0 * d[k]
+        lo, hi = lb_t[i0 + k], ub_t[i0 + k]
+        if not (d[k] >= lo - 1e-12 and d[k] <= hi + 1e-12):
+            inside = False
+    for k in range(n):
+        lb_p[k] = lb_t[k]
+        ub_p[k] = ub_t[k]
+    for k in range(3):
+        v = min(max(d[k], lb_t[i0 + k]), ub_t[i0 + k])
+        lb_p[i0 + k] = v
+        ub_p[i0 + k] = v
+    return inside
 
 
 class CondensedMPC:
@@ -429,18 +476,13 @@ class CondensedMPC:
         u_target = np.asarray(u_target, dtype=float)
         d = u_target - u_prev
         z_t = z + coupling(u_target) if coupling is not None and couple_proposal else z
-        q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened = self._certify_rows(
-            z_t, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m)
-        i0 = self._inp0
-        lo, hi = lb_t[i0:i0 + 3], ub_t[i0:i0 + 3]
+        q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, pinned = self._certify_rows(
+            z_t, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m, d)
         iters, t = 0, 0.0
-        if np.all(d >= lo - 1e-12) and np.all(d <= hi + 1e-12):  # inside the input box
-            q = self.tracking_weight * q_track
-            q[:3] -= 2.0 * d  # the gradient of ||dU_0 - d||^2 at 0
-            lb_p, ub_p = lb_t.copy(), ub_t.copy()
-            lb_p[i0:i0 + 3] = ub_p[i0:i0 + 3] = np.minimum(np.maximum(d, lo), hi)
+        if pinned is not None:  # d inside u_0's rows: the pinned check
+            q, lb_p, ub_p = pinned
             if ramp_m_s2 > 0:  # step k within k ramps of the pinned first input
-                self._ramp(lb_p, ub_p, float(ub_p[i0 + 2]), ramp_m_s2, 0)
+                self._ramp(lb_p, ub_p, float(ub_p[self._inp0 + 2]), ramp_m_s2, 0)
             res = self._guarded(self.hard, q, lb_p, ub_p, rows)
             if res.x is not None:
                 dU = res.x.copy()
@@ -455,7 +497,7 @@ class CondensedMPC:
         if coupling is not None:  # once more at the state shift of the input it chose
             iters, t = iters + sol.iterations, t + sol.solve_time_s
             z2 = z + coupling(u_prev + sol.dU[:3])
-            q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened = self._certify_rows(
+            q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, _ = self._certify_rows(
                 z2, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m)
             again = self._nearest(d, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
                                   alternatives, tightened, False, ramp_m_s2)
@@ -468,24 +510,29 @@ class CondensedMPC:
     def _certify_rows(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
                       planes: Planes | list[Planes | None] | None,
                       terminal: Terminal | list[Terminal | None] | None, v_now: np.ndarray | None,
-                      margin_m: float, authority: float, margin_cap_m: float = math.inf) -> tuple:
+                      margin_m: float, authority: float, margin_cap_m: float = math.inf,
+                      d: np.ndarray | None = None) -> tuple:
         """The step's QP (``_step_qp``) with the certified set's bounds: (q_track, calA z, lb, ub,
-        lb_t, ub_t, rows, normals, tightened), lb_t / ub_t the tightened bounds (``certify``)."""
+        lb_t, ub_t, rows, normals, tightened, pinned), lb_t / ub_t the tightened bounds
+        (``certify``) and pinned the check of u_0's increment ``d`` (q, lb_p, ub_p), or None when
+        d lies outside u_0's rows (or is not given). One compiled pass (``_certify_vectors``)."""
         q_track, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
-        i0, o0, t0, nv = self._inp0, self._obs0, self._term0, 3 * self.N
         # the certified set: the rows tightened, so that a plan accepted at its edge stays
         # feasible under the model error of the next step (module docstring of the filter)
         tightened = margin_m > 0 or authority < 1.0
-        lb_t, ub_t = (lb.copy(), ub.copy()) if tightened else (lb, ub)
-        if margin_m > 0:  # the rows of step i = 1..N by i margin_m: the tube of a robust MPC
-            rows_tube, term_tube = self._tube(margin_m, margin_cap_m)
-            lb_t[o0:i0] += rows_tube  # -inf stays
-            lb_t[t0:] += term_tube
-        if authority < 1.0:
-            du = 0.5 * (1.0 - authority) * (self.umax_N[3:] - self.umin_N[3:])
-            lb_t[i0 + 3:i0 + nv] += du
-            ub_t[i0 + 3:i0 + nv] -= du
-        return q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened
+        tube, term_tube = self._tube(margin_m, margin_cap_m) if margin_m > 0 else (_EMPTY, 0.0)
+        du = _EMPTY if authority >= 1.0 else \
+            0.5 * (1.0 - authority) * (self.umax_N[3:] - self.umin_N[3:])
+        n = lb.shape[0]
+        lb_t, ub_t, lb_p, ub_p = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+        q = np.empty(q_track.shape[0])
+        inside = _certify_vectors(lb, ub, q_track, self.tracking_weight, _ZERO3 if d is None else d,
+                                  tube, term_tube, du, self._obs0, self._inp0, self._term0,
+                                  lb_t, ub_t, lb_p, ub_p, q)
+        if not tightened:
+            lb_t, ub_t = lb, ub
+        pinned = (q, lb_p, ub_p) if d is not None and inside else None
+        return q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, pinned
 
     def _tube(self, margin_m: float, margin_cap_m: float) -> tuple[np.ndarray, float]:
         """The tube's tightening of the obstacle rows (P N,: step i by i margin_m) and of the
