@@ -99,6 +99,27 @@ def _path_distance(points, normals, offsets):
     return best
 
 
+def path_within(points: np.ndarray, normals: np.ndarray, offsets: np.ndarray, limit_m: float) -> bool:
+    """Whether a point of the path (k, 3) comes within ``limit_m`` (m) of the polytope:
+    ``path_distance(points, normals, offsets) <= limit_m``, the same answer, faster."""
+    return bool(_path_within(np.ascontiguousarray(points, dtype=float), normals, offsets, float(limit_m)))
+
+
+@numba.njit(cache=True)
+def _path_within(points, normals, offsets, limit):
+    # a point's largest face margin max_j (n_j . p - c_j) is at most its distance (unit normals):
+    # a margin beyond the limit (by more than the projection's 1e-9 tolerance) rules it out
+    # without the projection, which most points far from the obstacle never need
+    for j in range(points.shape[0]):
+        h = -np.inf
+        for f in range(offsets.shape[0]):
+            h = max(h, normals[f, 0] * points[j, 0] + normals[f, 1] * points[j, 1]
+                    + normals[f, 2] * points[j, 2] - offsets[f])
+        if h <= limit + 1e-6 and _distance_into(points[j], normals, offsets) <= limit:
+            return True
+    return False
+
+
 @numba.njit(cache=True)
 def _separating_planes(points, normals, offsets, n_out, c_out):
     near = np.empty(3)

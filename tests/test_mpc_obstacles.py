@@ -245,3 +245,24 @@ def test_the_intersample_margin_pushes_each_plane_out_by_half_its_longer_step():
     t = 1.9  # t >= 0.2 + L / 2 with L = sqrt(2) (0.5 + t): the ends keep the margin plus half the step
     assert t >= 0.2 + np.sqrt(2) * (0.5 + t) / 2
     assert path_distance(chord(t), normals, offsets) >= 0.2
+
+
+def test_path_within_answers_as_the_path_distance_does():
+    """``path_within`` (plan activation's test, which skips the projection of points whose face
+    margin already exceeds the limit) gives ``path_distance <= limit`` on random paths round a
+    random box and a rotated one, limits at and near the distances themselves included."""
+    from agents.avoidance import path_distance, path_within
+    from wpmpc_gym.obstacle import Box, TurnedBox
+
+    rng = np.random.default_rng(3)
+    boxes = [Box([2.0, -0.5, 1.0], [3.0, 0.5, 2.5]), TurnedBox([0.0, 0.0, 1.0], [1.0, 0.6, 0.8], 30.0)]
+    hits = 0
+    for trial in range(400):
+        box = boxes[trial % 2]
+        pts = rng.uniform(-4.0, 6.0, size=(19, 3))
+        exact = path_distance(pts, box.normals, box.offsets)
+        for limit in (0.0, 0.5, 2.0, exact, np.nextafter(exact, -np.inf), exact + 1e-7):
+            want = exact <= limit
+            assert path_within(pts, box.normals, box.offsets, limit) == want, (trial, limit)
+            hits += want
+    assert 0 < hits < 400 * 6  # both answers occur

@@ -464,7 +464,7 @@ class MPCAgent:
         planes: list = [None] * self.slots
         terminal: list = [None] * self.slots
         for s, (normals, offsets, dist) in enumerate(obstacles):
-            if dist > reach and not (follow and av.path_distance(near, normals, offsets) <= cfg.activation_base_m):
+            if dist > reach and not (follow and av.path_within(near, normals, offsets, cfg.activation_base_m)):
                 if follow:
                     continue
                 break  # nearest first: the rest are beyond too
