@@ -138,6 +138,60 @@ def test_ctrl_c_stops_a_worker_evaluation_at_once(tmp_path):
     assert err.strip().splitlines()[-1].startswith("wpmpc-evaluate: interrupted")
 
 
+@pytest.mark.slow
+def test_sigterm_stops_a_worker_evaluation_and_its_workers(tmp_path):
+    """``kill <pid>`` of the driver alone (SIGTERM, not the process group): the driver stops as on
+    Ctrl-C, and the spawned workers it started stop with it (they used to fly on, orphaned)."""
+    out = tmp_path / "out"
+    f = _set(tmp_path, 400, 40.0)
+    proc = subprocess.Popen([sys.executable, "-m", "experiments.evaluate", "--scenarios", str(f), "--agent", "mpc",
+                             "--workers", "2", "--out", str(out), "--quiet", "--no-figures"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    workers: list[int] = []
+    try:
+        for _ in range(120):  # the workers are flying once the driver has children
+            time.sleep(0.25)
+            workers = _children(proc.pid)
+            if len(workers) >= 2:
+                break
+        assert len(workers) >= 2, "the driver never started its workers"
+        time.sleep(3)
+        os.kill(proc.pid, signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == INTERRUPTED, err[-2000:]
+    assert "Traceback" not in err
+    deadline = time.time() + 10
+    while time.time() < deadline and any(_alive(p) for p in workers):
+        time.sleep(0.2)
+    assert not any(_alive(p) for p in workers), "workers outlived the driver"
+
+
+def _children(pid: int) -> list[int]:
+    """The pids whose parent is ``pid`` (from /proc)."""
+    kids = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                kids.append(int(d.name))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"  # a zombie has stopped
+
+
 def test_training_keeps_a_resumable_checkpoint_and_resumes(tmp_path):
     from test_ppo import _tiny_config
 

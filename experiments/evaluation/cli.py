@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 import functools
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -44,14 +46,25 @@ INTERRUPTED = 130
 def interruptible(name: str) -> Callable[[Callable[..., int]], Callable[..., int]]:
     """A command's ``main`` that answers Ctrl-C with one line and ``INTERRUPTED`` (no traceback);
     what the command keeps of an interrupted run is its own business (``evaluate`` keeps the
-    complete missions, ``train`` a resumable checkpoint)."""
+    complete missions, ``train`` a resumable checkpoint). SIGTERM (``kill``, a job scheduler's
+    stop) takes the same path: without it the command died at once and left its spawned worker
+    processes flying, a core each, with no one to read their results."""
     def wrap(fn: Callable[..., int]) -> Callable[..., int]:
         @functools.wraps(fn)
         def run(*args: Any, **kwargs: Any) -> int:
+            main = threading.current_thread() is threading.main_thread()
+            previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt) if main else None
             try:
                 return fn(*args, **kwargs)
             except KeyboardInterrupt:
                 print(f"{name}: interrupted", file=sys.stderr)
                 return INTERRUPTED
+            finally:
+                if main:
+                    signal.signal(signal.SIGTERM, previous)
         return run
     return wrap
+
+
+def _terminate_as_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt("SIGTERM")
