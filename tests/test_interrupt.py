@@ -115,14 +115,18 @@ def _walk(obj, depth=0, seen=None):
         yield from _walk(v, depth + 1, seen)
 
 
-@pytest.mark.slow
-def test_ctrl_c_stops_a_worker_evaluation_at_once(tmp_path):
-    out = tmp_path / "out"
+def _worker_evaluation(tmp_path) -> subprocess.Popen:
+    """``experiments.evaluate`` of 400 long MPC missions on two workers, in a session of its own."""
     f = _set(tmp_path, 400, 40.0)
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.evaluate", "--scenarios", str(f), "--agent", "mpc",
-                             "--workers", "2", "--out", str(out), "--quiet", "--no-figures"],
+    return subprocess.Popen([sys.executable, "-m", "experiments.evaluate", "--scenarios", str(f), "--agent", "mpc",
+                             "--workers", "2", "--out", str(tmp_path / "out"), "--quiet", "--no-figures"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_worker_evaluation_at_once(tmp_path):
+    proc = _worker_evaluation(tmp_path)
     time.sleep(12)  # the workers are flying
     t0 = time.perf_counter()
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
@@ -142,12 +146,7 @@ def test_ctrl_c_stops_a_worker_evaluation_at_once(tmp_path):
 def test_sigterm_stops_a_worker_evaluation_and_its_workers(tmp_path):
     """``kill <pid>`` of the driver alone (SIGTERM, not the process group): the driver stops as on
     Ctrl-C, and the spawned workers it started stop with it (they used to fly on, orphaned)."""
-    out = tmp_path / "out"
-    f = _set(tmp_path, 400, 40.0)
-    proc = subprocess.Popen([sys.executable, "-m", "experiments.evaluate", "--scenarios", str(f), "--agent", "mpc",
-                             "--workers", "2", "--out", str(out), "--quiet", "--no-figures"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    proc = _worker_evaluation(tmp_path)
     workers: list[int] = []
     try:
         for _ in range(120):  # the workers are flying once the driver has children
