@@ -23,6 +23,7 @@ evaluation range: ``experiments.training.train`` refuses validation seeds that o
 | 930000-930149 | the safety filter's tuning set (random and paper-like missions) | configs/scenarios/filter_tune.yaml |
 | 930200-930239 | the safety filter's stress tuning set (perturbed) | configs/scenarios/filter_tune_stress.yaml |
 | 930300-930499 | the safety filter's course tuning set (hard courses) | configs/scenarios/filter_tune_courses.yaml |
+| 930500-930899 | the safety filter's paper-like tuning set | configs/scenarios/filter_tune_paper_like.yaml |
 | 940000-940099 | the robustness grid (model error, push, wind, noise, delay) | configs/scenarios/robustness.yaml |
 | 941000-941099 | robustness: hidden cases, never looked at while building agents (reserved) | - |
 | >= 10000000 | training envs' generators (``experiments.training.train.TRAIN_SEED_BASE``) | - |
@@ -44,6 +45,7 @@ EVALUATION_RANGES: tuple[tuple[int, int, str], ...] = (
     (930000, 930149, "the safety filter's tuning set (filter_tune)"),
     (930200, 930239, "the safety filter's stress tuning set (filter_tune_stress)"),
     (930300, 930499, "the safety filter's course tuning set (filter_tune_courses)"),
+    (930500, 930899, "the safety filter's paper-like tuning set (filter_tune_paper_like)"),
     (940000, 940099, "the robustness grid (robustness)"),
     (941000, 941099, "the robustness grid's hidden cases (reserved)"),
 )
