@@ -242,9 +242,9 @@ def test_certify_with_a_coupling_checks_the_proposal_at_its_shift_and_re_solves_
     first, ok_first = ref2.certify(z + c(bad), u_prev, bad, ybar, planes)
     assert not ok_first
     # the second pass: the nearest certified input at the chosen input's shift (no pinned check)
-    q_track, Az, lb, ub, lb_t, ub_t, rows, normals, tight, _ = ref2._certify_rows(
-        z + c(u_prev + first.dU[:3]), u_prev, ybar, planes, None, None, 0.0, 1.0)
-    second = ref2._nearest(bad - u_prev, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals,
+    q_track, Az, lb, ub, lb_t, ub_t, rows, normals, tight, q, _ = ref2._certify_rows(
+        z + c(u_prev + first.dU[:3]), u_prev, ybar, planes, None, None, 0.0, 1.0, d=bad - u_prev)
+    second = ref2._nearest(q, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals,
                            None, tight, False, 0.0)
     assert not ok and np.allclose(sol.dU, second.dU, atol=1e-9)
     assert not np.allclose(first.dU, second.dU, atol=1e-6)  # the re-solve moved the plan

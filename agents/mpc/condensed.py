@@ -476,11 +476,11 @@ class CondensedMPC:
         u_target = np.asarray(u_target, dtype=float)
         d = u_target - u_prev
         z_t = z + coupling(u_target) if coupling is not None and couple_proposal else z
-        q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, pinned = self._certify_rows(
+        q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, q, pinned = self._certify_rows(
             z_t, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m, d)
         iters, t = 0, 0.0
         if pinned is not None:  # d inside u_0's rows: the pinned check
-            q, lb_p, ub_p = pinned
+            lb_p, ub_p = pinned
             if ramp_m_s2 > 0:  # step k within k ramps of the pinned first input
                 self._ramp(lb_p, ub_p, float(ub_p[self._inp0 + 2]), ramp_m_s2, 0)
             res = self._guarded(self.hard, q, lb_p, ub_p, rows)
@@ -492,14 +492,14 @@ class CondensedMPC:
                 return Solution(dU, Y, SolveStatus.OPTIMAL, res.status, res.iterations,
                                 res.solve_time_s), True
             iters, t = res.iterations, res.solve_time_s
-        sol = self._nearest(d, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
+        sol = self._nearest(q, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
                             alternatives, tightened, backup, ramp_m_s2)
         if coupling is not None:  # once more at the state shift of the input it chose
             iters, t = iters + sol.iterations, t + sol.solve_time_s
             z2 = z + coupling(u_prev + sol.dU[:3])
-            q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, _ = self._certify_rows(
-                z2, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m)
-            again = self._nearest(d, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
+            q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, q, _ = self._certify_rows(
+                z2, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m, d)
+            again = self._nearest(q, u_prev, q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list,
                                   alternatives, tightened, False, ramp_m_s2)
             if again.status in _CERTIFIED or sol.status not in _CERTIFIED:
                 sol = again
@@ -511,11 +511,12 @@ class CondensedMPC:
                       planes: Planes | list[Planes | None] | None,
                       terminal: Terminal | list[Terminal | None] | None, v_now: np.ndarray | None,
                       margin_m: float, authority: float, margin_cap_m: float = math.inf,
-                      d: np.ndarray | None = None) -> tuple:
+                      d: np.ndarray = _ZERO3) -> tuple:
         """The step's QP (``_step_qp``) with the certified set's bounds: (q_track, calA z, lb, ub,
-        lb_t, ub_t, rows, normals, tightened, pinned), lb_t / ub_t the tightened bounds
-        (``certify``) and pinned the check of u_0's increment ``d`` (q, lb_p, ub_p), or None when
-        d lies outside u_0's rows (or is not given). One compiled pass (``_certify_vectors``)."""
+        lb_t, ub_t, rows, normals, tightened, q, pinned), lb_t / ub_t the tightened bounds
+        (``certify``), q the filter's linear cost for u_0's target increment ``d`` (3,) and pinned
+        the pinned check's bounds (lb_p, ub_p), or None when d lies outside u_0's rows. One
+        compiled pass (``_certify_vectors``)."""
         q_track, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
         # the certified set: the rows tightened, so that a plan accepted at its edge stays
         # feasible under the model error of the next step (module docstring of the filter)
@@ -526,13 +527,13 @@ class CondensedMPC:
         n = lb.shape[0]
         lb_t, ub_t, lb_p, ub_p = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         q = np.empty(q_track.shape[0])
-        inside = _certify_vectors(lb, ub, q_track, self.tracking_weight, _ZERO3 if d is None else d,
+        inside = _certify_vectors(lb, ub, q_track, self.tracking_weight, d,
                                   tube, term_tube, du, self._obs0, self._inp0, self._term0,
                                   lb_t, ub_t, lb_p, ub_p, q)
         if not tightened:
             lb_t, ub_t = lb, ub
-        pinned = (q, lb_p, ub_p) if d is not None and inside else None
-        return q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, pinned
+        return q_track, Az, lb, ub, lb_t, ub_t, rows, normals_list, tightened, q, \
+            ((lb_p, ub_p) if inside else None)
 
     def _tube(self, margin_m: float, margin_cap_m: float) -> tuple[np.ndarray, float]:
         """The tube's tightening of the obstacle rows (P N,: step i by i margin_m) and of the
@@ -544,14 +545,13 @@ class CondensedMPC:
             self._tube_cache = (key, rows, min(margin_m * (self.N + 1), margin_cap_m))
         return self._tube_cache[1], self._tube_cache[2]
 
-    def _nearest(self, d: np.ndarray, u_prev: np.ndarray, q_track: np.ndarray, Az: np.ndarray,
+    def _nearest(self, q: np.ndarray, u_prev: np.ndarray, q_track: np.ndarray, Az: np.ndarray,
                  lb: np.ndarray, ub: np.ndarray, lb_t: np.ndarray, ub_t: np.ndarray, rows: np.ndarray,
                  normals_list: list, alternatives: list[Planes] | Callable[[], list[Planes]] | None,
                  tightened: bool, backup: bool, ramp_m_s2: float) -> Solution:
         """``certify`` after its pinned check failed: the nearest input of the certified set,
-        else the MPC's own chain (alternatives, the softened QP), else the backup plan."""
-        q = self.tracking_weight * q_track
-        q[:3] -= 2.0 * d
+        else the MPC's own chain (alternatives, the softened QP), else the backup plan. ``q``: the
+        filter's linear cost (``_certify_rows``); ``q_track`` the tracking cost's."""
         iters, t = 0, 0.0
         if ramp_m_s2 > 0:  # step k within k + 1 ramps of u_{k-1}: every later QP of the step
             lb, ub = lb.copy(), ub.copy()
