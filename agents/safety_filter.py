@@ -22,6 +22,14 @@ admits a plan that keeps every row:
 3. infeasible -> the MPC's softened QP (box, obstacle and terminal rows soft, thrust box hard),
    with slacks weighted ``fallback_slack_weight`` (1e6: the violation is minimized first).
 
+The stall rule (``stall_refusals`` > 0): once the filter has refused that many of the policy's
+proposals (the pinned check failed, or the braking guard refused it) since the current waypoint
+became the target, the MPC itself flies (its own step: eq. (36)'s cost over its own rows,
+``CondensedMPC.track``) until the waypoint changes or for ``stall_takeover_steps``. Why: a
+policy trained without the filter proposes the refused action again and again beside a face
+(a drop, a climb into the box) and the filter holds it there to the time limit, where the MPC
+alone flies on (results/safety_filter/README.md).
+
 Units: u is the acceleration command of eq. (7), m/s^2 (u = f / m + g); the deviations the
 diagnostics report are of the thrust command, N, frame G.
 
@@ -33,7 +41,8 @@ velocity tracker) shares it.
 Per-episode diagnostics (``agents.protocol``): ``filter_intervention_steps`` (steps whose
 applied action differs from the proposal), ``filter_infeasible_steps`` (steps on the softened
 or hold fallback), ``filter_deviation_mean_n`` and ``filter_deviation_max_n`` (||f - f_L|| over
-the episode's steps, zeros included, N), besides the MPC's QP counters; ``decision(i)``
+the episode's steps, zeros included, N), ``filter_takeover_steps`` (steps the stall rule gave
+to the MPC, among the changed ones), besides the MPC's QP counters; ``decision(i)``
 carries ``intervened`` per step (the evaluation's report marks those steps).
 """
 
@@ -118,6 +127,11 @@ class FilterConfig:
     #: margin too, not only the points (a policy at 5-7 m/s cut hull corners between samples
     #: under certified plans on easy courses, results/safety_filter/README.md)
     intersample_margin: bool = False
+    #: the stall rule (module docstring; 0: off): after this many refused proposals since the
+    #: current waypoint became the target, the MPC flies until the waypoint changes
+    stall_refusals: int = 0
+    #: the stall rule's takeover at most this many control steps (then the count starts again)
+    stall_takeover_steps: int = 100
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -135,9 +149,13 @@ class FilterConfig:
             raise ConfigError(f"filter.regularization must be > 0, got {self.regularization!r}")
         if self.margin_m < 0:
             raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
-        h = self.handover_steps
-        if isinstance(h, bool) or not isinstance(h, int) or h < 0:
-            raise ConfigError(f"filter.handover_steps must be an integer >= 0, got {h!r}")
+        for k, least in (("handover_steps", 0), ("stall_refusals", 0), ("stall_takeover_steps", 1)):
+            h = getattr(self, k)
+            if isinstance(h, bool) or not isinstance(h, int) or h < least:
+                raise ConfigError(f"filter.{k} must be an integer >= {least}, got {h!r}")
+        if self.stall_refusals > 0 and self.fallback == "nearest":
+            raise ConfigError("filter.stall_refusals needs fallback 'mpc' or 'backup' (the MPC's "
+                              "takeover ends in the MPC's own softened QP), got fallback 'nearest'")
         if not 0 <= self.guard_braking_fraction <= 1:
             raise ConfigError(f"filter.guard_braking_fraction must be in [0, 1], got {self.guard_braking_fraction!r}")
         if self.vertical_ramp_n < 0:
@@ -205,16 +223,24 @@ class _CertifyingMPC(MPCAgent):
         #: ``absolute_inputs``, built only for a handover step), or None
         self._handover: list[int] = []
         self._plan_inputs: list[tuple[np.ndarray, np.ndarray] | None] = []
+        #: per env, the stall rule's: refusals since the waypoint became the target, takeover
+        #: steps left, that waypoint (m, G); ``took_over`` (n,): the rows the MPC flew this call
+        self._refusals: list[int] = []
+        self._takeover: list[int] = []
+        self._waypoint: list[np.ndarray | None] = []
+        self.took_over = np.zeros(0, dtype=bool)
 
     def setup(self, n: int) -> None:
         if len(self.qps) != n:
             self._handover, self._plan_inputs = [0] * n, [None] * n
+            self._refusals, self._takeover, self._waypoint = [0] * n, [0] * n, [None] * n
         super().setup(n)
 
     def reset(self, index: int | None = None) -> None:
         super().reset(index)
         for i in range(len(self._handover)) if index is None else [index]:
             self._handover[i], self._plan_inputs[i] = 0, None
+            self._refusals[i], self._takeover[i], self._waypoint[i] = 0, 0, None
 
     def _qp_options(self) -> dict[str, Any]:
         return {"cost": "filter", "filter_regularization": self.fcfg.regularization,
@@ -222,11 +248,23 @@ class _CertifyingMPC(MPCAgent):
 
     def _solve(self, i: int, qp: CondensedMPC, z: np.ndarray, u_prev: np.ndarray, g: Guidance,
                o: np.ndarray) -> Any:
+        stall = self.fcfg.stall_refusals
+        if stall > 0:
+            w = o[ob.OBS_WAYPOINT]
+            last = self._waypoint[i]
+            if last is None or not np.array_equal(w, last):  # a new target: the count restarts
+                self._waypoint[i], self._refusals[i], self._takeover[i] = w.copy(), 0, 0
+            if self._takeover[i] > 0:  # the stall rule: the MPC's own step
+                self._takeover[i] -= 1
+                sol = qp.track(z, u_prev, g.ybar, g.planes, g.alternatives, g.terminal, o[ob.OBS_VELOCITY])
+                self.passed[i], self.took_over[i] = False, True
+                self._handover[i], self._plan_inputs[i] = 0, (u_prev, sol.dU)
+                return sol
         plan = self._plan_inputs[i]
         shift = self._coupling(o, z.size)
-        handing_over = plan is not None and (
-            self._handover[i] > 0 or not self._guard_holds(
-                z, u_prev, self.targets[i], o, g, shift if self.fcfg.magnitude_coupling == "all" else None))
+        by_count = plan is not None and self._handover[i] > 0
+        handing_over = by_count or (plan is not None and not self._guard_holds(
+            z, u_prev, self.targets[i], o, g, shift if self.fcfg.magnitude_coupling == "all" else None))
         target = absolute_inputs(*plan)[1] if plan is not None and handing_over else self.targets[i]
         sol, passed = qp.certify(z, u_prev, target, g.ybar, g.planes, g.alternatives,
                                  g.terminal, o[ob.OBS_VELOCITY], self.margin_m, self.authority,
@@ -239,6 +277,11 @@ class _CertifyingMPC(MPCAgent):
         elif not passed:
             self._handover[i] = self.fcfg.handover_steps
         self._plan_inputs[i] = (u_prev, sol.dU)
+        # a refusal: the proposal itself was tried (not a handover's continuation) and not applied
+        if stall > 0 and (handing_over != by_count or not (handing_over or passed)):
+            self._refusals[i] += 1
+            if self._refusals[i] >= stall:
+                self._refusals[i], self._takeover[i] = 0, self.fcfg.stall_takeover_steps
         return sol
 
     def _coupling(self, o: np.ndarray, nz: int) -> Callable[[np.ndarray], np.ndarray] | None:
@@ -344,7 +387,7 @@ class SafetyFilter:
 
     def _new_stats(self) -> dict[str, float]:
         """Env i's changed steps and thrust changes (steps and fallbacks: the MPC's counters)."""
-        return {"interventions": 0, "dev_sum": 0.0, "dev_max": 0.0}
+        return {"interventions": 0, "takeovers": 0, "dev_sum": 0.0, "dev_max": 0.0}
 
     def reset(self, index: int | None = None) -> None:
         """Forget env ``index``'s (or every env's) memory: the MPC's, the statistics, and the
@@ -392,6 +435,7 @@ class SafetyFilter:
         t_policy = time.perf_counter() - t0
         mpc.targets = f_l / mpc.mass + mpc.g  # eq. (7): the proposal as u_L, m/s^2
         mpc.passed = np.zeros(n, dtype=bool)
+        mpc.took_over = np.zeros(n, dtype=bool)
         filtered, _ = mpc.predict(rows[:, self.obs_dim - self.paper_dim:].astype(np.float64), None,
                                   episode_start)
         filtered = np.atleast_2d(filtered)
@@ -403,6 +447,7 @@ class SafetyFilter:
             out[i] = filtered[i]
             dev = float(np.linalg.norm(plan.thrust_n - f_l[i])) if plan is not None else 0.0
             s["interventions"] += 1
+            s["takeovers"] += int(mpc.took_over[i])
             s["dev_sum"] += dev
             s["dev_max"] = max(s["dev_max"], dev)
         self.last_proposals = a
@@ -429,7 +474,8 @@ class SafetyFilter:
                 "filter_intervention_steps": int(s["interventions"]),
                 "filter_infeasible_steps": int(mpc["qp_fallback_steps"]),
                 "filter_deviation_mean_n": float(s["dev_sum"]) / steps,
-                "filter_deviation_max_n": float(s["dev_max"])}
+                "filter_deviation_max_n": float(s["dev_max"]),
+                "filter_takeover_steps": int(s["takeovers"])}
 
     def decision(self, i: int = 0) -> dict | None:
         """The MPC's decision of the last step for env i, with ``intervened``."""

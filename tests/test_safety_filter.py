@@ -375,6 +375,9 @@ def test_filter_specs_and_configs_are_checked():
                      ({"activation_radius_m": 0}, "activation_radius_m"),
                      ({"vertical_ramp_n": -1.0}, "vertical_ramp_n"), ({"vertical_ramp_n": "fast"}, "vertical_ramp_n"),
                      ({"handover_steps": -1}, "handover_steps"), ({"handover_steps": 2.5}, "handover_steps"),
+                     ({"stall_refusals": -1}, "stall_refusals"), ({"stall_refusals": True}, "stall_refusals"),
+                     ({"stall_takeover_steps": 0}, "stall_takeover_steps"),
+                     ({"stall_refusals": 3, "fallback": "nearest"}, "stall_refusals needs"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
                      ({"magnitude_coupling": True}, "magnitude_coupling"),
                      ({"fallback_slack_weight": 0}, "fallback_slack_weight"),
@@ -678,3 +681,68 @@ def test_the_compiled_certify_vectors_repeat_the_numpy_arithmetic_bit_for_bit(ma
         assert inside == inside_r
         for got, want in zip(out, (lb_r, ub_r, lb_pr, ub_pr, q_r)):
             assert got.tobytes() == want.tobytes()  # to the bit, the sign of zero included
+
+
+class _Push:
+    """A policy that pushes along +x at hover thrust whatever it sees (N, frame G): past the
+    box of ``BLOCKED`` and past its last waypoint (1 m/s^2 for the whole episode)."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.tile([1.0, 0.0, 9.81], (np.atleast_2d(obs).shape[0], 1)), state
+
+
+def _fly_push(env, options):
+    f = SafetyFilter.for_env(_Push(), env, filter=options)
+    obs, _ = env.reset(seed=0)
+    f.reset()
+    inside, reached = 0, False
+    while True:
+        a, _ = f.predict(obs)
+        obs, _, term, trunc, info = env.step(a)
+        inside += int(info["inside_obstacle"])
+        reached |= bool(info["last_waypoint_reached"])
+        if term or trunc:
+            return inside, reached, f.diagnostics(0)
+
+
+def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
+    """``stall_refusals``: after that many refused proposals on one waypoint the MPC's own step
+    flies (``filter_takeover_steps``) until the waypoint changes or for ``stall_takeover_steps``;
+    the pushing policy alone (under the filter) passes the box and overshoots the last waypoint,
+    the MPC's takeover reaches it."""
+    env = gym.make("WaypointQuad-v0", **BLOCKED)
+    assert not env.unwrapped.config.normalize_actions  # _Push proposes thrust in N
+    inside, reached, d = _fly_push(env, {})
+    assert inside == 0 and not reached and d["filter_takeover_steps"] == 0
+    assert d["filter_intervention_steps"] >= 3  # refusals the rule below counts
+    inside, reached, d = _fly_push(env, {"stall_refusals": 3})
+    assert inside == 0 and reached
+    # the last waypoint never changes: one takeover, to its cap, all of it changed steps
+    assert d["filter_takeover_steps"] == 100 <= d["filter_intervention_steps"]
+    _, _, d = _fly_push(env, {"stall_refusals": 3, "stall_takeover_steps": 10})
+    assert d["filter_takeover_steps"] > 10 and d["filter_takeover_steps"] % 10 == 0  # the count restarts
+
+
+def test_track_on_a_filter_qp_solves_the_mpcs_own_qp():
+    """``CondensedMPC.track``: eq. (36)'s QP over the MPC's rows on a filter-cost QP, the same
+    plan as the tracking QP's ``solve`` (hard, alternatives and softened steps alike)."""
+    cfg = MPCConfig(horizon=10, solver="daqp", avoidance="predictive")
+    args = (cfg, 0.1, 1.0, 9.81, np.full(3, -50.0), np.full(3, 50.0), np.array([-1.0, -1, 2]), np.array([1.0, 1, 20]))
+    track = CondensedMPC(*args, cost="tracking")
+    filt = CondensedMPC(*args, cost="filter", soft_cost="tracking")
+    rng = np.random.default_rng(5)
+    N, statuses = track.N, set()
+    for k in range(40):
+        y, v = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)
+        v[0] = -abs(v[0]) - 1.0  # towards the plane x >= c, some states too close to keep it
+        c = y[0] - rng.uniform(0.1, 1.5)
+        u_prev = np.array([0.0, 0.0, 5.0])
+        z = np.r_[v * 0.1, u_prev * 0.1, y]
+        planes = (np.tile([1.0, 0.0, 0.0], (N, 1)), np.full(N, c))
+        ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))
+        a, b = track.solve(z, u_prev, ybar, planes), filt.track(z, u_prev, ybar, planes)
+        assert a.status == b.status and np.allclose(a.dU, b.dU, atol=1e-9, rtol=0), k
+        statuses.add(a.status.value)
+    assert {"optimal", "soft_fallback"} <= statuses, statuses
+    with pytest.raises(ValueError, match="soft_cost"):
+        CondensedMPC(*args, cost="filter").track(z, u_prev, ybar, planes)

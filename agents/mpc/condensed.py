@@ -223,7 +223,7 @@ class CondensedMPC:
         nt = self.n_term = mpc.terminal_segments + 1 if terminal else 0  # terminal rows per block
         self._Bb = self.calB.reshape(N, 3, N, 3)
         self.H = 2.0 * (self.calB.T @ self.calB + mpc.control_weight * np.eye(3 * N))  # eq. (36)
-        H_track = self.H
+        H_track = self.H_track = self.H
         #: the softened fallback's cost: eq. (36)'s ("tracking", the MPC's own) or the QP's own
         self.soft_cost = soft_cost or cost
         if self.soft_cost not in ("tracking", "filter"):
@@ -286,6 +286,8 @@ class CondensedMPC:
                            settings)
         self.hard: QPBackend = self._factory(*self._hard_args)
         self.soft: QPBackend | None = None  # built on first need
+        #: eq. (36)'s QP on a filter-cost QP's rows (:meth:`track`), built on first need
+        self.tracker: QPBackend | None = None
         self.solver_errors = 0  # solver exceptions turned into failed solves
         self.last_solver_error = ""  # the last one, as "Type: message" (diagnostics)
         self._no_normals = np.zeros((P, 1, 3))
@@ -370,6 +372,7 @@ class CondensedMPC:
         """A fresh solver state, as after construction (OSQP's adapted rho included)."""
         self.hard = self._factory(*self._hard_args)
         self.soft = None
+        self.tracker = None
         self.solver_errors = 0
         self.last_solver_error = ""
         self._clear_rows()
@@ -507,6 +510,26 @@ class CondensedMPC:
         sol.solve_time_s += t
         return sol, False
 
+    def track(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
+              planes: Planes | list[Planes | None] | None,
+              alternatives: list[Planes] | Callable[[], list[Planes]] | None = None,
+              terminal: Terminal | list[Terminal | None] | None = None,
+              v_now: np.ndarray | None = None) -> Solution:
+        """The MPC's own step on a QP built with ``cost="filter"``: :meth:`solve`'s chain (eq.
+        (36)'s cost over the MPC's rows, untightened; the alternatives; the softened QP) on a
+        second backend with eq. (36)'s Hessian, built on first use. The safety filter's stall
+        rule (``FilterConfig.stall_refusals``): the MPC flies while the filter keeps refusing.
+        The softened step is the tracking one only when ``soft_cost="tracking"``."""
+        if self.cost != "filter":
+            return self.solve(z, u_prev, ybar, planes, alternatives, terminal, v_now)
+        if self.soft_cost != "tracking":
+            raise ValueError("track() on a filter QP needs soft_cost='tracking' (its softened step)")
+        if self.tracker is None:
+            self.tracker = self._factory(self.cfg.solver, self.H_track, *self._hard_args[2:])
+        q, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
+        return self._solve_chain(q, Az, lb, ub, rows, normals_list, alternatives,
+                                 backend=self.tracker, H=self.H_track)
+
     def _certify_rows(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
                       planes: Planes | list[Planes | None] | None,
                       terminal: Terminal | list[Terminal | None] | None, v_now: np.ndarray | None,
@@ -634,11 +657,15 @@ class CondensedMPC:
     def _solve_chain(self, q: np.ndarray, Az: np.ndarray, lb: np.ndarray, ub: np.ndarray,
                      rows: np.ndarray, normals_list: list,
                      alternatives: list[Planes] | Callable[[], list[Planes]] | None,
-                     q_soft: np.ndarray | None = None) -> Solution:
+                     q_soft: np.ndarray | None = None, backend: QPBackend | None = None,
+                     H: np.ndarray | None = None) -> Solution:
         """The hard QP, then the alternatives (if it is infeasible), then the softened QP (with
-        ``q_soft`` as its linear cost when given, else ``q``)."""
+        ``q_soft`` as its linear cost when given, else ``q``); on ``backend`` with Hessian ``H``
+        (default: the QP's own, ``hard`` and ``H``)."""
         N = self.N
-        res = self._guarded(self.hard, q, lb, ub, rows)
+        hard = self.hard if backend is None else backend
+        H = self.H if H is None else H
+        res = self._guarded(hard, q, lb, ub, rows)
         iters, t = res.iterations, res.solve_time_s
         alts = (alternatives() if callable(alternatives) else alternatives) if res.x is None else None
         if alts:
@@ -647,16 +674,16 @@ class CondensedMPC:
             for alt in alts:
                 lb_a = lb.copy()
                 lb_a[o0:o0 + N] = alt[1] - np.einsum("ic,ic->i", Az.reshape(N, 3), alt[0])
-                r_a = self._guarded(self.hard, q, lb_a, ub,
+                r_a = self._guarded(hard, q, lb_a, ub,
                                     self._dynamic(self._obstacle_rows([alt[0], *normals_list[1:]])))
                 iters, t = iters + r_a.iterations, t + r_a.solve_time_s
                 if r_a.x is not None:
-                    cost = 0.5 * r_a.x @ self.H @ r_a.x + q @ r_a.x
+                    cost = 0.5 * r_a.x @ H @ r_a.x + q @ r_a.x
                     if best is None or cost < best[0]:
                         best = (cost, r_a.x, lb_a, alt)
             if best is not None:
                 if best[3] is not alts[-1]:  # leave the solver warm on the chosen rows
-                    self._guarded(self.hard, q, best[2], ub,
+                    self._guarded(hard, q, best[2], ub,
                                   self._dynamic(self._obstacle_rows([best[3][0], *normals_list[1:]])))
                 Y = (Az + self.calB @ best[1]).reshape(N, 3)
                 return Solution(best[1], Y, SolveStatus.ALTERNATIVE, res.status, iters, t)

@@ -19,6 +19,7 @@ the agent's per-step compute times and, when the agent reports them, its named d
 | qp_fallback_steps, qp_inaccurate_steps, no_face_steps | MPC only: softened/held steps, inaccurate solves, steps with no qualifying face |
 | alternative_steps | MPC predictive mode only: steps whose planned rows were infeasible and another face was used |
 | filter_intervention_steps, filter_infeasible_steps | safety filter only (``agents.SafetyFilter``): steps whose applied action differs from the policy's; steps on the softened fallback |
+| filter_takeover_steps | safety filter only: changed steps the stall rule gave to the MPC (``FilterConfig.stall_refusals``; 0 with it off) |
 | filter_deviation_mean_n, filter_deviation_max_n | safety filter only: mean (zeros included) and max over the steps of the thrust change, N |
 | compute_median_ms, compute_p95_ms, compute_max_ms | wall time of the agent's predict() per step |
 | samples_inside | control instants (the MPC's sampling points) at which the vehicle was inside |
@@ -121,7 +122,7 @@ def overshoot(pos: np.ndarray, index: np.ndarray, last: np.ndarray, waypoints: n
 #: CSV columns of an evaluation do not depend on its agent: the MPC's (MPCAgent.diagnostics).
 DIAGNOSTIC_COLUMNS = ("qp_fallback_steps", "qp_inaccurate_steps", "no_face_steps", "alternative_steps",
                       "filter_intervention_steps", "filter_infeasible_steps", "filter_deviation_mean_n",
-                      "filter_deviation_max_n")
+                      "filter_deviation_max_n", "filter_takeover_steps")
 
 
 def episode_metrics(infos: Infos, mission: Mission, physics_rate_hz: float, hold_radius_m: float,

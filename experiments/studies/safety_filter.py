@@ -10,6 +10,7 @@ and training with the filter in the loop against training without it: ``training
     python -m experiments.studies.safety_filter --grid final  # courses and one box: tuning_final.md
     python -m experiments.studies.safety_filter --grid intersample  # the same: tuning_intersample.md
     python -m experiments.studies.safety_filter --grid tube_cap  # the same: tuning_tube_cap.md
+    python -m experiments.studies.safety_filter --grid stall  # the same and paper-like: tuning_stall.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -47,7 +48,11 @@ shipped PPO) together, the rule over the 700 missions; ``intersample``, on the s
 the defaults it chose against them with the inter-sample margin (``intersample_margin``: each
 per-step plane pushed out by half the predicted steps next to its point); ``tube_cap``, the same
 sets, the tube's tightening capped at 0.3 and 0.5 m (``margin_cap_m``; uncapped, the terminal
-rows take 1.05 m, which stalls plans that end near a face).
+rows take 1.05 m, which stalls plans that end near a face); ``stall``, the stall rule
+(``stall_refusals``: the MPC flies after that many refused proposals on one waypoint, until the
+waypoint changes or for ``stall_takeover_steps``) on the same three sets and on
+``configs/scenarios/filter_tune_paper_like.yaml`` (400 paper-like missions, seeds
+930500-930899, where the filter's stalls are), the rule over the 1,100 missions.
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -70,6 +75,7 @@ from ..evaluation.scenarios import scenario_set
 TUNE = "configs/scenarios/filter_tune.yaml"
 STRESS = "configs/scenarios/filter_tune_stress.yaml"
 COURSES = "configs/scenarios/filter_tune_courses.yaml"
+PAPER_LIKE = "configs/scenarios/filter_tune_paper_like.yaml"
 #: the one-box grids' sets: the tuning set and the stress set (500 missions)
 ONE_BOX_SETS = ((TUNE, "tuning set (300)"), (STRESS, "stress set (200)"))
 #: (title, [(label, FilterConfig items)]) of the later grids (``--grid <name>``)
@@ -135,6 +141,13 @@ GRIDS["tube_cap"] = ("the tube's cap, on hard courses and one box", [
     (lab, {**AFTER_FINAL, **opts}) for lab, opts in (
         ("the defaults (tube 0.05 m, no cap)", {}), ("tube capped at 0.3 m", {"margin_cap_m": 0.3}),
         ("tube capped at 0.5 m", {"margin_cap_m": 0.5}))])
+#: the defaults tuning_tube_cap.md left, pinned in the grids flown after it
+AFTER_CAP: dict = {**AFTER_FINAL, "handover_steps": 5, "guard_braking_fraction": 0.5, "stall_refusals": 0,
+                   "stall_takeover_steps": 100}
+GRIDS["stall"] = ("stall rule, on hard courses, one box and paper-like missions", [
+    (lab, {**AFTER_CAP, **opts}) for lab, opts in (
+        ("the defaults (no stall rule)", {}),
+        *((f"stall rule after {k} refusals", {"stall_refusals": k}) for k in (5, 8, 12)))])
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
 COURSE_POLICY = "results/courses/ppo_rl4"
@@ -144,6 +157,7 @@ GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
     "courses": (((COURSES, "hard courses (200)"),), COURSE_POLICY),
     "fallback": (((COURSES, "hard courses (200)"),), COURSE_POLICY),
     "final": COURSES_AND_ONE_BOX, "intersample": COURSES_AND_ONE_BOX, "tube_cap": COURSES_AND_ONE_BOX,
+    "stall": ((*COURSES_AND_ONE_BOX[0], (PAPER_LIKE, "paper-like set (400)")), "results/ppo"),
 }
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
