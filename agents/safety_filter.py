@@ -23,9 +23,10 @@ admits a plan that keeps every row:
    with slacks weighted ``fallback_slack_weight`` (1e6: the violation is minimized first).
 
 The stall rule (``stall_refusals`` > 0): once the filter has refused that many of the policy's
-proposals (the pinned check failed, or the braking guard refused it) since the current waypoint
-became the target, the MPC itself flies (its own step: eq. (36)'s cost over its own rows,
-``CondensedMPC.track``) until the waypoint changes or for ``stall_takeover_steps``. Why: a
+proposals (the pinned check failed, or the braking guard refused it; with ``stall_speed_m_s``,
+only those below that speed) since the current waypoint became the target, the MPC itself
+flies (its own step: eq. (36)'s cost over its own rows, ``CondensedMPC.track``) until the
+waypoint changes or for ``stall_takeover_steps``. Why: a
 policy trained without the filter proposes the refused action again and again beside a face
 (a drop, a climb into the box) and the filter holds it there to the time limit, where the MPC
 alone flies on (results/safety_filter/README.md).
@@ -132,11 +133,15 @@ class FilterConfig:
     stall_refusals: int = 0
     #: the stall rule's takeover at most this many control steps (then the count starts again)
     stall_takeover_steps: int = 100
+    #: the stall rule counts only refusals at a speed below this (m/s; null: at any speed): a
+    #: stalled vehicle hovers, and at speed the takeover's MPC flies from states its model
+    #: predicts worst (results/safety_filter/tuning_stall.md)
+    stall_speed_m_s: float | None = None
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
             raise ConfigError(f"filter.fallback must be 'backup', 'mpc' or 'nearest', got {self.fallback!r}")
-        for k in ("activation_radius_m", "margin_cap_m", "fallback_slack_weight"):  # > 0 or null
+        for k in ("activation_radius_m", "margin_cap_m", "fallback_slack_weight", "stall_speed_m_s"):  # > 0 or null
             v = getattr(self, k)
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
                                   or not math.isfinite(v) or v <= 0):
@@ -278,7 +283,9 @@ class _CertifyingMPC(MPCAgent):
             self._handover[i] = self.fcfg.handover_steps
         self._plan_inputs[i] = (u_prev, sol.dU)
         # a refusal: the proposal itself was tried (not a handover's continuation) and not applied
-        if stall > 0 and (handing_over != by_count or not (handing_over or passed)):
+        if stall > 0 and (handing_over != by_count or not (handing_over or passed)) and (
+                self.fcfg.stall_speed_m_s is None
+                or float(np.linalg.norm(o[ob.OBS_VELOCITY])) < self.fcfg.stall_speed_m_s):
             self._refusals[i] += 1
             if self._refusals[i] >= stall:
                 self._refusals[i], self._takeover[i] = 0, self.fcfg.stall_takeover_steps

@@ -377,6 +377,7 @@ def test_filter_specs_and_configs_are_checked():
                      ({"handover_steps": -1}, "handover_steps"), ({"handover_steps": 2.5}, "handover_steps"),
                      ({"stall_refusals": -1}, "stall_refusals"), ({"stall_refusals": True}, "stall_refusals"),
                      ({"stall_takeover_steps": 0}, "stall_takeover_steps"),
+                     ({"stall_speed_m_s": 0}, "stall_speed_m_s"),
                      ({"stall_refusals": 3, "fallback": "nearest"}, "stall_refusals needs"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
                      ({"magnitude_coupling": True}, "magnitude_coupling"),
@@ -721,6 +722,10 @@ def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
     assert d["filter_takeover_steps"] == 100 <= d["filter_intervention_steps"]
     _, _, d = _fly_push(env, {"stall_refusals": 3, "stall_takeover_steps": 10})
     assert d["filter_takeover_steps"] > 10 and d["filter_takeover_steps"] % 10 == 0  # the count restarts
+    # refusals counted only below a speed: none at 0.05 m/s (the push starts from rest, but
+    # the first refusal comes at speed), as many as without the condition at 100 m/s
+    assert _fly_push(env, {"stall_refusals": 3, "stall_speed_m_s": 0.05})[2]["filter_takeover_steps"] == 0
+    assert _fly_push(env, {"stall_refusals": 3, "stall_speed_m_s": 100.0})[2]["filter_takeover_steps"] == 100
 
 
 def test_track_on_a_filter_qp_solves_the_mpcs_own_qp():
