@@ -129,8 +129,9 @@ class FilterConfig:
     #: under certified plans on easy courses, results/safety_filter/README.md)
     intersample_margin: bool = False
     #: the stall rule (module docstring; 0: off): after this many refused proposals since the
-    #: current waypoint became the target, the MPC flies until the waypoint changes
-    stall_refusals: int = 0
+    #: current waypoint became the target, the MPC flies until the waypoint changes. 8: chosen
+    #: on the four tuning sets (results/safety_filter/tuning_stall.md)
+    stall_refusals: int = 8
     #: the stall rule's takeover at most this many control steps (then the count starts again)
     stall_takeover_steps: int = 100
     #: the stall rule counts only refusals at a speed below this (m/s; null: at any speed): a
@@ -158,9 +159,6 @@ class FilterConfig:
             h = getattr(self, k)
             if isinstance(h, bool) or not isinstance(h, int) or h < least:
                 raise ConfigError(f"filter.{k} must be an integer >= {least}, got {h!r}")
-        if self.stall_refusals > 0 and self.fallback == "nearest":
-            raise ConfigError("filter.stall_refusals needs fallback 'mpc' or 'backup' (the MPC's "
-                              "takeover ends in the MPC's own softened QP), got fallback 'nearest'")
         if not 0 <= self.guard_braking_fraction <= 1:
             raise ConfigError(f"filter.guard_braking_fraction must be in [0, 1], got {self.guard_braking_fraction!r}")
         if self.vertical_ramp_n < 0:

@@ -325,3 +325,47 @@ def test_the_code_fingerprint_covers_the_sub_packages(tmp_path):
         assert code_fingerprint(tmp_path) != base, rel
         f.write_text(text)
     assert code_fingerprint(tmp_path) == base
+
+
+def test_compare_only_flies_one_agent_and_keeps_every_other_row_of_the_table(tmp_path, monkeypatch):
+    """``experiments.compare --only <folder>``: the agent named is flown (its row and its rows of
+    the filter's section replaced), every other row and the seed-spread sections are the earlier
+    file's, byte for byte, and the header names the agent re-flown."""
+    import shutil
+
+    from experiments.evaluation.report import read_episodes_csv
+    from experiments.evaluation.runner import Episode
+    from experiments.studies import compare
+
+    label = compare.FILTERED_VELOCITY
+    folder = compare.slug(label)
+    shutil.copy(ROOT / "results/comparison.md", tmp_path / "comparison.md")
+    flown = []
+
+    def fake_run_agent(lab, spec, mpc, scenario_file, out, workers, reuse=False):
+        flown.append(lab)
+        m = read_episodes_csv(ROOT / "results/comparison" / folder / Path(scenario_file).stem / "episodes.csv")
+        for x in m:  # a different outcome than the shipped run's: no intervention anywhere
+            x["filter_intervention_steps"], x["compute_median_ms"] = 0, 0.1  # (timings.csv: not committed)
+        return [Episode(None, x, np.zeros((1, 3)), np.zeros(0, bool), None) for x in m]
+
+    monkeypatch.setattr(compare, "run_agent", fake_run_agent)
+    compare.PROGRESS["on"] = False
+    with pytest.raises(SystemExit, match="not a headline agent"):
+        compare.main(["--only", "nobody", "--out", str(tmp_path / "comparison"), "--overwrite"])
+    with pytest.raises(SystemExit, match="seed spread"):
+        compare.main(["--only", "ppo__seed_3__chosen_on_validation", "--out", str(tmp_path / "comparison"),
+                      "--overwrite"])
+    assert compare.main(["--only", folder, "--out", str(tmp_path / "comparison"), "--overwrite"]) == 0
+    assert set(flown) == {label}
+    old = (ROOT / "results/comparison.md").read_text().splitlines()
+    new = (tmp_path / "comparison.md").read_text().splitlines()
+    assert "re-flown by `python -m experiments.compare --only` (the others" in "\n".join(new) and label in new[4]
+    others = [r for r in old if r.startswith("| ") and not r.startswith(f"| {label} |")]
+    assert all(r in new for r in others)  # every other row, as it was
+    ours = [r for r in new if r.startswith(f"| {label} | ")]
+    # five set tables and five rows of the filter's section (0.00 % of the steps changed now)
+    assert len(ours) == 10 and sum("| 0.00 | 0.0 |" in r for r in ours) == 5
+    assert [r for r in old if r.startswith(f"| {label} |")] != ours
+    spread = [i for i, r in enumerate(old) if r.endswith("across training seeds")]
+    assert spread and all(old[i] in new for i in spread)

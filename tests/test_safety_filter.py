@@ -75,7 +75,7 @@ def test_the_braking_guard_intervenes_earlier_and_a_handover_follows_the_plan():
     the blind tracker further from the box; ``handover_steps``: each change is followed by that
     many steps of the plan's own inputs (counted as changed)."""
     env = gym.make("WaypointQuad-v0", **BLOCKED)
-    off = {"guard_braking_fraction": 0.0, "handover_steps": 0, "margin_m": 0.0}  # the guard alone
+    off = {"guard_braking_fraction": 0.0, "handover_steps": 0, "margin_m": 0.0, "stall_refusals": 0}  # the guard alone
     plain = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter=off)
     guarded = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={**off, "guard_braking_fraction": 0.3})
     f0, in0, c0 = _first_change_and_clearance(env, plain)
@@ -378,7 +378,6 @@ def test_filter_specs_and_configs_are_checked():
                      ({"stall_refusals": -1}, "stall_refusals"), ({"stall_refusals": True}, "stall_refusals"),
                      ({"stall_takeover_steps": 0}, "stall_takeover_steps"),
                      ({"stall_speed_m_s": 0}, "stall_speed_m_s"),
-                     ({"stall_refusals": 3, "fallback": "nearest"}, "stall_refusals needs"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
                      ({"magnitude_coupling": True}, "magnitude_coupling"),
                      ({"fallback_slack_weight": 0}, "fallback_slack_weight"),
@@ -713,7 +712,7 @@ def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
     the MPC's takeover reaches it."""
     env = gym.make("WaypointQuad-v0", **BLOCKED)
     assert not env.unwrapped.config.normalize_actions  # _Push proposes thrust in N
-    inside, reached, d = _fly_push(env, {})
+    inside, reached, d = _fly_push(env, {"stall_refusals": 0})
     assert inside == 0 and not reached and d["filter_takeover_steps"] == 0
     assert d["filter_intervention_steps"] >= 3  # refusals the rule below counts
     inside, reached, d = _fly_push(env, {"stall_refusals": 3})
@@ -749,5 +748,16 @@ def test_track_on_a_filter_qp_solves_the_mpcs_own_qp():
         assert a.status == b.status and np.allclose(a.dU, b.dU, atol=1e-9, rtol=0), k
         statuses.add(a.status.value)
     assert {"optimal", "soft_fallback"} <= statuses, statuses
-    with pytest.raises(ValueError, match="soft_cost"):
-        CondensedMPC(*args, cost="filter").track(z, u_prev, ybar, planes)
+    # a filter QP whose own softened step has the filter's cost (fallback "nearest") tracks the same
+    near = CondensedMPC(*args, cost="filter", soft_cost="filter")
+    track = CondensedMPC(*args, cost="tracking")
+    rng = np.random.default_rng(5)
+    for k in range(40):
+        y, v = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)
+        v[0] = -abs(v[0]) - 1.0
+        c = y[0] - rng.uniform(0.1, 1.5)
+        z = np.r_[v * 0.1, u_prev * 0.1, y]
+        planes = (np.tile([1.0, 0.0, 0.0], (N, 1)), np.full(N, c))
+        ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))
+        a, b = track.solve(z, u_prev, ybar, planes), near.track(z, u_prev, ybar, planes)
+        assert a.status == b.status and np.allclose(a.dU, b.dU, atol=1e-9, rtol=0), k

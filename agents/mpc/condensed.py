@@ -286,8 +286,10 @@ class CondensedMPC:
                            settings)
         self.hard: QPBackend = self._factory(*self._hard_args)
         self.soft: QPBackend | None = None  # built on first need
-        #: eq. (36)'s QP on a filter-cost QP's rows (:meth:`track`), built on first need
+        #: eq. (36)'s QP on a filter-cost QP's rows (:meth:`track`), and its softened QP when
+        #: ``soft_cost`` is the filter's, built on first need
         self.tracker: QPBackend | None = None
+        self.soft_tracker: QPBackend | None = None
         self.solver_errors = 0  # solver exceptions turned into failed solves
         self.last_solver_error = ""  # the last one, as "Type: message" (diagnostics)
         self._no_normals = np.zeros((P, 1, 3))
@@ -372,7 +374,7 @@ class CondensedMPC:
         """A fresh solver state, as after construction (OSQP's adapted rho included)."""
         self.hard = self._factory(*self._hard_args)
         self.soft = None
-        self.tracker = None
+        self.tracker = self.soft_tracker = None
         self.solver_errors = 0
         self.last_solver_error = ""
         self._clear_rows()
@@ -516,19 +518,22 @@ class CondensedMPC:
               terminal: Terminal | list[Terminal | None] | None = None,
               v_now: np.ndarray | None = None) -> Solution:
         """The MPC's own step on a QP built with ``cost="filter"``: :meth:`solve`'s chain (eq.
-        (36)'s cost over the MPC's rows, untightened; the alternatives; the softened QP) on a
-        second backend with eq. (36)'s Hessian, built on first use. The safety filter's stall
-        rule (``FilterConfig.stall_refusals``): the MPC flies while the filter keeps refusing.
-        The softened step is the tracking one only when ``soft_cost="tracking"``."""
+        (36)'s cost over the MPC's rows, untightened; the alternatives; the softened QP with eq.
+        (36)'s cost) on backends with eq. (36)'s Hessian, built on first use. The safety
+        filter's stall rule (``FilterConfig.stall_refusals``): the MPC flies while the filter
+        keeps refusing."""
         if self.cost != "filter":
             return self.solve(z, u_prev, ybar, planes, alternatives, terminal, v_now)
-        if self.soft_cost != "tracking":
-            raise ValueError("track() on a filter QP needs soft_cost='tracking' (its softened step)")
         if self.tracker is None:
             self.tracker = self._factory(self.cfg.solver, self.H_track, *self._hard_args[2:])
+        if self.soft_cost != "tracking" and self.soft_tracker is None:
+            H = self.H_soft.copy()
+            H[:self.H_track.shape[0], :self.H_track.shape[0]] = self.H_track
+            self.soft_tracker = self._factory(self.cfg.solver, H, *self._soft_args[2:])
         q, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
         return self._solve_chain(q, Az, lb, ub, rows, normals_list, alternatives,
-                                 backend=self.tracker, H=self.H_track)
+                                 backend=self.tracker, H=self.H_track,
+                                 soft=None if self.soft_cost == "tracking" else self.soft_tracker)
 
     def _certify_rows(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
                       planes: Planes | list[Planes | None] | None,
@@ -658,10 +663,10 @@ class CondensedMPC:
                      rows: np.ndarray, normals_list: list,
                      alternatives: list[Planes] | Callable[[], list[Planes]] | None,
                      q_soft: np.ndarray | None = None, backend: QPBackend | None = None,
-                     H: np.ndarray | None = None) -> Solution:
+                     H: np.ndarray | None = None, soft: QPBackend | None = None) -> Solution:
         """The hard QP, then the alternatives (if it is infeasible), then the softened QP (with
         ``q_soft`` as its linear cost when given, else ``q``); on ``backend`` with Hessian ``H``
-        (default: the QP's own, ``hard`` and ``H``)."""
+        and the softened QP on ``soft`` (default: the QP's own, ``hard``, ``H`` and ``soft``)."""
         N = self.N
         hard = self.hard if backend is None else backend
         H = self.H if H is None else H
@@ -692,7 +697,7 @@ class CondensedMPC:
             dU = res.x
             status = SolveStatus.OPTIMAL if res.status == QPStatus.OPTIMAL else SolveStatus.INACCURATE
         else:
-            dU, status, it2, t2 = self._solve_soft(q if q_soft is None else q_soft, lb, ub, rows)
+            dU, status, it2, t2 = self._solve_soft(q if q_soft is None else q_soft, lb, ub, rows, soft)
             iters, t = iters + it2, t + t2
         Y = (Az + self.calB @ dU).reshape(N, 3)
         return Solution(dU, Y, status, res.status, iters, t)
@@ -735,12 +740,14 @@ class CondensedMPC:
             return QPResult(None, QPStatus.FAILED, res.iterations, res.solve_time_s)
         return res
 
-    def _solve_soft(self, q, lb, ub, rows) -> tuple[np.ndarray, SolveStatus, int, float]:
+    def _solve_soft(self, q, lb, ub, rows, backend: QPBackend | None = None
+                    ) -> tuple[np.ndarray, SolveStatus, int, float]:
         """Slack-softened re-solve: position box, obstacle and terminal rows soft, thrust box
-        hard. ``lb``, ``ub``: the hard QP's bounds; ``rows``: its dynamic rows' values."""
+        hard. ``lb``, ``ub``: the hard QP's bounds; ``rows``: its dynamic rows' values;
+        ``backend``: another softened QP of the same rows (default: ``soft``)."""
         N, nv, P = self.N, 3 * self.N, self.P
         PN = P * N
-        if self.soft is None:
+        if backend is None and self.soft is None:
             self.soft = self._factory(*self._soft_args)
         m, n = self.A_soft.shape
         ns = n - nv
@@ -760,7 +767,7 @@ class CondensedMPC:
             np.hstack([rows[:PN], np.zeros((PN, nv)), np.eye(PN), np.zeros((PN, pt))]),
             np.hstack([rows[PN:], np.zeros((n_term, ns - pt)), self._term_slack]),
         ])
-        res = self._guarded(self.soft, qs, lo, hi, soft_rows)
+        res = self._guarded(self.soft if backend is None else backend, qs, lo, hi, soft_rows)
         if res.x is not None:
             return res.x[:nv], SolveStatus.SOFT_FALLBACK, res.iterations, res.solve_time_s
         return np.zeros(nv), SolveStatus.HOLD_FALLBACK, res.iterations, res.solve_time_s

@@ -22,6 +22,15 @@ outcomes would mean nothing).
 ``--videos K`` also writes, under ``<out>/videos/``, side-by-side videos of the K held-out
 missions where the agents' outcomes differ most, and a failure gallery per agent; every run
 writes ``<out>/report.html`` (the 300 held-out missions, every agent, explorable in a browser).
+
+``--only <agent folder>`` (repeatable; the folder names under ``<out>``, e.g.
+``ppo__seed_3__under_the_safety_filter``) flies only those headline agents again and writes the
+table with their rows replaced: every other row, the seed-spread sections and the videos'
+list are kept from the ``comparison.md`` there (their agents were not flown), the robustness
+and course sections are read again, and ``report.html``, the paper figure and the videos are
+left as they were (they need every agent's trajectories). The table's header names the agents
+re-flown. For a change that touches one agent (the safety filter's defaults, say) without
+flying the other agents' 10^4 missions again.
 """
 
 from __future__ import annotations
@@ -141,20 +150,59 @@ def table(rows: list[str]) -> list[str]:
     return [head, "|---|---|" + "---|" * len(COLUMNS), *rows]
 
 
+FILTER_HEADING = "## The safety filter's interventions"
+
+
+def kept_sections(path: Path) -> dict[str, list[str]]:
+    """The table rows (lines starting with ``| ``, after each section's header and rule) of
+    each ``## `` section of an earlier ``comparison.md``, and each section's whole lines under
+    the key ``"<heading> (lines)"`` (``--only``)."""
+    out: dict[str, list[str]] = {}
+    heading = None
+    for line in path.read_text().splitlines():
+        if line.startswith("## "):
+            heading = line
+            out[heading], out[heading + " (lines)"] = [], [line]
+            continue
+        if heading is None:
+            continue
+        out[heading + " (lines)"].append(line)
+        if line.startswith("| ") and not line.startswith("| agent |") and not line.startswith("|---"):
+            out[heading].append(line)
+    return out
+
+
+def kept_row(kept: dict[str, list[str]], heading: str, label: str) -> str:
+    """The earlier file's row of ``label`` under ``heading`` (``--only``)."""
+    for r in kept.get(heading, []):
+        if r.startswith(f"| {label} |"):
+            return r
+    raise SystemExit(f"wpmpc-compare: --only: the earlier comparison.md has no row {label!r} under "
+                     f"{heading!r}: fly the whole comparison")
+
+
 #: (key, title) of the comparison's sets, in the table's order (for the filter's section)
 SET_TITLES = {"heldout": "held-out random", "fresh": "fresh random", "paper_like": "paper-like",
               "paper": "paper's 12 cells", "adversarial": "adversarial"}
 
 
-def filter_section(results: dict[str, dict[str, list[Episode]]]) -> list[str]:
+def filter_section(results: dict[str, dict[str, list[Episode]]], kept: dict[str, list[str]] | None = None,
+                   labels: list[str] | None = None) -> list[str]:
     """The safety filter's diagnostics per set (``agents.SafetyFilter``): steps it changed (of
     all steps), missions it changed any step of, the mean and largest thrust change of a
-    changed step, steps without a plan keeping the rows (the softened fallback) per 1,000."""
+    changed step, steps without a plan keeping the rows (the softened fallback) per 1,000.
+    ``kept`` (``--only``): the earlier file's rows of this section, used, in ``labels``' order,
+    for the agents ``results`` does not hold."""
     rows = []
     for key, runs in results.items():
-        for label, eps in runs.items():
+        for label in labels or list(runs):
             if "safety filter" not in label:
                 continue
+            if label not in runs:
+                rows += [r for r in (kept or {}).get(FILTER_HEADING, [])
+                         if r.startswith(f"| {label} | {SET_TITLES.get(key, key)} |")]
+                continue
+            eps = runs[label]
             m = [e.metrics for e in eps]
             steps = sum(x["steps"] for x in m)
             changed = sum(x["filter_intervention_steps"] for x in m)
@@ -166,7 +214,7 @@ def filter_section(results: dict[str, dict[str, list[Episode]]]) -> list[str]:
                         f"{1000.0 * sum(x['filter_infeasible_steps'] for x in m) / steps:.1f} |")
     if not rows:
         return []
-    return ["## The safety filter's interventions", "",
+    return [FILTER_HEADING, "",
             "`agents.SafetyFilter` (`--agent filtered:<agent>`): each step the agent's action is applied "
             "unchanged when it passes the braking guard (after it, the vehicle could stop short of every "
             "active obstacle at half the box's braking) and a plan starting with it keeps the predictive "
@@ -369,6 +417,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--videos", type=int, default=0, metavar="K",
                     help="side-by-side videos of the K held-out missions that differ most, and failure galleries")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--only", action="append", default=None, metavar="AGENT_FOLDER",
+                    help="fly only this headline agent (its folder under --out) and keep every other row "
+                         "of the comparison.md there (module docstring)")
     args = ap.parse_args(argv)
     PROGRESS["on"] = not args.quiet
     out = Path(args.out)
@@ -379,6 +430,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.videos < 0:
         ap.error(f"--videos must be >= 0, got {args.videos}")
     table_file = out.parent / "comparison.md"
+    if args.only and not table_file.is_file():
+        ap.error(f"--only keeps the other rows of {str(table_file)!r}, which does not exist: fly the whole comparison")
+    if args.only and args.videos:
+        ap.error("--only leaves the videos as they were: drop --videos")
     if (any(out.rglob("episodes.csv")) or table_file.exists()) and not (args.overwrite or args.reuse):
         ap.error(f"{str(out)!r} already holds results: pass --overwrite to replace them (or "
                  "--reuse to rebuild the table from their episodes), or --out elsewhere")
@@ -409,14 +464,30 @@ def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
                                f"filtered:{folder / f'seed{chosen}'}", {}))
     agents.append(VELOCITY)
     agents.append((FILTERED_VELOCITY, "filtered:velocity", {}))
+    only = set(args.only or [])
+    kept: dict[str, list[str]] = {}
+    if only:
+        known = {slug(label): label for label, _, _ in agents}
+        bad = sorted(only - set(known))
+        if bad:
+            raise SystemExit(f"wpmpc-compare: --only {bad}: not a headline agent's folder; known: {sorted(known)}")
+        chosen_runs = sorted(known[o] for o in only if "chosen on validation" in known[o])
+        if chosen_runs:  # its episodes are a row of the seed spread too
+            raise SystemExit(f"wpmpc-compare: --only {chosen_runs}: a chosen run is in the seed spread as "
+                             "well: fly the whole comparison")
+        kept = kept_sections(table_file)
     results: dict[str, dict[str, list[Episode]]] = {key: {} for key, _ in SETS}
     for label, text, mpc in agents:
+        if only and slug(label) not in only:
+            continue
         spec = AgentSpec.parse(text)  # parsed once per agent, passed down as it is
         for key, files in SETS:
             eps: list[Episode] = []
             for sf in files:
                 eps += run_agent(label, spec, mpc, sf, out / slug(label) / Path(sf).stem, args.workers, args.reuse)
             results[key][label] = eps
+    if only:
+        return _write_table(args, out, table_file, agents, results, {}, learned, headless, kept)
     agent_folders = {slug(label) for label, _, _ in agents}
     spread: dict[str, dict[int, dict[str, list[Episode]]]] = {}
     for algo, (folder, seeds, chosen) in learned.items():
@@ -441,39 +512,64 @@ def _compare(args: argparse.Namespace, out: Path, table_file: Path) -> int:
     from ..evaluation.html_report import write_report
 
     write_report(out / "report.html", results["heldout"], "Learned vs MPC: the 300 held-out missions")
+    return _write_table(args, out, table_file, agents, results, spread, learned, headless, kept)
+
+
+def _write_table(args: argparse.Namespace, out: Path, table_file: Path, agents: list[tuple[str, str, dict]],
+                 results: dict[str, dict[str, list[Episode]]],
+                 spread: dict[str, dict[int, dict[str, list[Episode]]]],
+                 learned: dict[str, tuple[Path, list[int], int | None]], headless: list[str],
+                 kept: dict[str, list[str]]) -> int:
+    """``comparison.md`` from the agents' episodes (``results``); with ``--only``, the agents
+    ``results`` does not hold keep their rows of the earlier file (``kept``)."""
+    labels = [label for label, _, _ in agents]
+    flown = [label for label in labels if label in results["heldout"]]
     n_adv = len(next(iter(results["adversarial"].values())))
+    headings = {
+        "heldout": "## Held-out random missions (seeds 100000-100299, 300 missions)",
+        "fresh": "## A fresh random range (seeds 800000-800299, 300 missions, fixed before the 0.4 agents "
+                 "were trained)",
+        "paper_like": "## Held-out paper-like missions (seeds 810000-810299, 300 missions; the learned agents' "
+                      "training family)",
+        "paper": "## The paper's trajectories (v̄ = 3, 4, 5 m/s; no disturbance and f_d = (0.5, 0, 0) N; "
+                 "paper gains; 12 cells)",
+        "adversarial": f"## The adversarial overshoot family, untuned range ({n_adv} missions)"}
+
+    def rows(key: str) -> list[str]:
+        return table([row(k, results[key][k]) if k in results[key] else kept_row(kept, headings[key], k)
+                      for k in labels])
+
+    only_note = ([f"Rows re-flown by `python -m experiments.compare --only` (the others, the seed spread and "
+                  f"`comparison/report.html` from the run before): {', '.join(flown)}.", ""] if kept else [])
     lines = ["# Learned vs MPC: the comparison", "",
              "Produced by `python -m experiments.compare` (see its docstring). Each cell: estimate "
              "[95 % bootstrap interval over missions]; rates are means, the rest medians. Success: "
              "every waypoint reached and no collision. Compute per step is wall time on the machine "
              "that ran it (2-core x86_64 here; +-30 % between runs), the only machine-dependent column. "
-             "Explore every held-out mission and agent in `comparison/report.html`.",
-             "", "## Held-out random missions (seeds 100000-100299, 300 missions)", "",
-             *table([row(k, v) for k, v in results["heldout"].items()]), "",
-             "## A fresh random range (seeds 800000-800299, 300 missions, fixed before the 0.4 agents "
-             "were trained)", "",
-             *table([row(k, v) for k, v in results["fresh"].items()]), "",
-             "## Held-out paper-like missions (seeds 810000-810299, 300 missions; the learned agents' "
-             "training family)", "",
-             *table([row(k, v) for k, v in results["paper_like"].items()]), "",
-             "## The paper's trajectories (v̄ = 3, 4, 5 m/s; no disturbance and f_d = (0.5, 0, 0) N; "
-             "paper gains; 12 cells)", "",
-             *table([row(k, v) for k, v in results["paper"].items()]), "",
+             "Explore every held-out mission and agent in `comparison/report.html`.", "", *only_note,
+             headings["heldout"], "", *rows("heldout"), "",
+             headings["fresh"], "", *rows("fresh"), "",
+             headings["paper_like"], "", *rows("paper_like"), "",
+             headings["paper"], "", *rows("paper"), "",
              "Per-cell results: `results/comparison/<agent>/paper_trajectories/summary.md`; paths "
              "without disturbance: `results/comparison/paper_trajectories.png`.", "",
-             f"## The adversarial overshoot family, untuned range ({n_adv} missions)", "",
+             headings["adversarial"], "",
              "Cubes on the overshoot bulge of a corner or past the final waypoint, where the "
              "obstacle-blind flight enters them, every straight leg clear by >= 0.3 m "
              "(`python -m experiments.adversarial`, `configs/scenarios/adversarial_test.yaml`; never "
              "tuned on). Overshoot: the largest distance flown past a waypoint along its leg.", "",
-             *table([row(k, v) for k, v in results["adversarial"].items()]), ""]
-    lines += filter_section(results)
+             *rows("adversarial"), ""]
+    lines += filter_section(results, kept, labels)
     from .robustness import summary_section
 
     lines += summary_section(Path(args.robustness))
     from .courses import summary_section as courses_section
 
     lines += courses_section(Path(args.courses))
+    if kept:  # the seed spread and the videos' list of the run before, as they were
+        for h in [h for h in kept if h.endswith(" (lines)")]:
+            if h.endswith("across training seeds (lines)") or h.startswith("## Videos and failure galleries"):
+                lines += kept[h]
     for algo, per_seed in spread.items():
         if per_seed:
             note = ([f"Not in the tables above: its chosen run (seed {learned[algo][2]}) did not learn the task "

@@ -11,6 +11,7 @@ and training with the filter in the loop against training without it: ``training
     python -m experiments.studies.safety_filter --grid intersample  # the same: tuning_intersample.md
     python -m experiments.studies.safety_filter --grid tube_cap  # the same: tuning_tube_cap.md
     python -m experiments.studies.safety_filter --grid stall  # the same and paper-like: tuning_stall.md
+    python -m experiments.studies.safety_filter --grid stall_speed  # the same: tuning_stall_speed.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -52,7 +53,9 @@ rows take 1.05 m, which stalls plans that end near a face); ``stall``, the stall
 (``stall_refusals``: the MPC flies after that many refused proposals on one waypoint, until the
 waypoint changes or for ``stall_takeover_steps``) on the same three sets and on
 ``configs/scenarios/filter_tune_paper_like.yaml`` (400 paper-like missions, seeds
-930500-930899, where the filter's stalls are), the rule over the 1,100 missions.
+930500-930899, where the filter's stalls are), the rule over the 1,100 missions;
+``stall_speed``, on the same four sets, the rule counting refusals below 1 m/s only
+(``stall_speed_m_s``), its PPO and MPC rows left to ``tuning_stall.md``.
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -126,14 +129,14 @@ GRIDS: dict[str, tuple[str, list[tuple[str, dict]]]] = {
 #: filter after the defaults moved on ("the defaults" in a grid's labels are these): before the
 #: tube and the heavy fallback slacks (tuning_final.md chose them), and before the guard too
 #: for the first grid (VARIANTS) and the ramp grid (which pins the guard itself).
-BEFORE_TUBE: dict = {"margin_m": 0.0, "fallback_slack_weight": None}
+BEFORE_TUBE: dict = {"margin_m": 0.0, "fallback_slack_weight": None, "stall_refusals": 0}
 BEFORE_GUARD: dict = {**BEFORE_TUBE, "guard_braking_fraction": 0.0, "handover_steps": 0}
 for _name in ("ramp", "guard", "coupling", "courses", "fallback", "final"):
     _title, _variants = GRIDS[_name]
     GRIDS[_name] = (_title, [(lab, {**BEFORE_TUBE, **opts}) for lab, opts in _variants])
 #: the defaults tuning_final.md chose, pinned in the grids flown after it
 AFTER_FINAL: dict = {"margin_m": 0.05, "fallback_slack_weight": 1e6, "intersample_margin": False,
-                     "margin_cap_m": None}
+                     "margin_cap_m": None, "stall_refusals": 0}
 GRIDS["intersample"] = ("inter-sample margin, on hard courses and one box", [
     (lab, {**AFTER_FINAL, **opts}) for lab, opts in (
         ("the defaults (tube 0.05 m, slacks 1e6)", {}), ("the inter-sample margin", {"intersample_margin": True}))])
@@ -148,6 +151,13 @@ GRIDS["stall"] = ("stall rule, on hard courses, one box and paper-like missions"
     (lab, {**AFTER_CAP, **opts}) for lab, opts in (
         ("the defaults (no stall rule)", {}),
         *((f"stall rule after {k} refusals", {"stall_refusals": k}) for k in (5, 8, 12)))])
+GRIDS["stall_speed"] = ("stall rule at low speed only, on hard courses, one box and paper-like missions", [
+    (lab, {**AFTER_CAP, **opts}) for lab, opts in (
+        ("the defaults (no stall rule)", {}),
+        *((f"stall rule after {k} refusals below {v} m/s", {"stall_refusals": k, "stall_speed_m_s": v})
+          for k, v in ((5, 1.0), (8, 1.0))))])
+#: grids flown on another grid's sets, whose PPO and MPC rows are in that grid's file
+BASELINES_IN: dict[str, str] = {"stall_speed": "stall"}
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
 COURSE_POLICY = "results/courses/ppo_rl4"
@@ -159,6 +169,7 @@ GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
     "final": COURSES_AND_ONE_BOX, "intersample": COURSES_AND_ONE_BOX, "tube_cap": COURSES_AND_ONE_BOX,
     "stall": ((*COURSES_AND_ONE_BOX[0], (PAPER_LIKE, "paper-like set (400)")), "results/ppo"),
 }
+GRID_SETS["stall_speed"] = GRID_SETS["stall"]
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
     (f"margin {m} m, fallback {f}, every obstacle at every step",
@@ -202,14 +213,15 @@ def score(eps: list[Episode]) -> tuple[int, int, int]:
 
 
 def fly_grid(sets: tuple[tuple[str, ...], ...], run: str, seed: int, variants: list[tuple[str, dict]],
-             workers: int, compute: bool) -> tuple[list[str], list[tuple[tuple[int, int, int], str, dict]]]:
-    """PPO alone, the predictive MPC alone and PPO under each filter variant on every (scenario
-    file, name) of ``sets`` (a row label names the set when there are several; a third item
-    names the PPO run of that set instead of ``run``): the table's rows, and each variant's
-    (rule key over all its missions, label, options)."""
+             workers: int, compute: bool, baselines: bool = True
+             ) -> tuple[list[str], list[tuple[tuple[int, int, int], str, dict]]]:
+    """PPO alone, the predictive MPC alone (unless not ``baselines``) and PPO under each filter
+    variant on every (scenario file, name) of ``sets`` (a row label names the set when there are
+    several; a third item names the PPO run of that set instead of ``run``): the table's rows,
+    and each variant's (rule key over all its missions, label, options)."""
     named = len(sets) > 1
     rows = []
-    for agent in ("ppo", "mpc"):
+    for agent in ("ppo", "mpc") if baselines else ():
         for path, set_name, *own in sets:
             if agent == "ppo":
                 label, spec, mpc = f"PPO ({own[0] if own else f'seed {seed}'}) alone", own[0] if own else run, {}
@@ -255,7 +267,9 @@ def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
     sets = GRID_SETS[name][0] if name in GRID_SETS else ONE_BOX_SETS
     # a set's own runs folder: its chosen run
     sets = tuple((p, lab, *[f"{f}/seed{chosen_seed(Path(f))}" for f in own]) for p, lab, *own in sets)
-    rows, scored = fly_grid(sets, run, seed, variants, workers, compute=False)
+    # a grid on another grid's sets and agents leaves their rows alone there (BASELINES_IN)
+    rows, scored = fly_grid(sets, run, seed, variants, workers, compute=False,
+                            baselines=name not in BASELINES_IN)
     best, default_note = chosen(scored)
     n_missions = sum(len(scenario_set(path).scenarios) for path, *_ in sets)
     if sets == ONE_BOX_SETS:
@@ -269,6 +283,8 @@ def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
              f"{where}. Columns as in "
              "`tuning.md`, without its compute column (compute is measured alone on the machine, by "
              "`benchmarks/safety_filter.py`).", "",
+             *([f"PPO and the predictive MPC alone on these sets: `tuning_{BASELINES_IN[name]}.md`.", ""]
+               if name in BASELINES_IN else []),
              "| agent | missions | success [%] | collided [%] | steps changed [%] | no certified plan / 1,000 "
              "|", "|---|---|---|---|---|---|", *rows, "",
              f"Chosen by the rule over {_sets_word(len(sets))} (fewest collided, "

@@ -43,7 +43,7 @@ wpmpc:
   curriculum:
     - {until_steps: 3000000, mission_options: {p_paper_like: 0.5, corner_fraction: 0.5, leg_offset_m: 0.6, speed_m_s: [1.0, 5.0], max_disturbance_n: 0.5}}
   wall_clock_budget_min: 40
-  safety_filter: {margin_m: 0.0, fallback_slack_weight: null, guard_braking_fraction: 0.0, handover_steps: 0}
+  safety_filter: {margin_m: 0.0, fallback_slack_weight: null, guard_braking_fraction: 0.0, handover_steps: 0, stall_refusals: 0}
   torch_threads: 2               # the update is ~2/3 of the wall time and the second core idles during it
   adapt_torch_threads: true      # before each update, at most the cores other processes left free (benchmarks_training_busy.md)
   validation_seeds: {start: 200000, count: 256}   # disjoint from every evaluation range
