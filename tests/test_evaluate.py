@@ -356,16 +356,33 @@ def test_compare_only_flies_one_agent_and_keeps_every_other_row_of_the_table(tmp
     with pytest.raises(SystemExit, match="seed spread"):
         compare.main(["--only", "ppo__seed_3__chosen_on_validation", "--out", str(tmp_path / "comparison"),
                       "--overwrite"])
-    assert compare.main(["--only", folder, "--out", str(tmp_path / "comparison"), "--overwrite"]) == 0
-    assert set(flown) == {label}
+    # the other filtered agent, PPO (its label as the table writes it)
+    ppo_filtered = next(r.split(" | ")[0][2:] for r in (ROOT / "results/comparison.md").read_text().splitlines()
+                        if r.startswith("| PPO (seed ") and "under the safety filter" in r)
+    # a kept row of the filter's section with other columns than the header this code writes
+    # (an earlier file's): refused, that agent must be flown too
+    shipped = (tmp_path / "comparison.md").read_text()
+    lines = shipped.splitlines()
+    at = lines.index(compare.FILTER_HEADING)
+    lines = [r + " x |" if i > at and r.startswith(f"| {ppo_filtered} |") and r.count("|") ==
+             compare.FILTER_HEADER.count("|") else r for i, r in enumerate(lines)]
+    (tmp_path / "comparison.md").write_text("\n".join(lines))
+    with pytest.raises(SystemExit, match="other columns"):
+        compare.main(["--only", folder, "--out", str(tmp_path / "comparison"), "--overwrite"])
+    (tmp_path / "comparison.md").write_text(shipped)
+    flown.clear()
+    assert compare.main(["--only", folder, "--only", compare.slug(ppo_filtered), "--out", str(tmp_path / "comparison"),
+                         "--overwrite"]) == 0
+    assert set(flown) == {label, ppo_filtered}
     old = (ROOT / "results/comparison.md").read_text().splitlines()
     new = (tmp_path / "comparison.md").read_text().splitlines()
     assert "re-flown by `python -m experiments.compare --only` (the others" in "\n".join(new) and label in new[4]
-    others = [r for r in old if r.startswith("| ") and not r.startswith(f"| {label} |")]
+    others = [r for r in old if r.startswith("| ") and not r.startswith((f"| {label} |", f"| {ppo_filtered} |"))
+              and not r.startswith("| agent | set |")]
     assert all(r in new for r in others)  # every other row, as it was
     ours = [r for r in new if r.startswith(f"| {label} | ")]
     # five set tables and five rows of the filter's section (0.00 % of the steps changed now)
-    assert len(ours) == 10 and sum("| 0.00 | 0.0 |" in r for r in ours) == 5
+    assert len(ours) == 10 and sum("| 0.00 | 0.00 | 0.0 |" in r for r in ours) == 5
     assert [r for r in old if r.startswith(f"| {label} |")] != ours
     spread = [i for i, r in enumerate(old) if r.endswith("across training seeds")]
     assert spread and all(old[i] in new for i in spread)

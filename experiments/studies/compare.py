@@ -151,6 +151,9 @@ def table(rows: list[str]) -> list[str]:
 
 
 FILTER_HEADING = "## The safety filter's interventions"
+FILTER_HEADER = ("| agent | set | missions | steps changed [%] | steps flown by the MPC (stall rule) [%] "
+                 "| missions with a change [%] | mean change [N] | largest change [N] "
+                 "| no certified plan / 1,000 steps |")
 
 
 def kept_sections(path: Path) -> dict[str, list[str]]:
@@ -199,15 +202,21 @@ def filter_section(results: dict[str, dict[str, list[Episode]]], kept: dict[str,
             if "safety filter" not in label:
                 continue
             if label not in runs:
-                rows += [r for r in (kept or {}).get(FILTER_HEADING, [])
-                         if r.startswith(f"| {label} | {SET_TITLES.get(key, key)} |")]
+                old = [r for r in (kept or {}).get(FILTER_HEADING, [])
+                       if r.startswith(f"| {label} | {SET_TITLES.get(key, key)} |")]
+                if any(r.count("|") != FILTER_HEADER.count("|") for r in old):
+                    raise SystemExit(f"wpmpc-compare: --only: the earlier rows of {label!r} in the filter's "
+                                     "section have other columns than this code writes: fly that agent too")
+                rows += old
                 continue
             eps = runs[label]
             m = [e.metrics for e in eps]
             steps = sum(x["steps"] for x in m)
             changed = sum(x["filter_intervention_steps"] for x in m)
             dev = sum(x["filter_deviation_mean_n"] * x["steps"] for x in m)
+            took = sum(x.get("filter_takeover_steps", 0) for x in m)
             rows.append(f"| {label} | {SET_TITLES.get(key, key)} | {len(m)} | {100.0 * changed / steps:.2f} | "
+                        f"{100.0 * took / steps:.2f} | "
                         f"{100.0 * np.mean([x['filter_intervention_steps'] > 0 for x in m]):.1f} | "
                         f"{dev / changed if changed else 0.0:.2f} | "
                         f"{max(x['filter_deviation_max_n'] for x in m):.2f} | "
@@ -221,12 +230,11 @@ def filter_section(results: dict[str, dict[str, list[Episode]]], kept: dict[str,
             "MPC's rows (its design model, the boxes, a separating plane per step for every obstacle, "
             "the braking-aware terminal rows); otherwise the nearest input that does (for 5 steps after "
             "a change, or when the guard refuses: the last plan's next input); with no such plan, the "
-            "MPC's softened QP. "
-            "Changed steps over all steps; the thrust change of a changed step, N; steps with no "
-            "plan keeping the rows per 1,000 steps.", "",
-            "| agent | set | missions | steps changed [%] | missions with a change [%] | mean change [N] "
-            "| largest change [N] | no certified plan / 1,000 steps |",
-            "|---|---|---|---|---|---|---|---|", *rows, ""]
+            "MPC's softened QP; after 8 refusals on one waypoint (the stall rule), the MPC's own steps "
+            "until the waypoint changes (at most 10 s). "
+            "Changed steps over all steps, and of them the steps the stall rule gave to the MPC; the "
+            "thrust change of a changed step, N; steps with no plan keeping the rows per 1,000 steps.", "",
+            FILTER_HEADER, "|---|---|---|---|---|---|---|---|---|", *rows, ""]
 
 
 def seed_spread(algorithm: str, per_seed: dict[int, dict[str, list[Episode]]]) -> list[str]:
