@@ -26,10 +26,10 @@ The stall rule (``stall_refusals`` > 0): once the filter has refused that many o
 proposals (the pinned check failed, or the braking guard refused it; with ``stall_speed_m_s``,
 only those below that speed) since the current waypoint became the target, the MPC itself
 flies (its own step: eq. (36)'s cost over its own rows, ``CondensedMPC.track``) until the
-waypoint changes or for ``stall_takeover_steps``. Why: a
-policy trained without the filter proposes the refused action again and again beside a face
-(a drop, a climb into the box) and the filter holds it there to the time limit, where the MPC
-alone flies on (results/safety_filter/README.md).
+waypoint changes or for ``stall_takeover_steps``. Why: a policy trained without the filter
+proposes the refused action again and again beside a face (a drop, a climb into the box) and
+the filter holds it there to the time limit, where the MPC alone flies on
+(results/safety_filter/README.md).
 
 Units: u is the acceleration command of eq. (7), m/s^2 (u = f / m + g); the deviations the
 diagnostics report are of the thrust command, N, frame G.
@@ -136,7 +136,7 @@ class FilterConfig:
     stall_takeover_steps: int = 100
     #: the stall rule counts only refusals at a speed below this (m/s; null: at any speed): a
     #: stalled vehicle hovers, and at speed the takeover's MPC flies from states its model
-    #: predicts worst (results/safety_filter/tuning_stall.md)
+    #: predicts worst (a candidate, not flown yet: ``--grid stall_speed``)
     stall_speed_m_s: float | None = None
 
     def validate(self) -> None:
