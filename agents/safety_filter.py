@@ -230,7 +230,7 @@ class _CertifyingMPC(MPCAgent):
         #: steps left, that waypoint (m, G); ``took_over`` (n,): the rows the MPC flew this call
         self._refusals: list[int] = []
         self._takeover: list[int] = []
-        self._waypoint: list[np.ndarray | None] = []
+        self._waypoint: list[tuple[float, float, float] | None] = []
         self.took_over = np.zeros(0, dtype=bool)
 
     def setup(self, n: int) -> None:
@@ -253,10 +253,10 @@ class _CertifyingMPC(MPCAgent):
                o: np.ndarray) -> Any:
         stall = self.fcfg.stall_refusals
         if stall > 0:
-            w = o[ob.OBS_WAYPOINT]
-            last = self._waypoint[i]
-            if last is None or not np.array_equal(w, last):  # a new target: the count restarts
-                self._waypoint[i], self._refusals[i], self._takeover[i] = w.copy(), 0, 0
+            j = ob.OBS_WAYPOINT.start  # three floats: np.array_equal costs more than the rule
+            w = (float(o[j]), float(o[j + 1]), float(o[j + 2]))
+            if w != self._waypoint[i]:  # a new target: the count restarts
+                self._waypoint[i], self._refusals[i], self._takeover[i] = w, 0, 0
             if self._takeover[i] > 0:  # the stall rule: the MPC's own step
                 self._takeover[i] -= 1
                 sol = qp.track(z, u_prev, g.ybar, g.planes, g.alternatives, g.terminal, o[ob.OBS_VELOCITY])

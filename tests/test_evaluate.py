@@ -346,7 +346,8 @@ def test_compare_only_flies_one_agent_and_keeps_every_other_row_of_the_table(tmp
         flown.append(lab)
         m = read_episodes_csv(ROOT / "results/comparison" / folder / Path(scenario_file).stem / "episodes.csv")
         for x in m:  # a different outcome than the shipped run's: no intervention anywhere
-            x["filter_intervention_steps"], x["compute_median_ms"] = 0, 0.1  # (timings.csv: not committed)
+            x["filter_intervention_steps"], x["filter_takeover_steps"] = 0, 0
+            x["compute_median_ms"] = 0.1  # (timings.csv: not committed)
         return [Episode(None, x, np.zeros((1, 3)), np.zeros(0, bool), None) for x in m]
 
     monkeypatch.setattr(compare, "run_agent", fake_run_agent)

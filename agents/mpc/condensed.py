@@ -767,7 +767,9 @@ class CondensedMPC:
             np.hstack([rows[:PN], np.zeros((PN, nv)), np.eye(PN), np.zeros((PN, pt))]),
             np.hstack([rows[PN:], np.zeros((n_term, ns - pt)), self._term_slack]),
         ])
-        res = self._guarded(self.soft if backend is None else backend, qs, lo, hi, soft_rows)
+        soft = self.soft if backend is None else backend
+        assert soft is not None  # built above
+        res = self._guarded(soft, qs, lo, hi, soft_rows)
         if res.x is not None:
             return res.x[:nv], SolveStatus.SOFT_FALLBACK, res.iterations, res.solve_time_s
         return np.zeros(nv), SolveStatus.HOLD_FALLBACK, res.iterations, res.solve_time_s

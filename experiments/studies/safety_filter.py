@@ -54,8 +54,8 @@ rows take 1.05 m, which stalls plans that end near a face); ``stall``, the stall
 waypoint changes or for ``stall_takeover_steps``) on the same three sets and on
 ``configs/scenarios/filter_tune_paper_like.yaml`` (400 paper-like missions, seeds
 930500-930899, where the filter's stalls are), the rule over the 1,100 missions;
-``stall_speed``, on the same four sets, the rule counting refusals below 1 m/s only
-(``stall_speed_m_s``), its PPO and MPC rows left to ``tuning_stall.md``.
+``stall_speed``, on the same four sets, the defaults it chose against the rule counting
+refusals below 1 m/s only (``stall_speed_m_s``), its PPO and MPC rows left to ``tuning_stall.md``.
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -151,11 +151,12 @@ GRIDS["stall"] = ("stall rule, on hard courses, one box and paper-like missions"
     (lab, {**AFTER_CAP, **opts}) for lab, opts in (
         ("the defaults (no stall rule)", {}),
         *((f"stall rule after {k} refusals", {"stall_refusals": k}) for k in (5, 8, 12)))])
+#: the defaults tuning_stall.md chose, pinned in the grids flown after it
+AFTER_STALL: dict = {**AFTER_CAP, "stall_refusals": 8, "stall_speed_m_s": None}
 GRIDS["stall_speed"] = ("stall rule at low speed only, on hard courses, one box and paper-like missions", [
-    (lab, {**AFTER_CAP, **opts}) for lab, opts in (
-        ("the defaults (no stall rule)", {}),
-        *((f"stall rule after {k} refusals below {v} m/s", {"stall_refusals": k, "stall_speed_m_s": v})
-          for k, v in ((5, 1.0), (8, 1.0))))])
+    (lab, {**AFTER_STALL, **opts}) for lab, opts in (
+        ("the defaults (the stall rule after 8 refusals at any speed)", {}),
+        ("the stall rule after 8 refusals below 1.0 m/s", {"stall_speed_m_s": 1.0}))])
 #: grids flown on another grid's sets, whose PPO and MPC rows are in that grid's file
 BASELINES_IN: dict[str, str] = {"stall_speed": "stall"}
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
