@@ -136,7 +136,8 @@ class FilterConfig:
     stall_takeover_steps: int = 100
     #: the stall rule counts only refusals at a speed below this (m/s; null: at any speed): a
     #: stalled vehicle hovers, and at speed the takeover's MPC flies from states its model
-    #: predicts worst (a candidate, not flown yet: ``--grid stall_speed``)
+    #: predicts worst. Null: at 1 m/s it changed half the steps but failed more on the tuning
+    #: sets (results/safety_filter/tuning_stall_speed.md)
     stall_speed_m_s: float | None = None
 
     def validate(self) -> None:
