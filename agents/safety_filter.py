@@ -281,10 +281,12 @@ class _CertifyingMPC(MPCAgent):
         elif not passed:
             self._handover[i] = self.fcfg.handover_steps
         self._plan_inputs[i] = (u_prev, sol.dU)
-        # a refusal: the proposal itself was tried (not a handover's continuation) and not applied
-        if stall > 0 and (handing_over != by_count or not (handing_over or passed)) and (
-                self.fcfg.stall_speed_m_s is None
-                or float(np.linalg.norm(o[ob.OBS_VELOCITY])) < self.fcfg.stall_speed_m_s):
+        # a refusal: the proposal itself was refused, by the guard or by the pinned check (not a
+        # handover's continuation)
+        refused = (handing_over and not by_count) or not (handing_over or passed)
+        slow = self.fcfg.stall_speed_m_s is None or \
+            float(np.linalg.norm(o[ob.OBS_VELOCITY])) < self.fcfg.stall_speed_m_s
+        if stall > 0 and refused and slow:
             self._refusals[i] += 1
             if self._refusals[i] >= stall:
                 self._refusals[i], self._takeover[i] = 0, self.fcfg.stall_takeover_steps

@@ -23,26 +23,29 @@ BLOCKED = dict(waypoints=[[0, 0, 2], [6, 0.3, 2]], reference_speed=3.0, dtype="f
 
 
 def _fly(env, agent, seed=0):
+    """(steps inside the box, per unchanged step whether the action is the proposal's bit for
+    bit, steps, whether the last waypoint was reached) of one episode."""
     obs, _ = env.reset(seed=seed)
     agent.reset()
-    inside, passed_equal, steps = 0, [], 0
+    inside, passed_equal, steps, reached = 0, [], 0, False
     while True:
         a, _ = agent.predict(obs)
         if isinstance(agent, SafetyFilter) and not agent.last_intervened[0]:
             passed_equal.append(np.array_equal(a, agent.last_proposals[0]))
         obs, _, term, trunc, info = env.step(a)
         inside += int(info["inside_obstacle"])
+        reached |= bool(info["last_waypoint_reached"])
         steps += 1
         if term or trunc:
-            return inside, passed_equal, steps
+            return inside, passed_equal, steps, reached
 
 
 def test_the_filter_keeps_the_blind_tracker_out_of_the_box_and_passes_certified_actions_bit_for_bit():
     env = gym.make("WaypointQuad-v0", **BLOCKED)
-    alone, _, _ = _fly(env, VelocityTrackingAgent(env))
+    alone, _, _, _ = _fly(env, VelocityTrackingAgent(env))
     assert alone > 0  # the tracker alone flies into the box
     f = SafetyFilter.for_env(VelocityTrackingAgent(env), env)
-    inside, passed_equal, steps = _fly(env, f)
+    inside, passed_equal, steps, _ = _fly(env, f)
     assert inside == 0
     d = f.diagnostics(0)
     assert 0 < d["filter_intervention_steps"] < steps
@@ -124,7 +127,7 @@ def test_the_magnitude_coupling_predicts_the_sideways_push_of_a_thrust_jump_whil
 def test_the_filter_with_the_coupling_passes_certified_actions_bit_for_bit(mode):
     env = gym.make("WaypointQuad-v0", **BLOCKED)
     f = SafetyFilter.for_env(VelocityTrackingAgent(env), env, filter={"magnitude_coupling": mode})
-    inside, passed_equal, steps = _fly(env, f)
+    inside, passed_equal, steps, _ = _fly(env, f)
     assert inside == 0
     d = f.diagnostics(0)
     assert 0 < d["filter_intervention_steps"] < steps
@@ -693,16 +696,8 @@ class _Push:
 
 def _fly_push(env, options):
     f = SafetyFilter.for_env(_Push(), env, filter=options)
-    obs, _ = env.reset(seed=0)
-    f.reset()
-    inside, reached = 0, False
-    while True:
-        a, _ = f.predict(obs)
-        obs, _, term, trunc, info = env.step(a)
-        inside += int(info["inside_obstacle"])
-        reached |= bool(info["last_waypoint_reached"])
-        if term or trunc:
-            return inside, reached, f.diagnostics(0)
+    inside, _, _, reached = _fly(env, f)
+    return inside, reached, f.diagnostics(0)
 
 
 def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():

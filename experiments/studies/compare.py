@@ -157,31 +157,31 @@ FILTER_HEADER = ("| agent | set | missions | steps changed [%] | steps flown by 
 
 
 def kept_sections(path: Path) -> dict[str, list[str]]:
-    """The table rows (lines starting with ``| ``, after each section's header and rule) of
-    each ``## `` section of an earlier ``comparison.md``, and each section's whole lines under
-    the key ``"<heading> (lines)"`` (``--only``)."""
+    """Each ``## `` section of an earlier ``comparison.md``: heading -> its lines, the heading
+    first (``--only``)."""
     out: dict[str, list[str]] = {}
     heading = None
     for line in path.read_text().splitlines():
         if line.startswith("## "):
             heading = line
-            out[heading], out[heading + " (lines)"] = [], [line]
-            continue
-        if heading is None:
-            continue
-        out[heading + " (lines)"].append(line)
-        if line.startswith("| ") and not line.startswith("| agent |") and not line.startswith("|---"):
+            out[heading] = []
+        if heading is not None:
             out[heading].append(line)
     return out
 
 
+def kept_rows(kept: dict[str, list[str]], heading: str, prefix: str) -> list[str]:
+    """The table rows under ``heading`` of the earlier file that start with ``prefix``."""
+    return [r for r in kept.get(heading, []) if r.startswith(prefix)]
+
+
 def kept_row(kept: dict[str, list[str]], heading: str, label: str) -> str:
     """The earlier file's row of ``label`` under ``heading`` (``--only``)."""
-    for r in kept.get(heading, []):
-        if r.startswith(f"| {label} |"):
-            return r
-    raise SystemExit(f"wpmpc-compare: --only: the earlier comparison.md has no row {label!r} under "
-                     f"{heading!r}: fly the whole comparison")
+    found = kept_rows(kept, heading, f"| {label} |")
+    if not found:
+        raise SystemExit(f"wpmpc-compare: --only: the earlier comparison.md has no row {label!r} under "
+                         f"{heading!r}: fly the whole comparison")
+    return found[0]
 
 
 #: (key, title) of the comparison's sets, in the table's order (for the filter's section)
@@ -202,8 +202,7 @@ def filter_section(results: dict[str, dict[str, list[Episode]]], kept: dict[str,
             if "safety filter" not in label:
                 continue
             if label not in runs:
-                old = [r for r in (kept or {}).get(FILTER_HEADING, [])
-                       if r.startswith(f"| {label} | {SET_TITLES.get(key, key)} |")]
+                old = kept_rows(kept or {}, FILTER_HEADING, f"| {label} | {SET_TITLES.get(key, key)} |")
                 if any(r.count("|") != FILTER_HEADER.count("|") for r in old):
                     raise SystemExit(f"wpmpc-compare: --only: the earlier rows of {label!r} in the filter's "
                                      "section have other columns than this code writes: fly that agent too")
@@ -223,15 +222,20 @@ def filter_section(results: dict[str, dict[str, list[Episode]]], kept: dict[str,
                         f"{1000.0 * sum(x['filter_infeasible_steps'] for x in m) / steps:.1f} |")
     if not rows:
         return []
+    from agents.safety_filter import FilterConfig
+    from wpmpc_gym.config import EnvConfig
+
+    fc = FilterConfig()  # the defaults the filtered agents fly with (and the default T)
     return [FILTER_HEADING, "",
             "`agents.SafetyFilter` (`--agent filtered:<agent>`): each step the agent's action is applied "
             "unchanged when it passes the braking guard (after it, the vehicle could stop short of every "
             "active obstacle at half the box's braking) and a plan starting with it keeps the predictive "
             "MPC's rows (its design model, the boxes, a separating plane per step for every obstacle, "
-            "the braking-aware terminal rows); otherwise the nearest input that does (for 5 steps after "
-            "a change, or when the guard refuses: the last plan's next input); with no such plan, the "
-            "MPC's softened QP; after 8 refusals on one waypoint (the stall rule), the MPC's own steps "
-            "until the waypoint changes (at most 10 s). "
+            f"the braking-aware terminal rows); otherwise the nearest input that does (for {fc.handover_steps} "
+            "steps after a change, or when the guard refuses: the last plan's next input); with no such "
+            f"plan, the MPC's softened QP; after {fc.stall_refusals} refusals on one waypoint (the stall "
+            "rule), the MPC's own steps until the waypoint changes (at most "
+            f"{fc.stall_takeover_steps * EnvConfig().control_period_s:g} s). "
             "Changed steps over all steps, and of them the steps the stall rule gave to the MPC; the "
             "thrust change of a changed step, N; steps with no plan keeping the rows per 1,000 steps.", "",
             FILTER_HEADER, "|---|---|---|---|---|---|---|---|---|", *rows, ""]
@@ -574,10 +578,9 @@ def _write_table(args: argparse.Namespace, out: Path, table_file: Path, agents: 
     from .courses import summary_section as courses_section
 
     lines += courses_section(Path(args.courses))
-    if kept:  # the seed spread and the videos' list of the run before, as they were
-        for h in [h for h in kept if h.endswith(" (lines)")]:
-            if h.endswith("across training seeds (lines)") or h.startswith("## Videos and failure galleries"):
-                lines += kept[h]
+    for h, section in kept.items():  # --only: the seed spread and the videos' list of the run before
+        if h.endswith("across training seeds") or h.startswith("## Videos and failure galleries"):
+            lines += section
     for algo, per_seed in spread.items():
         if per_seed:
             note = ([f"Not in the tables above: its chosen run (seed {learned[algo][2]}) did not learn the task "
