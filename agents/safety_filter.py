@@ -24,7 +24,8 @@ admits a plan that keeps every row:
 
 The stall rule (``stall_refusals`` > 0): once the filter has refused that many of the policy's
 proposals (the pinned check failed, or the braking guard refused it; with ``stall_speed_m_s``,
-only those below that speed) since the current waypoint became the target, the MPC itself
+only those below that speed; with ``stall_closing_m_s``, only those closing on the waypoint
+slower than that) since the current waypoint became the target, the MPC itself
 flies (its own step: eq. (36)'s cost over its own rows, ``CondensedMPC.track``) until the
 waypoint changes or for ``stall_takeover_steps``. Why: a policy trained without the filter
 proposes the refused action again and again beside a face (a drop, a climb into the box) and
@@ -139,11 +140,17 @@ class FilterConfig:
     #: predicts worst. Null: at 1 m/s it changed half the steps but failed more on the tuning
     #: sets (results/safety_filter/tuning_stall_speed.md)
     stall_speed_m_s: float | None = None
+    #: the stall rule counts only refusals while the vehicle closes on the current waypoint at
+    #: less than this speed (m/s, the velocity's component towards the waypoint, G; null: at any):
+    #: a stalled vehicle makes no progress, while a refusal on a fast approach (the guard refusing
+    #: a proposal towards a face the policy turns away from in time) is not a stall
+    stall_closing_m_s: float | None = None
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
             raise ConfigError(f"filter.fallback must be 'backup', 'mpc' or 'nearest', got {self.fallback!r}")
-        for k in ("activation_radius_m", "margin_cap_m", "fallback_slack_weight", "stall_speed_m_s"):  # > 0 or null
+        for k in ("activation_radius_m", "margin_cap_m", "fallback_slack_weight", "stall_speed_m_s",
+                  "stall_closing_m_s"):  # > 0 or null
             v = getattr(self, k)
             if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
                                   or not math.isfinite(v) or v <= 0):
@@ -284,13 +291,26 @@ class _CertifyingMPC(MPCAgent):
         # a refusal: the proposal itself was refused, by the guard or by the pinned check (not a
         # handover's continuation)
         refused = (handing_over and not by_count) or not (handing_over or passed)
-        slow = self.fcfg.stall_speed_m_s is None or \
-            float(np.linalg.norm(o[ob.OBS_VELOCITY])) < self.fcfg.stall_speed_m_s
-        if stall > 0 and refused and slow:
+        if stall > 0 and refused and self._stalling(o):
             self._refusals[i] += 1
             if self._refusals[i] >= stall:
                 self._refusals[i], self._takeover[i] = 0, self.fcfg.stall_takeover_steps
         return sol
+
+    def _stalling(self, o: np.ndarray) -> bool:
+        """Whether a refusal at observation ``o`` counts for the stall rule: below
+        ``stall_speed_m_s`` (when set) and closing on the waypoint below ``stall_closing_m_s``
+        (when set)."""
+        f = self.fcfg
+        v = o[ob.OBS_VELOCITY]
+        if f.stall_speed_m_s is not None and float(np.linalg.norm(v)) >= f.stall_speed_m_s:
+            return False
+        if f.stall_closing_m_s is not None:
+            e = o[ob.OBS_WAYPOINT] - o[ob.OBS_POSITION]
+            dist = float(np.linalg.norm(e))
+            if dist > 0 and float(e @ v) / dist >= f.stall_closing_m_s:
+                return False
+        return True
 
     def _coupling(self, o: np.ndarray, nz: int) -> Callable[[np.ndarray], np.ndarray] | None:
         """u -> the shift of z (nz,) when input u is applied (``magnitude_coupling``: z's Delta a,
