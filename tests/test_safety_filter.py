@@ -381,6 +381,7 @@ def test_filter_specs_and_configs_are_checked():
                      ({"stall_refusals": -1}, "stall_refusals"), ({"stall_refusals": True}, "stall_refusals"),
                      ({"stall_takeover_steps": 0}, "stall_takeover_steps"),
                      ({"stall_speed_m_s": 0}, "stall_speed_m_s"),
+                     ({"stall_closing_m_s": -1.0}, "stall_closing_m_s"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
                      ({"magnitude_coupling": True}, "magnitude_coupling"),
                      ({"fallback_slack_weight": 0}, "fallback_slack_weight"),
@@ -720,6 +721,10 @@ def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
     # the first refusal comes at speed), as many as without the condition at 100 m/s
     assert _fly_push(env, {"stall_refusals": 3, "stall_speed_m_s": 0.05})[2]["filter_takeover_steps"] == 0
     assert _fly_push(env, {"stall_refusals": 3, "stall_speed_m_s": 100.0})[2]["filter_takeover_steps"] == 100
+    # refusals counted only while closing on the waypoint below a speed: the push's refusals all
+    # come while it closes on the waypoint faster than 0.5 m/s, so none counts; at 100 m/s all do
+    assert _fly_push(env, {"stall_refusals": 3, "stall_closing_m_s": 0.5})[2]["filter_takeover_steps"] == 0
+    assert _fly_push(env, {"stall_refusals": 3, "stall_closing_m_s": 100.0})[2]["filter_takeover_steps"] == 100
 
 
 def test_track_on_a_filter_qp_solves_the_mpcs_own_qp():
