@@ -744,9 +744,15 @@ def test_track_on_a_filter_qp_solves_the_mpcs_own_qp():
         z = np.r_[v * 0.1, u_prev * 0.1, y]
         planes = (np.tile([1.0, 0.0, 0.0], (N, 1)), np.full(N, c))
         ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))
+        before = filt._backup
         a, b = track.solve(z, u_prev, ybar, planes), filt.track(z, u_prev, ybar, planes)
         assert a.status == b.status and np.allclose(a.dU, b.dU, atol=1e-9, rtol=0), k
         statuses.add(a.status.value)
+        # a plan that keeps the rows is the backup from now on; a softened one leaves it
+        if b.status.value == "optimal":
+            assert filt._backup is not None and filt._backup[1] is b.dU and filt._backup[2] == 0
+        else:
+            assert filt._backup is before
     assert {"optimal", "soft_fallback"} <= statuses, statuses
     # a filter QP whose own softened step has the filter's cost (fallback "nearest") tracks the same
     near = CondensedMPC(*args, cost="filter", soft_cost="filter")

@@ -521,7 +521,8 @@ class CondensedMPC:
         (36)'s cost over the MPC's rows, untightened; the alternatives; the softened QP with eq.
         (36)'s cost) on backends with eq. (36)'s Hessian, built on first use. The safety
         filter's stall rule (``FilterConfig.stall_refusals``): the MPC flies while the filter
-        keeps refusing."""
+        keeps refusing. A plan that keeps the MPC's rows becomes ``certify``'s backup (the last
+        one would start from a state left behind)."""
         if self.cost != "filter":
             return self.solve(z, u_prev, ybar, planes, alternatives, terminal, v_now)
         if self.tracker is None:
@@ -531,9 +532,12 @@ class CondensedMPC:
             H[:self.H_track.shape[0], :self.H_track.shape[0]] = self.H_track
             self.soft_tracker = self._factory(self.cfg.solver, H, *self._soft_args[2:])
         q, Az, lb, ub, rows, normals_list = self._step_qp(z, u_prev, ybar, planes, terminal, v_now)
-        return self._solve_chain(q, Az, lb, ub, rows, normals_list, alternatives,
-                                 backend=self.tracker, H=self.H_track,
-                                 soft=None if self.soft_cost == "tracking" else self.soft_tracker)
+        sol = self._solve_chain(q, Az, lb, ub, rows, normals_list, alternatives,
+                                backend=self.tracker, H=self.H_track,
+                                soft=None if self.soft_cost == "tracking" else self.soft_tracker)
+        if sol.status in _CERTIFIED:  # the plan flown now is the backup ``certify`` falls back on
+            self._keep_backup(u_prev, sol.dU)
+        return sol
 
     def _certify_rows(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
                       planes: Planes | list[Planes | None] | None,
