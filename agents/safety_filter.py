@@ -143,7 +143,9 @@ class FilterConfig:
     #: the stall rule counts only refusals while the vehicle closes on the current waypoint at
     #: less than this speed (m/s, the velocity's component towards the waypoint, G; null: at any):
     #: a stalled vehicle makes no progress, while a refusal on a fast approach (the guard refusing
-    #: a proposal towards a face the policy turns away from in time) is not a stall
+    #: a proposal towards a face the policy turns away from in time) is not a stall. Null: at
+    #: 0.5 m/s it changed 42 % fewer steps but failed 26 of the tuning sets' 1,100 missions against
+    #: 18 (results/safety_filter/tuning_stall_closing.md)
     stall_closing_m_s: float | None = None
 
     def validate(self) -> None:

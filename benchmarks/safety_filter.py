@@ -13,10 +13,10 @@ Two MPC baselines: the MPC alone, and the MPC after the policy's forward pass (t
 the same missions, its path and QPs unchanged, with the filtered policy's ``predict()`` on the
 observation's policy part run, untimed, before each of its steps, as in the filter's call).
 Why the second: a forward pass of the policy before each step slows the QP work after it (the
-network's weights and torch's code displace the MPC's data and code from the caches), measured
-here at 1.5x the MPC's median step with torch on one thread (not its threads); the filter's
-constraint side always runs after such a pass, so only the second baseline compares the two
-QP sides in the same machine state. Both ratios are reported.
+network's weights and torch's code displace the MPC's data and code from the caches, our
+reading; the slowdown stays with torch on one thread, so it is not torch's threads): the table's
+two MPC columns. The filter's constraint side always runs after such a pass, so only the second
+baseline compares the two QP sides in the same machine state. Both ratios are reported.
 
     python -m benchmarks.safety_filter [--missions 20] [--out results/benchmarks_safety_filter.md]
 """
