@@ -27,7 +27,8 @@ proposals (the pinned check failed, or the braking guard refused it; with ``stal
 only those below that speed; with ``stall_closing_m_s``, only those closing on the waypoint
 slower than that) since the current waypoint became the target, the MPC itself
 flies (its own step: eq. (36)'s cost over its own rows, ``CondensedMPC.track``) until the
-waypoint changes or for ``stall_takeover_steps``. Why: a policy trained without the filter
+waypoint changes or for ``stall_takeover_steps`` (with ``stall_handback_steps``, or until that
+many proposals in a row would pass the filter). Why: a policy trained without the filter
 proposes the refused action again and again beside a face (a drop, a climb into the box) and
 the filter holds it there to the time limit, where the MPC alone flies on
 (results/safety_filter/README.md).
@@ -135,6 +136,10 @@ class FilterConfig:
     stall_refusals: int = 8
     #: the stall rule's takeover at most this many control steps (then the count starts again)
     stall_takeover_steps: int = 100
+    #: the takeover ends early after this many steps in a row whose proposals the filter would
+    #: pass (the braking guard and the pinned check, asked each takeover step; 0: never early):
+    #: the policy flies again once it proposes what the filter accepts
+    stall_handback_steps: int = 0
     #: the stall rule counts only refusals at a speed below this (m/s; null: at any speed): a
     #: stalled vehicle hovers, and at speed the takeover's MPC flies from states its model
     #: predicts worst. Null: at 1 m/s it changed half the steps but failed more on the tuning
@@ -165,7 +170,8 @@ class FilterConfig:
             raise ConfigError(f"filter.regularization must be > 0, got {self.regularization!r}")
         if self.margin_m < 0:
             raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
-        for k, least in (("handover_steps", 0), ("stall_refusals", 0), ("stall_takeover_steps", 1)):
+        for k, least in (("handover_steps", 0), ("stall_refusals", 0), ("stall_takeover_steps", 1),
+                         ("stall_handback_steps", 0)):
             h = getattr(self, k)
             if isinstance(h, bool) or not isinstance(h, int) or h < least:
                 raise ConfigError(f"filter.{k} must be an integer >= {least}, got {h!r}")
@@ -237,16 +243,19 @@ class _CertifyingMPC(MPCAgent):
         self._handover: list[int] = []
         self._plan_inputs: list[tuple[np.ndarray, np.ndarray] | None] = []
         #: per env, the stall rule's: refusals since the waypoint became the target, takeover
-        #: steps left, that waypoint (m, G); ``took_over`` (n,): the rows the MPC flew this call
+        #: steps left, that waypoint (m, G), proposals in a row the filter would pass during a
+        #: takeover; ``took_over`` (n,): the rows the MPC flew this call
         self._refusals: list[int] = []
         self._takeover: list[int] = []
         self._waypoint: list[tuple[float, float, float] | None] = []
+        self._passes: list[int] = []
         self.took_over = np.zeros(0, dtype=bool)
 
     def setup(self, n: int) -> None:
         if len(self.qps) != n:
             self._handover, self._plan_inputs = [0] * n, [None] * n
             self._refusals, self._takeover, self._waypoint = [0] * n, [0] * n, [None] * n
+            self._passes = [0] * n
         super().setup(n)
 
     def reset(self, index: int | None = None) -> None:
@@ -254,6 +263,7 @@ class _CertifyingMPC(MPCAgent):
         for i in range(len(self._handover)) if index is None else [index]:
             self._handover[i], self._plan_inputs[i] = 0, None
             self._refusals[i], self._takeover[i], self._waypoint[i] = 0, 0, None
+            self._passes[i] = 0
 
     def _qp_options(self) -> dict[str, Any]:
         return {"cost": "filter", "filter_regularization": self.fcfg.regularization,
@@ -269,6 +279,11 @@ class _CertifyingMPC(MPCAgent):
                 self._waypoint[i], self._refusals[i], self._takeover[i] = w, 0, 0
             if self._takeover[i] > 0:  # the stall rule: the MPC's own step
                 self._takeover[i] -= 1
+                if self.fcfg.stall_handback_steps > 0:  # would the proposal pass? (before track:
+                    # admits shares the pinned check's backend, track keeps the backup plan)
+                    self._passes[i] = self._passes[i] + 1 if self._admits(i, qp, z, u_prev, g, o) else 0
+                    if self._passes[i] >= self.fcfg.stall_handback_steps:
+                        self._takeover[i] = 0  # this step the MPC's still; then the policy's
                 sol = qp.track(z, u_prev, g.ybar, g.planes, g.alternatives, g.terminal, o[ob.OBS_VELOCITY])
                 self.passed[i], self.took_over[i] = False, True
                 self._handover[i], self._plan_inputs[i] = 0, (u_prev, sol.dU)
@@ -297,7 +312,22 @@ class _CertifyingMPC(MPCAgent):
             self._refusals[i] += 1
             if self._refusals[i] >= stall:
                 self._refusals[i], self._takeover[i] = 0, self.fcfg.stall_takeover_steps
+                self._passes[i] = 0
         return sol
+
+    def _admits(self, i: int, qp: CondensedMPC, z: np.ndarray, u_prev: np.ndarray, g: Guidance,
+                o: np.ndarray) -> bool:
+        """Whether the filter would apply env i's proposal unchanged now: the braking guard
+        holds and the pinned check passes (``CondensedMPC.admits``), the same rows as a filtered
+        step's."""
+        u = self.targets[i]
+        shift = self._coupling(o, z.size)
+        all_ = self.fcfg.magnitude_coupling == "all"
+        if not self._guard_holds(z, u_prev, u, o, g, shift if all_ else None):
+            return False
+        return qp.admits(z, u_prev, u, g.ybar, g.planes, g.terminal, o[ob.OBS_VELOCITY], self.margin_m,
+                         self.authority, self.fcfg.vertical_ramp_n / self.mass,
+                         shift(u) if shift is not None and all_ else None, self.margin_cap_m)
 
     def _stalling(self, o: np.ndarray) -> bool:
         """Whether a refusal at observation ``o`` counts for the stall rule: below

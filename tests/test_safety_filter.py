@@ -725,6 +725,34 @@ def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
     # come while it closes on the waypoint faster than 0.5 m/s, so none counts; at 100 m/s all do
     assert _fly_push(env, {"stall_refusals": 3, "stall_closing_m_s": 0.5})[2]["filter_takeover_steps"] == 0
     assert _fly_push(env, {"stall_refusals": 3, "stall_closing_m_s": 100.0})[2]["filter_takeover_steps"] == 100
+    # the hand-back: the takeover ends once 3 proposals in a row would pass; the push, handed back,
+    # overshoots again (never: as without)
+    inside, reached, d = _fly_push(env, {"stall_refusals": 3, "stall_handback_steps": 3})
+    assert inside == 0 and not reached and 3 <= d["filter_takeover_steps"] < 100
+    assert _fly_push(env, {"stall_refusals": 3, "stall_handback_steps": 1000})[2]["filter_takeover_steps"] == 100
+
+
+def test_admits_is_certifys_pinned_check_alone():
+    """``CondensedMPC.admits``: whether ``certify`` would pass the proposal, on states near and far
+    from a plane, with the tube (the stall rule's hand-back asks it during a takeover)."""
+    cfg = MPCConfig(horizon=10, solver="daqp", avoidance="predictive")
+    args = (cfg, 0.1, 1.0, 9.81, np.full(3, -50.0), np.full(3, 50.0), np.array([-1.0, -1, 2]), np.array([1.0, 1, 20]))
+    ask, cert = CondensedMPC(*args, cost="filter"), CondensedMPC(*args, cost="filter")
+    rng = np.random.default_rng(11)
+    N, seen = ask.N, set()
+    for k in range(60):
+        y, v = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3)
+        v[0] = -abs(v[0]) - 0.5
+        c = y[0] - rng.uniform(0.1, 2.0)
+        u_prev = np.array([0.0, 0.0, 5.0])
+        z = np.r_[v * 0.1, u_prev * 0.1, y]
+        planes = (np.tile([1.0, 0.0, 0.0], (N, 1)), np.full(N, c))
+        ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))
+        u = u_prev + rng.uniform(-2, 2, 3)
+        got = ask.admits(z, u_prev, u, ybar, planes, margin_m=0.05)
+        assert got == cert.certify(z, u_prev, u, ybar, planes, margin_m=0.05)[1], k
+        seen.add(got)
+    assert seen == {True, False}
 
 
 def test_track_on_a_filter_qp_solves_the_mpcs_own_qp():

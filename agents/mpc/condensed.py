@@ -512,6 +512,28 @@ class CondensedMPC:
         sol.solve_time_s += t
         return sol, False
 
+    def admits(self, z: np.ndarray, u_prev: np.ndarray, u_target: np.ndarray, ybar: np.ndarray,
+               planes: Planes | list[Planes | None] | None,
+               terminal: Terminal | list[Terminal | None] | None = None,
+               v_now: np.ndarray | None = None, margin_m: float = 0.0, authority: float = 1.0,
+               ramp_m_s2: float = 0.0, z_shift: np.ndarray | None = None,
+               margin_cap_m: float = math.inf) -> bool:
+        """Whether ``certify`` would pass ``u_target`` (3,) (m/s^2): its pinned check alone, no
+        other QP, no plan kept (``z_shift``: the coupling's shift of z for the proposal, or None).
+        The safety filter's stall rule asks it during a takeover, whose steps the MPC flies."""
+        if self.cost != "filter":
+            raise ValueError("admits() needs a QP built with cost='filter'")
+        d = np.asarray(u_target, dtype=float) - u_prev
+        _, _, _, _, _, _, rows, _, _, q, pinned = self._certify_rows(
+            z if z_shift is None else z + z_shift, u_prev, ybar, planes, terminal, v_now, margin_m,
+            authority, margin_cap_m, d)
+        if pinned is None:
+            return False
+        lb_p, ub_p = pinned
+        if ramp_m_s2 > 0:
+            self._ramp(lb_p, ub_p, float(ub_p[self._inp0 + 2]), ramp_m_s2, 0)
+        return self._guarded(self.hard, q, lb_p, ub_p, rows).x is not None
+
     def track(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
               planes: Planes | list[Planes | None] | None,
               alternatives: list[Planes] | Callable[[], list[Planes]] | None = None,

@@ -13,6 +13,7 @@ and training with the filter in the loop against training without it: ``training
     python -m experiments.studies.safety_filter --grid stall  # the same and paper-like: tuning_stall.md
     python -m experiments.studies.safety_filter --grid stall_speed  # the same: tuning_stall_speed.md
     python -m experiments.studies.safety_filter --grid stall_closing  # the same: tuning_stall_closing.md
+    python -m experiments.studies.safety_filter --grid stall_handback  # the same: tuning_stall_handback.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -59,7 +60,8 @@ waypoint changes or for ``stall_takeover_steps``) on the same three sets and on
 refusals below 1 m/s only (``stall_speed_m_s``), its PPO and MPC rows left to ``tuning_stall.md``;
 ``stall_closing``, the same way, against refusals counted only while closing on the waypoint below
 0.5 m/s (``stall_closing_m_s``: a fast approach the guard refuses is not a stall) and against a
-30-step (3 s) takeover.
+30-step (3 s) takeover; ``stall_handback``, the same way, against a takeover that ends once 5
+proposals in a row would pass the filter (``stall_handback_steps``).
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -150,7 +152,8 @@ GRIDS["tube_cap"] = ("the tube's cap, on hard courses and one box", [
         ("tube capped at 0.5 m", {"margin_cap_m": 0.5}))])
 #: the defaults tuning_tube_cap.md left, pinned in the grids flown after it
 AFTER_CAP: dict = {**AFTER_FINAL, "handover_steps": 5, "guard_braking_fraction": 0.5, "stall_refusals": 0,
-                   "stall_takeover_steps": 100, "stall_speed_m_s": None, "stall_closing_m_s": None}
+                   "stall_takeover_steps": 100, "stall_speed_m_s": None, "stall_closing_m_s": None,
+                   "stall_handback_steps": 0}
 GRIDS["stall"] = ("stall rule, on hard courses, one box and paper-like missions", [
     (lab, {**AFTER_CAP, **opts}) for lab, opts in (
         ("the defaults (no stall rule)", {}),
@@ -167,8 +170,14 @@ GRIDS["stall_closing"] = ("stall rule while not closing on the waypoint, and a s
         ("the defaults (the stall rule after 8 refusals, a 100-step takeover)", {}),
         ("the stall rule after 8 refusals closing below 0.5 m/s", {"stall_closing_m_s": 0.5}),
         ("the stall rule with a 30-step takeover", {"stall_takeover_steps": 30}))])
+GRIDS["stall_handback"] = ("stall rule's takeover handed back once the policy's proposals pass, on hard "
+                           "courses, one box and paper-like missions", [
+    (lab, {**AFTER_STALL, **opts}) for lab, opts in (
+        ("the defaults (the takeover for 100 steps or until the waypoint changes)", {}),
+        ("the takeover handed back after 5 proposals in a row the filter would pass",
+         {"stall_handback_steps": 5}))])
 #: grids flown on another grid's sets, whose PPO and MPC rows are in that grid's file
-BASELINES_IN: dict[str, str] = {"stall_speed": "stall", "stall_closing": "stall"}
+BASELINES_IN: dict[str, str] = {"stall_speed": "stall", "stall_closing": "stall", "stall_handback": "stall"}
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
 COURSE_POLICY = "results/courses/ppo_rl4"
@@ -180,7 +189,7 @@ GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
     "final": COURSES_AND_ONE_BOX, "intersample": COURSES_AND_ONE_BOX, "tube_cap": COURSES_AND_ONE_BOX,
     "stall": ((*COURSES_AND_ONE_BOX[0], (PAPER_LIKE, "paper-like set (400)")), "results/ppo"),
 }
-GRID_SETS["stall_speed"] = GRID_SETS["stall_closing"] = GRID_SETS["stall"]
+GRID_SETS["stall_speed"] = GRID_SETS["stall_closing"] = GRID_SETS["stall_handback"] = GRID_SETS["stall"]
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
     (f"margin {m} m, fallback {f}, every obstacle at every step",
