@@ -138,7 +138,9 @@ class FilterConfig:
     stall_takeover_steps: int = 100
     #: the takeover ends early after this many steps in a row whose proposals the filter would
     #: pass (the braking guard and the pinned check, asked each takeover step; 0: never early):
-    #: the policy flies again once it proposes what the filter accepts
+    #: the policy flies again once it proposes what the filter accepts. 0: at 5 it changed half
+    #: the steps but failed 33 of the tuning sets' 1,100 missions against 18 and collided in 9
+    #: against 6 (results/safety_filter/tuning_stall_handback.md)
     stall_handback_steps: int = 0
     #: the stall rule counts only refusals at a speed below this (m/s; null: at any speed): a
     #: stalled vehicle hovers, and at speed the takeover's MPC flies from states its model
