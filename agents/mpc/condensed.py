@@ -485,10 +485,7 @@ class CondensedMPC:
             z_t, u_prev, ybar, planes, terminal, v_now, margin_m, authority, margin_cap_m, d)
         iters, t = 0, 0.0
         if pinned is not None:  # d inside u_0's rows: the pinned check
-            lb_p, ub_p = pinned
-            if ramp_m_s2 > 0:  # step k within k ramps of the pinned first input
-                self._ramp(lb_p, ub_p, float(ub_p[self._inp0 + 2]), ramp_m_s2, 0)
-            res = self._guarded(self.hard, q, lb_p, ub_p, rows)
+            res = self._pinned(q, pinned, rows, ramp_m_s2)
             if res.x is not None:
                 dU = res.x.copy()
                 dU[:3] = d  # pinned: the solver's value up to its tolerance; the input itself
@@ -527,12 +524,16 @@ class CondensedMPC:
         _, _, _, _, _, _, rows, _, _, q, pinned = self._certify_rows(
             z if z_shift is None else z + z_shift, u_prev, ybar, planes, terminal, v_now, margin_m,
             authority, margin_cap_m, d)
-        if pinned is None:
-            return False
+        return pinned is not None and self._pinned(q, pinned, rows, ramp_m_s2).x is not None
+
+    def _pinned(self, q: np.ndarray, pinned: tuple[np.ndarray, np.ndarray], rows: np.ndarray,
+                ramp_m_s2: float) -> QPResult:
+        """The pinned check's solve: bounds ``pinned`` (lb_p, ub_p, ``_certify_rows``), with step k
+        within k ramps of the pinned first input when ``ramp_m_s2`` > 0."""
         lb_p, ub_p = pinned
         if ramp_m_s2 > 0:
             self._ramp(lb_p, ub_p, float(ub_p[self._inp0 + 2]), ramp_m_s2, 0)
-        return self._guarded(self.hard, q, lb_p, ub_p, rows).x is not None
+        return self._guarded(self.hard, q, lb_p, ub_p, rows)
 
     def track(self, z: np.ndarray, u_prev: np.ndarray, ybar: np.ndarray,
               planes: Planes | list[Planes | None] | None,
