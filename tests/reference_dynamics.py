@@ -4,7 +4,8 @@ Same model and scheme as ``wpmpc_gym.dynamics`` (its docstring), written indepen
 rotation matrices instead of the kernel's expanded quaternion algebra, scipy's rotations for the
 attitude command and its error, ``numpy.linalg.solve`` for the mixer, one generic RK4 over the
 13 rigid-body states, the rotor speeds from the motor lag's exact solution at each stage time.
-Slow (tens of microseconds a physics step) and meant to be.
+Slow (about a millisecond a physics step) and meant to be; only ``np.cross`` and ``np.r_``, whose
+argument handling took half of that on 3-vectors, are written out (``cross``, ``np.concatenate``).
 """
 
 from __future__ import annotations
@@ -25,10 +26,15 @@ def rotation(q: np.ndarray) -> np.ndarray:
                      [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def quat_mult(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     aw, av = a[0], a[1:]
     bw, bv = b[0], b[1:]
-    return np.r_[aw * bw - av @ bv, aw * bv + bw * av + np.cross(av, bv)]
+    return np.concatenate(([aw * bw - av @ bv], aw * bv + bw * av + cross(av, bv)))
 
 
 class ReferenceVehicle:
@@ -52,9 +58,9 @@ class ReferenceVehicle:
     def rotor_commands(self, state: np.ndarray, f_bar: np.ndarray) -> np.ndarray:
         """Inner loop: thrust vector f_bar (G, N) -> attitude command -> saturated PD -> mixer."""
         b3 = f_bar / np.linalg.norm(f_bar)
-        b2 = np.cross(b3, [1.0, 0.0, 0.0])
+        b2 = cross(b3, np.array([1.0, 0.0, 0.0]))
         b2 /= np.linalg.norm(b2)
-        Rd = np.column_stack([np.cross(b2, b3), b2, b3])  # yaw 0
+        Rd = np.column_stack([cross(b2, b3), b2, b3])  # yaw 0
         w, x, y, z = state[6:10]
         q = Rotation.from_quat([x, y, z, w])
         err = (Rotation.from_matrix(Rd).inv() * q).as_quat()  # [x, y, z, w]
@@ -62,7 +68,7 @@ class ReferenceVehicle:
         if np.linalg.norm(e) > self.e_max:
             e *= self.e_max / np.linalg.norm(e)
         torque = self.J @ (-self.kp * e - self.kd * state[10:13])
-        f_rot = np.linalg.solve(self.M, np.r_[np.linalg.norm(f_bar), torque])
+        f_rot = np.linalg.solve(self.M, np.concatenate(([np.linalg.norm(f_bar)], torque)))
         return np.minimum(np.sqrt(np.maximum(f_rot, 0.0) / self.kf), self.w_max)
 
     def derivative(self, y: np.ndarray, w_rot: np.ndarray, f_d: np.ndarray) -> np.ndarray:
@@ -70,9 +76,9 @@ class ReferenceVehicle:
         T, *torque = self.wrench(w_rot)
         q, w_b = y[6:10], y[10:13]
         acc = (rotation(q) @ np.array([0.0, 0.0, T]) + f_d) / self.m - np.array([0.0, 0.0, self.g])
-        q_dot = 0.5 * quat_mult(q, np.r_[0.0, w_b])
-        w_dot = np.linalg.solve(self.J, np.asarray(torque) - np.cross(w_b, self.J @ w_b))
-        return np.r_[y[3:6], acc, q_dot, w_dot]
+        q_dot = 0.5 * quat_mult(q, np.concatenate(([0.0], w_b)))
+        w_dot = np.linalg.solve(self.J, np.asarray(torque) - cross(w_b, self.J @ w_b))
+        return np.concatenate((y[3:6], acc, q_dot, w_dot))
 
     def step(self, state: np.ndarray, w_cmd: np.ndarray, f_d: np.ndarray, dt: float) -> np.ndarray:
         """One physics step under held rotor commands w_cmd (capped to [0, w_max])."""
@@ -89,7 +95,7 @@ class ReferenceVehicle:
         k4 = self.derivative(y + dt * k3, rotors(dt), f_d)
         y = y + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         y[6:10] /= np.linalg.norm(y[6:10])
-        return np.r_[y, rotors(dt)]
+        return np.concatenate((y, rotors(dt)))
 
     def closed_loop_step(self, state: np.ndarray, f_bar: np.ndarray, f_d: np.ndarray,
                          dt: float) -> np.ndarray:
