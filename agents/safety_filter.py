@@ -154,6 +154,10 @@ class FilterConfig:
     #: 0.5 m/s it changed 42 % fewer steps but failed 26 of the tuning sets' 1,100 missions against
     #: 18 (results/safety_filter/tuning_stall_closing.md)
     stall_closing_m_s: float | None = None
+    #: the stall rule acts after the last waypoint was reached as well (the hold: the waypoint no
+    #: longer changes, so a takeover runs its full length there); false: off once it is reached,
+    #: a takeover running then ends (nothing left to stall on)
+    stall_in_hold: bool = True
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -183,6 +187,8 @@ class FilterConfig:
             raise ConfigError(f"filter.vertical_ramp_n must be >= 0 N (0: no limit), got {self.vertical_ramp_n!r}")
         if not 0 < self.authority <= 1:
             raise ConfigError(f"filter.authority must be in (0, 1], got {self.authority!r}")
+        if not isinstance(self.stall_in_hold, (bool, np.bool_)):
+            raise ConfigError(f"filter.stall_in_hold must be true or false, got {self.stall_in_hold!r}")
         if not isinstance(self.intersample_margin, (bool, np.bool_)):
             raise ConfigError(f"filter.intersample_margin must be true or false, got {self.intersample_margin!r}")
         if self.magnitude_coupling is False:  # YAML reads an unquoted `off` as false
@@ -274,6 +280,8 @@ class _CertifyingMPC(MPCAgent):
     def _solve(self, i: int, qp: CondensedMPC, z: np.ndarray, u_prev: np.ndarray, g: Guidance,
                o: np.ndarray) -> Any:
         stall = self.fcfg.stall_refusals
+        if stall > 0 and not self.fcfg.stall_in_hold and bool(o[ob.OBS_LAST_REACHED]):
+            stall = self._takeover[i] = self._refusals[i] = 0  # the mission's waypoints are reached
         if stall > 0:
             j = ob.OBS_WAYPOINT.start  # three floats: np.array_equal costs more than the rule
             w = (float(o[j]), float(o[j + 1]), float(o[j + 2]))

@@ -382,6 +382,7 @@ def test_filter_specs_and_configs_are_checked():
                      ({"stall_takeover_steps": 0}, "stall_takeover_steps"),
                      ({"stall_speed_m_s": 0}, "stall_speed_m_s"),
                      ({"stall_closing_m_s": -1.0}, "stall_closing_m_s"),
+                     ({"stall_in_hold": "no"}, "stall_in_hold"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
                      ({"magnitude_coupling": True}, "magnitude_coupling"),
                      ({"fallback_slack_weight": 0}, "fallback_slack_weight"),
@@ -730,6 +731,9 @@ def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
     inside, reached, d = _fly_push(env, {"stall_refusals": 3, "stall_handback_steps": 3})
     assert inside == 0 and not reached and 3 <= d["filter_takeover_steps"] < 100
     assert _fly_push(env, {"stall_refusals": 3, "stall_handback_steps": 1000})[2]["filter_takeover_steps"] == 100
+    # off once the last waypoint is reached: the takeover that reached it ends there
+    inside, reached, d = _fly_push(env, {"stall_refusals": 3, "stall_in_hold": False})
+    assert inside == 0 and reached and 0 < d["filter_takeover_steps"] < 100
 
 
 def test_admits_is_certifys_pinned_check_alone():

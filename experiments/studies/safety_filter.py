@@ -14,6 +14,7 @@ and training with the filter in the loop against training without it: ``training
     python -m experiments.studies.safety_filter --grid stall_speed  # the same: tuning_stall_speed.md
     python -m experiments.studies.safety_filter --grid stall_closing  # the same: tuning_stall_closing.md
     python -m experiments.studies.safety_filter --grid stall_handback  # the same: tuning_stall_handback.md
+    python -m experiments.studies.safety_filter --grid stall_hold  # the same: tuning_stall_hold.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -61,7 +62,9 @@ refusals below 1 m/s only (``stall_speed_m_s``), its PPO and MPC rows left to ``
 ``stall_closing``, the same way, against refusals counted only while closing on the waypoint below
 0.5 m/s (``stall_closing_m_s``: a fast approach the guard refuses is not a stall) and against a
 30-step (3 s) takeover; ``stall_handback``, the same way, against a takeover that ends once 5
-proposals in a row would pass the filter (``stall_handback_steps``).
+proposals in a row would pass the filter (``stall_handback_steps``); ``stall_hold``, the rule off
+once the last waypoint is reached (``stall_in_hold``), alone (the default's rows are those two
+files', which repeat each other to the digit).
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
@@ -153,7 +156,7 @@ GRIDS["tube_cap"] = ("the tube's cap, on hard courses and one box", [
 #: the defaults tuning_tube_cap.md left, pinned in the grids flown after it
 AFTER_CAP: dict = {**AFTER_FINAL, "handover_steps": 5, "guard_braking_fraction": 0.5, "stall_refusals": 0,
                    "stall_takeover_steps": 100, "stall_speed_m_s": None, "stall_closing_m_s": None,
-                   "stall_handback_steps": 0}
+                   "stall_handback_steps": 0, "stall_in_hold": True}
 GRIDS["stall"] = ("stall rule, on hard courses, one box and paper-like missions", [
     (lab, {**AFTER_CAP, **opts}) for lab, opts in (
         ("the defaults (no stall rule)", {}),
@@ -176,8 +179,14 @@ GRIDS["stall_handback"] = ("stall rule's takeover handed back once the policy's 
         ("the defaults (the takeover for 100 steps or until the waypoint changes)", {}),
         ("the takeover handed back after 5 proposals in a row the filter would pass",
          {"stall_handback_steps": 5}))])
+# the default's rows: tuning_stall_closing.md and tuning_stall_handback.md (flown twice, to the digit)
+GRIDS["stall_hold"] = ("stall rule off once the last waypoint is reached, on hard courses, one box and "
+                       "paper-like missions", [
+    (lab, {**AFTER_STALL, **opts}) for lab, opts in (
+        ("the stall rule off once the last waypoint is reached", {"stall_in_hold": False}),)])
 #: grids flown on another grid's sets, whose PPO and MPC rows are in that grid's file
-BASELINES_IN: dict[str, str] = {"stall_speed": "stall", "stall_closing": "stall", "stall_handback": "stall"}
+BASELINES_IN: dict[str, str] = {"stall_speed": "stall", "stall_closing": "stall", "stall_handback": "stall",
+                                "stall_hold": "stall"}
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
 COURSE_POLICY = "results/courses/ppo_rl4"
@@ -189,7 +198,8 @@ GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
     "final": COURSES_AND_ONE_BOX, "intersample": COURSES_AND_ONE_BOX, "tube_cap": COURSES_AND_ONE_BOX,
     "stall": ((*COURSES_AND_ONE_BOX[0], (PAPER_LIKE, "paper-like set (400)")), "results/ppo"),
 }
-GRID_SETS["stall_speed"] = GRID_SETS["stall_closing"] = GRID_SETS["stall_handback"] = GRID_SETS["stall"]
+for _name in ("stall_speed", "stall_closing", "stall_handback", "stall_hold"):
+    GRID_SETS[_name] = GRID_SETS["stall"]
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
     (f"margin {m} m, fallback {f}, every obstacle at every step",
