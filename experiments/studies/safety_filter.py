@@ -179,11 +179,13 @@ GRIDS["stall_handback"] = ("stall rule's takeover handed back once the policy's 
         ("the defaults (the takeover for 100 steps or until the waypoint changes)", {}),
         ("the takeover handed back after 5 proposals in a row the filter would pass",
          {"stall_handback_steps": 5}))])
-# the default's rows: tuning_stall_closing.md and tuning_stall_handback.md (flown twice, to the digit)
 GRIDS["stall_hold"] = ("stall rule off once the last waypoint is reached, on hard courses, one box and "
                        "paper-like missions", [
     (lab, {**AFTER_STALL, **opts}) for lab, opts in (
         ("the stall rule off once the last waypoint is reached", {"stall_in_hold": False}),)])
+#: grids whose default (``AFTER_STALL``) is not flown again: its rows and rule key are read from that
+#: grid's file (tuning_stall_closing.md and tuning_stall_handback.md repeat them to the digit)
+DEFAULT_IN: dict[str, str] = {"stall_hold": "stall_closing"}
 #: grids flown on another grid's sets, whose PPO and MPC rows are in that grid's file
 BASELINES_IN: dict[str, str] = {"stall_speed": "stall", "stall_closing": "stall", "stall_handback": "stall",
                                 "stall_hold": "stall"}
@@ -287,6 +289,19 @@ def _sets_word(n: int) -> str:
     return "the set" if n == 1 else ("both sets" if n == 2 else f"all {n} sets")
 
 
+def _default_rows(path: Path) -> tuple[list[str], tuple[int, int, int], str]:
+    """A grid file's rows of "the defaults" (per set), their rule key and label (``DEFAULT_IN``)."""
+    if not path.is_file():
+        raise SystemExit(f"{path} is missing: fly its grid first (it holds the defaults' rows)")
+    lines = path.read_text().splitlines()
+    rows = [ln for ln in lines if ln.startswith("| PPO under the filter: the defaults")]
+    keys = [ln for ln in lines if ln.startswith("| the defaults")]
+    if not rows or len(keys) != 1:
+        raise SystemExit(f"{path} holds no rows of the defaults")
+    cells = [c.strip() for c in keys[0].strip("|").split("|")]
+    return rows, (int(cells[1]), int(cells[2]), int(cells[3])), cells[0]
+
+
 def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
     """A later grid on the tuning set and the stress set (module docstring): ``tuning_<name>.md``."""
     from wpmpc_gym.files import write_atomic
@@ -300,6 +315,9 @@ def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
     # a grid on another grid's sets and agents leaves their rows alone there (BASELINES_IN)
     rows, scored = fly_grid(sets, run, seed, variants, workers, compute=False,
                             baselines=name not in BASELINES_IN)
+    if name in DEFAULT_IN:  # the default's rows and key from the grid that flew it
+        rows_d, key_d, label_d = _default_rows(out / f"tuning_{DEFAULT_IN[name]}.md")
+        rows, scored = rows_d + rows, [(key_d, label_d, dict(AFTER_STALL)), *scored]
     best, default_note = chosen(scored)
     n_missions = sum(len(scenario_set(path).scenarios) for path, *_ in sets)
     if sets == ONE_BOX_SETS:
@@ -315,6 +333,8 @@ def later_grid(name: str, out: Path, run: str, seed: int, workers: int) -> int:
              "`benchmarks/safety_filter.py`).", "",
              *([f"PPO and the predictive MPC alone on these sets: `tuning_{BASELINES_IN[name]}.md`.", ""]
                if name in BASELINES_IN else []),
+             *([f"The defaults' rows are read from `tuning_{DEFAULT_IN[name]}.md` (not flown again).", ""]
+               if name in DEFAULT_IN else []),
              "| agent | missions | success [%] | collided [%] | steps changed [%] | no certified plan / 1,000 "
              "|", "|---|---|---|---|---|---|", *rows, "",
              f"Chosen by the rule over {_sets_word(len(sets))} (fewest collided, "
