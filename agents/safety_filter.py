@@ -156,7 +156,9 @@ class FilterConfig:
     stall_closing_m_s: float | None = None
     #: the stall rule acts after the last waypoint was reached as well (the hold: the waypoint no
     #: longer changes, so a takeover runs its full length there); false: off once it is reached,
-    #: a takeover running then ends (nothing left to stall on)
+    #: a takeover running then ends (nothing left to stall on). True: false changed 27 % fewer
+    #: steps but collided and failed in one more of the tuning sets' 1,100 missions (7 / 19
+    #: against 6 / 18, results/safety_filter/tuning_stall_hold.md)
     stall_in_hold: bool = True
 
     def validate(self) -> None:
