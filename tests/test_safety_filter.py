@@ -799,3 +799,22 @@ def test_track_on_a_filter_qp_solves_the_mpcs_own_qp():
         ybar = np.tile(y + np.array([-3.0, 0, 0]), (N, 1))
         a, b = track.solve(z, u_prev, ybar, planes), near.track(z, u_prev, ybar, planes)
         assert a.status == b.status and np.allclose(a.dU, b.dU, atol=1e-9, rtol=0), k
+
+
+def test_a_grid_reads_the_defaults_rows_from_the_grid_that_flew_them(tmp_path):
+    """``DEFAULT_IN``: the shipped ``tuning_stall_closing.md`` gives the defaults' per-set rows and
+    rule key, which the rule then ranks with the grid's own variants; a missing or foreign file
+    is an error that names it."""
+    from experiments.studies.safety_filter import AFTER_STALL, DEFAULT_IN, _default_rows, chosen
+
+    src = Path(__file__).resolve().parents[1] / "results/safety_filter" / f"tuning_{DEFAULT_IN['stall_hold']}.md"
+    rows, key, label = _default_rows(src)
+    assert len(rows) == 4 and all(r.startswith("| PPO under the filter: the defaults") for r in rows)
+    assert label.startswith("the defaults") and all(isinstance(k, int) for k in key)
+    worse = ((key[0] + 1, key[1], key[2] - 1), "a variant", {"stall_in_hold": False})
+    assert chosen([(key, label, dict(AFTER_STALL)), worse])[0][1] == label  # fewer collided wins
+    with pytest.raises(SystemExit, match="missing"):
+        _default_rows(tmp_path / "tuning_none.md")
+    (tmp_path / "other.md").write_text("| variant | collided |\n")
+    with pytest.raises(SystemExit, match="no rows of the defaults"):
+        _default_rows(tmp_path / "other.md")
