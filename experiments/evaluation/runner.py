@@ -505,8 +505,19 @@ def _run_workers(base: Path | None, chunks: list, agent: tuple, workers: int,
         pool.shutdown(wait=False, cancel_futures=True)
         for p in procs:
             p.terminate()
-        for p in procs:
-            p.join(5)
+        # the chunks still queued for the dead workers: the pool's feeder thread can block for
+        # ever writing them into a full pipe nobody reads, its manager thread joining it, and
+        # the interpreter's exit joining that (the evaluation written, the process never ended:
+        # once in CI). Closing the read end makes those writes fail at once, as CPython does
+        # for a broken pool (gh-94777), not for a shut-down one
+        queue = getattr(pool, "_call_queue", None)
+        if queue is not None:
+            queue._reader.close()
+        for p in procs:  # a worker that outlives SIGTERM would hold the exit's join of children
+            p.join(2)
+            if p.is_alive():
+                p.kill()
+                p.join(1)
         raise
     pool.shutdown(wait=True)
 
