@@ -66,5 +66,26 @@ def interruptible(name: str) -> Callable[[Callable[..., int]], Callable[..., int
     return wrap
 
 
+def exit_soon_if_interrupted(code: int, after_s: float = 3.0) -> None:
+    """A command's script entry, after an interrupted run (``INTERRUPTED``): the process ends
+    through the interpreter's exit as usual, but at the latest ``after_s`` later (a daemon thread,
+    ``os._exit``, the streams flushed). Why: in CI the interrupted evaluation had written its run
+    and its one line and then never exited (twice, in fresh clones inside the whole suite; not
+    alone, not reproduced): the exit's hooks join the worker pool's threads and processes.
+    Everything the command keeps is written before ``main`` returns."""
+    if code != INTERRUPTED:
+        return
+    import os
+    import time
+
+    def stop() -> None:
+        time.sleep(after_s)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+
+    threading.Thread(target=stop, name="exit-soon", daemon=True).start()
+
+
 def _terminate_as_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt("SIGTERM")
