@@ -21,6 +21,7 @@ import argparse
 import math
 import sys
 from pathlib import Path
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -82,10 +83,10 @@ def write_video(frames: list[np.ndarray], path: str | Path, fps: int = 10) -> Pa
     if p.suffix == ".gif":
         small = [np.asarray(Image.fromarray(f).resize((f.shape[1] // 2, f.shape[0] // 2), Image.Resampling.BILINEAR))
                  for f in frames[::2]]
-        imageio.mimsave(p, small,  # type: ignore[arg-type]
-                         duration=2000.0 / fps, loop=0)
+        imageio.mimsave(p, cast(Any, small),  # cast: imageio's stubs name the frame type differently by release
+                        duration=2000.0 / fps, loop=0)
     else:
-        imageio.mimsave(p, frames, fps=fps,  # type: ignore[arg-type]
+        imageio.mimsave(p, cast(Any, frames), fps=fps,
                         codec="libx264", quality=6, macro_block_size=16)
     return p
 
