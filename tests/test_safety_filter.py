@@ -818,3 +818,102 @@ def test_a_grid_reads_the_defaults_rows_from_the_grid_that_flew_them(tmp_path):
     (tmp_path / "other.md").write_text("| variant | collided |\n")
     with pytest.raises(SystemExit, match="no rows of the defaults"):
         _default_rows(tmp_path / "other.md")
+
+
+def test_the_filter_penalty_charges_each_step_the_squared_change_of_its_action():
+    from experiments.training.filtered import FilteredVecEnv
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    kw = {k: v for k, v in BLOCKED.items() if k != "dtype"}
+
+    def make(penalty):
+        env = FilteredVecEnv(WaypointQuadSB3VecEnv(2, observation="rl", normalize_actions=True,
+                                                   append_paper_observation=True, **kw), penalty=penalty)
+        env.seed(3)
+        env.reset()
+        return env
+
+    plain, charged = make(0.0), make(0.7)
+    seen_changed = seen_passed = 0
+    for k in range(40):  # full +x thrust, then hover: straight at the box, the filter refuses
+        act = np.tile([1.0, 0.0, 0.0] if k < 30 else [0.0, 0.0, 0.0], (2, 1)).astype(np.float32)
+        _, r0, _, i0 = plain.step(act)
+        _, r1, _, i1 = charged.step(act)
+        for a, b in zip(i0, i1):
+            assert np.array_equal(a["filtered_action"], b["filtered_action"])  # the same flight
+        change = np.array([((b["filtered_action"] - act[j]) ** 2).sum() for j, b in enumerate(i1)])
+        assert np.allclose(r0 - r1, 0.7 * change, rtol=1e-5, atol=1e-5)
+        changed = np.array([b["filter_intervened"] for b in i1])
+        assert np.all(change[~changed] == 0.0)
+        seen_changed += int(changed.sum())
+        seen_passed += int((~changed).sum())
+    assert seen_changed > 0 and seen_passed > 0
+
+
+def test_validation_under_the_filter_keeps_a_blind_policy_out_of_the_box_and_counts_its_changes():
+    from experiments.training.train import validate_policy
+    from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
+
+    kw = {k: v for k, v in BLOCKED.items() if k != "dtype"}
+
+    class Blind:  # full +x thrust: into the box on BLOCKED's leg
+        def predict(self, obs, deterministic=True):
+            return np.tile([1.0, 0.0, 0.0], (len(obs), 1)).astype(np.float32), None
+
+    def make_env(n, **extra):
+        return WaypointQuadSB3VecEnv(n, observation="rl", normalize_actions=True, **{**kw, **extra})
+
+    alone = validate_policy(Blind(), None, make_env, 0, 2)
+    under = validate_policy(Blind(), None, make_env, 0, 2, safety_filter={})
+    assert alone["collided"] == 1.0 and "changed" not in alone
+    assert under["collided"] == 0.0 and 0.0 < under["changed"] <= 1.0
+
+
+def test_a_run_started_from_a_trained_run_holds_its_policy_and_normalization():
+    import pickle
+
+    from stable_baselines3 import PPO
+
+    from experiments.training.options import TrainingOptions
+    from experiments.training.train import _training_env, start_from
+    from wpmpc_gym.config import env_config
+
+    env_kw = dict(random_mission=True, observation="rl", normalize_actions=True, dtype="float32")
+    norm = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, "clip_reward": 1000.0}
+    arch = {"net_arch": {"pi": [64, 64], "vf": [128, 128]}}
+
+    def new(arch=arch, n=norm, **over):
+        venv = _training_env("paper", False, {**env_kw, **over}, 2, 0, n, 0.995)
+        return PPO("MlpPolicy", venv, n_steps=8, batch_size=8, seed=0, device="cpu", policy_kwargs=arch), venv
+
+    model, venv = new()
+    rec = start_from(model, venv, "results/ppo/seed3", "PPO", env_config("paper", **env_kw))
+    assert rec["run"] == "results/ppo/seed3" and rec["env_steps"] > 0
+    src = PPO.load("results/ppo/seed3/model.zip", device="cpu")
+    for k, v in src.policy.state_dict().items():
+        assert np.array_equal(model.policy.state_dict()[k].numpy(), v.numpy()), k
+    with open("results/ppo/seed3/vecnormalize.pkl", "rb") as fh:
+        saved = pickle.load(fh)
+    assert np.array_equal(venv.obs_rms.mean, saved.obs_rms.mean) and venv.ret_rms.var == saved.ret_rms.var
+    with pytest.raises(ConfigError, match="network"):
+        m2, v2 = new(arch={"net_arch": {"pi": [32, 32], "vf": [128, 128]}})
+        start_from(m2, v2, "results/ppo/seed3", "PPO", env_config("paper", **env_kw))
+    with pytest.raises(ConfigError, match="VecNormalize"):
+        m3, v3 = new(n=None)
+        start_from(m3, v3, "results/ppo/seed3", "PPO", env_config("paper", **env_kw))
+    with pytest.raises(ConfigError, match="SAC run"):
+        start_from(model, venv, "results/sac/seed0", "PPO", env_config("paper", **env_kw))
+    with pytest.raises(ConfigError, match="observation layout 'rl@4' is not this run's 'rl@3'"):
+        start_from(model, venv, "results/courses/ppo_rl4/seed0", "PPO", env_config("paper", **env_kw))
+    with pytest.raises(ConfigError, match="'rl@3' is not this run's 'rl@4'"):  # 8 observed obstacles
+        m4, v4 = new(observed_obstacles=8)
+        start_from(m4, v4, "results/ppo/seed3", "PPO", env_config("paper", **env_kw, observed_obstacles=8))
+    with pytest.raises(ConfigError, match="not a run folder"):
+        start_from(model, venv, "results/ppo", "PPO", env_config("paper", **env_kw))
+    for bad, msg in (({"filter_penalty": 0.5}, "needs wpmpc.safety_filter"),
+                     ({"safety_filter": {}, "filter_penalty": -1}, "filter_penalty must be >= 0"),
+                     ({"validate_filtered": True}, "needs wpmpc.safety_filter"),
+                     ({"safety_filter": {}, "validate_filtered": "yes"}, "validate_filtered"),
+                     ({"init_from": 3}, "init_from must be a run folder")):
+        with pytest.raises(ConfigError, match=msg):
+            TrainingOptions.from_dict(bad, "t")

@@ -178,7 +178,9 @@ class Validation(BaseCallback):
                                      self.curriculum.stage, "last" if final else "", _policy_std(model)])
         print(f"[{self.tr.algorithm} seed {self.tr.seed}] {self.num_timesteps:>10d} steps {wall:6.1f} min  "
               f"validation success {res['success']:.3f} collided {res['collided']:.3f} "
-              f"return {res['return']:.1f}", flush=True)
+              f"return {res['return']:.1f}"
+              + (f" filter changed {100 * res['changed']:.2f} % of steps" if "changed" in res else ""),
+              flush=True)
         if self.first_97 is None and res["success"] >= 0.97:
             self.first_97 = {"env_steps": int(self.num_timesteps), "wall_min": round(wall, 2)}
         if res["success"] >= self.best:

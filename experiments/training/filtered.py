@@ -38,10 +38,13 @@ class FilteredVecEnv(VecEnvWrapper):
     the safety filter; the learner sees only the policy's entries (the observation before the
     paper part, terminal observations included). ``infos[i]`` gains ``filtered_action`` (the
     applied action, the env's action units) and ``filter_intervened``; ``interventions`` and
-    ``steps`` count them over the run."""
+    ``steps`` count them over the run. ``penalty``: each step's reward less ``penalty`` times
+    ||u_L - u||^2, the squared change of the action (the env's action units; the trainer's
+    ``wpmpc.filter_penalty``), the price of a refused proposal."""
 
-    def __init__(self, venv: VecEnv, filter_options: dict | None = None):
+    def __init__(self, venv: VecEnv, filter_options: dict | None = None, penalty: float = 0.0):
         self._given = _Given()
+        self.penalty = float(penalty)
         self.filter = SafetyFilter.for_env(self._given, venv, filter=filter_options)
         k = self.filter.policy_dim
         space = venv.observation_space
@@ -74,6 +77,9 @@ class FilteredVecEnv(VecEnvWrapper):
 
     def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
+        if self.penalty > 0.0:
+            change = ((self._applied - self._given.actions) ** 2).sum(axis=1)
+            rewards = rewards - (self.penalty * change).astype(rewards.dtype)
         self._obs = np.asarray(obs)
         self._starts = np.asarray(dones, dtype=bool).copy()
         for i, info in enumerate(infos):

@@ -46,7 +46,14 @@ class TrainingOptions:
     worker process. replay_failures [none]: ``{probability: p, capacity: n}``.
     safety_filter [none]: PPO's actions through ``agents.SafetyFilter`` in the training env
     step, the applied action stored (``experiments.training.filtered``); a mapping of the
-    filter's options (``FilterConfig``; ``{}`` for its defaults).
+    filter's options (``FilterConfig``; ``{}`` for its defaults). filter_penalty [none]: with
+    the filter, each step's reward less this weight times ||u_L - u||^2, the squared change the
+    filter made to the policy's action (normalized action units, takeover steps included), so
+    that the policy is charged for what the filter refuses. validate_filtered [false]: with the
+    filter, validation (and so the choice of ``model.zip``) flies the policy under it.
+    init_from [none]: a run folder (``model.zip``, ``vecnormalize.pkl``, ``run.yaml``): the new
+    run starts from its policy and normalization statistics (fine-tuning), under this file's
+    hyperparameters; its algorithm, network and observation layout must match.
     """
 
     algorithm: str = "PPO"
@@ -63,6 +70,9 @@ class TrainingOptions:
     pipelined: bool = False
     replay_failures: dict | None = None
     safety_filter: dict | None = None
+    filter_penalty: float | None = None
+    validate_filtered: bool = False
+    init_from: str | None = None
 
     @classmethod
     def from_dict(cls, d: Any, where: str) -> TrainingOptions:
@@ -115,6 +125,18 @@ class TrainingOptions:
             if self.algorithm != "PPO" or self.pipelined:
                 raise ConfigError("wpmpc.safety_filter stores the applied action in PPO's rollout: "
                                   "PPO, not pipelined, only")
+        if self.filter_penalty is not None:
+            if self.safety_filter is None:
+                raise ConfigError("wpmpc.filter_penalty charges the safety filter's changes: it needs "
+                                  "wpmpc.safety_filter")
+            if not number(self.filter_penalty, "wpmpc.filter_penalty") >= 0:
+                raise ConfigError(f"wpmpc.filter_penalty must be >= 0, got {self.filter_penalty!r}")
+        check_bool(self.validate_filtered, "wpmpc.validate_filtered")
+        if self.validate_filtered and self.safety_filter is None:
+            raise ConfigError("wpmpc.validate_filtered flies validation under the safety filter: it "
+                              "needs wpmpc.safety_filter")
+        if self.init_from is not None and (not isinstance(self.init_from, str) or not self.init_from):
+            raise ConfigError(f"wpmpc.init_from must be a run folder (a path), got {self.init_from!r}")
         start, count = self.validation_range()
         hit = overlap(start, count)
         if hit:

@@ -210,6 +210,8 @@ class Trainer:
         #: log of the cap on PPO's action std after each update (None: no cap)
         cap = ours.max_action_std
         self.log_std_max = None if cap is None else float(np.log(float(cap)))
+        #: the run this one started from (``wpmpc.init_from``): its folder, steps and commit
+        self.started_from: dict | None = None
 
     def make_env(self, n: int, **extra: Any):
         return _make_env(self.base, self.privileged, self.env_overrides, n, **extra)
@@ -229,7 +231,7 @@ class Trainer:
         return functools.partial(_training_env, self.base, self.privileged, self.env_overrides,
                                  int(self.zoo.get("n_envs", 64)), TRAIN_SEED_BASE * (self.seed + 1),
                                  normalize_kwargs(self.zoo), float(self.zoo.get("gamma", 0.99)),
-                                 replay, self.ours.safety_filter)
+                                 replay, self.ours.safety_filter, float(self.ours.filter_penalty or 0.0))
 
     def run(self) -> dict:
         """Train, holding the run folder's claim (a second run into it is refused)."""
@@ -269,9 +271,13 @@ class Trainer:
         else:
             model = algo(policy, venv, seed=self.seed, device="cpu", verbose=0,
                          policy_kwargs=self.zoo.get("policy_kwargs"), tensorboard_log=tb, **kwargs)
+            if self.ours.init_from is not None:
+                self.started_from = start_from(model, venv, self.ours.init_from, self.algorithm,
+                                               self.make_env(1).config)
         start, count = self.ours.validation_range()
+        under = self.ours.safety_filter if self.ours.validate_filtered else None
         callback = training_callbacks(
-            self, lambda m, env: validate_policy(m, env, self.validation_env, start, count))
+            self, lambda m, env: validate_policy(m, env, self.validation_env, start, count, under))
         t0 = time.perf_counter() - (self.resume or {}).get("wall_time_s", 0.0)
         if self.algorithm == "PPO":
             # PPO collects whole rollouts of n_steps x n_envs: the total is rounded up to them,
@@ -345,6 +351,8 @@ class Trainer:
         }
         if self.resume is not None:
             meta["resumed_at_steps"] = self.resume["env_steps"]
+        if self.started_from is not None:
+            meta["started_from"] = self.started_from
         return meta
 
     def _keep_interrupted(self, model: Any, callback: Any, wall: float, norm: Any) -> None:
@@ -384,6 +392,52 @@ class Trainer:
         return model
 
 
+def start_from(model: Any, venv: Any, folder: str, algorithm: str, env_cfg: Any) -> dict:
+    """Load the chosen policy of the run in ``folder`` (``model.zip``, with ``vecnormalize.pkl``'s
+    statistics) into the new ``model`` and its ``venv`` (``wpmpc.init_from``: fine-tuning). The
+    run's files are checked against its fingerprints before a pickle is read; its algorithm,
+    normalization, observation layout and network must be the new run's (ConfigError naming
+    the difference). Returns run.yaml's record of where the run started."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.learned import check_fingerprints
+    from wpmpc_gym.observation import layout_id
+
+    src = Path(folder)
+    if not src.is_absolute() and not src.exists():  # a path from the checkout's root
+        src = Path(__file__).resolve().parents[2] / folder
+    where = f"wpmpc.init_from {folder!r}"
+    meta_path = src / "run.yaml"
+    if not meta_path.is_file():
+        raise ConfigError(f"{where}: {str(meta_path)!r} does not exist (not a run folder)")
+    meta = read_run(meta_path)
+    if meta.get("algorithm") != algorithm:
+        raise ConfigError(f"{where} holds a {meta.get('algorithm')} run; this file trains {algorithm}")
+    normalized = isinstance(venv, VecNormalize)
+    if bool(meta.get("normalize")) != normalized:
+        raise ConfigError(f"{where}: its run {'used' if meta.get('normalize') else 'did not use'} "
+                          f"VecNormalize, this file {'does' if normalized else 'does not'}")
+    layout = layout_id(env_cfg.observation, env_cfg.observed_obstacles)
+    if meta.get("observation_layout") != layout:
+        raise ConfigError(f"{where}: its observation layout {meta.get('observation_layout')!r} is not "
+                          f"this run's {layout!r}")
+    files = [src / "model.zip"] + ([src / "vecnormalize.pkl"] if normalized else [])
+    check_fingerprints(meta, meta_path, files)
+    loaded = type(model).load(str(files[0]), device="cpu")
+    try:
+        model.policy.load_state_dict(loaded.policy.state_dict())
+    except RuntimeError as exc:
+        raise ConfigError(f"{where}: its network is not this file's policy_kwargs "
+                          f"({str(exc).splitlines()[0]})") from None
+    if normalized:
+        import pickle
+
+        with open(files[1], "rb") as fh:
+            saved = pickle.load(fh)
+        venv.obs_rms, venv.ret_rms = saved.obs_rms, saved.ret_rms
+    return {"run": folder, "env_steps": int(meta["env_steps"]), "commit": meta.get("commit")}
+
+
 def _make_env(base: str | None, privileged: bool, overrides: dict, n: int, **extra: Any) -> Any:
     from wpmpc_gym.sb3 import WaypointQuadSB3VecEnv
 
@@ -392,7 +446,7 @@ def _make_env(base: str | None, privileged: bool, overrides: dict, n: int, **ext
 
 def _training_env(base: str | None, privileged: bool, overrides: dict, n_envs: int, seed: int,
                   norm: dict | None, gamma: float, replay: dict | None = None,
-                  safety_filter: dict | None = None) -> Any:
+                  safety_filter: dict | None = None, filter_penalty: float = 0.0) -> Any:
     """The training env: the batched env (``replay``: its failure-replay arguments), seeded,
     under the safety filter (if asked: ``experiments.training.filtered``), VecMonitor and (if
     asked) VecNormalize."""
@@ -404,7 +458,7 @@ def _training_env(base: str | None, privileged: bool, overrides: dict, n_envs: i
         from .filtered import FilteredVecEnv
 
         inner: Any = FilteredVecEnv(_make_env(base, privileged, {**overrides, "append_paper_observation": True},
-                                              n_envs, **extra), safety_filter)
+                                              n_envs, **extra), safety_filter, filter_penalty)
     else:
         inner = _make_env(base, privileged, overrides, n_envs, **extra)
     venv: Any = VecMonitor(inner)
@@ -441,16 +495,30 @@ def validation_range(ours: TrainingOptions) -> tuple[int, int]:
     return ours.validation_range()
 
 
-def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count: int) -> dict:
+def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count: int,
+                    safety_filter: dict | None = None) -> dict:
     """Fly the validation missions (seed start + i in sub-env i), first episode of each, under
     the evaluation rules (no termination on collision, no early end after the last waypoint);
     returns success rate (the evaluation's test, ``report.success``), collision rate and mean
-    return. Its own loop rather than the evaluation runner's: it runs on the training
-    VecNormalize as it is at that moment, and reports the return the runner does not compute."""
+    return (and, under ``safety_filter``, ``changed``: the share of steps it changed). Its own
+    loop rather than the evaluation runner's: it runs on the training VecNormalize as it is at
+    that moment, and reports the return the runner does not compute. ``safety_filter`` (the
+    filter's options): the policy flies under ``agents.SafetyFilter`` (``wpmpc.validate_filtered``)."""
     from stable_baselines3.common.vec_env import VecNormalize
 
+    extra = {} if safety_filter is None else {"append_paper_observation": True}
     env = make_env(count, terminate_on_collision=False, hold_time_s=None,
-                   info_keys=("waypoints_reached", "inside_obstacle", "last_waypoint_reached"))
+                   info_keys=("waypoints_reached", "inside_obstacle", "last_waypoint_reached"), **extra)
+    filt = None
+    if safety_filter is not None:
+        from agents.safety_filter import SafetyFilter
+
+        from .filtered import _Given
+
+        given = _Given()
+        filt = SafetyFilter.for_env(given, env, filter=safety_filter)
+        starts = np.ones(count, dtype=bool)
+        changed = steps = 0
     env.seed(start)
     obs = env.reset()
     n_wp = np.array([len(m.waypoints) for m in env.missions()])
@@ -459,9 +527,18 @@ def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count
     reached = np.zeros(count, dtype=np.int64)
     ret = np.zeros(count)
     while not done.all():
-        o = venv_norm.normalize_obs(obs) if isinstance(venv_norm, VecNormalize) else obs
+        o = obs if filt is None else obs[:, :filt.policy_dim]
+        o = venv_norm.normalize_obs(o) if isinstance(venv_norm, VecNormalize) else o
         act, _ = model.predict(o, deterministic=True)
+        if filt is not None:
+            given.actions = np.asarray(act, dtype=np.float64).reshape(count, 3)
+            act, _ = filt.predict(obs, episode_start=starts)
+            changed += int(filt.last_intervened[~done].sum())
+            steps += int((~done).sum())
+            act = np.asarray(act).astype(env.action_space.dtype)
         obs, r, d, infos = env.step(act)
+        if filt is not None:
+            starts = np.asarray(d, dtype=bool).copy()
         live = ~done
         ret[live] += r[live]
         for i in np.nonzero(live)[0]:
@@ -473,8 +550,11 @@ def validate_policy(model: Any, venv_norm: Any, make_env: Any, start: int, count
 
     success = np.array([mission_success({"waypoints_reached": int(r), "n_waypoints": int(q),
                                          "collision": bool(c)}) for r, q, c in zip(reached, n_wp, collided)])
-    return {"success": float(success.mean()), "collided": float(collided.mean()),
-            "all_waypoints": float((reached >= n_wp).mean()), "return": float(ret.mean())}
+    out = {"success": float(success.mean()), "collided": float(collided.mean()),
+           "all_waypoints": float((reached >= n_wp).mean()), "return": float(ret.mean())}
+    if filt is not None:
+        out["changed"] = changed / max(steps, 1)
+    return out
 
 
 def _policy_std(model: Any) -> str:
