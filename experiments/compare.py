@@ -1,9 +1,8 @@
 """``python -m experiments.compare``: the command's name, kept; the code is
 :mod:`experiments.studies.compare`."""
 
-import sys
-
+from experiments.evaluation.cli import run_command
 from experiments.studies.compare import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_command(main)  # after Ctrl-C the exit is bounded (exit_soon_if_interrupted)

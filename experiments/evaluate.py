@@ -1,12 +1,8 @@
 """``python -m experiments.evaluate``: the command's name, kept; the code is
 :mod:`experiments.evaluation.evaluate`."""
 
-import sys
-
-from experiments.evaluation.cli import exit_soon_if_interrupted
+from experiments.evaluation.cli import run_command
 from experiments.evaluation.evaluate import main
 
 if __name__ == "__main__":
-    code = main()
-    exit_soon_if_interrupted(code)  # an interrupted run is written: the exit's joins at most 3 s
-    sys.exit(code)
+    run_command(main)  # after Ctrl-C the exit is bounded (exit_soon_if_interrupted)

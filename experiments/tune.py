@@ -1,9 +1,8 @@
 """``python -m experiments.tune``: the command's name, kept; the code is
 :mod:`experiments.training.tune`."""
 
-import sys
-
+from experiments.evaluation.cli import run_command
 from experiments.training.tune import main
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_command(main)  # after Ctrl-C the exit is bounded (exit_soon_if_interrupted)

@@ -121,7 +121,19 @@ def _worker_evaluation(tmp_path) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "experiments.evaluate", "--scenarios", str(f), "--agent", "mpc",
                              "--workers", "2", "--out", str(tmp_path / "out"), "--quiet", "--no-figures"],
                             cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+
+
+def _communicate_or_dump(proc: subprocess.Popen, timeout: float) -> str:
+    """The driver's stderr once it exits; if it has not exited within ``timeout``, SIGABRT makes
+    its fault handler (``PYTHONFAULTHANDLER``) print every thread's stack, and the test fails with
+    them: where the exit waits (it hung so twice in CI, never reproduced alone)."""
+    try:
+        return proc.communicate(timeout=timeout)[1]
+    except subprocess.TimeoutExpired:
+        os.kill(proc.pid, signal.SIGABRT)
+        err = proc.communicate(timeout=10)[1]
+        pytest.fail(f"the driver did not exit within {timeout} s; its threads at SIGABRT:\n{err[-8000:]}")
 
 
 @pytest.mark.slow
@@ -131,7 +143,7 @@ def test_ctrl_c_stops_a_worker_evaluation_at_once(tmp_path):
     t0 = time.perf_counter()
     os.killpg(proc.pid, signal.SIGINT)  # as a terminal's Ctrl-C: the whole process group
     try:
-        _, err = proc.communicate(timeout=30)
+        err = _communicate_or_dump(proc, 30)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -140,6 +152,20 @@ def test_ctrl_c_stops_a_worker_evaluation_at_once(tmp_path):
     assert took < 8, took
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1].startswith("wpmpc-evaluate: interrupted")
+
+
+def test_an_interrupted_commands_exit_is_bounded_when_something_holds_it():
+    """run_command (every interruptible command's script entry): after an interrupted run, an exit
+    held by a thread that never ends (as the interpreter's exit joins the worker pool's) still
+    ends the process, with the interrupt's status, a few seconds later."""
+    code = ("import threading, time\n"
+            "from experiments.evaluation.cli import INTERRUPTED, run_command\n"
+            "threading.Thread(target=time.sleep, args=(600,)).start()  # not a daemon: the exit joins it\n"
+            "run_command(lambda: INTERRUPTED)\n")
+    t0 = time.perf_counter()
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, timeout=120, capture_output=True, text=True)
+    assert r.returncode == INTERRUPTED, r.stderr
+    assert time.perf_counter() - t0 < 30
 
 
 @pytest.mark.slow
@@ -157,7 +183,7 @@ def test_sigterm_stops_a_worker_evaluation_and_its_workers(tmp_path):
         assert len(workers) >= 2, "the driver never started its workers"
         time.sleep(3)
         os.kill(proc.pid, signal.SIGTERM)
-        _, err = proc.communicate(timeout=30)
+        err = _communicate_or_dump(proc, 30)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)

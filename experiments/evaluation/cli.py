@@ -12,7 +12,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NoReturn
 
 from wpmpc_gym.files import FileFormatError, check_new_file
 
@@ -85,6 +85,15 @@ def exit_soon_if_interrupted(code: int, after_s: float = 3.0) -> None:
         os._exit(code)
 
     threading.Thread(target=stop, name="exit-soon", daemon=True).start()
+
+
+def run_command(main: Callable[[], int]) -> NoReturn:
+    """The script entry of an :func:`interruptible` command (``python -m experiments.<name>`` and
+    its console script): ``sys.exit(main())``, the exit after an interrupted run bounded by
+    :func:`exit_soon_if_interrupted`. Not for tests, which call ``main`` in-process."""
+    code = main()
+    exit_soon_if_interrupted(code)
+    sys.exit(code)
 
 
 def _terminate_as_interrupt(signum: int, frame: Any) -> None:

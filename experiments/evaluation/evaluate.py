@@ -264,5 +264,12 @@ def terminal_summary(episodes: list) -> str:
     return "\n".join(lines)
 
 
+def script() -> None:
+    """The console script's entry (``pyproject.toml``): :func:`run_command` of ``main``."""
+    from ..evaluation.cli import run_command
+
+    run_command(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    script()

@@ -768,5 +768,12 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def script() -> None:
+    """The console script's entry (``pyproject.toml``): :func:`run_command` of ``main``."""
+    from ..evaluation.cli import run_command
+
+    run_command(main)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    script()
