@@ -917,3 +917,23 @@ def test_a_run_started_from_a_trained_run_holds_its_policy_and_normalization():
                      ({"init_from": 3}, "init_from must be a run folder")):
         with pytest.raises(ConfigError, match=msg):
             TrainingOptions.from_dict(bad, "t")
+
+
+def test_the_finetune_study_reads_its_rows_from_the_episodes_and_names_a_missing_run(tmp_path, capsys):
+    from types import SimpleNamespace
+
+    from experiments.studies.filter_finetune import finetune, row_of
+
+    def ep(reached, collision, steps, t, changed, takeover):
+        return SimpleNamespace(metrics={"waypoints_reached": reached, "n_waypoints": 3, "collision": collision,
+                                        "steps": steps, "time_to_last_waypoint_s": t,
+                                        "filter_intervention_steps": changed, "filter_takeover_steps": takeover})
+
+    r = row_of([ep(3, False, 100, 10.0, 10, 4), ep(2, False, 300, float("nan"), 30, 0),
+                ep(3, True, 100, 12.0, 0, 0), ep(3, False, 500, 11.0, 0, 0)])
+    assert (r["success"], r["collided"], r["time"]) == (50.0, 25.0, 11.0)  # the median of the finite times
+    assert r["changed"] == 100.0 * 40 / 1000 and r["takeover"] == 100.0 * 4 / 1000
+    alone = row_of([ep(3, False, 100, 9.0, float("nan"), float("nan"))])
+    assert "changed" not in alone and alone["success"] == 100.0
+    assert finetune(tmp_path, 1) == 2
+    assert "ppo_finetune_filtered/seed0, " in capsys.readouterr().err  # every missing run, named
