@@ -7,7 +7,8 @@ after the runs it reads (each ``python -m experiments.train --config configs/ppo
 ``results/ppo/seed3`` (``wpmpc.init_from``) under the filter's defaults with the filter's changes
 charged in the reward (``ppo_finetune_filtered.yaml``), the same with PPO's action std capped at
 0.3 (``ppo_finetune_filtered_std.yaml``: the shipped policy's std is 2.4 in normalized units, so
-the uncapped run's filter mostly changed exploration noise), and the control, the same
+the uncapped run's filter mostly changed exploration noise), the capped run with w = 5
+(``ppo_finetune_filtered_w5.yaml``), and the control, the same
 fine-tuning without the filter (``ppo_finetune.yaml``). Each policy (the starting one too) flies
 
 * the 256 validation missions of its training file (seeds 200000-200255, the training
@@ -42,6 +43,8 @@ RUNS = (("shipped PPO (seed 3), the starting point", "results/ppo/seed3", None),
          "configs/ppo/ppo_finetune_filtered.yaml"),
         ("fine-tuned with the filter in the loop, changes charged, std capped at 0.3",
          "ppo_finetune_filtered_std/seed0", "configs/ppo/ppo_finetune_filtered_std.yaml"),
+        ("fine-tuned with the filter in the loop, changes charged x10, std capped at 0.3",
+         "ppo_finetune_filtered_w5/seed0", "configs/ppo/ppo_finetune_filtered_w5.yaml"),
         ("fine-tuned without the filter (control)", "ppo_finetune/seed0", "configs/ppo/ppo_finetune.yaml"))
 HELDOUT = ("configs/scenarios/random_heldout.yaml", "configs/scenarios/random_untouched.yaml")
 
