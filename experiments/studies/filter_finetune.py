@@ -129,7 +129,9 @@ def finetune(out: Path, workers: int) -> int:
             "against the same policy alone.", "",
             "| policy | training | validation under the filter | held out alone | held out under the "
             "filter | time under the filter vs alone [%] |", "|---|---|---|---|---|---|", *lines, "",
-            f"Chosen on validation (most successful, then fewest changed steps): **{chosen[1]}**.", ""]
+            f"Best on validation (most successful, then fewest changed steps): **{chosen[1]}**; "
+            "whether it replaces the shipped policy under the filter is argued in "
+            "`results/safety_filter/README.md`.", ""]
     write_atomic(out / "finetune.md", "\n".join(text))
     print("\n".join(text))
     return 0
