@@ -25,7 +25,6 @@ stall rule's takeovers), and the median time to the last waypoint.
 from __future__ import annotations
 
 import argparse
-import pickle
 import statistics
 import sys
 from pathlib import Path
@@ -51,16 +50,20 @@ HELDOUT = ("configs/scenarios/random_heldout.yaml", "configs/scenarios/random_un
 
 def validation_under_filter(run: Path, config: str) -> dict:
     """The run's chosen policy on its training file's validation missions under the filter
-    (``experiments.training.train.validate_policy``), with the run's normalization."""
+    (``experiments.training.train.validate_policy``), with the run's normalization; the files
+    checked against the run's fingerprints first."""
     from stable_baselines3 import PPO
 
-    from ..training.train import Trainer, load_config, validate_policy
+    from agents.learned import check_fingerprints
 
+    from ..training.train import Trainer, load_config, read_normalization, read_run, validate_policy
+
+    files = [run / "model.zip", run / "vecnormalize.pkl"]
+    check_fingerprints(read_run(run / "run.yaml"), run / "run.yaml", files)
     zoo, ours, path = load_config(config)
     trainer = Trainer(zoo, ours, path, 0, run, None, None)
-    model = PPO.load(str(run / "model.zip"), device="cpu")
-    with open(run / "vecnormalize.pkl", "rb") as fh:
-        norm = pickle.load(fh)
+    model = PPO.load(str(files[0]), device="cpu")
+    norm = read_normalization(files[1])
     start, count = ours.validation_range()
     return validate_policy(model, norm, trainer.validation_env, start, count, safety_filter={})
 

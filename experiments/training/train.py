@@ -384,12 +384,18 @@ class Trainer:
         check_fingerprints(read_run(meta_path), meta_path, files)  # before a pickle is read
         model = algo.load(str(files[0]), env=venv, device="cpu", tensorboard_log=tb)
         if rec.get("vecnormalize"):
-            import pickle
-
-            with open(files[1], "rb") as fh:
-                saved = pickle.load(fh)
+            saved = read_normalization(files[1])
             venv.obs_rms, venv.ret_rms = saved.obs_rms, saved.ret_rms
         return model
+
+
+def read_normalization(path: Path) -> Any:
+    """A saved VecNormalize (``vecnormalize.pkl``), without its env: its statistics and
+    ``normalize_obs``. Only for a file whose fingerprint was checked (a pickle runs code)."""
+    import pickle
+
+    with open(path, "rb") as fh:
+        return pickle.load(fh)
 
 
 def start_from(model: Any, venv: Any, folder: str, algorithm: str, env_cfg: Any) -> dict:
@@ -430,10 +436,7 @@ def start_from(model: Any, venv: Any, folder: str, algorithm: str, env_cfg: Any)
         raise ConfigError(f"{where}: its network is not this file's policy_kwargs "
                           f"({str(exc).splitlines()[0]})") from None
     if normalized:
-        import pickle
-
-        with open(files[1], "rb") as fh:
-            saved = pickle.load(fh)
+        saved = read_normalization(files[1])
         venv.obs_rms, venv.ret_rms = saved.obs_rms, saved.ret_rms
     return {"run": folder, "env_steps": int(meta["env_steps"]), "commit": meta.get("commit")}
 
