@@ -28,7 +28,8 @@ only those below that speed; with ``stall_closing_m_s``, only those closing on t
 slower than that) since the current waypoint became the target, the MPC itself
 flies (its own step: eq. (36)'s cost over its own rows, ``CondensedMPC.track``) until the
 waypoint changes or for ``stall_takeover_steps`` (with ``stall_handback_steps``, or until that
-many proposals in a row would pass the filter). Why: a policy trained without the filter
+many proposals in a row would pass the filter; with ``stall_hold_handback_steps``, the same once
+the last waypoint is reached). Why: a policy trained without the filter
 proposes the refused action again and again beside a face (a drop, a climb into the box) and
 the filter holds it there to the time limit, where the MPC alone flies on
 (results/safety_filter/README.md).
@@ -160,6 +161,14 @@ class FilterConfig:
     #: steps but collided and failed in one more of the tuning sets' 1,100 missions (7 / 19
     #: against 6 / 18, results/safety_filter/tuning_stall_hold.md)
     stall_in_hold: bool = True
+    #: after the last waypoint was reached (the hold), the takeover ends early after this many
+    #: steps in a row whose proposals the filter would pass (0: as elsewhere,
+    #: ``stall_handback_steps``). Why: in the hold the waypoint no longer changes, so a takeover
+    #: runs its full length there, and no stall of progress is left to break, only the refusal
+    #: loop. 5: on the tuning sets as many collided and failed missions as 0 (6 / 18 of 1,100)
+    #: with 25 % fewer changed steps (46,000 against 61,337; 10: 48,002), while the rule off in
+    #: the hold collided and failed once more (results/safety_filter/tuning_stall_hold_handback.md)
+    stall_hold_handback_steps: int = 5
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -179,7 +188,7 @@ class FilterConfig:
         if self.margin_m < 0:
             raise ConfigError(f"filter.margin_m must be >= 0, got {self.margin_m!r}")
         for k, least in (("handover_steps", 0), ("stall_refusals", 0), ("stall_takeover_steps", 1),
-                         ("stall_handback_steps", 0)):
+                         ("stall_handback_steps", 0), ("stall_hold_handback_steps", 0)):
             h = getattr(self, k)
             if isinstance(h, bool) or not isinstance(h, int) or h < least:
                 raise ConfigError(f"filter.{k} must be an integer >= {least}, got {h!r}")
@@ -291,10 +300,13 @@ class _CertifyingMPC(MPCAgent):
                 self._waypoint[i], self._refusals[i], self._takeover[i] = w, 0, 0
             if self._takeover[i] > 0:  # the stall rule: the MPC's own step
                 self._takeover[i] -= 1
-                if self.fcfg.stall_handback_steps > 0:  # would the proposal pass? (before track:
+                handback = self.fcfg.stall_handback_steps
+                if self.fcfg.stall_hold_handback_steps > 0 and bool(o[ob.OBS_LAST_REACHED]):
+                    handback = self.fcfg.stall_hold_handback_steps
+                if handback > 0:  # would the proposal pass? (before track:
                     # admits shares the pinned check's backend, track keeps the backup plan)
                     self._passes[i] = self._passes[i] + 1 if self._admits(i, qp, z, u_prev, g, o) else 0
-                    if self._passes[i] >= self.fcfg.stall_handback_steps:
+                    if self._passes[i] >= handback:
                         self._takeover[i] = 0  # this step the MPC's still; then the policy's
                 sol = qp.track(z, u_prev, g.ybar, g.planes, g.alternatives, g.terminal, o[ob.OBS_VELOCITY])
                 self.passed[i], self.took_over[i] = False, True

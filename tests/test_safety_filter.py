@@ -383,6 +383,7 @@ def test_filter_specs_and_configs_are_checked():
                      ({"stall_speed_m_s": 0}, "stall_speed_m_s"),
                      ({"stall_closing_m_s": -1.0}, "stall_closing_m_s"),
                      ({"stall_in_hold": "no"}, "stall_in_hold"),
+                     ({"stall_hold_handback_steps": -1}, "stall_hold_handback_steps"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
                      ({"magnitude_coupling": True}, "magnitude_coupling"),
                      ({"fallback_slack_weight": 0}, "fallback_slack_weight"),
@@ -732,8 +733,16 @@ def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
     assert inside == 0 and not reached and 3 <= d["filter_takeover_steps"] < 100
     assert _fly_push(env, {"stall_refusals": 3, "stall_handback_steps": 1000})[2]["filter_takeover_steps"] == 100
     # off once the last waypoint is reached: the takeover that reached it ends there
-    inside, reached, d = _fly_push(env, {"stall_refusals": 3, "stall_in_hold": False})
-    assert inside == 0 and reached and 0 < d["filter_takeover_steps"] < 100
+    inside, reached, off = _fly_push(env, {"stall_refusals": 3, "stall_in_hold": False})
+    assert inside == 0 and reached and 0 < off["filter_takeover_steps"] < 100
+    # handed back in the hold only: the takeover that reached the waypoint runs on until 3
+    # proposals in a row would pass (so at least 3 steps past the hold's start), not to its cap;
+    # never handed back (1000): to the cap, as without
+    inside, reached, d = _fly_push(env, {"stall_refusals": 3, "stall_hold_handback_steps": 3})
+    assert inside == 0 and reached
+    assert off["filter_takeover_steps"] + 3 <= d["filter_takeover_steps"] < 100
+    assert _fly_push(env, {"stall_refusals": 3, "stall_hold_handback_steps": 1000}
+                     )[2]["filter_takeover_steps"] == 100
 
 
 def test_admits_is_certifys_pinned_check_alone():

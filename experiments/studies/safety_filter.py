@@ -156,7 +156,7 @@ GRIDS["tube_cap"] = ("the tube's cap, on hard courses and one box", [
 #: the defaults tuning_tube_cap.md left, pinned in the grids flown after it
 AFTER_CAP: dict = {**AFTER_FINAL, "handover_steps": 5, "guard_braking_fraction": 0.5, "stall_refusals": 0,
                    "stall_takeover_steps": 100, "stall_speed_m_s": None, "stall_closing_m_s": None,
-                   "stall_handback_steps": 0, "stall_in_hold": True}
+                   "stall_handback_steps": 0, "stall_in_hold": True, "stall_hold_handback_steps": 0}
 GRIDS["stall"] = ("stall rule, on hard courses, one box and paper-like missions", [
     (lab, {**AFTER_CAP, **opts}) for lab, opts in (
         ("the defaults (no stall rule)", {}),
@@ -183,12 +183,17 @@ GRIDS["stall_hold"] = ("stall rule off once the last waypoint is reached, on har
                        "paper-like missions", [
     (lab, {**AFTER_STALL, **opts}) for lab, opts in (
         ("the stall rule off once the last waypoint is reached", {"stall_in_hold": False}),)])
+GRIDS["stall_hold_handback"] = ("stall rule's takeover handed back in the hold once the policy's proposals "
+                                "pass, on hard courses, one box and paper-like missions", [
+    (lab, {**AFTER_STALL, **opts}) for lab, opts in (
+        (f"the takeover handed back in the hold after {k} proposals in a row the filter would pass",
+         {"stall_hold_handback_steps": k}) for k in (5, 10))])
 #: grids whose default (``AFTER_STALL``) is not flown again: its rows and rule key are read from that
 #: grid's file (tuning_stall_closing.md and tuning_stall_handback.md repeat them to the digit)
-DEFAULT_IN: dict[str, str] = {"stall_hold": "stall_closing"}
+DEFAULT_IN: dict[str, str] = {"stall_hold": "stall_closing", "stall_hold_handback": "stall_closing"}
 #: grids flown on another grid's sets, whose PPO and MPC rows are in that grid's file
 BASELINES_IN: dict[str, str] = {"stall_speed": "stall", "stall_closing": "stall", "stall_handback": "stall",
-                                "stall_hold": "stall"}
+                                "stall_hold": "stall", "stall_hold_handback": "stall"}
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
 COURSE_POLICY = "results/courses/ppo_rl4"
@@ -200,7 +205,7 @@ GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
     "final": COURSES_AND_ONE_BOX, "intersample": COURSES_AND_ONE_BOX, "tube_cap": COURSES_AND_ONE_BOX,
     "stall": ((*COURSES_AND_ONE_BOX[0], (PAPER_LIKE, "paper-like set (400)")), "results/ppo"),
 }
-for _name in ("stall_speed", "stall_closing", "stall_handback", "stall_hold"):
+for _name in ("stall_speed", "stall_closing", "stall_handback", "stall_hold", "stall_hold_handback"):
     GRID_SETS[_name] = GRID_SETS["stall"]
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
