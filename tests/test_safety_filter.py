@@ -713,36 +713,40 @@ def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
     inside, reached, d = _fly_push(env, {"stall_refusals": 0})
     assert inside == 0 and not reached and d["filter_takeover_steps"] == 0
     assert d["filter_intervention_steps"] >= 3  # refusals the rule below counts
-    inside, reached, d = _fly_push(env, {"stall_refusals": 3})
+    R = {"stall_refusals": 3, "stall_hold_handback_steps": 0}  # the rule without the hold's hand-back
+    inside, reached, d = _fly_push(env, R)
     assert inside == 0 and reached
     # the last waypoint never changes: one takeover, to its cap, all of it changed steps
     assert d["filter_takeover_steps"] == 100 <= d["filter_intervention_steps"]
-    _, _, d = _fly_push(env, {"stall_refusals": 3, "stall_takeover_steps": 10})
+    _, _, d = _fly_push(env, {**R, "stall_takeover_steps": 10})
     assert d["filter_takeover_steps"] > 10 and d["filter_takeover_steps"] % 10 == 0  # the count restarts
     # refusals counted only below a speed: none at 0.05 m/s (the push starts from rest, but
     # the first refusal comes at speed), as many as without the condition at 100 m/s
-    assert _fly_push(env, {"stall_refusals": 3, "stall_speed_m_s": 0.05})[2]["filter_takeover_steps"] == 0
-    assert _fly_push(env, {"stall_refusals": 3, "stall_speed_m_s": 100.0})[2]["filter_takeover_steps"] == 100
+    assert _fly_push(env, {**R, "stall_speed_m_s": 0.05})[2]["filter_takeover_steps"] == 0
+    assert _fly_push(env, {**R, "stall_speed_m_s": 100.0})[2]["filter_takeover_steps"] == 100
     # refusals counted only while closing on the waypoint below a speed: the push's refusals all
     # come while it closes on the waypoint faster than 0.5 m/s, so none counts; at 100 m/s all do
-    assert _fly_push(env, {"stall_refusals": 3, "stall_closing_m_s": 0.5})[2]["filter_takeover_steps"] == 0
-    assert _fly_push(env, {"stall_refusals": 3, "stall_closing_m_s": 100.0})[2]["filter_takeover_steps"] == 100
+    assert _fly_push(env, {**R, "stall_closing_m_s": 0.5})[2]["filter_takeover_steps"] == 0
+    assert _fly_push(env, {**R, "stall_closing_m_s": 100.0})[2]["filter_takeover_steps"] == 100
     # the hand-back: the takeover ends once 3 proposals in a row would pass; the push, handed back,
     # overshoots again (never: as without)
-    inside, reached, d = _fly_push(env, {"stall_refusals": 3, "stall_handback_steps": 3})
+    inside, reached, d = _fly_push(env, {**R, "stall_handback_steps": 3})
     assert inside == 0 and not reached and 3 <= d["filter_takeover_steps"] < 100
-    assert _fly_push(env, {"stall_refusals": 3, "stall_handback_steps": 1000})[2]["filter_takeover_steps"] == 100
+    assert _fly_push(env, {**R, "stall_handback_steps": 1000})[2]["filter_takeover_steps"] == 100
     # off once the last waypoint is reached: the takeover that reached it ends there
-    inside, reached, off = _fly_push(env, {"stall_refusals": 3, "stall_in_hold": False})
+    inside, reached, off = _fly_push(env, {**R, "stall_in_hold": False})
     assert inside == 0 and reached and 0 < off["filter_takeover_steps"] < 100
     # handed back in the hold only: the takeover that reached the waypoint runs on until 3
     # proposals in a row would pass (so at least 3 steps past the hold's start), not to its cap;
     # never handed back (1000): to the cap, as without
-    inside, reached, d = _fly_push(env, {"stall_refusals": 3, "stall_hold_handback_steps": 3})
+    inside, reached, d = _fly_push(env, {**R, "stall_hold_handback_steps": 3})
     assert inside == 0 and reached
     assert off["filter_takeover_steps"] + 3 <= d["filter_takeover_steps"] < 100
-    assert _fly_push(env, {"stall_refusals": 3, "stall_hold_handback_steps": 1000}
+    assert _fly_push(env, {**R, "stall_hold_handback_steps": 1000}
                      )[2]["filter_takeover_steps"] == 100
+    # the default hands back in the hold (after 5 passing proposals): short of the cap, reached
+    inside, reached, d = _fly_push(env, {"stall_refusals": 3})
+    assert inside == 0 and reached and off["filter_takeover_steps"] + 5 <= d["filter_takeover_steps"] < 100
 
 
 def test_admits_is_certifys_pinned_check_alone():

@@ -235,7 +235,9 @@ def filter_section(results: dict[str, dict[str, list[Episode]]], kept: dict[str,
             "steps after a change, or when the guard refuses: the last plan's next input); with no such "
             f"plan, the MPC's softened QP; after {fc.stall_refusals} refusals on one waypoint (the stall "
             "rule), the MPC's own steps until the waypoint changes (at most "
-            f"{fc.stall_takeover_steps * EnvConfig().control_period_s:g} s). "
+            f"{fc.stall_takeover_steps * EnvConfig().control_period_s:g} s"
+            + (f"; once the last waypoint is reached, until {fc.stall_hold_handback_steps} proposals in a "
+               "row would pass" if fc.stall_hold_handback_steps > 0 else "") + "). "
             "Changed steps over all steps, and of them the steps the stall rule gave to the MPC; the "
             "thrust change of a changed step, N; steps with no plan keeping the rows per 1,000 steps.", "",
             FILTER_HEADER, "|---|---|---|---|---|---|---|---|---|", *rows, ""]
