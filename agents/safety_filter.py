@@ -29,10 +29,10 @@ slower than that) since the current waypoint became the target, the MPC itself
 flies (its own step: eq. (36)'s cost over its own rows, ``CondensedMPC.track``) until the
 waypoint changes or for ``stall_takeover_steps`` (with ``stall_handback_steps``, or until that
 many proposals in a row would pass the filter; with ``stall_hold_handback_steps``, the same once
-the last waypoint is reached). Why: a policy trained without the filter
-proposes the refused action again and again beside a face (a drop, a climb into the box) and
-the filter holds it there to the time limit, where the MPC alone flies on
-(results/safety_filter/README.md).
+the last waypoint is reached; with ``stall_handback_clear``, once no obstacle is active). Why: a
+policy trained without the filter proposes the refused action again and again beside a face (a
+drop, a climb into the box) and the filter holds it there to the time limit, where the MPC alone
+flies on (results/safety_filter/README.md).
 
 Units: u is the acceleration command of eq. (7), m/s^2 (u = f / m + g); the deviations the
 diagnostics report are of the thrust command, N, frame G.
@@ -169,6 +169,10 @@ class FilterConfig:
     #: with 25 % fewer changed steps (46,000 against 61,337; 10: 48,002), while the rule off in
     #: the hold collided and failed once more (results/safety_filter/tuning_stall_hold_handback.md)
     stall_hold_handback_steps: int = 5
+    #: the takeover ends once no obstacle is active (none has rows in the step's QP: out of the
+    #: MPC's activation range, and no plan point near one): what the policy was refused for is
+    #: behind it, and the MPC would fly the rest of the leg at its own, lower speed
+    stall_handback_clear: bool = False
 
     def validate(self) -> None:
         if self.fallback not in ("backup", "mpc", "nearest"):
@@ -198,6 +202,8 @@ class FilterConfig:
             raise ConfigError(f"filter.vertical_ramp_n must be >= 0 N (0: no limit), got {self.vertical_ramp_n!r}")
         if not 0 < self.authority <= 1:
             raise ConfigError(f"filter.authority must be in (0, 1], got {self.authority!r}")
+        if not isinstance(self.stall_handback_clear, (bool, np.bool_)):
+            raise ConfigError(f"filter.stall_handback_clear must be true or false, got {self.stall_handback_clear!r}")
         if not isinstance(self.stall_in_hold, (bool, np.bool_)):
             raise ConfigError(f"filter.stall_in_hold must be true or false, got {self.stall_in_hold!r}")
         if not isinstance(self.intersample_margin, (bool, np.bool_)):
@@ -241,6 +247,11 @@ def filter_mpc_defaults(fcfg: FilterConfig) -> dict[str, Any]:
         w = float(fcfg.fallback_slack_weight)
         d.update(soft_weight_linear=w, soft_weight_quadratic=w)
     return d
+
+
+def _any_active(g: Guidance) -> bool:
+    """Whether any obstacle has rows in the step's QP (``Guidance.planes``' blocks)."""
+    return g.planes is not None and any(block is not None for block in g.planes)
 
 
 class _CertifyingMPC(MPCAgent):
@@ -303,6 +314,8 @@ class _CertifyingMPC(MPCAgent):
                 handback = self.fcfg.stall_handback_steps
                 if self.fcfg.stall_hold_handback_steps > 0 and bool(o[ob.OBS_LAST_REACHED]):
                     handback = self.fcfg.stall_hold_handback_steps
+                if self.fcfg.stall_handback_clear and not _any_active(g):
+                    self._takeover[i] = 0  # this step the MPC's still; then the policy's
                 if handback > 0:  # would the proposal pass? (before track:
                     # admits shares the pinned check's backend, track keeps the backup plan)
                     self._passes[i] = self._passes[i] + 1 if self._admits(i, qp, z, u_prev, g, o) else 0

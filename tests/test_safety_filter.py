@@ -384,6 +384,7 @@ def test_filter_specs_and_configs_are_checked():
                      ({"stall_closing_m_s": -1.0}, "stall_closing_m_s"),
                      ({"stall_in_hold": "no"}, "stall_in_hold"),
                      ({"stall_hold_handback_steps": -1}, "stall_hold_handback_steps"),
+                     ({"stall_handback_clear": 1}, "stall_handback_clear"),
                      ({"guard_braking_fraction": 1.5}, "guard_braking_fraction"),
                      ({"magnitude_coupling": True}, "magnitude_coupling"),
                      ({"fallback_slack_weight": 0}, "fallback_slack_weight"),
@@ -744,6 +745,9 @@ def test_the_stall_rule_hands_the_steps_to_the_mpc_after_repeated_refusals():
     assert off["filter_takeover_steps"] + 3 <= d["filter_takeover_steps"] < 100
     assert _fly_push(env, {**R, "stall_hold_handback_steps": 1000}
                      )[2]["filter_takeover_steps"] == 100
+    # handed back once no obstacle is active: the takeover ends short of its cap, the waypoint reached
+    inside, reached, d = _fly_push(env, {**R, "stall_handback_clear": True})
+    assert inside == 0 and reached and 0 < d["filter_takeover_steps"] < 100
     # the default hands back in the hold (after 5 passing proposals): short of the cap, reached
     inside, reached, d = _fly_push(env, {"stall_refusals": 3})
     assert inside == 0 and reached and off["filter_takeover_steps"] + 5 <= d["filter_takeover_steps"] < 100

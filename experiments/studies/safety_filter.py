@@ -188,12 +188,19 @@ GRIDS["stall_hold_handback"] = ("stall rule's takeover handed back in the hold o
     (lab, {**AFTER_STALL, **opts}) for lab, opts in (
         (f"the takeover handed back in the hold after {k} proposals in a row the filter would pass",
          {"stall_hold_handback_steps": k}) for k in (5, 10))])
+#: the defaults tuning_stall_hold_handback.md chose, pinned in the grids flown after it
+AFTER_HOLD: dict = {**AFTER_STALL, "stall_hold_handback_steps": 5, "stall_handback_clear": False}
+GRIDS["stall_clear"] = ("stall rule's takeover handed back once no obstacle is active, on hard courses, "
+                        "one box and paper-like missions", [
+    (lab, {**AFTER_HOLD, **opts}) for lab, opts in (
+        ("the defaults (the takeover handed back in the hold after 5 passing proposals)", {}),
+        ("the takeover handed back once no obstacle is active", {"stall_handback_clear": True}))])
 #: grids whose default (``AFTER_STALL``) is not flown again: its rows and rule key are read from that
 #: grid's file (tuning_stall_closing.md and tuning_stall_handback.md repeat them to the digit)
 DEFAULT_IN: dict[str, str] = {"stall_hold": "stall_closing", "stall_hold_handback": "stall_closing"}
 #: grids flown on another grid's sets, whose PPO and MPC rows are in that grid's file
 BASELINES_IN: dict[str, str] = {"stall_speed": "stall", "stall_closing": "stall", "stall_handback": "stall",
-                                "stall_hold": "stall", "stall_hold_handback": "stall"}
+                                "stall_hold": "stall", "stall_hold_handback": "stall", "stall_clear": "stall"}
 #: a grid's (sets, PPO runs folder) when not the one-box sets and ``--ppo``; a set's third item,
 #: a runs folder, flies that folder's chosen run on it instead
 COURSE_POLICY = "results/courses/ppo_rl4"
@@ -205,7 +212,7 @@ GRID_SETS: dict[str, tuple[tuple[tuple[str, ...], ...], str]] = {
     "final": COURSES_AND_ONE_BOX, "intersample": COURSES_AND_ONE_BOX, "tube_cap": COURSES_AND_ONE_BOX,
     "stall": ((*COURSES_AND_ONE_BOX[0], (PAPER_LIKE, "paper-like set (400)")), "results/ppo"),
 }
-for _name in ("stall_speed", "stall_closing", "stall_handback", "stall_hold", "stall_hold_handback"):
+for _name in ("stall_speed", "stall_closing", "stall_handback", "stall_hold", "stall_hold_handback", "stall_clear"):
     GRID_SETS[_name] = GRID_SETS["stall"]
 #: (label, FilterConfig items) of the grid
 VARIANTS: list[tuple[str, dict]] = [
