@@ -15,6 +15,8 @@ and training with the filter in the loop against training without it: ``training
     python -m experiments.studies.safety_filter --grid stall_closing  # the same: tuning_stall_closing.md
     python -m experiments.studies.safety_filter --grid stall_handback  # the same: tuning_stall_handback.md
     python -m experiments.studies.safety_filter --grid stall_hold  # the same: tuning_stall_hold.md
+    python -m experiments.studies.safety_filter --grid stall_hold_handback  # tuning_stall_hold_handback.md
+    python -m experiments.studies.safety_filter --grid stall_clear  # the same: tuning_stall_clear.md
 
 The training comparison reads two runs of the same seed and env steps,
 ``python -m experiments.train --config configs/ppo/ppo_filtered.yaml --seeds 0 --out
@@ -64,7 +66,10 @@ refusals below 1 m/s only (``stall_speed_m_s``), its PPO and MPC rows left to ``
 30-step (3 s) takeover; ``stall_handback``, the same way, against a takeover that ends once 5
 proposals in a row would pass the filter (``stall_handback_steps``); ``stall_hold``, the rule off
 once the last waypoint is reached (``stall_in_hold``), alone (the default's rows are those two
-files', which repeat each other to the digit).
+files', which repeat each other to the digit); ``stall_hold_handback``, the same way, the
+takeover handed back in the hold only once 5 or 10 proposals in a row would pass
+(``stall_hold_handback_steps``; chosen: 5); ``stall_clear``, against that new default, the
+takeover handed back once no obstacle is active (``stall_handback_clear``).
 
 Grid: the tube tightening ``margin_m`` (0, 0.02, 0.05 m per predicted step), the fallback
 without a certified plan (``mpc``: the MPC's softened QP; ``nearest``: the softened QP nearest
