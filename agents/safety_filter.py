@@ -249,11 +249,6 @@ def filter_mpc_defaults(fcfg: FilterConfig) -> dict[str, Any]:
     return d
 
 
-def _any_active(g: Guidance) -> bool:
-    """Whether any obstacle has rows in the step's QP (``Guidance.planes``' blocks)."""
-    return g.planes is not None and any(block is not None for block in g.planes)
-
-
 class _CertifyingMPC(MPCAgent):
     """The predictive MPC with the filter's cost: its ``_solve`` certifies the proposal of
     the current step (``targets[i]``, m/s^2) instead of tracking the reference."""
@@ -314,7 +309,7 @@ class _CertifyingMPC(MPCAgent):
                 handback = self.fcfg.stall_handback_steps
                 if self.fcfg.stall_hold_handback_steps > 0 and bool(o[ob.OBS_LAST_REACHED]):
                     handback = self.fcfg.stall_hold_handback_steps
-                if self.fcfg.stall_handback_clear and not _any_active(g):
+                if self.fcfg.stall_handback_clear and g.planes is None:  # None: no obstacle has rows
                     self._takeover[i] = 0  # this step the MPC's still; then the policy's
                 if handback > 0:  # would the proposal pass? (before track:
                     # admits shares the pinned check's backend, track keeps the backup plan)
